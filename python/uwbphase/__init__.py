@@ -1,0 +1,130 @@
+"""uwbphase: tag-free, phase-based distance tracking with a bistatic DW3000 UWB radar.
+
+The pipeline of De Moerloose et al., "Towards mm-Level Accurate UWB Radar": (A) 4x spline
+upsampling, CA-CFAR and bistatic geometry to a coarse distance, (B) LOS-referenced phase
+differenced between captures of a channel, (C) SNR-to-confidence gating, (D) a particle filter
+fusing range and wrapped phase across interleaved channels 5 and 9.
+
+Quick start::
+
+    import uwbphase
+    rec = uwbphase.simulate("traj1-approach")          # or uwbphase.read_recording("x.h5")
+    trk = uwbphase.track(rec)                           # full pipeline, paper defaults
+    print(trk.distance_m[-5:])
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING
+
+# Public names and the module each comes from. Imported on first use (PEP 562), so that
+# `import uwbphase.io` or the CLI's `--help` do not load the compiled core or matplotlib.
+_EXPORTS: dict[str, str] = {
+    **dict.fromkeys(
+        ["STAGES", "CfarConfig", "FilterConfig", "LosConfig", "PipelineConfig",
+         "ReliabilityConfig", "UpsampleConfig", "load_config"],
+        "config",
+    ),
+    **dict.fromkeys(["SPEED_OF_LIGHT_AIR_MPS", "wavelength_m"], "constants"),
+    **dict.fromkeys(
+        ["ConfigError", "ImportFormatError", "InputError", "RecordingFormatError",
+         "UwbPhaseError"],
+        "errors",
+    ),
+    "ParticleFilter": "filter",
+    **dict.fromkeys(["bistatic_path_m", "distance_from_path_m"], "geometry"),
+    **dict.fromkeys(
+        ["GroundTruth", "Recording", "open_recording", "read_decaranging", "read_recording",
+         "write_recording", "write_track_csv"],
+        "io",
+    ),
+    **dict.fromkeys(["Estimate", "Ranger", "Track", "track"], "pipeline"),
+    "confidence": "reliability",
+    **dict.fromkeys(["Detections", "cfar_detect", "find_los", "upsample"], "signal"),
+}
+
+if TYPE_CHECKING:
+    from .config import (
+        STAGES, CfarConfig, FilterConfig, LosConfig, PipelineConfig, ReliabilityConfig,
+        UpsampleConfig, load_config,
+    )
+    from .constants import SPEED_OF_LIGHT_AIR_MPS, wavelength_m
+    from .errors import (
+        ConfigError, ImportFormatError, InputError, RecordingFormatError, UwbPhaseError,
+    )
+    from .filter import ParticleFilter
+    from .geometry import bistatic_path_m, distance_from_path_m
+    from .io import (
+        GroundTruth, Recording, open_recording, read_decaranging, read_recording,
+        write_recording, write_track_csv,
+    )
+    from .pipeline import Estimate, Ranger, Track, track
+    from .reliability import confidence
+    from .signal import Detections, cfar_detect, find_los, upsample
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'uwbphase' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+try:
+    __version__ = version("uwbphase")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"
+
+
+def simulate(scene: str, seed: int | None = None, **kwargs):
+    """Simulate one built-in scene (see ``uwbphase.simulate.SCENES``); returns a Recording."""
+    from .simulate import simulate as _simulate
+
+    return _simulate(scene, seed, **kwargs)
+
+
+__all__ = [
+    "STAGES",
+    "SPEED_OF_LIGHT_AIR_MPS",
+    "CfarConfig",
+    "ConfigError",
+    "Detections",
+    "Estimate",
+    "FilterConfig",
+    "GroundTruth",
+    "ImportFormatError",
+    "InputError",
+    "LosConfig",
+    "ParticleFilter",
+    "PipelineConfig",
+    "Ranger",
+    "Recording",
+    "RecordingFormatError",
+    "ReliabilityConfig",
+    "Track",
+    "UpsampleConfig",
+    "UwbPhaseError",
+    "bistatic_path_m",
+    "cfar_detect",
+    "confidence",
+    "distance_from_path_m",
+    "find_los",
+    "load_config",
+    "open_recording",
+    "read_decaranging",
+    "read_recording",
+    "simulate",
+    "track",
+    "upsample",
+    "wavelength_m",
+    "write_recording",
+    "write_track_csv",
+]

@@ -1,0 +1,424 @@
+"""Pipeline configuration: frozen dataclasses with the paper's values (Table II) as defaults.
+
+A configuration is data. It loads from TOML with one table per stage::
+
+    stages = "ABCD"
+
+    [cfar]
+    threshold = 1.7
+
+    [filter]
+    n_particles = 1000
+    phase_std_rad = 0.04
+
+    [reliability]
+    slope_per_db = 0.3
+    midpoint_db = 5.0
+
+    [reliability.channel.9]      # per-channel override of the sigmoid
+    midpoint_db = 6.0
+
+Every value is validated on construction; errors name the field and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError
+
+#: The pipeline stage combinations the paper evaluates (A amplitude, B phase, C reliability
+#: gating, D particle-filter fusion).
+STAGES = ("A", "AD", "ABD", "ABCD")
+
+
+def _check(cond: bool, where: str, what: str) -> None:
+    if not cond:
+        raise ConfigError(f"{where}: {what}")
+
+
+def _positive(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        _check(
+            isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
+            f"{type(obj).__name__}.{name}",
+            f"expected a positive finite number, got {value!r}",
+        )
+
+
+@dataclass(frozen=True)
+class UpsampleConfig:
+    """CIR preprocessing: natural cubic spline upsampling."""
+
+    factor: int = 4
+
+    def __post_init__(self) -> None:
+        _check(
+            isinstance(self.factor, int) and 1 <= self.factor <= 64,
+            "upsample.factor",
+            f"expected an integer in [1, 64], got {self.factor!r}",
+        )
+
+
+@dataclass(frozen=True)
+class CfarConfig:
+    """CA-CFAR on the upsampled magnitude; cell counts in original CIR bins."""
+
+    guard_bins: int = 1
+    reference_bins: int = 6
+    threshold: float = 1.7
+    #: moving-average length over upsampled cells before detection; 1 = none (the paper's 1)
+    smoothing: int = 1
+
+    def __post_init__(self) -> None:
+        _check(
+            isinstance(self.guard_bins, int) and self.guard_bins >= 0,
+            "cfar.guard_bins",
+            f"expected an integer >= 0, got {self.guard_bins!r}",
+        )
+        _check(
+            isinstance(self.reference_bins, int) and self.reference_bins >= 1,
+            "cfar.reference_bins",
+            f"expected an integer >= 1, got {self.reference_bins!r}",
+        )
+        _check(
+            isinstance(self.smoothing, int) and self.smoothing >= 1,
+            "cfar.smoothing",
+            f"expected an integer >= 1, got {self.smoothing!r}",
+        )
+        _positive(self, "threshold")
+
+
+@dataclass(frozen=True)
+class LosConfig:
+    """Search of the LOS (direct Tx->Rx) peak, the phase and timing reference."""
+
+    #: search window around the hardware first-path index, in CIR bins
+    before_bins: float = 2.0
+    after_bins: float = 4.0
+    #: without a first-path index: the first local maximum above this fraction of the maximum
+    relative_threshold: float = 0.5
+    #: targets are searched this many bins after the LOS peak (its main lobe)
+    exclusion_bins: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name in ("before_bins", "after_bins", "exclusion_bins"):
+            value = getattr(self, name)
+            _check(
+                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+                f"los.{name}",
+                f"expected a finite number >= 0, got {value!r}",
+            )
+        _check(
+            isinstance(self.relative_threshold, (int, float))
+            and 0 < self.relative_threshold <= 1,
+            "los.relative_threshold",
+            f"expected a number in (0, 1], got {self.relative_threshold!r}",
+        )
+
+
+@dataclass(frozen=True)
+class ChannelSigmoid:
+    """Per-channel override of the SNR-to-confidence sigmoid."""
+
+    slope_per_db: float | None = None
+    midpoint_db: float | None = None
+
+
+@dataclass(frozen=True)
+class ReliabilityConfig:
+    """Stage C: confidence = 1 / (1 + exp(-slope (SNR_dB - midpoint))), gate at threshold."""
+
+    slope_per_db: float = 0.3
+    midpoint_db: float = 5.0
+    threshold: float = 0.7
+    #: per-channel overrides, channel number -> ChannelSigmoid
+    channel: Mapping[int, ChannelSigmoid] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _positive(self, "slope_per_db")
+        _check(
+            isinstance(self.midpoint_db, (int, float)) and math.isfinite(self.midpoint_db),
+            "reliability.midpoint_db",
+            f"expected a finite number, got {self.midpoint_db!r}",
+        )
+        _check(
+            isinstance(self.threshold, (int, float)) and 0 <= self.threshold <= 1,
+            "reliability.threshold",
+            f"expected a number in [0, 1], got {self.threshold!r}",
+        )
+
+    def sigmoid(self, channel: int) -> tuple[float, float]:
+        """(slope_per_db, midpoint_db) for a channel, overrides applied."""
+        override = self.channel.get(channel, ChannelSigmoid())
+        slope = self.slope_per_db if override.slope_per_db is None else override.slope_per_db
+        mid = self.midpoint_db if override.midpoint_db is None else override.midpoint_db
+        return float(slope), float(mid)
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Stage D: the particle filter (paper Table II; process noise per 8 ms step)."""
+
+    n_particles: int = 1000
+    range_std_m: float = 0.07
+    phase_std_rad: float = 0.04
+    process_std_m: float = 0.0012
+    process_std_mps: float = 0.06
+    init_std_m: float = 0.2
+    init_std_mps: float = 0.05
+    #: resample when ESS < ess_threshold * N
+    ess_threshold: float = 0.5
+    #: the step the process noise is given for; noise scales with sqrt(dt / ref)
+    process_noise_ref_dt_s: float = 0.008
+    #: weight of a uniform outlier component in the range likelihood (paper: 0, pure Gaussian)
+    range_outlier_prob: float = 0.0
+    range_outlier_span_m: float = 10.0
+
+    def __post_init__(self) -> None:
+        _check(
+            isinstance(self.n_particles, int) and 1 <= self.n_particles <= 10_000_000,
+            "filter.n_particles",
+            f"expected an integer in [1, 1e7], got {self.n_particles!r}",
+        )
+        _positive(
+            self,
+            "range_std_m",
+            "phase_std_rad",
+            "init_std_m",
+            "process_noise_ref_dt_s",
+            "range_outlier_span_m",
+        )
+        for name in ("process_std_m", "process_std_mps", "init_std_mps"):
+            value = getattr(self, name)
+            _check(
+                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+                f"filter.{name}",
+                f"expected a finite number >= 0, got {value!r}",
+            )
+        _check(
+            isinstance(self.ess_threshold, (int, float)) and 0 <= self.ess_threshold <= 1,
+            "filter.ess_threshold",
+            f"expected a fraction in [0, 1], got {self.ess_threshold!r}",
+        )
+        _check(
+            isinstance(self.range_outlier_prob, (int, float))
+            and 0 <= self.range_outlier_prob < 1,
+            "filter.range_outlier_prob",
+            f"expected a probability in [0, 1), got {self.range_outlier_prob!r}",
+        )
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """The whole ranging pipeline."""
+
+    stages: str = "ABCD"
+    upsample: UpsampleConfig = field(default_factory=UpsampleConfig)
+    cfar: CfarConfig = field(default_factory=CfarConfig)
+    los: LosConfig = field(default_factory=LosConfig)
+    reliability: ReliabilityConfig = field(default_factory=ReliabilityConfig)
+    filter: FilterConfig = field(default_factory=FilterConfig)
+    #: targets beyond this coarse distance are ignored (None: no limit)
+    max_distance_m: float | None = None
+
+    def __post_init__(self) -> None:
+        _check(
+            self.stages in STAGES,
+            "stages",
+            f"expected one of {', '.join(STAGES)}, got {self.stages!r}",
+        )
+        if self.max_distance_m is not None:
+            _positive(self, "max_distance_m")
+
+    def replace(self, **changes: Any) -> PipelineConfig:
+        """A copy with top-level fields changed (``config.replace(stages="AD")``)."""
+        return dataclasses.replace(self, **changes)
+
+    def core_kwargs(self, channels: list[int]) -> dict[str, Any]:
+        """The flattened keyword arguments of ``_core.Ranger`` (docs/architecture.md)."""
+        f = self.filter
+        sigmoids = [self.reliability.sigmoid(c) for c in channels]
+        return {
+            "upsample_factor": self.upsample.factor,
+            "cfar_guard_bins": self.cfar.guard_bins,
+            "cfar_reference_bins": self.cfar.reference_bins,
+            "cfar_threshold": float(self.cfar.threshold),
+            "cfar_smoothing": self.cfar.smoothing,
+            "los_before_bins": float(self.los.before_bins),
+            "los_after_bins": float(self.los.after_bins),
+            "los_relative_threshold": float(self.los.relative_threshold),
+            "los_exclusion_bins": float(self.los.exclusion_bins),
+            "max_distance_m": math.nan if self.max_distance_m is None else float(self.max_distance_m),
+            "confidence_slope_per_db": [s for s, _ in sigmoids],
+            "confidence_midpoint_db": [m for _, m in sigmoids],
+            "confidence_threshold": float(self.reliability.threshold),
+            "n_particles": f.n_particles,
+            "range_std_m": float(f.range_std_m),
+            "phase_std_rad": float(f.phase_std_rad),
+            "process_std_m": float(f.process_std_m),
+            "process_std_mps": float(f.process_std_mps),
+            "init_std_m": float(f.init_std_m),
+            "init_std_mps": float(f.init_std_mps),
+            "ess_threshold": float(f.ess_threshold),
+            "process_noise_ref_dt_s": float(f.process_noise_ref_dt_s),
+            "range_outlier_prob": float(f.range_outlier_prob),
+            "range_outlier_span_m": float(f.range_outlier_span_m),
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (TOML-shaped; per-channel tables keyed by channel string)."""
+        out: dict[str, Any] = {"stages": self.stages}
+        if self.max_distance_m is not None:
+            out["max_distance_m"] = self.max_distance_m
+        for name in ("upsample", "cfar", "los", "reliability", "filter"):
+            section = dataclasses.asdict(getattr(self, name))
+            if name == "reliability":
+                section["channel"] = {
+                    str(ch): {k: v for k, v in dataclasses.asdict(o).items() if v is not None}
+                    for ch, o in self.reliability.channel.items()
+                }
+                if not section["channel"]:
+                    del section["channel"]
+            out[name] = section
+        return out
+
+    def to_toml(self) -> str:
+        """TOML text that ``config_from_dict(tomllib.loads(...))`` reads back to this config."""
+        lines: list[str] = [f'stages = "{self.stages}"']
+        data = self.to_dict()
+        if "max_distance_m" in data:
+            lines.append(f"max_distance_m = {data['max_distance_m']!r}")
+        for name in ("upsample", "cfar", "los", "reliability", "filter"):
+            section = dict(data[name])
+            channel = section.pop("channel", {})
+            lines.append("")
+            lines.append(f"[{name}]")
+            lines.extend(f"{k} = {_toml_value(v)}" for k, v in section.items())
+            for ch, values in channel.items():
+                lines.append("")
+                lines.append(f"[{name}.channel.{ch}]")
+                lines.extend(f"{k} = {_toml_value(v)}" for k, v in values.items())
+        return "\n".join(lines) + "\n"
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    return repr(v)
+
+
+_SECTIONS = {
+    "upsample": UpsampleConfig,
+    "cfar": CfarConfig,
+    "los": LosConfig,
+    "reliability": ReliabilityConfig,
+    "filter": FilterConfig,
+}
+
+
+def _coerce(cls: type, name: str, where: str, value: Any) -> Any:
+    """TOML ints are fine where floats are expected; floats are not fine where ints are."""
+    ftype = {f.name: f.type for f in dataclasses.fields(cls)}[name]
+    if isinstance(value, bool):
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
+    if ftype == "float" and isinstance(value, int):
+        return float(value)
+    return value
+
+
+def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> PipelineConfig:
+    """Build a PipelineConfig from a TOML-shaped mapping; unknown keys are errors."""
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in ("stages", "max_distance_m"):
+            kwargs[key] = float(value) if key == "max_distance_m" else value
+            continue
+        cls = _SECTIONS.get(key)
+        if cls is None:
+            raise ConfigError(
+                f"{source}: unknown key {key!r} (known: stages, max_distance_m, "
+                f"{', '.join(_SECTIONS)})"
+            )
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{source}: [{key}] must be a table")
+        names = {f.name for f in dataclasses.fields(cls)}
+        section: dict[str, Any] = {}
+        for sub, subvalue in value.items():
+            if sub not in names:
+                raise ConfigError(
+                    f"{source}: unknown key {key}.{sub} (known: {', '.join(sorted(names))})"
+                )
+            if cls is ReliabilityConfig and sub == "channel":
+                section[sub] = _channel_overrides(subvalue, source)
+            else:
+                section[sub] = _coerce(cls, sub, f"{source}: {key}.{sub}", subvalue)
+        try:
+            kwargs[key] = cls(**section)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from None
+    try:
+        return PipelineConfig(**kwargs)
+    except ConfigError as exc:
+        if str(exc).startswith(source):
+            raise
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def _channel_overrides(value: Any, source: str) -> dict[int, ChannelSigmoid]:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{source}: [reliability.channel] must be a table of channel tables")
+    out: dict[int, ChannelSigmoid] = {}
+    for ch, sub in value.items():
+        try:
+            number = int(ch)
+        except ValueError:
+            raise ConfigError(
+                f"{source}: reliability.channel.{ch}: channel must be an integer"
+            ) from None
+        if not isinstance(sub, Mapping) or set(sub) - {"slope_per_db", "midpoint_db"}:
+            raise ConfigError(
+                f"{source}: reliability.channel.{ch}: expected a table with slope_per_db "
+                "and/or midpoint_db"
+            )
+        out[number] = ChannelSigmoid(
+            **{k: float(v) for k, v in sub.items()}  # type: ignore[arg-type]
+        )
+    return out
+
+
+def load_config(path: str | Path) -> PipelineConfig:
+    """Read a TOML configuration file (missing keys keep the paper's defaults)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: invalid TOML ({exc})") from None
+    return config_from_dict(data, str(p))
+
+
+__all__ = [
+    "STAGES",
+    "UpsampleConfig",
+    "CfarConfig",
+    "LosConfig",
+    "ChannelSigmoid",
+    "ReliabilityConfig",
+    "FilterConfig",
+    "PipelineConfig",
+    "config_from_dict",
+    "load_config",
+]

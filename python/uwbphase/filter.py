@@ -1,0 +1,81 @@
+"""Stage D: the particle filter, configured from FilterConfig (compiled core)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from . import _core
+from .config import FilterConfig
+from .constants import wavelength_m
+
+
+class ParticleFilter:
+    """Constant-velocity particle filter fusing coarse range and wrapped phase changes.
+
+    State per particle: distance d, velocity v and, per channel slot, the particle's distance
+    at that channel's previous update (the phase likelihood compares the measured phase change
+    with -2 pi (L(d) - L(d_prev)) / lambda). Weights are kept in the log domain; systematic
+    resampling when ESS < ess_threshold N. Same seed, same inputs -> identical output.
+    """
+
+    def __init__(
+        self,
+        center_frequencies_hz: Sequence[float],
+        tx_position_m,
+        rx_position_m,
+        config: FilterConfig | None = None,
+        seed: int = 0,
+    ) -> None:
+        cfg = config or FilterConfig()
+        self.config = cfg
+        self.wavelengths_m = [wavelength_m(f) for f in center_frequencies_hz]
+        self._pf = _core.ParticleFilter(
+            cfg.n_particles,
+            self.wavelengths_m,
+            np.asarray(tx_position_m, dtype=np.float64),
+            np.asarray(rx_position_m, dtype=np.float64),
+            range_std_m=cfg.range_std_m,
+            phase_std_rad=cfg.phase_std_rad,
+            process_std_m=cfg.process_std_m,
+            process_std_mps=cfg.process_std_mps,
+            init_std_m=cfg.init_std_m,
+            init_std_mps=cfg.init_std_mps,
+            ess_threshold=cfg.ess_threshold,
+            process_noise_ref_dt_s=cfg.process_noise_ref_dt_s,
+            range_outlier_prob=cfg.range_outlier_prob,
+            range_outlier_span_m=cfg.range_outlier_span_m,
+            seed=int(seed),
+        )
+
+    @property
+    def initialized(self) -> bool:
+        return self._pf.initialized
+
+    @property
+    def ess(self) -> float:
+        return self._pf.ess
+
+    def initialize(self, distance_m: float, velocity_mps: float = 0.0) -> None:
+        self._pf.initialize(float(distance_m), float(velocity_mps))
+
+    def predict(self, dt_s: float) -> None:
+        self._pf.predict(float(dt_s))
+
+    def update(self, slot: int, range_m: float = float("nan"), dphi_rad: float = float("nan")) -> float:
+        """Weight by the range (NaN: none) and phase change (NaN: none, e.g. gated); returns ESS."""
+        return self._pf.update(int(slot), float(range_m), float(dphi_rad))
+
+    def resample_if_needed(self) -> bool:
+        return self._pf.resample_if_needed()
+
+    def estimate(self) -> tuple[float, float, float]:
+        """(mean distance m, mean velocity m/s, distance std m)."""
+        return self._pf.estimate()
+
+    def particles(self) -> dict[str, np.ndarray]:
+        return self._pf.particles()
+
+
+__all__ = ["ParticleFilter"]

@@ -1,0 +1,295 @@
+"""The ranging pipeline: a streaming Ranger for real time, and track() over a whole recording.
+
+Both run the same compiled per-capture step (rust/pipeline.rs): A (upsample, CFAR, highest-SNR
+reflection, bistatic geometry), B (LOS-referenced phase, differenced per channel), C (SNR
+sigmoid gating of the phase term) and D (particle filter across interleaved channels).
+``track`` streams a recording chunk by chunk through one Ranger, so for the same seed it
+gives exactly what feeding the captures one at a time to ``Ranger.process`` gives.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .config import STAGES, PipelineConfig
+from .errors import InputError
+from .io import Recording, open_recording
+
+#: the core's per-capture outputs, in the order they are written to a track CSV
+TRACK_COLUMNS = (
+    "t_s",
+    "distance_m",
+    "velocity_mps",
+    "channel",
+    "coarse_distance_m",
+    "std_m",
+    "snr_db",
+    "confidence",
+    "detected",
+    "phase_used",
+    "dphi_rad",
+    "los_position_bins",
+    "target_position_bins",
+)
+
+ProgressCallback = Callable[[int, int], None]
+
+
+def _resolve_seed(seed: int | None) -> int:
+    """A seed makes a run exactly repeatable; None draws one from the OS (reported in Track)."""
+    if seed is None:
+        return int(np.random.SeedSequence().entropy % (2**63))
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: expected an integer >= 0 or None, got {seed!r}")
+    return int(seed)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The pipeline's output for one capture."""
+
+    t_s: float
+    channel: int
+    distance_m: float
+    velocity_mps: float
+    std_m: float
+    coarse_distance_m: float
+    snr_db: float
+    confidence: float
+    detected: bool
+    phase_used: bool
+    dphi_rad: float
+    los_position_bins: float
+    target_position_bins: float
+    ess: float
+    resampled: bool
+    stages: str
+
+    @property
+    def contributed(self) -> str:
+        """Stages that shaped this estimate: A (coarse range), B (phase), C (gate on), D (filter)."""
+        out = "A" if math.isfinite(self.coarse_distance_m) else ""
+        if self.phase_used:
+            out += "B"
+        if "C" in self.stages:
+            out += "C"
+        if "D" in self.stages and math.isfinite(self.distance_m):
+            out += "D"
+        return out
+
+
+class Ranger:
+    """Streaming ranger: one capture in, the current estimate out (real-time use).
+
+    >>> ranger = Ranger({5: 6489.6e6, 9: 7987.2e6}, tx, rx, 1.0016e-9)      # doctest: +SKIP
+    >>> est = ranger.process(cir, fp_index, channel=5, t_s=0.008)            # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        channels: Mapping[int, float],
+        tx_position_m,
+        rx_position_m,
+        cir_sample_period_s: float,
+        config: PipelineConfig | None = None,
+        *,
+        stages: str | None = None,
+        seed: int | None = 0,
+    ) -> None:
+        self.config = config or PipelineConfig()
+        self.stages = stages or self.config.stages
+        if self.stages not in STAGES:
+            raise InputError(f"stages: expected one of {', '.join(STAGES)}, got {self.stages!r}")
+        if not channels:
+            raise InputError("channels: expected at least one channel")
+        self.channels = {int(c): float(f) for c, f in channels.items()}
+        numbers = list(self.channels)
+        self.seed = _resolve_seed(seed)
+        tx = np.ascontiguousarray(tx_position_m, dtype=np.float64)
+        rx = np.ascontiguousarray(rx_position_m, dtype=np.float64)
+        if tx.shape != (3,) or rx.shape != (3,):
+            raise InputError(f"tx/rx positions: expected shape (3,), got {tx.shape}, {rx.shape}")
+        self._core = _core.Ranger(
+            numbers,
+            [self.channels[c] for c in numbers],
+            tx,
+            rx,
+            float(cir_sample_period_s),
+            self.stages,
+            seed=self.seed,
+            **self.config.core_kwargs(numbers),
+        )
+
+    @classmethod
+    def for_recording(
+        cls,
+        recording,
+        config: PipelineConfig | None = None,
+        *,
+        stages: str | None = None,
+        channels: Sequence[int] | None = None,
+        seed: int | None = 0,
+    ) -> Ranger:
+        """A Ranger set up with a recording's (or RecordingReader's) radar geometry."""
+        available = {int(c): float(f) for c, f in recording.channels.items()}
+        if channels is None:
+            chosen = {c: available[c] for c in sorted(available)}
+        else:
+            missing = [c for c in channels if int(c) not in available]
+            if missing:
+                raise InputError(
+                    f"channels {missing} not in the recording (it has {sorted(available)})"
+                )
+            chosen = {int(c): available[int(c)] for c in channels}
+        return cls(
+            chosen,
+            recording.tx_position_m,
+            recording.rx_position_m,
+            recording.cir_sample_period_s,
+            config,
+            stages=stages,
+            seed=seed,
+        )
+
+    def process(self, cir, fp_index: float, channel: int, t_s: float) -> Estimate:
+        """Run one capture through the pipeline and return the current estimate."""
+        arr = np.asarray(cir)
+        if arr.ndim != 1 or arr.size < 2:
+            raise InputError(f"cir: expected a 1-D array of >= 2 samples, got shape {arr.shape}")
+        if int(channel) not in self.channels:
+            raise InputError(f"channel {channel} is not one of {sorted(self.channels)}")
+        arr = np.ascontiguousarray(arr, dtype=np.complex64 if arr.dtype == np.complex64 else np.complex128)
+        if not np.all(np.isfinite(arr)):
+            raise InputError("cir: holds non-finite values")
+        out = self._core.process(arr, float(fp_index), int(channel), float(t_s))
+        return Estimate(stages=self.stages, **{k: out[k] for k in _ESTIMATE_FIELDS})
+
+    def process_batch(self, cir, fp_index, channel, t_s) -> dict[str, np.ndarray]:
+        """Many captures in one call (GIL released); continues the streaming state."""
+        cir = np.ascontiguousarray(cir, dtype=np.complex64)
+        n = cir.shape[0] if cir.ndim == 2 else -1
+        if cir.ndim != 2 or cir.shape[1] < 2:
+            raise InputError(f"cir: expected shape (n, m >= 2), got {cir.shape}")
+        fp = np.ascontiguousarray(fp_index, dtype=np.float64)
+        ch = np.ascontiguousarray(channel, dtype=np.uint8)
+        t = np.ascontiguousarray(t_s, dtype=np.float64)
+        if fp.shape != (n,) or ch.shape != (n,) or t.shape != (n,):
+            raise InputError(
+                f"fp_index, channel and t_s must have shape ({n},), got {fp.shape}, {ch.shape}, {t.shape}"
+            )
+        return self._core.process_batch(cir, fp, ch, t)
+
+
+_ESTIMATE_FIELDS = tuple(f for f in Estimate.__dataclass_fields__ if f != "stages")
+
+
+@dataclass(frozen=True)
+class Track:
+    """A distance track: one row per processed capture."""
+
+    t_s: np.ndarray
+    distance_m: np.ndarray
+    velocity_mps: np.ndarray
+    channel: np.ndarray
+    coarse_distance_m: np.ndarray
+    snr_db: np.ndarray
+    confidence: np.ndarray
+    phase_used: np.ndarray
+    detected: np.ndarray
+    std_m: np.ndarray
+    dphi_rad: np.ndarray
+    los_position_bins: np.ndarray
+    target_position_bins: np.ndarray
+    stages: str
+    method: str = "pipeline"
+    seed: int | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t_s.size)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Columns in CSV order: t_s, distance_m, velocity_mps first (spec), then the rest."""
+        return {name: getattr(self, name) for name in TRACK_COLUMNS}
+
+
+def _iter_chunks(source, chunk_size: int) -> Iterator[tuple[np.ndarray, ...]]:
+    if isinstance(source, Recording):
+        for start in range(0, source.n_captures, chunk_size):
+            sl = slice(start, start + chunk_size)
+            yield source.t_s[sl], source.channel[sl], source.cir[sl], source.fp_index[sl]
+    else:
+        for chunk in source.iter_chunks(chunk_size):
+            yield chunk.t_s, chunk.channel, chunk.cir, chunk.fp_index
+
+
+def track(
+    source: Recording | str | os.PathLike,
+    config: PipelineConfig | None = None,
+    *,
+    stages: str | None = None,
+    method: str = "pipeline",
+    channels: Sequence[int] | None = None,
+    seed: int | None = 0,
+    progress: ProgressCallback | None = None,
+    chunk_size: int = 4096,
+) -> Track:
+    """Run the pipeline (or the Giurea et al. baseline) over a recording.
+
+    ``source`` is a Recording or a path to a recording file (streamed chunk by chunk, so memory
+    does not grow with the recording's length). Captures of unselected channels are skipped.
+    ``progress(done, total)`` is called after each chunk.
+    """
+    cfg = config or PipelineConfig()
+    if method not in ("pipeline", "giurea"):
+        raise InputError(f"method: expected 'pipeline' or 'giurea', got {method!r}")
+    if isinstance(source, Recording):
+        return _track_open(source, source, cfg, stages, method, channels, seed, progress, chunk_size)
+    with open_recording(Path(source)) as reader:
+        return _track_open(reader, reader, cfg, stages, method, channels, seed, progress, chunk_size)
+
+
+def _track_open(meta, source, cfg, stages, method, channels, seed, progress, chunk_size) -> Track:
+    if method == "giurea":
+        from .baselines.giurea import GiureaDetector
+
+        engine = GiureaDetector.for_recording(meta, cfg, channels=channels)
+        used_stages, used_seed = "A", None
+    else:
+        engine = Ranger.for_recording(meta, cfg, stages=stages, channels=channels, seed=seed)
+        used_stages, used_seed = engine.stages, engine.seed
+    selected = np.array(sorted(engine.channels), dtype=np.uint8)
+    total = int(meta.n_captures)
+    done = 0
+    parts: list[dict[str, np.ndarray]] = []
+    for t, ch, cir, fp in _iter_chunks(source, chunk_size):
+        keep = np.isin(ch, selected)
+        if keep.any():
+            parts.append(engine.process_batch(cir[keep], fp[keep], ch[keep], t[keep]))
+        done += t.size
+        if progress is not None:
+            progress(done, total)
+    cols = {
+        name: (np.concatenate([p[name] for p in parts]) if parts else np.zeros(0))
+        for name in TRACK_COLUMNS
+    }
+    cols["channel"] = cols["channel"].astype(np.uint8)
+    cols["detected"] = cols["detected"].astype(bool)
+    cols["phase_used"] = cols["phase_used"].astype(bool)
+    return Track(
+        **cols,
+        stages=used_stages,
+        method=method,
+        seed=used_seed,
+        meta={"channels": [int(c) for c in selected]},
+    )
+
+
+__all__ = ["Estimate", "Ranger", "Track", "TRACK_COLUMNS", "track"]

@@ -1,0 +1,470 @@
+"""Boring numpy twins of every compiled kernel, and of the whole per-capture step.
+
+They follow docs/architecture.md line by line and exist for two reasons: property tests
+compare the Rust core against them, and ``uwbphase bench`` measures the core against them.
+They are a fair reference, not a straw man: vectorised numpy, the spline as a precomputed
+linear operator, log-domain weights, no Python loop over particles or cells.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from .constants import SPEED_OF_LIGHT_AIR_MPS
+from .geometry import bistatic_path_m, distance_from_path_m
+from .phase import wrap_rad as wrap
+
+TWO_PI = 2.0 * math.pi
+
+# --------------------------------------------------------------------------------------------
+# A. Upsampling: natural cubic spline as a linear operator
+# --------------------------------------------------------------------------------------------
+
+
+@lru_cache(maxsize=32)
+def spline_operator(m: int, factor: int) -> np.ndarray:
+    """Matrix W ((m-1) f + 1, m) with upsampled = W @ samples for a natural cubic spline.
+
+    Unit knot spacing. Second derivatives M solve M_0 = M_{m-1} = 0 and
+    M_{i-1} + 4 M_i + M_{i+1} = 6 (y_{i+1} - 2 y_i + y_{i-1}); on [i, i+1] at t = x - i:
+    S = (1-t) y_i + t y_{i+1} + ((1-t)^3 - (1-t)) M_i / 6 + (t^3 - t) M_{i+1} / 6.
+    """
+    if m < 2 or factor < 1:
+        raise ValueError(f"spline needs m >= 2 and factor >= 1, got m={m}, factor={factor}")
+    eye = np.eye(m)
+    second = np.zeros((m, m))
+    if m > 2:
+        a = 4.0 * np.eye(m - 2) + np.eye(m - 2, k=1) + np.eye(m - 2, k=-1)
+        rhs = 6.0 * (eye[2:] - 2.0 * eye[1:-1] + eye[:-2])
+        second[1:-1] = np.linalg.solve(a, rhs)
+    x = np.arange((m - 1) * factor + 1) / factor
+    i = np.minimum(np.floor(x).astype(int), m - 2)
+    t = (x - i)[:, None]
+    u = 1.0 - t
+    return (
+        u * eye[i]
+        + t * eye[i + 1]
+        + (u**3 - u) * second[i] / 6.0
+        + (t**3 - t) * second[i + 1] / 6.0
+    )
+
+
+def upsample(cir: np.ndarray, factor: int = 4) -> np.ndarray:
+    """Natural cubic spline upsampling of one CIR (1-D) or of rows (2-D), complex128 out."""
+    cir = np.asarray(cir)
+    w = spline_operator(cir.shape[-1], factor)
+    return (cir.astype(np.complex128) @ w.T).astype(np.complex128)
+
+
+# --------------------------------------------------------------------------------------------
+# A. CA-CFAR
+# --------------------------------------------------------------------------------------------
+
+
+def smooth(magnitude: np.ndarray, cells: int) -> np.ndarray:
+    """Centred moving average over [k - (s-1)//2, k + s//2], clipped, mean of present cells."""
+    if cells <= 1:
+        return np.asarray(magnitude, dtype=np.float64)
+    a = np.asarray(magnitude, dtype=np.float64)
+    n = a.size
+    c = np.concatenate([[0.0], np.cumsum(a)])
+    k = np.arange(n)
+    lo = np.clip(k - (cells - 1) // 2, 0, n)
+    hi = np.clip(k + cells // 2 + 1, 0, n)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def cfar_noise(magnitude: np.ndarray, guard_cells: int, reference_cells: int) -> np.ndarray:
+    """n[k] = mean of a over [k-G-R, k-G-1] and [k+G+1, k+G+R], clipped; +inf if empty."""
+    a = np.asarray(magnitude, dtype=np.float64)
+    n = a.size
+    c = np.concatenate([[0.0], np.cumsum(a)])
+    k = np.arange(n)
+    lag_lo = np.clip(k - guard_cells - reference_cells, 0, n)
+    lag_hi = np.clip(k - guard_cells, 0, n)
+    lead_lo = np.clip(k + guard_cells + 1, 0, n)
+    lead_hi = np.clip(k + guard_cells + reference_cells + 1, 0, n)
+    total = (c[lag_hi] - c[lag_lo]) + (c[lead_hi] - c[lead_lo])
+    count = (lag_hi - lag_lo) + (lead_hi - lead_lo)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1), np.inf)
+
+
+def parabolic_offset(a: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """delta = 0.5 (a[k-1] - a[k+1]) / (a[k-1] - 2 a[k] + a[k+1]), 0 at edges or flat, in [-.5, .5]."""
+    a = np.asarray(a, dtype=np.float64)
+    k = np.asarray(k, dtype=np.int64)
+    interior = (k >= 1) & (k <= a.size - 2)
+    kk = np.clip(k, 1, max(a.size - 2, 1))
+    if a.size < 3:
+        return np.zeros(k.shape)
+    left, mid, right = a[kk - 1], a[kk], a[kk + 1]
+    den = left - 2.0 * mid + right
+    with np.errstate(divide="ignore", invalid="ignore"):
+        delta = np.where(den != 0.0, 0.5 * (left - right) / den, 0.0)
+    return np.where(interior, np.clip(delta, -0.5, 0.5), 0.0)
+
+
+@dataclass(frozen=True)
+class Detections:
+    """CFAR candidates, in increasing cell index."""
+
+    index: np.ndarray
+    position_bins: np.ndarray
+    value: np.ndarray
+    amplitude: np.ndarray
+    noise: np.ndarray
+    snr_db: np.ndarray
+
+
+def cfar_detect(
+    upsampled: np.ndarray,
+    factor: int,
+    guard_bins: int = 1,
+    reference_bins: int = 6,
+    threshold: float = 1.7,
+    smoothing: int = 1,
+) -> Detections:
+    """Every local maximum of the (smoothed) magnitude above threshold x local noise."""
+    u = np.asarray(upsampled, dtype=np.complex128)
+    a = smooth(np.abs(u), smoothing)
+    noise = cfar_noise(a, guard_bins * factor, reference_bins * factor)
+    k = np.arange(1, a.size - 1)
+    is_peak = (a[k] >= a[k - 1]) & (a[k] > a[k + 1]) & (a[k] > threshold * noise[k])
+    k = k[is_peak]
+    delta = parabolic_offset(a, k)
+    with np.errstate(divide="ignore"):
+        snr_db = 20.0 * np.log10(a[k] / noise[k])
+    return Detections(
+        index=k.astype(np.int64),
+        position_bins=(k + delta) / factor,
+        value=u[k],
+        amplitude=a[k],
+        noise=noise[k],
+        snr_db=snr_db,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# A/B. LOS peak
+# --------------------------------------------------------------------------------------------
+
+
+def find_los(
+    upsampled: np.ndarray,
+    factor: int,
+    fp_index: float = math.nan,
+    before_bins: float = 2.0,
+    after_bins: float = 4.0,
+    relative_threshold: float = 0.5,
+) -> tuple[int, float]:
+    """(cell, position_bins) of the LOS peak: near fp_index, else the first strong peak."""
+    a = np.abs(np.asarray(upsampled))
+    n = a.size
+    if math.isfinite(fp_index):
+        lo = int(np.clip(_round_half_away(( fp_index - before_bins) * factor), 0, n - 1))
+        hi = int(np.clip(_round_half_away((fp_index + after_bins) * factor), 0, n - 1))
+        if hi < lo:
+            lo, hi = hi, lo
+        cell = lo + int(np.argmax(a[lo : hi + 1]))
+    else:
+        k = np.arange(1, n - 1)
+        strong = (a[k] >= a[k - 1]) & (a[k] > a[k + 1]) & (a[k] >= relative_threshold * a.max())
+        cell = int(k[strong][0]) if strong.any() else int(np.argmax(a))
+    delta = float(parabolic_offset(a, np.array([cell]))[0])
+    return cell, (cell + delta) / factor
+
+
+def _round_half_away(x: float) -> float:
+    """Rust's f64::round: halves away from zero (numpy rounds halves to even)."""
+    return math.copysign(math.floor(abs(x) + 0.5), x)
+
+
+# --------------------------------------------------------------------------------------------
+# Reliability (geometry and wrapping: uwbphase.geometry, uwbphase.phase)
+# --------------------------------------------------------------------------------------------
+
+
+def confidence(snr_db, slope_per_db: float = 0.3, midpoint_db: float = 5.0) -> np.ndarray:
+    """w = 1 / (1 + exp(-k (SNR - SNR0)))."""
+    x = -slope_per_db * (np.asarray(snr_db, float) - midpoint_db)
+    return 1.0 / (1.0 + np.exp(np.clip(x, -700.0, 700.0)))
+
+
+# --------------------------------------------------------------------------------------------
+# D. Particle filter pieces
+# --------------------------------------------------------------------------------------------
+
+
+def pf_predict(d, v, dt_s: float, eps_d, eps_v):
+    """d' = d + v dt + e_d, v' = v + e_v (constant velocity; noise given, already scaled)."""
+    d, v = np.asarray(d, float), np.asarray(v, float)
+    return d + v * dt_s + np.asarray(eps_d, float), v + np.asarray(eps_v, float)
+
+
+def pf_log_likelihood_range(
+    d, z_m: float, range_std_m: float, outlier_prob: float = 0.0, outlier_span_m: float = 10.0
+) -> np.ndarray:
+    """log[(1 - eps) N(z; d, sigma^2) + eps / span]."""
+    d = np.asarray(d, float)
+    gauss = -0.5 * ((d - z_m) / range_std_m) ** 2 - math.log(range_std_m * math.sqrt(TWO_PI))
+    if outlier_prob <= 0.0:
+        return gauss
+    return np.logaddexp(gauss + math.log1p(-outlier_prob), math.log(outlier_prob / outlier_span_m))
+
+
+def pf_log_likelihood_phase(
+    d, prev_d, dphi_rad: float, wavelength_m: float, phase_std_rad: float, tx, rx
+) -> np.ndarray:
+    """-0.5 (wrap(dphi - dphi_pred)/sigma)^2 - log(sigma sqrt(2 pi)), dphi_pred = -2 pi dL / lambda.
+
+    Particles whose prev_d is NaN get 0 (no phase term).
+    """
+    d, prev_d = np.asarray(d, float), np.asarray(prev_d, float)
+    valid = np.isfinite(prev_d)
+    pred = -TWO_PI * (
+        bistatic_path_m(d, tx, rx) - bistatic_path_m(np.where(valid, prev_d, d), tx, rx)
+    ) / wavelength_m
+    r = wrap(dphi_rad - pred)
+    ll = -0.5 * (r / phase_std_rad) ** 2 - math.log(phase_std_rad * math.sqrt(TWO_PI))
+    return np.where(valid, ll, 0.0)
+
+
+def pf_normalize(log_w) -> tuple[np.ndarray, float]:
+    """w = exp(log_w - logsumexp(log_w)); ESS = 1 / sum w^2."""
+    log_w = np.asarray(log_w, float)
+    top = np.max(log_w)
+    w = np.exp(log_w - top)
+    w /= w.sum()
+    return w, float(1.0 / np.sum(w * w))
+
+
+def pf_systematic_resample(w, u0: float) -> np.ndarray:
+    """Index of pointer j = first i with cumsum(w)[i] > (u0 + j) / N (last if short)."""
+    w = np.asarray(w, float)
+    n = w.size
+    pointers = (u0 + np.arange(n)) / n
+    idx = np.searchsorted(np.cumsum(w), pointers, side="right")
+    return np.minimum(idx, n - 1).astype(np.int64)
+
+
+@dataclass
+class ReferenceParticleFilter:
+    """The filter of docs/architecture.md in numpy (PCG64; not draw-for-draw equal to Rust)."""
+
+    n_particles: int
+    wavelengths_m: list[float]
+    tx_position_m: np.ndarray
+    rx_position_m: np.ndarray
+    range_std_m: float = 0.07
+    phase_std_rad: float = 0.04
+    process_std_m: float = 0.0012
+    process_std_mps: float = 0.06
+    init_std_m: float = 0.2
+    init_std_mps: float = 0.05
+    ess_threshold: float = 0.5
+    process_noise_ref_dt_s: float = 0.008
+    range_outlier_prob: float = 0.0
+    range_outlier_span_m: float = 10.0
+    seed: int = 0
+    initialized: bool = field(default=False, init=False)
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.Generator(np.random.PCG64(self.seed))
+        n, k = self.n_particles, len(self.wavelengths_m)
+        self.d = np.zeros(n)
+        self.v = np.zeros(n)
+        self.prev_d = np.full((n, k), np.nan)
+        self.log_w = np.zeros(n)
+        self.ess = float(n)
+
+    def initialize(self, distance_m: float, velocity_mps: float = 0.0) -> None:
+        n = self.n_particles
+        self.d = distance_m + self.init_std_m * self.rng.standard_normal(n)
+        self.v = velocity_mps + self.init_std_mps * self.rng.standard_normal(n)
+        self.prev_d[:] = np.nan
+        self.log_w[:] = -math.log(n)
+        self.ess = float(n)
+        self.initialized = True
+
+    def predict(self, dt_s: float) -> None:
+        scale = math.sqrt(max(dt_s, 0.0) / self.process_noise_ref_dt_s)
+        n = self.n_particles
+        eps_d = self.process_std_m * scale * self.rng.standard_normal(n)
+        eps_v = self.process_std_mps * scale * self.rng.standard_normal(n)
+        self.d, self.v = pf_predict(self.d, self.v, dt_s, eps_d, eps_v)
+
+    def update(self, slot: int, range_m: float, dphi_rad: float) -> float:
+        ll = np.zeros(self.n_particles)
+        if math.isfinite(range_m):
+            ll += pf_log_likelihood_range(
+                self.d, range_m, self.range_std_m, self.range_outlier_prob,
+                self.range_outlier_span_m,
+            )
+        if math.isfinite(dphi_rad):
+            ll += pf_log_likelihood_phase(
+                self.d, self.prev_d[:, slot], dphi_rad, self.wavelengths_m[slot],
+                self.phase_std_rad, self.tx_position_m, self.rx_position_m,
+            )
+        self.prev_d[:, slot] = self.d
+        w, self.ess = pf_normalize(self.log_w + ll)
+        self.log_w = np.log(np.maximum(w, 1e-300))
+        return self.ess
+
+    def estimate(self) -> tuple[float, float, float]:
+        w = np.exp(self.log_w)
+        w /= w.sum()
+        mean_d = float(np.dot(w, self.d))
+        mean_v = float(np.dot(w, self.v))
+        std_d = float(math.sqrt(max(np.dot(w, (self.d - mean_d) ** 2), 0.0)))
+        return mean_d, mean_v, std_d
+
+    def resample_if_needed(self) -> bool:
+        if self.ess >= self.ess_threshold * self.n_particles:
+            return False
+        w = np.exp(self.log_w)
+        idx = pf_systematic_resample(w / w.sum(), float(self.rng.random()))
+        self.d, self.v, self.prev_d = self.d[idx], self.v[idx], self.prev_d[idx]
+        self.log_w[:] = -math.log(self.n_particles)
+        self.ess = float(self.n_particles)
+        return True
+
+
+# --------------------------------------------------------------------------------------------
+# The per-capture step, stages A-D
+# --------------------------------------------------------------------------------------------
+
+
+class ReferenceRanger:
+    """One capture at a time through stages A-D, as rust/pipeline.rs (numpy, for tests/bench)."""
+
+    def __init__(
+        self,
+        channels: list[int],
+        center_frequencies_hz: list[float],
+        tx_position_m,
+        rx_position_m,
+        cir_sample_period_s: float,
+        stages: str,
+        seed: int = 0,
+        **params,
+    ) -> None:
+        self.slots = {int(c): i for i, c in enumerate(channels)}
+        self.wavelengths_m = [SPEED_OF_LIGHT_AIR_MPS / f for f in center_frequencies_hz]
+        self.tx = np.asarray(tx_position_m, float)
+        self.rx = np.asarray(rx_position_m, float)
+        self.baseline_m = float(np.linalg.norm(self.tx - self.rx))
+        self.ts = float(cir_sample_period_s)
+        self.stages = stages
+        self.p = params
+        self.prev_phase = [math.nan] * len(channels)
+        self.prev_excess_bins = [math.nan] * len(channels)
+        self.t_last = math.nan
+        self.pf = ReferenceParticleFilter(
+            n_particles=params["n_particles"],
+            wavelengths_m=self.wavelengths_m,
+            tx_position_m=self.tx,
+            rx_position_m=self.rx,
+            range_std_m=params["range_std_m"],
+            phase_std_rad=params["phase_std_rad"],
+            process_std_m=params["process_std_m"],
+            process_std_mps=params["process_std_mps"],
+            init_std_m=params["init_std_m"],
+            init_std_mps=params["init_std_mps"],
+            ess_threshold=params["ess_threshold"],
+            process_noise_ref_dt_s=params["process_noise_ref_dt_s"],
+            range_outlier_prob=params["range_outlier_prob"],
+            range_outlier_span_m=params["range_outlier_span_m"],
+            seed=seed,
+        )
+
+    def coarse_distance_m(self, target_pos_bins: float, los_pos_bins: float) -> float:
+        # L = |tx - rx| + c (tau_peak - tau_LOS); d = d(L)
+        path = self.baseline_m + SPEED_OF_LIGHT_AIR_MPS * (target_pos_bins - los_pos_bins) * self.ts
+        return float(distance_from_path_m(path, self.tx, self.rx))
+
+    def process(self, cir: np.ndarray, fp_index: float, channel: int, t_s: float) -> dict:
+        p = self.p
+        slot = self.slots[int(channel)]
+        f = p["upsample_factor"]
+        u = upsample(cir, f)
+        los_cell, los_pos = find_los(
+            u, f, fp_index, p["los_before_bins"], p["los_after_bins"], p["los_relative_threshold"]
+        )
+        det = cfar_detect(
+            u, f, p["cfar_guard_bins"], p["cfar_reference_bins"], p["cfar_threshold"],
+            p["cfar_smoothing"],
+        )
+        keep = det.position_bins >= los_pos + p["los_exclusion_bins"]
+        coarse_all = np.array(
+            [self.coarse_distance_m(x, los_pos) for x in det.position_bins[keep]]
+        )
+        if math.isfinite(p["max_distance_m"]) and coarse_all.size:
+            ok = coarse_all <= p["max_distance_m"]
+            idx_keep = np.flatnonzero(keep)[ok]
+        else:
+            idx_keep = np.flatnonzero(keep)
+        out = {
+            "t_s": t_s, "channel": channel, "los_position_bins": los_pos,
+            "target_position_bins": math.nan, "detected": False, "snr_db": math.nan,
+            "coarse_distance_m": math.nan, "phase_rad": math.nan, "dphi_rad": math.nan,
+            "confidence": math.nan, "phase_used": False, "distance_m": math.nan,
+            "velocity_mps": math.nan, "std_m": math.nan, "ess": math.nan, "resampled": False,
+        }
+        value = None
+        if idx_keep.size:
+            best = idx_keep[np.argmax(det.snr_db[idx_keep])]
+            target_pos = float(det.position_bins[best])
+            value = det.value[best]
+            out["detected"] = True
+            out["snr_db"] = float(det.snr_db[best])
+            self.prev_excess_bins[slot] = target_pos - los_pos
+        elif math.isfinite(self.prev_excess_bins[slot]):
+            target_pos = los_pos + self.prev_excess_bins[slot]
+            cell = int(np.clip(_round_half_away(target_pos * f), 0, u.size - 1))
+            a = smooth(np.abs(u), p["cfar_smoothing"])
+            noise = cfar_noise(a, p["cfar_guard_bins"] * f, p["cfar_reference_bins"] * f)
+            value = u[cell]
+            with np.errstate(divide="ignore"):
+                out["snr_db"] = float(20.0 * np.log10(a[cell] / noise[cell]))
+        if value is not None:
+            out["target_position_bins"] = target_pos
+            out["coarse_distance_m"] = self.coarse_distance_m(target_pos, los_pos)
+            # phi = angle(h_target conj(h_LOS)); dphi = wrap(phi - phi_prev) per channel
+            phi = float(np.angle(value * np.conj(u[los_cell])))
+            out["phase_rad"] = phi
+            if math.isfinite(self.prev_phase[slot]):
+                out["dphi_rad"] = float(wrap(phi - self.prev_phase[slot]))
+            self.prev_phase[slot] = phi
+            slope = p["confidence_slope_per_db"][slot]
+            mid = p["confidence_midpoint_db"][slot]
+            out["confidence"] = float(confidence(out["snr_db"], slope, mid))
+        use_phase = (
+            "B" in self.stages
+            and math.isfinite(out["dphi_rad"])
+            and ("C" not in self.stages or out["confidence"] >= p["confidence_threshold"])
+        )
+        out["phase_used"] = bool(use_phase)
+        if "D" not in self.stages:
+            out["distance_m"] = out["coarse_distance_m"]
+            return out
+        z = out["coarse_distance_m"]
+        if not self.pf.initialized:
+            if not math.isfinite(z):
+                out["phase_used"] = False
+                return out
+            self.pf.initialize(z, 0.0)
+            self.pf.update(slot, math.nan, math.nan)
+            out["phase_used"] = False
+        else:
+            self.pf.predict(t_s - self.t_last)
+            self.pf.update(slot, z, out["dphi_rad"] if use_phase else math.nan)
+        self.t_last = t_s
+        out["distance_m"], out["velocity_mps"], out["std_m"] = self.pf.estimate()
+        out["ess"] = self.pf.ess
+        out["resampled"] = self.pf.resample_if_needed()
+        return out
