@@ -20,7 +20,7 @@ import numpy as np
 from . import _core
 from .config import STAGES, PipelineConfig
 from .errors import InputError
-from .io import Recording, open_recording
+from .io import Recording, RecordingReader, open_recording
 
 #: the core's per-capture outputs, in the order they are written to a track CSV
 TRACK_COLUMNS = (
@@ -231,7 +231,7 @@ def _iter_chunks(source, chunk_size: int) -> Iterator[tuple[np.ndarray, ...]]:
 
 
 def track(
-    source: Recording | str | os.PathLike,
+    source: Recording | RecordingReader | str | os.PathLike,
     config: PipelineConfig | None = None,
     *,
     stages: str | None = None,
@@ -243,14 +243,14 @@ def track(
 ) -> Track:
     """Run the pipeline (or the Giurea et al. baseline) over a recording.
 
-    ``source`` is a Recording or a path to a recording file (streamed chunk by chunk, so memory
-    does not grow with the recording's length). Captures of unselected channels are skipped.
+    ``source`` is a Recording, an open RecordingReader or a path to a recording file (files are
+    streamed chunk by chunk, so memory does not grow with the recording's length). Captures of unselected channels are skipped.
     ``progress(done, total)`` is called after each chunk.
     """
     cfg = config or PipelineConfig()
     if method not in ("pipeline", "giurea"):
         raise InputError(f"method: expected 'pipeline' or 'giurea', got {method!r}")
-    if isinstance(source, Recording):
+    if isinstance(source, (Recording, RecordingReader)):
         return _track_open(source, source, cfg, stages, method, channels, seed, progress, chunk_size)
     with open_recording(Path(source)) as reader:
         return _track_open(reader, reader, cfg, stages, method, channels, seed, progress, chunk_size)

@@ -207,10 +207,14 @@ def pf_predict(d, v, dt_s: float, eps_d, eps_v):
 
 
 def pf_log_likelihood_range(
-    d, z_m: float, range_std_m: float, outlier_prob: float = 0.0, outlier_span_m: float = 10.0
+    d, z_m: float, range_std_m: float, outlier_prob: float = 0.0, outlier_span_m: float = 10.0,
+    dof: float = 0.0,
 ) -> np.ndarray:
     """log[(1 - eps) N(z; d, sigma^2) + eps / span]."""
     d = np.asarray(d, float)
+    if dof > 0:
+        r2 = ((d - z_m) / range_std_m) ** 2
+        return -0.5 * (dof + 1) * np.log1p(r2 / dof)
     gauss = -0.5 * ((d - z_m) / range_std_m) ** 2 - math.log(range_std_m * math.sqrt(TWO_PI))
     if outlier_prob <= 0.0:
         return gauss
@@ -270,6 +274,8 @@ class ReferenceParticleFilter:
     process_noise_ref_dt_s: float = 0.008
     range_outlier_prob: float = 0.0
     range_outlier_span_m: float = 10.0
+    offset_std_m: float = 0.0
+    range_dof: float = 0.0
     seed: int = 0
     initialized: bool = field(default=False, init=False)
 
@@ -297,13 +303,18 @@ class ReferenceParticleFilter:
         eps_d = self.process_std_m * scale * self.rng.standard_normal(n)
         eps_v = self.process_std_mps * scale * self.rng.standard_normal(n)
         self.d, self.v = pf_predict(self.d, self.v, dt_s, eps_d, eps_v)
+        if self.offset_std_m > 0:
+            # offset diffusion: d and every prev_d move together, invisible to the phase term
+            delta = self.offset_std_m * scale * self.rng.standard_normal(n)
+            self.d = self.d + delta
+            self.prev_d = self.prev_d + delta[:, None]
 
     def update(self, slot: int, range_m: float, dphi_rad: float) -> float:
         ll = np.zeros(self.n_particles)
         if math.isfinite(range_m):
             ll += pf_log_likelihood_range(
                 self.d, range_m, self.range_std_m, self.range_outlier_prob,
-                self.range_outlier_span_m,
+                self.range_outlier_span_m, self.range_dof,
             )
         if math.isfinite(dphi_rad):
             ll += pf_log_likelihood_phase(
@@ -379,6 +390,8 @@ class ReferenceRanger:
             process_noise_ref_dt_s=params["process_noise_ref_dt_s"],
             range_outlier_prob=params["range_outlier_prob"],
             range_outlier_span_m=params["range_outlier_span_m"],
+            offset_std_m=params.get("offset_std_m", 0.0),
+            range_dof=params.get("range_dof", 0.0),
             seed=seed,
         )
 
@@ -416,12 +429,15 @@ class ReferenceRanger:
             "velocity_mps": math.nan, "std_m": math.nan, "ess": math.nan, "resampled": False,
         }
         value = None
+        self._continuous = True
         if idx_keep.size:
             best = idx_keep[np.argmax(det.snr_db[idx_keep])]
             target_pos = float(det.position_bins[best])
             value = det.value[best]
             out["detected"] = True
             out["snr_db"] = float(det.snr_db[best])
+            jump = abs((target_pos - los_pos) - self.prev_excess_bins[slot])
+            self._continuous = not (jump > p.get("phase_continuity_bins", math.inf))
             self.prev_excess_bins[slot] = target_pos - los_pos
         elif math.isfinite(self.prev_excess_bins[slot]):
             target_pos = los_pos + self.prev_excess_bins[slot]
@@ -446,7 +462,7 @@ class ReferenceRanger:
         use_phase = (
             "B" in self.stages
             and math.isfinite(out["dphi_rad"])
-            and ("C" not in self.stages or out["confidence"] >= p["confidence_threshold"])
+            and ("C" not in self.stages or (out["confidence"] >= p["confidence_threshold"] and self._continuous))
         )
         out["phase_used"] = bool(use_phase)
         if "D" not in self.stages:

@@ -1,0 +1,138 @@
+//! Criterion benchmarks of the compiled kernels and of the whole per-capture step.
+//!
+//! `cargo bench --bench kernels -- --warm-up-time 1 --measurement-time 2`
+
+use std::f64::consts::PI;
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use uwbphase_core::cfar::CfarWorkspace;
+use uwbphase_core::filter::{FilterParams, ParticleFilter};
+use uwbphase_core::geometry::Geometry;
+use uwbphase_core::pipeline::{Ranger, RangerParams, Stages};
+use uwbphase_core::spline::Upsampler;
+use uwbphase_core::{Complex32, Complex64, SPEED_OF_LIGHT_AIR_MPS};
+
+const TS_S: f64 = 1.0 / (2.0 * 499.2e6);
+const TX_M: [f64; 3] = [0.186, 0.0, 0.181];
+const RX_M: [f64; 3] = [0.0, 0.0, 0.0];
+const FREQS_HZ: [f64; 2] = [6489.6e6, 7987.2e6];
+
+/// A 50-bin CIR: LOS pulse at bin 10, target reflection of a plane at `d_m`, carrier phases
+/// `theta - 2 pi L / lambda`, small deterministic clutter.
+fn synthetic_cir(d_m: f64, slot: usize, theta: f64) -> Vec<Complex32> {
+    let g = Geometry::new(TX_M, RX_M).unwrap();
+    let lambda = SPEED_OF_LIGHT_AIR_MPS / FREQS_HZ[slot];
+    let direct = g.direct_path_m();
+    let path = g.path_m(d_m);
+    let excess_bins = (path - direct) / (SPEED_OF_LIGHT_AIR_MPS * TS_S);
+    let pulse = |x: f64| (-0.5 * (x / 0.6).powi(2)).exp();
+    (0..50)
+        .map(|k| {
+            let x = k as f64;
+            let z = Complex64::from_polar(1000.0, theta - 2.0 * PI * direct / lambda)
+                * pulse(x - 10.0)
+                + Complex64::from_polar(500.0, theta - 2.0 * PI * path / lambda)
+                    * pulse(x - 10.0 - excess_bins)
+                + Complex64::new(10.0 * (x * 1.7).sin(), 10.0 * (x * 2.3).cos());
+            Complex32::new(z.re as f32, z.im as f32)
+        })
+        .collect()
+}
+
+fn bench_upsample(c: &mut Criterion) {
+    let cir: Vec<Complex64> = synthetic_cir(2.0, 0, 0.3)
+        .iter()
+        .map(|z| Complex64::new(z.re.into(), z.im.into()))
+        .collect();
+    let mut up = Upsampler::new();
+    let mut out = vec![Complex64::new(0.0, 0.0); 197];
+    c.bench_function("upsample 50 bins x4", |b| {
+        b.iter(|| up.upsample_into(black_box(&cir), 4, &mut out).unwrap())
+    });
+}
+
+fn bench_cfar(c: &mut Criterion) {
+    let cir = synthetic_cir(2.0, 0, 0.3);
+    let u = Upsampler::new().upsample(&cir, 4).unwrap();
+    let params = RangerParams::paper_defaults(2).cfar;
+    let mut ws = CfarWorkspace::new();
+    c.bench_function("cfar 197 cells", |b| {
+        b.iter(|| ws.run(black_box(&u), 4, &params).unwrap())
+    });
+}
+
+fn bench_filter(c: &mut Criterion) {
+    let lambdas: Vec<f64> = FREQS_HZ
+        .iter()
+        .map(|f| SPEED_OF_LIGHT_AIR_MPS / f)
+        .collect();
+    let g = Geometry::new(TX_M, RX_M).unwrap();
+    let mut pf = ParticleFilter::new(1000, &lambdas, g, FilterParams::default(), 1).unwrap();
+    pf.initialize(2.0, 0.0).unwrap();
+    pf.update(0, f64::NAN, f64::NAN).unwrap();
+    pf.update(1, f64::NAN, f64::NAN).unwrap();
+    let mut step = 0usize;
+    c.bench_function("filter step 1000 particles 2 channels", |b| {
+        b.iter(|| {
+            step += 1;
+            let slot = step % 2;
+            pf.predict(0.008).unwrap();
+            let ess = pf.update(slot, black_box(2.0), black_box(0.01)).unwrap();
+            let est = pf.estimate();
+            let resampled = pf.resample_if_needed();
+            black_box((ess, est, resampled))
+        })
+    });
+    let mut step = 0usize;
+    c.bench_function("filter step, forced resampling", |b| {
+        b.iter(|| {
+            step += 1;
+            pf.predict(0.008).unwrap();
+            let ess = pf
+                .update(step % 2, black_box(2.0), black_box(0.01))
+                .unwrap();
+            pf.resample(0.5).unwrap();
+            black_box(ess)
+        })
+    });
+}
+
+fn bench_ranger(c: &mut Criterion) {
+    // 200 captures of a target moving at 0.3 m/s, channels interleaved, replayed cyclically;
+    // time keeps increasing across replays.
+    let cirs: Vec<Vec<Complex32>> = (0..200)
+        .map(|i| synthetic_cir(2.0 + 0.3 * 0.008 * i as f64, i % 2, 0.77 * i as f64))
+        .collect();
+    let mut ranger = Ranger::new(
+        &[5, 9],
+        &FREQS_HZ,
+        TX_M,
+        RX_M,
+        TS_S,
+        Stages::ABCD,
+        RangerParams::paper_defaults(2),
+        7,
+    )
+    .unwrap();
+    let mut i = 0usize;
+    c.bench_function("ranger ABCD per capture (50 bins, 1000 particles)", |b| {
+        b.iter(|| {
+            let k = i % cirs.len();
+            let o = ranger
+                .process(&cirs[k], 10.0, [5, 9][k % 2], i as f64 * 0.008)
+                .unwrap();
+            i += 1;
+            black_box(o)
+        })
+    });
+}
+
+criterion_group!(
+    benches,
+    bench_upsample,
+    bench_cfar,
+    bench_filter,
+    bench_ranger
+);
+criterion_main!(benches);

@@ -1,0 +1,5 @@
+"""``python -m uwbphase`` is the ``uwbphase`` command."""
+
+from .cli import main
+
+raise SystemExit(main())

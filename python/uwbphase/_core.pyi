@@ -1,0 +1,257 @@
+"""Type stubs of the compiled core ``uwbphase._core`` (Rust, pyo3).
+
+Contract: docs/architecture.md. Arrays are numpy and 1-D unless said; the functions borrow
+contiguous inputs without copying (non-contiguous ones are copied) and release the GIL while
+they work. Every invalid argument raises ``ValueError`` ("<name>: expected ..., got ...");
+a wrong dtype or number of dimensions raises ``TypeError`` (or ``ValueError`` for the CIR
+arguments, which accept two dtypes).
+"""
+
+from typing import Final, TypedDict
+
+import numpy as np
+import numpy.typing as npt
+
+F64 = npt.NDArray[np.float64]
+C128 = npt.NDArray[np.complex128]
+I64 = npt.NDArray[np.int64]
+
+#: Speed of light in air, m/s: 299_792_458 / 1.0003.
+SPEED_OF_LIGHT_AIR_MPS: Final[float]
+
+class CfarDetections(TypedDict):
+    """Candidates of ``cfar_detect``, in increasing cell order (all arrays of length k)."""
+
+    index: I64
+    position_bins: F64
+    value: C128
+    amplitude: F64
+    noise: F64
+    snr_db: F64
+
+class Particles(TypedDict):
+    """Copies of the particle state (n particles, k channel slots)."""
+
+    d: F64
+    v: F64
+    prev_d: F64  # shape (n, k), NaN where a slot has not been updated yet
+    w: F64
+
+class CaptureResult(TypedDict):
+    """Output of ``Ranger.process``; NaN where a value does not exist."""
+
+    t_s: float
+    channel: int
+    los_position_bins: float
+    target_position_bins: float
+    detected: bool
+    snr_db: float
+    coarse_distance_m: float
+    phase_rad: float
+    dphi_rad: float
+    confidence: float
+    phase_used: bool
+    distance_m: float
+    velocity_mps: float
+    std_m: float
+    ess: float
+    resampled: bool
+
+class BatchResult(TypedDict):
+    """Output of ``Ranger.process_batch``: one entry per capture."""
+
+    t_s: F64
+    channel: npt.NDArray[np.uint8]
+    los_position_bins: F64
+    target_position_bins: F64
+    detected: npt.NDArray[np.bool_]
+    snr_db: F64
+    coarse_distance_m: F64
+    phase_rad: F64
+    dphi_rad: F64
+    confidence: F64
+    phase_used: npt.NDArray[np.bool_]
+    distance_m: F64
+    velocity_mps: F64
+    std_m: F64
+    ess: F64
+    resampled: npt.NDArray[np.bool_]
+
+def upsample(
+    cir: npt.NDArray[np.complex128] | npt.NDArray[np.complex64], factor: int
+) -> C128:
+    """Natural cubic spline through the samples at 0..m-1, evaluated at k / factor.
+
+    ``cir`` of shape (m,) or (n, m), m >= 2, finite; ``factor >= 1`` (1 returns the input).
+    Returns shape ((m-1) factor + 1,) or (n, (m-1) factor + 1).
+    """
+
+def cfar_noise(magnitude: F64, guard_cells: int, reference_cells: int) -> F64:
+    """Mean over [k-G-R, k-G-1] and [k+G+1, k+G+R], clipped; +inf where no cell exists."""
+
+def cfar_detect(
+    upsampled: C128,
+    factor: int,
+    guard_bins: int,
+    reference_bins: int,
+    threshold: float,
+    smoothing: int,
+) -> CfarDetections:
+    """Local maxima of the (smoothed) magnitude above ``threshold`` x CA-CFAR noise."""
+
+def find_los(
+    upsampled: C128,
+    factor: int,
+    fp_index: float,
+    before_bins: float,
+    after_bins: float,
+    relative_threshold: float,
+) -> tuple[int, float]:
+    """(cell, position_bins) of the LOS peak; ``fp_index`` NaN: first strong local maximum."""
+
+def bistatic_path_m(
+    distance_m: F64, tx_position_m: npt.ArrayLike, rx_position_m: npt.ArrayLike
+) -> F64:
+    """Mirror-image path L(d) = sqrt((2d - tx_x - rx_x)^2 + b^2); positions of length 3."""
+
+def distance_from_path_m(
+    path_m: F64, tx_position_m: npt.ArrayLike, rx_position_m: npt.ArrayLike
+) -> F64:
+    """Inverse d(L) = (tx_x + rx_x + sqrt(max(L^2 - b^2, 0))) / 2."""
+
+def confidence(snr_db: F64, slope_per_db: float, midpoint_db: float) -> F64:
+    """1 / (1 + exp(-slope (snr - midpoint))); NaN SNR gives NaN."""
+
+def pf_predict(d: F64, v: F64, dt_s: float, eps_d: F64, eps_v: F64) -> tuple[F64, F64]:
+    """(d + v dt + eps_d, v + eps_v); the noise is already scaled; ``dt_s >= 0``."""
+
+def pf_log_likelihood_range(
+    d: F64, z_m: float, range_std_m: float, outlier_prob: float, outlier_span_m: float
+) -> F64:
+    """log[(1 - eps) N(z; d, sigma^2) + eps / span] (log domain); ``z_m`` NaN: zeros."""
+
+def pf_log_likelihood_phase(
+    d: F64,
+    prev_d: F64,
+    dphi_rad: float,
+    wavelength_m: float,
+    phase_std_rad: float,
+    tx_position_m: npt.ArrayLike,
+    rx_position_m: npt.ArrayLike,
+) -> F64:
+    """Wrapped Gaussian of dphi - dphi_pred, dphi_pred = -2 pi (L(d) - L(prev_d)) / lambda.
+
+    0 where ``prev_d`` is NaN; ``dphi_rad`` NaN: zeros.
+    """
+
+def pf_normalize(log_w: F64) -> tuple[F64, float]:
+    """(w, ESS): w = exp(log_w - logsumexp(log_w)), ESS = 1 / sum(w^2) in [1, n].
+
+    Relative log weights below -700 give exactly 0. NaN, +inf or all -inf: ValueError.
+    """
+
+def pf_systematic_resample(w: F64, u0: float) -> I64:
+    """Index of pointer j = first i with cumsum(w)[i] > (u0 + j) / n (last if short)."""
+
+class ParticleFilter:
+    """Particle filter over (d, v) with per-channel-slot previous distance.
+
+    Xoshiro256++ seeded from ``seed`` (0 <= seed < 2**64): the same seed and call sequence
+    give bit-identical particles with the same build.
+    """
+
+    def __init__(
+        self,
+        n_particles: int,
+        wavelengths_m: list[float],
+        tx_position_m: npt.ArrayLike,
+        rx_position_m: npt.ArrayLike,
+        *,
+        range_std_m: float,
+        phase_std_rad: float,
+        process_std_m: float,
+        process_std_mps: float,
+        init_std_m: float,
+        init_std_mps: float,
+        ess_threshold: float,
+        process_noise_ref_dt_s: float,
+        range_outlier_prob: float,
+        range_outlier_span_m: float,
+        seed: int,
+    ) -> None: ...
+    def initialize(self, distance_m: float, velocity_mps: float = 0.0) -> None:
+        """d ~ N(distance, init_std_m^2), v ~ N(velocity, init_std_mps^2), equal weights."""
+    def predict(self, dt_s: float) -> None:
+        """Constant-velocity step with noise scaled by sqrt(dt / process_noise_ref_dt_s)."""
+    def update(self, slot: int, range_m: float, dphi_rad: float) -> float:
+        """Weight by the range (NaN: none) and phase change (NaN: none); returns the ESS."""
+    def resample_if_needed(self) -> bool:
+        """Systematic resampling when ESS < ess_threshold * n; returns whether it did."""
+    def estimate(self) -> tuple[float, float, float]:
+        """(mean_d_m, mean_v_mps, std_d_m) of the weighted particles (NaN before init)."""
+    @property
+    def ess(self) -> float:
+        """Current effective sample size (NaN before ``initialize``)."""
+    @property
+    def initialized(self) -> bool: ...
+    def particles(self) -> Particles: ...
+
+class Ranger:
+    """Stages A-D over captures of several channels (state per channel; one filter)."""
+
+    def __init__(
+        self,
+        channels: list[int],
+        center_frequencies_hz: list[float],
+        tx_position_m: npt.ArrayLike,
+        rx_position_m: npt.ArrayLike,
+        cir_sample_period_s: float,
+        stages: str,
+        *,
+        upsample_factor: int,
+        cfar_guard_bins: int,
+        cfar_reference_bins: int,
+        cfar_threshold: float,
+        cfar_smoothing: int,
+        los_before_bins: float,
+        los_after_bins: float,
+        los_relative_threshold: float,
+        los_exclusion_bins: float,
+        max_distance_m: float,
+        confidence_slope_per_db: list[float],
+        confidence_midpoint_db: list[float],
+        confidence_threshold: float,
+        n_particles: int,
+        range_std_m: float,
+        phase_std_rad: float,
+        process_std_m: float,
+        process_std_mps: float,
+        init_std_m: float,
+        init_std_mps: float,
+        ess_threshold: float,
+        process_noise_ref_dt_s: float,
+        range_outlier_prob: float,
+        range_outlier_span_m: float,
+        seed: int,
+    ) -> None:
+        """``stages`` one of "A", "AD", "ABD", "ABCD"; ``max_distance_m`` NaN: no limit."""
+    def process(
+        self,
+        cir: npt.NDArray[np.complex64] | npt.NDArray[np.complex128],
+        fp_index: float,
+        channel: int,
+        t_s: float,
+    ) -> CaptureResult:
+        """One capture (``fp_index`` NaN: search the LOS without it)."""
+    def process_batch(
+        self,
+        cir: npt.NDArray[np.complex64] | npt.NDArray[np.complex128],
+        fp_index: F64,
+        channel: npt.NDArray[np.uint8],
+        t_s: F64,
+    ) -> BatchResult:
+        """n captures (``cir`` of shape (n, m)) in Rust with the GIL released.
+
+        Channels not in ``channels``, non-finite times or (with a filter) decreasing times
+        raise ValueError before any capture is processed.
+        """

@@ -1,0 +1,574 @@
+"""Recording format v1: one HDF5 file of CIR captures, radar geometry and optional ground truth.
+
+The format is specified in ``shared/spec/recording-format.md``. This module holds the in-memory
+:class:`Recording`, the writer, the in-memory reader and a streaming reader that loads CIR rows
+chunk by chunk. Every malformed file raises :class:`~uwbphase.errors.RecordingFormatError` with a
+message ``"<file>: <what is wrong>"``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from ..errors import RecordingFormatError
+
+__all__ = [
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "GroundTruth",
+    "Recording",
+    "CaptureChunk",
+    "RecordingReader",
+    "write_recording",
+    "read_recording",
+    "open_recording",
+]
+
+#: Value of the root attribute ``format``.
+FORMAT_NAME = "uwbphase.recording"
+#: The one version this module reads and writes.
+FORMAT_VERSION = 1
+
+_CAPTURES = ("t_s", "channel", "cir", "fp_index")
+# Target size of one HDF5 chunk of /captures/cir and of one streamed read, bytes.
+_CIR_CHUNK_BYTES = 1 << 20
+
+
+# ---------------------------------------------------------------------------------------------
+# dtype normalisation of in-memory arrays (lossless casts only; anything else is left as is and
+# reported by validate())
+
+
+def _as_real(x: Any) -> np.ndarray:
+    a = np.asarray(x)
+    if a.dtype != np.float64 and (np.issubdtype(a.dtype, np.floating) or a.dtype.kind in "iub"):
+        a = a.astype(np.float64)
+    return a
+
+
+def _as_channel(x: Any) -> np.ndarray:
+    a = np.asarray(x)
+    if a.dtype != np.uint8 and a.dtype.kind in "iu":
+        if a.size == 0 or (int(a.min()) >= 0 and int(a.max()) <= 255):
+            a = a.astype(np.uint8)
+    return a
+
+
+def _as_cir(x: Any) -> np.ndarray:
+    a = np.asarray(x)
+    if a.dtype != np.complex64 and (a.dtype.kind in "cfiu"):
+        a = a.astype(np.complex64)
+    return a
+
+
+# ---------------------------------------------------------------------------------------------
+# data classes
+
+
+@dataclass(frozen=True, eq=False)
+class GroundTruth:
+    """Motion-capture ground truth: target distance along +x on the captures' clock."""
+
+    t_s: np.ndarray  # float64[g], non-decreasing
+    distance_m: np.ndarray  # float64[g], NaN where the tracker lost the target
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t_s", _as_real(self.t_s))
+        object.__setattr__(self, "distance_m", _as_real(self.distance_m))
+
+    def distance_at(self, t_s: Any) -> np.ndarray:
+        """Distance at ``t_s`` by linear interpolation, metres.
+
+        NaN outside ``[t_s[0], t_s[-1]]`` and where an interpolation neighbour is NaN (a time
+        that falls exactly on a sample uses that sample alone).
+        """
+        t = np.asarray(t_s, dtype=np.float64)
+        out = np.full(t.shape, np.nan)
+        g = self.t_s.shape[0]
+        if g == 0:
+            return out
+        knots, values = self.t_s, self.distance_m
+        inside = (t >= knots[0]) & (t <= knots[-1])
+        ti = t[inside]
+        # i: last knot with knots[i] <= t, so knots[i] <= t < knots[i + 1] (or i = g - 1).
+        i = np.clip(np.searchsorted(knots, ti, side="right") - 1, 0, g - 1)
+        j = np.minimum(i + 1, g - 1)
+        span = knots[j] - knots[i]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(span > 0, (ti - knots[i]) / span, 0.0)
+            # d(t) = d_i + w (d_{i+1} - d_i), w = (t - t_i) / (t_{i+1} - t_i)
+            interp = values[i] + w * (values[j] - values[i])
+        out[inside] = np.where(w == 0.0, values[i], interp)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class Recording:
+    """CIR captures of a bistatic UWB radar, in time order, with their metadata (format v1)."""
+
+    t_s: np.ndarray  # float64[n], non-decreasing
+    channel: np.ndarray  # uint8[n]
+    cir: np.ndarray  # complex64[n, m]
+    fp_index: np.ndarray  # float64[n], hardware first-path index in samples, NaN unknown
+    channels: dict[int, float]  # channel number -> center_frequency_hz
+    cir_sample_period_s: float
+    tx_position_m: np.ndarray  # float64[3], radar frame
+    rx_position_m: np.ndarray  # float64[3], radar frame
+    source: str = ""
+    ground_truth: GroundTruth | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "t_s", _as_real(self.t_s))
+        set_(self, "channel", _as_channel(self.channel))
+        set_(self, "cir", _as_cir(self.cir))
+        set_(self, "fp_index", _as_real(self.fp_index))
+        set_(self, "tx_position_m", _as_real(self.tx_position_m))
+        set_(self, "rx_position_m", _as_real(self.rx_position_m))
+        set_(self, "channels", {int(k): float(v) for k, v in dict(self.channels).items()})
+        set_(self, "cir_sample_period_s", float(self.cir_sample_period_s))
+        set_(self, "source", str(self.source))
+
+    @property
+    def n_captures(self) -> int:
+        """Number of captures n."""
+        return int(self.t_s.shape[0])
+
+    @property
+    def cir_length(self) -> int:
+        """Samples per CIR window m."""
+        return int(self.cir.shape[1]) if self.cir.ndim == 2 else 0
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to the last capture, s (0 for fewer than two captures)."""
+        return float(self.t_s[-1] - self.t_s[0]) if self.t_s.shape[0] >= 2 else 0.0
+
+    def select(self, mask_or_indices: Any) -> Recording:
+        """The captures picked by a boolean mask of length n or by integer indices (in the given
+        order); channels, geometry, source and ground truth are kept."""
+        sel = np.asarray(mask_or_indices)
+        if sel.dtype == bool:
+            if sel.shape != (self.n_captures,):
+                raise ValueError(
+                    f"boolean mask has shape {sel.shape}, expected ({self.n_captures},)"
+                )
+            sel = np.flatnonzero(sel)
+        elif sel.dtype.kind not in "iu" and sel.size > 0:
+            raise ValueError(f"select() takes a boolean mask or integer indices, got {sel.dtype}")
+        sel = sel.astype(np.intp).reshape(-1)
+        return Recording(
+            t_s=self.t_s[sel],
+            channel=self.channel[sel],
+            cir=self.cir[sel],
+            fp_index=self.fp_index[sel],
+            channels=dict(self.channels),
+            cir_sample_period_s=self.cir_sample_period_s,
+            tx_position_m=self.tx_position_m.copy(),
+            rx_position_m=self.rx_position_m.copy(),
+            source=self.source,
+            ground_truth=self.ground_truth,
+        )
+
+    def validate(self, name: str = "<recording>") -> None:
+        """Run the reader's checks; raise ``RecordingFormatError(f"{name}: ...")`` on the first
+        problem."""
+        numbers = np.array(sorted(self.channels), dtype=np.int64)
+        freqs = np.array([self.channels[k] for k in sorted(self.channels)], dtype=np.float64)
+        if numbers.size and (numbers.min() < 0 or numbers.max() > 255):
+            raise RecordingFormatError(f"{name}: channel numbers must be in 0..255")
+        _check_header(name, self.cir_sample_period_s, self.tx_position_m, self.rx_position_m)
+        _check_channels(name, numbers.astype(np.uint8), freqs)
+        _check_captures(name, self.t_s, self.channel, self.fp_index, self.cir.dtype,
+                        self.cir.shape, set(self.channels))
+        _check_cir_values(name, self.cir, 0)
+        if self.ground_truth is not None:
+            _check_ground_truth(name, self.ground_truth.t_s, self.ground_truth.distance_m)
+
+
+@dataclass(frozen=True, eq=False)
+class CaptureChunk:
+    """Consecutive captures ``start .. start + k - 1`` of a recording."""
+
+    start: int
+    t_s: np.ndarray  # float64[k]
+    channel: np.ndarray  # uint8[k]
+    cir: np.ndarray  # complex64[k, m]
+    fp_index: np.ndarray  # float64[k]
+
+
+# ---------------------------------------------------------------------------------------------
+# checks shared by Recording.validate and the readers
+
+
+def _fail(name: str, what: str) -> RecordingFormatError:
+    return RecordingFormatError(f"{name}: {what}")
+
+
+def _check_header(name: str, period_s: Any, tx: np.ndarray, rx: np.ndarray) -> None:
+    try:
+        period = float(period_s)
+    except (TypeError, ValueError):
+        raise _fail(name, f"cir_sample_period_s is not a number ({period_s!r})") from None
+    if not (math.isfinite(period) and period > 0.0):
+        raise _fail(name, f"cir_sample_period_s must be positive and finite, got {period!r}")
+    for label, pos in (("tx_position_m", tx), ("rx_position_m", rx)):
+        if pos.shape != (3,):
+            raise _fail(name, f"{label} has shape {pos.shape}, expected (3,)")
+        if pos.dtype.kind != "f" or not np.all(np.isfinite(pos)):
+            raise _fail(name, f"{label} must hold 3 finite numbers, got {pos.tolist()!r}")
+
+
+def _check_dtype(name: str, label: str, dtype: np.dtype, expected: str) -> None:
+    if dtype != np.dtype(expected):
+        raise _fail(name, f"{label} has dtype {dtype}, expected {expected}")
+
+
+def _first(mask: np.ndarray) -> int:
+    return int(np.flatnonzero(mask)[0])
+
+
+def _check_times(name: str, label: str, t: np.ndarray) -> None:
+    bad = ~np.isfinite(t)
+    if bad.any():
+        raise _fail(name, f"{label} holds non-finite values (first at index {_first(bad)})")
+    dec = np.diff(t) < 0
+    if dec.any():
+        raise _fail(name, f"{label} is not non-decreasing (first decrease at capture "
+                          f"{_first(dec) + 1})")
+
+
+def _check_channels(name: str, numbers: np.ndarray, freqs: np.ndarray) -> None:
+    _check_dtype(name, "/channels/number", numbers.dtype, "uint8")
+    _check_dtype(name, "/channels/center_frequency_hz", freqs.dtype, "float64")
+    if numbers.ndim != 1 or freqs.shape != numbers.shape:
+        raise _fail(name, f"/channels/number has shape {numbers.shape} and "
+                          f"/channels/center_frequency_hz {freqs.shape}, expected equal 1-D")
+    if np.unique(numbers).size != numbers.size:
+        raise _fail(name, f"/channels/number lists a channel twice: {numbers.tolist()}")
+    bad = ~(np.isfinite(freqs) & (freqs > 0))
+    if bad.any():
+        i = _first(bad)
+        raise _fail(name, f"channel {int(numbers[i])} has center frequency {float(freqs[i])!r} Hz, "
+                          "expected positive and finite")
+
+
+def _check_captures(name: str, t: np.ndarray, channel: np.ndarray, fp: np.ndarray,
+                    cir_dtype: np.dtype, cir_shape: tuple[int, ...], known: set[int],
+                    *, accept_complex128: bool = False) -> None:
+    _check_dtype(name, "/captures/t_s", t.dtype, "float64")
+    _check_dtype(name, "/captures/channel", channel.dtype, "uint8")
+    _check_dtype(name, "/captures/fp_index", fp.dtype, "float64")
+    if cir_dtype != np.complex64 and not (accept_complex128 and cir_dtype == np.complex128):
+        raise _fail(name, f"/captures/cir has dtype {cir_dtype}, expected complex64 "
+                          "(complex128 accepted)")
+    if t.ndim != 1:
+        raise _fail(name, f"/captures/t_s has shape {t.shape}, expected 1-D")
+    n = t.shape[0]
+    for label, a in (("channel", channel), ("fp_index", fp)):
+        if a.shape != (n,):
+            raise _fail(name, f"/captures/{label} has shape {a.shape}, expected ({n},) like "
+                              "/captures/t_s")
+    if len(cir_shape) != 2 or cir_shape[0] != n:
+        raise _fail(name, f"/captures/cir has shape {tuple(cir_shape)}, expected ({n}, m)")
+    if cir_shape[1] < 2:
+        raise _fail(name, f"/captures/cir has {cir_shape[1]} samples per capture, expected >= 2")
+    _check_times(name, "/captures/t_s", t)
+    inf = np.isinf(fp)
+    if inf.any():
+        raise _fail(name, f"/captures/fp_index holds infinite values (first at capture "
+                          f"{_first(inf)}); NaN marks unknown")
+    for ch in np.unique(channel).tolist():
+        if ch not in known:
+            raise _fail(name, f"channel {ch} appears in /captures/channel but has no center "
+                              "frequency in /channels")
+
+
+def _check_cir_values(name: str, cir: np.ndarray, start: int) -> None:
+    if cir.size == 0:
+        return
+    finite = np.isfinite(cir)
+    if not finite.all():
+        row = _first(~finite.all(axis=1))
+        raise _fail(name, f"/captures/cir holds non-finite values (first at capture "
+                          f"{start + row})")
+
+
+def _check_ground_truth(name: str, t: np.ndarray, d: np.ndarray) -> None:
+    _check_dtype(name, "/ground_truth/t_s", t.dtype, "float64")
+    _check_dtype(name, "/ground_truth/distance_m", d.dtype, "float64")
+    if t.ndim != 1 or d.shape != t.shape:
+        raise _fail(name, f"/ground_truth/t_s has shape {t.shape} and /ground_truth/distance_m "
+                          f"{d.shape}, expected equal 1-D")
+    _check_times(name, "/ground_truth/t_s", t)
+    inf = np.isinf(d)
+    if inf.any():
+        raise _fail(name, f"/ground_truth/distance_m holds infinite values (first at index "
+                          f"{_first(inf)}); NaN marks lost")
+
+
+# ---------------------------------------------------------------------------------------------
+# writer
+
+
+def _rows_per_chunk(m: int) -> int:
+    return max(1, _CIR_CHUNK_BYTES // (8 * max(m, 1)))
+
+
+def write_recording(
+    path: str | os.PathLike[str],
+    rec: Recording,
+    *,
+    compression: str | None = None,
+    extra_datasets: Mapping[str, Any] | None = None,
+) -> None:
+    """Validate ``rec`` and write it as a v1 recording.
+
+    The file is written to a temporary file in the same directory and moved into place with
+    ``os.replace``: on any error no file (and no partial file) is left at ``path``.
+    ``compression``: ``None`` (default, fastest, readable by any HDF5 library), ``"gzip"``
+    (level 1, standard HDF5 deflate) or ``"lzf"`` (h5py's filter; fast, h5py-only), applied to
+    ``/captures/cir``. ``extra_datasets``: arrays written under ``/extra/<name>`` (readers
+    ignore them).
+    """
+    path = Path(path)
+    rec.validate(str(path))
+    if compression not in (None, "gzip", "lzf"):
+        raise ValueError(f"compression must be None, 'gzip' or 'lzf', got {compression!r}")
+    extras = dict(extra_datasets or {})
+    for key in extras:
+        if not isinstance(key, str) or not key or key.startswith("/") or "//" in key:
+            raise ValueError(f"extra dataset name {key!r} must be a non-empty relative name")
+    directory = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            _write_contents(f, rec, compression, extras)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _write_contents(f: h5py.File, rec: Recording, compression: str | None,
+                    extras: dict[str, Any]) -> None:
+    f.attrs["format"] = FORMAT_NAME
+    f.attrs["version"] = np.int64(FORMAT_VERSION)
+    f.attrs["cir_sample_period_s"] = np.float64(rec.cir_sample_period_s)
+    f.attrs["tx_position_m"] = rec.tx_position_m.astype(np.float64)
+    f.attrs["rx_position_m"] = rec.rx_position_m.astype(np.float64)
+    f.attrs["source"] = rec.source
+    cap = f.create_group("captures")
+    cap.create_dataset("t_s", data=rec.t_s)
+    cap.create_dataset("channel", data=rec.channel)
+    cap.create_dataset("fp_index", data=rec.fp_index)
+    n, m = rec.cir.shape
+    kwargs: dict[str, Any] = {}
+    if n > 0:
+        kwargs["chunks"] = (min(n, _rows_per_chunk(m)), m)
+        if compression == "gzip":
+            kwargs.update(compression="gzip", compression_opts=1)
+        elif compression == "lzf":
+            kwargs.update(compression="lzf")
+    cap.create_dataset("cir", data=np.ascontiguousarray(rec.cir, dtype=np.complex64), **kwargs)
+    ch = f.create_group("channels")
+    numbers = sorted(rec.channels)
+    ch.create_dataset("number", data=np.array(numbers, dtype=np.uint8))
+    ch.create_dataset("center_frequency_hz",
+                      data=np.array([rec.channels[k] for k in numbers], dtype=np.float64))
+    if rec.ground_truth is not None:
+        gt = f.create_group("ground_truth")
+        gt.create_dataset("t_s", data=rec.ground_truth.t_s)
+        gt.create_dataset("distance_m", data=rec.ground_truth.distance_m)
+    if extras:
+        ex = f.create_group("extra")
+        for key, value in extras.items():
+            ex.create_dataset(key, data=np.asarray(value))
+
+
+# ---------------------------------------------------------------------------------------------
+# readers
+
+
+def _attr(f: h5py.File, name: str, key: str) -> Any:
+    if key not in f.attrs:
+        raise _fail(name, f"missing root attribute '{key}'")
+    return f.attrs[key]
+
+
+def _as_str(value: Any) -> str:
+    if isinstance(value, bytes):
+        return value.decode("utf-8", errors="replace")
+    if isinstance(value, np.ndarray) and value.shape == ():
+        return _as_str(value[()])
+    return str(value)
+
+
+def _dataset(f: h5py.File, name: str, key: str) -> h5py.Dataset:
+    obj = f.get(key)
+    if obj is None:
+        raise _fail(name, f"missing dataset {key}")
+    if not isinstance(obj, h5py.Dataset):
+        raise _fail(name, f"{key} is not a dataset")
+    return obj
+
+
+def _load(f: h5py.File, name: str, key: str) -> np.ndarray:
+    ds = _dataset(f, name, key)
+    if ds.dtype.kind not in "biufc":
+        raise _fail(name, f"{key} has dtype {ds.dtype}, expected a numeric dtype")
+    return np.asarray(ds[()])
+
+
+class RecordingReader:
+    """Streaming reader of a v1 recording: metadata and the small 1-D arrays are loaded and
+    checked at open; CIR rows are read from disk chunk by chunk by :meth:`iter_chunks`.
+
+    Use as a context manager, or call :meth:`close`.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        name = str(self.path)
+        self._name = name
+        if not self.path.exists():
+            raise _fail(name, "file not found")
+        if self.path.is_dir():
+            raise _fail(name, "is a directory, expected an HDF5 file")
+        try:
+            self._file: h5py.File | None = h5py.File(self.path, "r")
+        except OSError as exc:
+            raise _fail(name, f"not an HDF5 file ({exc})") from None
+        try:
+            self._read_metadata()
+        except BaseException:
+            self.close()
+            raise
+
+    def _read_metadata(self) -> None:
+        f, name = self._file, self._name
+        assert f is not None
+        fmt = _as_str(_attr(f, name, "format"))
+        if fmt != FORMAT_NAME:
+            raise _fail(name, f"format attribute is {fmt!r}, expected {FORMAT_NAME!r}")
+        version = np.asarray(_attr(f, name, "version"))
+        if version.shape not in ((), (1,)) or version.dtype.kind not in "iu":
+            raise _fail(name, f"version attribute is {version.tolist()!r}, expected an integer")
+        version_int = int(version.reshape(()))
+        if version_int != FORMAT_VERSION:
+            raise _fail(name, f"unsupported recording version {version_int} (this reader "
+                              f"supports {FORMAT_VERSION})")
+        self.version = version_int
+        period = np.asarray(_attr(f, name, "cir_sample_period_s"))
+        if period.shape not in ((), (1,)) or period.dtype.kind not in "fiu":
+            raise _fail(name, f"cir_sample_period_s is {period!r}, expected one number")
+        tx = _as_real(_attr(f, name, "tx_position_m"))
+        rx = _as_real(_attr(f, name, "rx_position_m"))
+        _check_header(name, float(period.reshape(())), tx, rx)
+        self.cir_sample_period_s = float(period.reshape(()))
+        self.tx_position_m = tx
+        self.rx_position_m = rx
+        self.source = _as_str(f.attrs["source"]) if "source" in f.attrs else ""
+
+        numbers = _load(f, name, "/channels/number")
+        freqs = _load(f, name, "/channels/center_frequency_hz")
+        _check_channels(name, numbers, freqs)
+        pairs = zip(numbers.tolist(), freqs.tolist(), strict=True)
+        self.channels = {int(k): float(v) for k, v in pairs}
+
+        self.t_s = _load(f, name, "/captures/t_s")
+        self.channel = _load(f, name, "/captures/channel")
+        self.fp_index = _load(f, name, "/captures/fp_index")
+        self._cir = _dataset(f, name, "/captures/cir")
+        _check_captures(name, self.t_s, self.channel, self.fp_index, self._cir.dtype,
+                        self._cir.shape, set(self.channels), accept_complex128=True)
+        self.n_captures = int(self._cir.shape[0])
+        self.cir_length = int(self._cir.shape[1])
+
+        self.ground_truth: GroundTruth | None = None
+        if "ground_truth" in f:
+            gt_t = _load(f, name, "/ground_truth/t_s")
+            gt_d = _load(f, name, "/ground_truth/distance_m")
+            _check_ground_truth(name, gt_t, gt_d)
+            self.ground_truth = GroundTruth(gt_t, gt_d)
+
+    def iter_chunks(self, chunk_size: int = 4096) -> Iterator[CaptureChunk]:
+        """Yield consecutive chunks of at most ``chunk_size`` captures; CIR rows are read from
+        disk per chunk (complex128 files converted to complex64 per chunk) and checked finite."""
+        if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) \
+                or chunk_size < 1:
+            raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+        if self._file is None:
+            raise ValueError(f"{self._name}: reader is closed")
+        step = int(chunk_size)
+        for start in range(0, self.n_captures, step):
+            stop = min(start + step, self.n_captures)
+            cir = np.asarray(self._cir[start:stop])
+            if cir.dtype != np.complex64:
+                cir = cir.astype(np.complex64)
+            _check_cir_values(self._name, cir, start)
+            yield CaptureChunk(
+                start=start,
+                t_s=self.t_s[start:stop],
+                channel=self.channel[start:stop],
+                cir=cir,
+                fp_index=self.fp_index[start:stop],
+            )
+
+    def read_all(self) -> Recording:
+        """The whole recording in memory (CIR read chunk by chunk into one complex64 array)."""
+        cir = np.empty((self.n_captures, self.cir_length), dtype=np.complex64)
+        for chunk in self.iter_chunks(_rows_per_chunk(self.cir_length) * 16):
+            cir[chunk.start : chunk.start + chunk.cir.shape[0]] = chunk.cir
+        return Recording(
+            t_s=self.t_s.copy(),
+            channel=self.channel.copy(),
+            cir=cir,
+            fp_index=self.fp_index.copy(),
+            channels=dict(self.channels),
+            cir_sample_period_s=self.cir_sample_period_s,
+            tx_position_m=self.tx_position_m.copy(),
+            rx_position_m=self.rx_position_m.copy(),
+            source=self.source,
+            ground_truth=self.ground_truth,
+        )
+
+    def close(self) -> None:
+        """Close the file (idempotent)."""
+        if getattr(self, "_file", None) is not None:
+            self._file.close()
+            self._file = None
+
+    def __enter__(self) -> RecordingReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return (f"RecordingReader({str(self.path)!r}, n_captures={self.n_captures}, "
+                f"cir_length={self.cir_length}, channels={sorted(self.channels)})")
+
+
+def open_recording(path: str | os.PathLike[str]) -> RecordingReader:
+    """Open a recording for streaming (context manager)."""
+    return RecordingReader(path)
+
+
+def read_recording(path: str | os.PathLike[str]) -> Recording:
+    """Read a whole recording into memory, with every check (CIR finiteness included)."""
+    with open_recording(path) as reader:
+        return reader.read_all()

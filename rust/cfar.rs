@@ -1,0 +1,375 @@
+//! Stage A: cell-averaging CFAR on the upsampled magnitude.
+//!
+//! Noise level by prefix sums (O(M) for any window size), candidates are local maxima above
+//! `threshold * noise`, refined to sub-cell position by a parabola through the neighbours.
+
+use crate::peak::parabolic_offset;
+use crate::{check_finite, CoreError, CoreResult};
+use num_complex::Complex64;
+
+/// CFAR parameters in CIR bins (multiplied by the upsampling factor to get cells).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CfarParams {
+    /// Guard bins per side.
+    pub guard_bins: usize,
+    /// Reference (training) bins per side.
+    pub reference_bins: usize,
+    /// Detection threshold on `a / noise` (linear amplitude ratio).
+    pub threshold: f64,
+    /// Centred moving-average length in cells (1: none).
+    pub smoothing: usize,
+}
+
+impl CfarParams {
+    /// Checks the parameters.
+    pub fn validate(&self) -> CoreResult<()> {
+        check_finite("threshold", self.threshold)?;
+        if self.smoothing < 1 {
+            return Err(CoreError::invalid(
+                "smoothing",
+                "an integer >= 1",
+                self.smoothing,
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Candidate detections, in increasing cell order (structure of arrays).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Detections {
+    /// Upsampled cell `k`.
+    pub index: Vec<usize>,
+    /// `(k + delta) / f`, bins.
+    pub position_bins: Vec<f64>,
+    /// `u[k]` (grid point).
+    pub value: Vec<Complex64>,
+    /// `a[k]` (smoothed magnitude).
+    pub amplitude: Vec<f64>,
+    /// `n[k]`.
+    pub noise: Vec<f64>,
+    /// `20 log10(a[k] / n[k])`.
+    pub snr_db: Vec<f64>,
+}
+
+impl Detections {
+    /// Number of candidates.
+    pub fn len(&self) -> usize {
+        self.index.len()
+    }
+
+    /// True if there is no candidate.
+    pub fn is_empty(&self) -> bool {
+        self.index.is_empty()
+    }
+
+    fn clear(&mut self) {
+        self.index.clear();
+        self.position_bins.clear();
+        self.value.clear();
+        self.amplitude.clear();
+        self.noise.clear();
+        self.snr_db.clear();
+    }
+}
+
+/// `a[k] = |u[k]|` into `out` (`sqrt(re^2 + im^2)`; no overflow for CIR-sized values).
+pub fn magnitude_into(upsampled: &[Complex64], out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(upsampled.iter().map(|z| (z.re * z.re + z.im * z.im).sqrt()));
+}
+
+/// Prefix sums `P[0] = 0`, `P[i+1] = P[i] + a[i]`.
+fn prefix_into(a: &[f64], prefix: &mut Vec<f64>) {
+    prefix.clear();
+    prefix.reserve(a.len() + 1);
+    let mut acc = 0.0;
+    prefix.push(acc);
+    for &x in a {
+        acc += x;
+        prefix.push(acc);
+    }
+}
+
+/// Centred moving average of length `s`: window `[k - (s-1)/2, k + s/2]` clipped to
+/// `[0, M-1]`, mean over the cells present. Uses `prefix` as scratch.
+pub fn smooth_into(a: &[f64], s: usize, prefix: &mut Vec<f64>, out: &mut Vec<f64>) {
+    let n = a.len();
+    prefix_into(a, prefix);
+    out.clear();
+    let (back, ahead) = ((s.max(1) - 1) / 2, s.max(1) / 2);
+    out.extend((0..n).map(|k| {
+        let lo = k.saturating_sub(back);
+        let hi = (k + ahead).min(n - 1);
+        // mean = (P[hi+1] - P[lo]) / (hi - lo + 1)
+        (prefix[hi + 1] - prefix[lo]) / (hi - lo + 1) as f64
+    }));
+}
+
+/// CA-CFAR noise: `n[k]` = mean of `a` over `[k-G-R, k-G-1]` and `[k+G+1, k+G+R]`, each clipped
+/// to `[0, M-1]`, over all cells present; `+inf` if none. `prefix` is scratch.
+pub fn noise_into(
+    a: &[f64],
+    guard_cells: usize,
+    reference_cells: usize,
+    prefix: &mut Vec<f64>,
+    out: &mut Vec<f64>,
+) {
+    let n = a.len();
+    prefix_into(a, prefix);
+    out.clear();
+    let (g, r) = (guard_cells, reference_cells);
+    out.extend((0..n).map(|k| {
+        let mut sum = 0.0;
+        let mut count = 0usize;
+        // lagging window [k-G-R, k-G-1]
+        if k > g && r > 0 {
+            let hi = k - g - 1;
+            let lo = k.saturating_sub(g.saturating_add(r));
+            sum += prefix[hi + 1] - prefix[lo];
+            count += hi + 1 - lo;
+        }
+        // leading window [k+G+1, k+G+R]
+        let lo = k.saturating_add(g).saturating_add(1);
+        if lo < n && r > 0 {
+            let hi = k.saturating_add(g).saturating_add(r).min(n - 1);
+            sum += prefix[hi + 1] - prefix[lo];
+            count += hi + 1 - lo;
+        }
+        if count == 0 {
+            f64::INFINITY
+        } else {
+            // n[k] = sum / count (clamped at 0 against prefix-sum rounding)
+            (sum / count as f64).max(0.0)
+        }
+    }));
+}
+
+/// CA-CFAR noise level of a magnitude (allocating wrapper of [`noise_into`]).
+pub fn cfar_noise(magnitude: &[f64], guard_cells: usize, reference_cells: usize) -> Vec<f64> {
+    let mut prefix = Vec::new();
+    let mut out = Vec::new();
+    noise_into(
+        magnitude,
+        guard_cells,
+        reference_cells,
+        &mut prefix,
+        &mut out,
+    );
+    out
+}
+
+/// Reusable CFAR buffers: magnitude, smoothed magnitude, noise, prefix sums, detections.
+#[derive(Debug, Clone, Default)]
+pub struct CfarWorkspace {
+    magnitude: Vec<f64>,
+    smoothed: Vec<f64>,
+    noise: Vec<f64>,
+    prefix: Vec<f64>,
+    smoothing: usize,
+    /// Detections of the last [`run`](Self::run).
+    pub detections: Detections,
+}
+
+impl CfarWorkspace {
+    /// Empty workspace.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Unsmoothed magnitude `|u|` of the last run.
+    pub fn magnitude(&self) -> &[f64] {
+        &self.magnitude
+    }
+
+    /// Magnitude the detector used (smoothed if `smoothing > 1`).
+    pub fn amplitude(&self) -> &[f64] {
+        if self.smoothing > 1 {
+            &self.smoothed
+        } else {
+            &self.magnitude
+        }
+    }
+
+    /// Noise level of the last run.
+    pub fn noise(&self) -> &[f64] {
+        &self.noise
+    }
+
+    /// Runs CFAR on an upsampled CIR; results in [`detections`](Self::detections) and the
+    /// accessors. Does not allocate once the buffers have grown to the input length.
+    pub fn run(
+        &mut self,
+        upsampled: &[Complex64],
+        factor: usize,
+        params: &CfarParams,
+    ) -> CoreResult<()> {
+        if factor < 1 {
+            return Err(CoreError::invalid("factor", "an integer >= 1", factor));
+        }
+        params.validate()?;
+        let guard = params.guard_bins.checked_mul(factor).ok_or_else(|| {
+            CoreError::invalid(
+                "guard_bins",
+                "guard_bins * factor to fit",
+                params.guard_bins,
+            )
+        })?;
+        let reference = params.reference_bins.checked_mul(factor).ok_or_else(|| {
+            CoreError::invalid(
+                "reference_bins",
+                "reference_bins * factor to fit",
+                params.reference_bins,
+            )
+        })?;
+        magnitude_into(upsampled, &mut self.magnitude);
+        self.smoothing = params.smoothing;
+        if params.smoothing > 1 {
+            smooth_into(
+                &self.magnitude,
+                params.smoothing,
+                &mut self.prefix,
+                &mut self.smoothed,
+            );
+        }
+        let a: &[f64] = if params.smoothing > 1 {
+            &self.smoothed
+        } else {
+            &self.magnitude
+        };
+        noise_into(a, guard, reference, &mut self.prefix, &mut self.noise);
+        let det = &mut self.detections;
+        det.clear();
+        let n = a.len();
+        let f = factor as f64;
+        for k in 1..n.saturating_sub(1) {
+            let (left, centre, right) = (a[k - 1], a[k], a[k + 1]);
+            // candidate: a[k] >= a[k-1], a[k] > a[k+1], a[k] > threshold * n[k]
+            if centre >= left && centre > right && centre > params.threshold * self.noise[k] {
+                det.index.push(k);
+                // position = (k + delta) / f
+                det.position_bins
+                    .push((k as f64 + parabolic_offset(left, centre, right)) / f);
+                det.value.push(upsampled[k]);
+                det.amplitude.push(centre);
+                det.noise.push(self.noise[k]);
+                // SNR = 20 log10(a / n)
+                det.snr_db.push(20.0 * (centre / self.noise[k]).log10());
+            }
+        }
+        Ok(())
+    }
+}
+
+/// CA-CFAR detection on an upsampled CIR (allocating wrapper of [`CfarWorkspace::run`]).
+pub fn cfar_detect(
+    upsampled: &[Complex64],
+    factor: usize,
+    params: &CfarParams,
+) -> CoreResult<Detections> {
+    let mut ws = CfarWorkspace::new();
+    ws.run(upsampled, factor, params)?;
+    Ok(ws.detections)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute_force_noise(a: &[f64], g: usize, r: usize) -> Vec<f64> {
+        let n = a.len() as i64;
+        (0..n)
+            .map(|k| {
+                let cells: Vec<f64> = ((k - g as i64 - r as i64)..=(k - g as i64 - 1))
+                    .chain((k + g as i64 + 1)..=(k + g as i64 + r as i64))
+                    .filter(|&i| (0..n).contains(&i))
+                    .map(|i| a[i as usize])
+                    .collect();
+                if cells.is_empty() {
+                    f64::INFINITY
+                } else {
+                    cells.iter().sum::<f64>() / cells.len() as f64
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn noise_equals_brute_force_mean() {
+        let a: Vec<f64> = (0..197)
+            .map(|k| 1.0 + ((k as f64) * 0.37).sin().abs() * 3.0)
+            .collect();
+        for &(g, r) in &[(0, 1), (8, 16), (3, 0), (100, 200), (0, 500), (2, 5)] {
+            let fast = cfar_noise(&a, g, r);
+            let slow = brute_force_noise(&a, g, r);
+            for (x, y) in fast.iter().zip(&slow) {
+                if y.is_infinite() {
+                    assert!(x.is_infinite());
+                } else {
+                    assert!((x - y).abs() <= 1e-12 * y.abs(), "g={g} r={r}: {x} vs {y}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn single_strong_peak_detected_at_fractional_position_with_snr() {
+        // flat noise floor 1, a parabolic peak with vertex at cell 100.25 and height 50
+        let mut u = vec![Complex64::new(1.0, 0.0); 197];
+        let vertex = 100.25;
+        for (k, z) in u.iter_mut().enumerate().take(103).skip(98) {
+            let x = k as f64 - vertex;
+            *z = Complex64::new(0.0, (50.0 - 10.0 * x * x).max(1.0));
+        }
+        let params = CfarParams {
+            guard_bins: 2,
+            reference_bins: 4,
+            threshold: 3.0,
+            smoothing: 1,
+        };
+        let det = cfar_detect(&u, 4, &params).unwrap();
+        assert_eq!(det.len(), 1);
+        assert_eq!(det.index[0], 100);
+        assert!((det.position_bins[0] - vertex / 4.0).abs() < 1e-12);
+        let a = 50.0 - 10.0 * 0.25 * 0.25;
+        assert_eq!(det.amplitude[0], a);
+        // reference cells (guard 8, reference 16 per side) are all at the floor 1
+        assert!((det.noise[0] - 1.0).abs() < 1e-12);
+        assert!((det.snr_db[0] - 20.0 * a.log10()).abs() < 1e-10);
+        assert_eq!(det.value[0], u[100]);
+    }
+
+    #[test]
+    fn smoothing_is_a_clipped_centred_mean() {
+        let a = [1.0, 2.0, 3.0, 4.0, 10.0];
+        let mut prefix = Vec::new();
+        let mut out = Vec::new();
+        // s = 3: windows [k-1, k+1]
+        smooth_into(&a, 3, &mut prefix, &mut out);
+        assert_eq!(out, vec![1.5, 2.0, 3.0, 17.0 / 3.0, 7.0]);
+        // s = 2: windows [k, k+1]
+        smooth_into(&a, 2, &mut prefix, &mut out);
+        assert_eq!(out, vec![1.5, 2.5, 3.5, 7.0, 10.0]);
+        smooth_into(&a, 1, &mut prefix, &mut out);
+        assert_eq!(out, a.to_vec());
+    }
+
+    #[test]
+    fn no_reference_cells_never_detects() {
+        let mut u = vec![Complex64::new(0.1, 0.0); 20];
+        u[10] = Complex64::new(100.0, 0.0);
+        let params = CfarParams {
+            guard_bins: 1,
+            reference_bins: 0,
+            threshold: 1.0,
+            smoothing: 1,
+        };
+        assert!(cfar_detect(&u, 1, &params).unwrap().is_empty());
+        let bad = CfarParams {
+            smoothing: 0,
+            ..params
+        };
+        assert!(cfar_detect(&u, 1, &bad).is_err());
+        assert!(cfar_detect(&u, 0, &params).is_err());
+    }
+}

@@ -1,0 +1,805 @@
+//! Stage D: particle filter over distance and velocity with per-channel phase memory.
+//!
+//! Composes the separate pieces: [`motion`] (constant-velocity prediction), [`likelihood`]
+//! (range and wrapped-phase log-likelihoods), [`weights`] (log-sum-exp normalisation, ESS) and
+//! [`resample`] (systematic resampling). All buffers are allocated in
+//! [`ParticleFilter::new`]; `initialize`, `predict`, `update` and `resample` do not allocate.
+//!
+//! Reproducibility: the generator is Xoshiro256++ seeded with `seed_from_u64(seed)`; the same
+//! seed and the same call sequence give bit-identical particles on the same build (the normal
+//! draws come from `rand_distr::StandardNormal`, so a change of that crate's algorithm would
+//! change the stream).
+
+pub mod likelihood;
+pub mod motion;
+pub mod resample;
+pub mod weights;
+
+use crate::geometry::Geometry;
+use crate::{check_finite, check_non_negative, check_positive, CoreError, CoreResult};
+use likelihood::{PhaseLikelihood, RangeLikelihood};
+use rand::{Rng, SeedableRng};
+use rand_distr::StandardNormal;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// Filter parameters (defaults: the paper's table V).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterParams {
+    /// Coarse-range measurement noise, m.
+    pub range_std_m: f64,
+    /// Phase-change measurement noise, rad.
+    pub phase_std_rad: f64,
+    /// Position process noise per reference step, m.
+    pub process_std_m: f64,
+    /// Velocity process noise per reference step, m/s.
+    pub process_std_mps: f64,
+    /// Initial position spread, m.
+    pub init_std_m: f64,
+    /// Initial velocity spread, m/s.
+    pub init_std_mps: f64,
+    /// Resample when `ESS < ess_threshold * N`.
+    pub ess_threshold: f64,
+    /// Time step the process noise is quoted at, s.
+    pub process_noise_ref_dt_s: f64,
+    /// Probability `eps` of a uniform range outlier (0: pure Gaussian).
+    pub range_outlier_prob: f64,
+    /// Span of the uniform outlier density, m.
+    pub range_outlier_span_m: f64,
+}
+
+impl Default for FilterParams {
+    fn default() -> Self {
+        Self {
+            range_std_m: 0.07,
+            phase_std_rad: 0.04,
+            process_std_m: 0.0012,
+            process_std_mps: 0.06,
+            init_std_m: 0.2,
+            init_std_mps: 0.05,
+            ess_threshold: 0.5,
+            process_noise_ref_dt_s: 0.008,
+            range_outlier_prob: 0.0,
+            range_outlier_span_m: 10.0,
+        }
+    }
+}
+
+impl FilterParams {
+    /// Checks every parameter's domain.
+    pub fn validate(&self) -> CoreResult<()> {
+        check_positive("range_std_m", self.range_std_m)?;
+        check_positive("phase_std_rad", self.phase_std_rad)?;
+        check_non_negative("process_std_m", self.process_std_m)?;
+        check_non_negative("process_std_mps", self.process_std_mps)?;
+        check_non_negative("init_std_m", self.init_std_m)?;
+        check_non_negative("init_std_mps", self.init_std_mps)?;
+        if !(0.0..=1.0).contains(&self.ess_threshold) {
+            return Err(CoreError::invalid(
+                "ess_threshold",
+                "a fraction in [0, 1]",
+                self.ess_threshold,
+            ));
+        }
+        check_positive("process_noise_ref_dt_s", self.process_noise_ref_dt_s)?;
+        likelihood::check_outlier(self.range_outlier_prob, self.range_outlier_span_m)
+    }
+}
+
+/// Weighted posterior summary.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// `sum w d`, m.
+    pub mean_d_m: f64,
+    /// `sum w v`, m/s.
+    pub mean_v_mps: f64,
+    /// `sqrt(sum w (d - mean_d)^2)`, m.
+    pub std_d_m: f64,
+}
+
+impl Estimate {
+    const NAN: Estimate = Estimate {
+        mean_d_m: f64::NAN,
+        mean_v_mps: f64::NAN,
+        std_d_m: f64::NAN,
+    };
+}
+
+/// Particle filter with state `(d, v, prev_d[slot])` per particle and log weights.
+#[derive(Debug, Clone)]
+pub struct ParticleFilter {
+    n: usize,
+    params: FilterParams,
+    geometry: Geometry,
+    wavelengths_m: Vec<f64>,
+    d_m: Vec<f64>,
+    v_mps: Vec<f64>,
+    /// Slot-major `[slot][particle]`: distance at this slot's previous update (NaN: none).
+    prev_d_m: Vec<f64>,
+    /// Cached `L(prev_d)`, same layout (saves one sqrt per particle per update).
+    prev_path_m: Vec<f64>,
+    log_w: Vec<f64>,
+    w: Vec<f64>,
+    ess: f64,
+    initialized: bool,
+    rng: Xoshiro256PlusPlus,
+    // scratch, preallocated
+    eps_d: Vec<f64>,
+    eps_v: Vec<f64>,
+    idx: Vec<usize>,
+    d_tmp: Vec<f64>,
+    v_tmp: Vec<f64>,
+    prev_d_tmp: Vec<f64>,
+    prev_path_tmp: Vec<f64>,
+}
+
+impl ParticleFilter {
+    /// `n_particles >= 1`, one wavelength (> 0, m) per channel slot, seeded generator.
+    pub fn new(
+        n_particles: usize,
+        wavelengths_m: &[f64],
+        geometry: Geometry,
+        params: FilterParams,
+        seed: u64,
+    ) -> CoreResult<Self> {
+        if n_particles < 1 {
+            return Err(CoreError::invalid(
+                "n_particles",
+                "an integer >= 1",
+                n_particles,
+            ));
+        }
+        if wavelengths_m.is_empty() {
+            return Err(CoreError::invalid(
+                "wavelengths_m",
+                "at least one channel slot",
+                "an empty list",
+            ));
+        }
+        for &l in wavelengths_m {
+            check_positive("wavelengths_m", l)?;
+        }
+        params.validate()?;
+        let n = n_particles;
+        let k = wavelengths_m.len();
+        let uniform = 1.0 / n as f64;
+        Ok(Self {
+            n,
+            params,
+            geometry,
+            wavelengths_m: wavelengths_m.to_vec(),
+            d_m: vec![f64::NAN; n],
+            v_mps: vec![f64::NAN; n],
+            prev_d_m: vec![f64::NAN; n * k],
+            prev_path_m: vec![f64::NAN; n * k],
+            log_w: vec![-(n as f64).ln(); n],
+            w: vec![uniform; n],
+            ess: f64::NAN,
+            initialized: false,
+            rng: Xoshiro256PlusPlus::seed_from_u64(seed),
+            eps_d: vec![0.0; n],
+            eps_v: vec![0.0; n],
+            idx: vec![0; n],
+            d_tmp: vec![0.0; n],
+            v_tmp: vec![0.0; n],
+            prev_d_tmp: vec![0.0; n * k],
+            prev_path_tmp: vec![0.0; n * k],
+        })
+    }
+
+    /// Number of particles.
+    pub fn n_particles(&self) -> usize {
+        self.n
+    }
+
+    /// Number of channel slots.
+    pub fn n_slots(&self) -> usize {
+        self.wavelengths_m.len()
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &FilterParams {
+        &self.params
+    }
+
+    /// True after [`initialize`](Self::initialize).
+    pub fn is_initialized(&self) -> bool {
+        self.initialized
+    }
+
+    /// Current effective sample size (NaN before initialisation).
+    pub fn ess(&self) -> f64 {
+        self.ess
+    }
+
+    /// Particle distances, m.
+    pub fn d_m(&self) -> &[f64] {
+        &self.d_m
+    }
+
+    /// Particle velocities, m/s.
+    pub fn v_mps(&self) -> &[f64] {
+        &self.v_mps
+    }
+
+    /// Normalised weights.
+    pub fn weights(&self) -> &[f64] {
+        &self.w
+    }
+
+    /// Normalised log weights.
+    pub fn log_weights(&self) -> &[f64] {
+        &self.log_w
+    }
+
+    /// Previous distance of one slot for every particle (NaN: none), m.
+    pub fn prev_d_of_slot(&self, slot: usize) -> Option<&[f64]> {
+        (slot < self.n_slots()).then(|| &self.prev_d_m[slot * self.n..(slot + 1) * self.n])
+    }
+
+    /// Previous distances as a row-major `[n_particles, n_slots]` array.
+    pub fn prev_d_rows(&self) -> Vec<f64> {
+        let k = self.n_slots();
+        let mut out = vec![0.0; self.n * k];
+        for c in 0..k {
+            for i in 0..self.n {
+                out[i * k + c] = self.prev_d_m[c * self.n + i];
+            }
+        }
+        out
+    }
+
+    /// `out[i] = offset + scale * z_i`, `z_i ~ N(0, 1)` in order (generator state in a local,
+    /// so it stays in registers).
+    fn fill_normal(rng: &mut Xoshiro256PlusPlus, out: &mut [f64], offset: f64, scale: f64) {
+        let mut local = rng.clone();
+        for x in out.iter_mut() {
+            let z: f64 = local.sample(StandardNormal);
+            *x = offset + scale * z;
+        }
+        *rng = local;
+    }
+
+    /// Draws the particles: `d ~ N(z, init_std_m^2)`, `v ~ N(v0, init_std_mps^2)`, equal
+    /// weights, `prev_d = NaN`. Draws all `d` first, then all `v`.
+    pub fn initialize(&mut self, distance_m: f64, velocity_mps: f64) -> CoreResult<()> {
+        check_finite("distance_m", distance_m)?;
+        check_finite("velocity_mps", velocity_mps)?;
+        let (sd, sv) = (self.params.init_std_m, self.params.init_std_mps);
+        Self::fill_normal(&mut self.rng, &mut self.d_m, distance_m, sd);
+        Self::fill_normal(&mut self.rng, &mut self.v_mps, velocity_mps, sv);
+        self.prev_d_m.fill(f64::NAN);
+        self.prev_path_m.fill(f64::NAN);
+        self.reset_weights();
+        self.initialized = true;
+        Ok(())
+    }
+
+    fn reset_weights(&mut self) {
+        // w = 1 / N
+        self.log_w.fill(-(self.n as f64).ln());
+        self.w.fill(1.0 / self.n as f64);
+        self.ess = self.n as f64;
+    }
+
+    fn check_initialized(&self, what: &str) -> CoreResult<()> {
+        if self.initialized {
+            Ok(())
+        } else {
+            Err(CoreError::InvalidState(format!(
+                "{what}: expected an initialised filter, got one that was never initialised \
+                 (call initialize first)"
+            )))
+        }
+    }
+
+    /// Constant-velocity prediction over `dt_s >= 0`:
+    /// `d += v dt + e_d`, `v += e_v`, `e ~ N(0, (sigma sqrt(dt / ref_dt))^2)`.
+    /// Draws all `e_d` first, then all `e_v`.
+    pub fn predict(&mut self, dt_s: f64) -> CoreResult<()> {
+        self.check_initialized("predict")?;
+        check_non_negative("dt_s", dt_s)?;
+        let ref_dt = self.params.process_noise_ref_dt_s;
+        let sd = motion::scaled_process_std(self.params.process_std_m, dt_s, ref_dt);
+        let sv = motion::scaled_process_std(self.params.process_std_mps, dt_s, ref_dt);
+        Self::fill_normal(&mut self.rng, &mut self.eps_d, 0.0, sd);
+        Self::fill_normal(&mut self.rng, &mut self.eps_v, 0.0, sv);
+        motion::predict(
+            &mut self.d_m,
+            &mut self.v_mps,
+            dt_s,
+            &self.eps_d,
+            &self.eps_v,
+        )
+    }
+
+    /// Measurement update for channel `slot` with coarse range `range_m` (NaN: no range term)
+    /// and phase change `dphi_rad` (NaN: no phase term):
+    /// `log w += log p(z | d) + log p(dphi | d, prev_d[slot])`, then `prev_d[slot] = d` for every
+    /// particle, log-sum-exp normalisation. Returns the ESS.
+    pub fn update(&mut self, slot: usize, range_m: f64, dphi_rad: f64) -> CoreResult<f64> {
+        self.check_initialized("update")?;
+        if slot >= self.n_slots() {
+            return Err(CoreError::invalid(
+                "slot",
+                format!("a channel slot in [0, {})", self.n_slots()),
+                slot,
+            ));
+        }
+        if range_m.is_infinite() {
+            return Err(CoreError::invalid(
+                "range_m",
+                "a finite number or NaN",
+                range_m,
+            ));
+        }
+        if dphi_rad.is_infinite() {
+            return Err(CoreError::invalid(
+                "dphi_rad",
+                "a finite number or NaN",
+                dphi_rad,
+            ));
+        }
+        let p = &self.params;
+        let range = if range_m.is_nan() {
+            None
+        } else {
+            Some(RangeLikelihood::new(
+                range_m,
+                p.range_std_m,
+                p.range_outlier_prob,
+                p.range_outlier_span_m,
+            )?)
+        };
+        let phase = if dphi_rad.is_nan() {
+            None
+        } else {
+            Some(PhaseLikelihood::new(
+                dphi_rad,
+                self.wavelengths_m[slot],
+                p.phase_std_rad,
+            )?)
+        };
+        // dispatch once to a monomorphised loop without per-particle branches on the options
+        let max = match (range, phase) {
+            (None, None) => self.update_pass::<false, false, false>(slot, None, None),
+            (Some(r), None) if r.is_mixture() => {
+                self.update_pass::<true, true, false>(slot, Some(r), None)
+            }
+            (Some(r), None) => self.update_pass::<true, false, false>(slot, Some(r), None),
+            (None, Some(ph)) => self.update_pass::<false, false, true>(slot, None, Some(ph)),
+            (Some(r), Some(ph)) if r.is_mixture() => {
+                self.update_pass::<true, true, true>(slot, Some(r), Some(ph))
+            }
+            (Some(r), Some(ph)) => self.update_pass::<true, false, true>(slot, Some(r), Some(ph)),
+        };
+        match weights::normalize_with_max(&mut self.log_w, &mut self.w, max) {
+            Ok(ess) => {
+                self.ess = ess;
+                Ok(ess)
+            }
+            Err(e) => {
+                // cannot happen with validated inputs; never leave NaN weights behind
+                self.initialized = false;
+                self.ess = f64::NAN;
+                Err(e)
+            }
+        }
+    }
+
+    /// Likelihood pass over the particles of `slot`; returns the maximum log weight.
+    #[inline(always)]
+    fn update_pass<const RANGE: bool, const MIXTURE: bool, const PHASE: bool>(
+        &mut self,
+        slot: usize,
+        range: Option<RangeLikelihood>,
+        phase: Option<PhaseLikelihood>,
+    ) -> f64 {
+        let n = self.n;
+        let pass = Pass {
+            geometry: self.geometry,
+            range: range.unwrap_or(RangeLikelihood::NONE),
+            phase: phase.unwrap_or(PhaseLikelihood::NONE),
+            d_m: &self.d_m[..n],
+            log_w: &mut self.log_w[..n],
+            prev_d_m: &mut self.prev_d_m[slot * n..(slot + 1) * n],
+            prev_path_m: &mut self.prev_path_m[slot * n..(slot + 1) * n],
+        };
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU supports AVX2 (checked just above).
+            return unsafe { pass.run_avx2::<RANGE, MIXTURE, PHASE>() };
+        }
+        pass.run::<RANGE, MIXTURE, PHASE>()
+    }
+
+    /// True if `ESS < ess_threshold * N`.
+    pub fn needs_resample(&self) -> bool {
+        self.initialized && self.ess < self.params.ess_threshold * self.n as f64
+    }
+
+    /// Systematic resampling with a fresh `u0 ~ U[0, 1)` when `ESS < ess_threshold * N`;
+    /// returns whether it resampled.
+    pub fn resample_if_needed(&mut self) -> bool {
+        if self.needs_resample() {
+            let u0: f64 = self.rng.random();
+            self.resample_with(u0);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Systematic resampling with the given uniform `u0` in [0, 1); weights reset to `1/N`.
+    pub fn resample(&mut self, u0: f64) -> CoreResult<()> {
+        self.check_initialized("resample")?;
+        if !(0.0..1.0).contains(&u0) {
+            return Err(CoreError::invalid("u0", "a uniform in [0, 1)", u0));
+        }
+        self.resample_with(u0);
+        Ok(())
+    }
+
+    fn resample_with(&mut self, u0: f64) {
+        let n = self.n;
+        resample::systematic_unchecked(&self.w, u0, &mut self.idx);
+        // gather into the scratch buffers, then swap (no allocation)
+        let idx = &self.idx[..n];
+        gather(&self.d_m, idx, &mut self.d_tmp);
+        gather(&self.v_mps, idx, &mut self.v_tmp);
+        for c in 0..self.n_slots() {
+            let rows = c * n..(c + 1) * n;
+            gather(
+                &self.prev_d_m[rows.clone()],
+                idx,
+                &mut self.prev_d_tmp[rows.clone()],
+            );
+            gather(
+                &self.prev_path_m[rows.clone()],
+                idx,
+                &mut self.prev_path_tmp[rows],
+            );
+        }
+        std::mem::swap(&mut self.d_m, &mut self.d_tmp);
+        std::mem::swap(&mut self.v_mps, &mut self.v_tmp);
+        std::mem::swap(&mut self.prev_d_m, &mut self.prev_d_tmp);
+        std::mem::swap(&mut self.prev_path_m, &mut self.prev_path_tmp);
+        self.reset_weights();
+    }
+
+    /// Weighted mean distance, mean velocity and distance std (NaN before initialisation).
+    pub fn estimate(&self) -> Estimate {
+        if !self.initialized {
+            return Estimate::NAN;
+        }
+        let n = self.n;
+        let (w, d, v) = (&self.w[..n], &self.d_m[..n], &self.v_mps[..n]);
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU supports AVX2 (checked just above).
+            return unsafe { weighted_moments_avx2(w, d, v) };
+        }
+        weighted_moments(w, d, v)
+    }
+}
+
+/// `mean_d = sum w d`, `mean_v = sum w v`, `std_d = sqrt(sum w (d - mean_d)^2)` (four lanes).
+#[inline(always)]
+fn weighted_moments(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
+    let mean_d = weights::dot_lanes(w, d_m);
+    let mean_v = weights::dot_lanes(w, v_mps);
+    // var = sum w (d - mean)^2
+    let mut acc = [0.0; 4];
+    let (cw, cd) = (w.chunks_exact(4), d_m.chunks_exact(4));
+    let (rw, rd) = (cw.remainder(), cd.remainder());
+    // (weights < 1e-150 are left out: w r^2 could be subnormal, ~100x slower)
+    let tiny = weights::TINY_WEIGHT;
+    for (a, b) in cw.zip(cd) {
+        for k in 0..4 {
+            let r = b[k] - mean_d;
+            let wk = if a[k] > tiny { a[k] } else { 0.0 };
+            acc[k] += wk * r * r;
+        }
+    }
+    let mut var = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (a, b) in rw.iter().zip(rd) {
+        let r = b - mean_d;
+        let wk = if *a > tiny { *a } else { 0.0 };
+        var += wk * r * r;
+    }
+    Estimate {
+        mean_d_m: mean_d,
+        mean_v_mps: mean_v,
+        std_d_m: var.sqrt(),
+    }
+}
+
+/// [`weighted_moments`] compiled for AVX2 (bit-identical results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn weighted_moments_avx2(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
+    weighted_moments(w, d_m, v_mps)
+}
+
+/// Operands of one likelihood pass (one channel slot).
+struct Pass<'a> {
+    geometry: Geometry,
+    range: RangeLikelihood,
+    phase: PhaseLikelihood,
+    d_m: &'a [f64],
+    log_w: &'a mut [f64],
+    prev_d_m: &'a mut [f64],
+    prev_path_m: &'a mut [f64],
+}
+
+impl Pass<'_> {
+    /// `log w += log p(z | d) + log p(dphi | d, prev_d)`, then `prev_d = d`, `L(prev_d) = L(d)`;
+    /// returns the maximum log weight. No reductions and no data-dependent branches in the
+    /// main loop (vectorisable); the maximum is a second, cheap pass.
+    #[inline(always)]
+    fn run<const RANGE: bool, const MIXTURE: bool, const PHASE: bool>(self) -> f64 {
+        let n = self.d_m.len();
+        let (log_w, prev_d, prev_path) = (
+            &mut self.log_w[..n],
+            &mut self.prev_d_m[..n],
+            &mut self.prev_path_m[..n],
+        );
+        for i in 0..n {
+            let d = self.d_m[i];
+            // L(d), stored for the next update of this slot
+            let path = self.geometry.path_m(d);
+            let mut ll = 0.0;
+            if RANGE {
+                ll += if MIXTURE {
+                    self.range.log_mixture(d)
+                } else {
+                    self.range.log_gaussian(d)
+                };
+            }
+            if PHASE {
+                let lp = prev_path[i];
+                let t = self.phase.log_p_from_paths(path, lp);
+                // no previous distance on this slot: no phase term (a select, not a branch)
+                ll += if lp.is_nan() { 0.0 } else { t };
+            }
+            // log w <- log w_prev + log p(z | x)
+            log_w[i] += ll;
+            prev_d[i] = d;
+            prev_path[i] = path;
+        }
+        weights::max_ignoring_nan(log_w)
+    }
+
+    /// [`run`](Self::run) compiled for AVX2 (same operations, so bit-identical results).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2<const RANGE: bool, const MIXTURE: bool, const PHASE: bool>(self) -> f64 {
+        self.run::<RANGE, MIXTURE, PHASE>()
+    }
+}
+
+/// `out[j] = src[idx[j]]` (indices are < `src.len()` by construction).
+#[inline]
+fn gather(src: &[f64], idx: &[usize], out: &mut [f64]) {
+    for (o, &i) in out.iter_mut().zip(idx) {
+        *o = src[i];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{wrap_rad, SPEED_OF_LIGHT_AIR_MPS};
+    use std::f64::consts::PI;
+
+    fn rover() -> Geometry {
+        Geometry::new([0.186, 0.0, 0.181], [0.0, 0.0, 0.0]).unwrap()
+    }
+
+    fn wavelengths() -> [f64; 2] {
+        [
+            SPEED_OF_LIGHT_AIR_MPS / 6489.6e6,
+            SPEED_OF_LIGHT_AIR_MPS / 7987.2e6,
+        ]
+    }
+
+    fn filter(n: usize, seed: u64) -> ParticleFilter {
+        ParticleFilter::new(n, &wavelengths(), rover(), FilterParams::default(), seed).unwrap()
+    }
+
+    /// Distance of a target at rest until 0.5 s, then accelerating at 2 m/s^2 up to 1.7 m/s.
+    fn truth_m(t_s: f64) -> f64 {
+        let (d0, t0, acc, v_max) = (1.5, 0.5, 2.0, 1.7);
+        let t_acc = v_max / acc;
+        if t_s < t0 {
+            d0
+        } else if t_s < t0 + t_acc {
+            d0 + 0.5 * acc * (t_s - t0).powi(2)
+        } else {
+            d0 + 0.5 * acc * t_acc * t_acc + v_max * (t_s - t0 - t_acc)
+        }
+    }
+
+    /// Feeds truth + noise (two interleaved channels, 125 captures/s); returns
+    /// `(truth, estimate)` per capture.
+    fn run(
+        pf: &mut ParticleFilter,
+        truth: impl Fn(f64) -> f64,
+        n_steps: usize,
+        use_phase: bool,
+        seed: u64,
+    ) -> Vec<(f64, Estimate)> {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let g = rover();
+        let lambda = wavelengths();
+        let dt = 0.008;
+        let mut prev_truth = [f64::NAN; 2];
+        let mut out = Vec::new();
+        for step in 0..n_steps {
+            let t = step as f64 * dt;
+            let slot = step % 2;
+            let d = truth(t);
+            let n1: f64 = rng.sample(StandardNormal);
+            let n2: f64 = rng.sample(StandardNormal);
+            let z = d + 0.07 * n1;
+            // dphi = wrap(-2 pi (L(d) - L(d_prev)) / lambda + noise)
+            let dphi = if use_phase && prev_truth[slot].is_finite() {
+                wrap_rad(
+                    -2.0 * PI * (g.path_m(d) - g.path_m(prev_truth[slot])) / lambda[slot]
+                        + 0.04 * n2,
+                )
+            } else {
+                f64::NAN
+            };
+            prev_truth[slot] = d;
+            if step == 0 {
+                pf.initialize(z, 0.0).unwrap();
+            } else {
+                pf.predict(dt).unwrap();
+            }
+            let ess = pf.update(slot, z, dphi).unwrap();
+            assert!(ess >= 1.0 && ess <= pf.n_particles() as f64);
+            out.push((d, pf.estimate()));
+            pf.resample_if_needed();
+        }
+        out
+    }
+
+    fn rms_error(track: &[(f64, Estimate)]) -> f64 {
+        (track
+            .iter()
+            .map(|(d, e)| (e.mean_d_m - d).powi(2))
+            .sum::<f64>()
+            / track.len() as f64)
+            .sqrt()
+    }
+
+    #[test]
+    fn same_seed_gives_identical_output() {
+        let a = run(&mut filter(500, 7), truth_m, 200, true, 1);
+        let b = run(&mut filter(500, 7), truth_m, 200, true, 1);
+        let c = run(&mut filter(500, 8), truth_m, 200, true, 1);
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+    }
+
+    /// `(rms error, mean error, rms of the error about its mean)` of a track.
+    fn error_stats(track: &[(f64, Estimate)]) -> (f64, f64, f64) {
+        let n = track.len() as f64;
+        let mean = track.iter().map(|(d, e)| e.mean_d_m - d).sum::<f64>() / n;
+        let jitter = (track
+            .iter()
+            .map(|(d, e)| (e.mean_d_m - d - mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        (rms_error(track), mean, jitter)
+    }
+
+    #[test]
+    fn static_target_converges() {
+        // range only, 7 cm per capture: far below the single-measurement noise
+        let track = run(&mut filter(1000, 3), |_| 2.5, 400, false, 11);
+        let (rms, _, _) = error_stats(&track[300..]);
+        assert!(rms < 0.03, "rms {rms}");
+        assert!(track.last().unwrap().1.std_d_m < 0.03);
+        // with phase: the posterior collapses to sub-mm and the velocity to ~0
+        let track = run(&mut filter(1000, 3), |_| 2.5, 400, true, 11);
+        let (rms, _, jitter) = error_stats(&track[300..]);
+        let last = track.last().unwrap().1;
+        assert!(rms < 0.035, "rms {rms}");
+        assert!(jitter < 0.001, "jitter {jitter}");
+        assert!(last.std_d_m < 0.002, "std {}", last.std_d_m);
+        assert!(last.mean_v_mps.abs() < 0.05, "v {}", last.mean_v_mps);
+    }
+
+    #[test]
+    fn moving_target_is_followed_with_mm_error_using_phase() {
+        // up to 1.7 m/s: 2.7 cm per same-channel interval, beyond both channels' phase
+        // ambiguity; the last second is entirely at 1.7 m/s
+        let n_steps = 375; // 3 s
+        let tail = n_steps - 125;
+        let with_phase = run(&mut filter(1000, 5), truth_m, n_steps, true, 21);
+        let range_only = run(&mut filter(1000, 5), truth_m, n_steps, false, 21);
+        let (rms_phase, _, jitter_phase) = error_stats(&with_phase[tail..]);
+        let (rms_range, _, jitter_range) = error_stats(&range_only[tail..]);
+        let last = with_phase.last().unwrap().1;
+        // the phase tracks the motion to sub-mm; the absolute offset is the coarse error at
+        // the time the phase locked in (well below the 7 cm range noise)
+        assert!(jitter_phase < 0.001, "jitter with phase {jitter_phase}");
+        assert!(
+            jitter_phase < 0.1 * jitter_range,
+            "{jitter_phase} vs {jitter_range}"
+        );
+        assert!(last.std_d_m < 0.002, "posterior std {}", last.std_d_m);
+        assert!(rms_phase < 0.035, "rms with phase {rms_phase}");
+        assert!(rms_range < 0.035, "rms range only {rms_range}");
+        assert!(
+            (last.mean_v_mps - 1.7).abs() < 0.05,
+            "v {}",
+            last.mean_v_mps
+        );
+    }
+
+    #[test]
+    fn a_range_outlier_does_not_poison_the_weights() {
+        let mut pf = filter(200, 1);
+        pf.initialize(2.0, 0.0).unwrap();
+        pf.update(0, 2.0, f64::NAN).unwrap();
+        pf.predict(0.008).unwrap();
+        // a wrong CFAR peak 3 m away
+        let ess = pf.update(1, 5.0, f64::NAN).unwrap();
+        assert!(ess.is_finite());
+        assert!(pf.weights().iter().all(|w| w.is_finite()));
+        assert!((pf.weights().iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(pf.estimate().mean_d_m.is_finite());
+    }
+
+    #[test]
+    fn update_sets_prev_d_even_without_terms() {
+        let mut pf = filter(50, 1);
+        pf.initialize(2.0, 0.0).unwrap();
+        assert!(pf.prev_d_of_slot(1).unwrap().iter().all(|x| x.is_nan()));
+        pf.update(1, f64::NAN, f64::NAN).unwrap();
+        assert_eq!(pf.prev_d_of_slot(1).unwrap(), pf.d_m());
+        assert!(pf.prev_d_of_slot(0).unwrap().iter().all(|x| x.is_nan()));
+        let rows = pf.prev_d_rows();
+        assert_eq!(rows[1], pf.d_m()[0]);
+        assert!(rows[0].is_nan());
+        assert!((pf.ess() - 50.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn resampling_reuses_the_preallocated_buffers() {
+        let mut pf = filter(100, 2);
+        pf.initialize(2.0, 0.0).unwrap();
+        let buffers = [pf.d_m.as_ptr(), pf.d_tmp.as_ptr()];
+        for _ in 0..5 {
+            pf.predict(0.008).unwrap();
+            pf.update(0, 2.0, f64::NAN).unwrap();
+            pf.resample(0.5).unwrap();
+            assert!(buffers.contains(&pf.d_m.as_ptr()));
+            assert_eq!(pf.ess(), 100.0);
+        }
+    }
+
+    #[test]
+    fn invalid_use_is_an_error() {
+        let mut pf = filter(10, 0);
+        assert!(pf.update(0, 1.0, f64::NAN).is_err());
+        assert!(pf.predict(0.01).is_err());
+        assert!(pf.estimate().mean_d_m.is_nan());
+        pf.initialize(1.0, 0.0).unwrap();
+        assert!(pf.update(2, 1.0, f64::NAN).is_err());
+        assert!(pf.update(0, f64::INFINITY, f64::NAN).is_err());
+        assert!(pf.predict(-0.01).is_err());
+        assert!(pf.resample(1.0).is_err());
+        assert!(ParticleFilter::new(0, &[0.04], rover(), FilterParams::default(), 0).is_err());
+        assert!(ParticleFilter::new(10, &[], rover(), FilterParams::default(), 0).is_err());
+        assert!(ParticleFilter::new(10, &[-0.04], rover(), FilterParams::default(), 0).is_err());
+        let bad = FilterParams {
+            range_std_m: 0.0,
+            ..FilterParams::default()
+        };
+        assert!(ParticleFilter::new(10, &[0.04], rover(), bad, 0).is_err());
+    }
+}

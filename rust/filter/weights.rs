@@ -1,0 +1,268 @@
+//! Log-weight normalisation by log-sum-exp and the effective sample size.
+
+use crate::{check_len, CoreError, CoreResult};
+
+/// Relative log weight below which a particle's weight is exactly 0.
+pub const EXP_CUTOFF: f64 = -700.0;
+
+/// Weights below this are left out of sums of squares (their squares would be subnormal);
+/// the effect on ESS or variance is below 1e-150 relative.
+pub(crate) const TINY_WEIGHT: f64 = 1e-150;
+
+/// `exp(x)` for `x <= 0` (weights relative to their maximum), branch-free and vectorisable.
+///
+/// `exp(x) = 2^k exp(r)`, `k = round(x / ln 2)`, `r = x - k ln 2` (Cody-Waite split of ln 2),
+/// `exp(r)` by its Taylor series to `r^13` (truncation < 2e-16 for |r| <= ln 2 / 2), `2^k`
+/// assembled in the exponent bits. Within a few ulp of `f64::exp` on [-700, 0]; exactly 0
+/// below -700 (`exp(-700) ~ 1e-304`: a particle that much less likely than the best one has
+/// no weight, and no subnormal numbers, which are ~100x slower, ever reach the weight
+/// arithmetic); NaN propagates.
+#[inline(always)]
+pub fn exp_non_positive(x: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: round to nearest
+                                                // fdlibm's split ln 2 = LN2_HI + LN2_LO, LN2_HI with 32 trailing zero bits (k LN2_HI exact)
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    const LOG2_E: f64 = std::f64::consts::LOG2_E;
+    let xc = if x < EXP_CUTOFF { EXP_CUTOFF } else { x };
+    // k = round(x / ln 2), as a float and in the low mantissa bits of kf + MAGIC
+    let shifted = xc * LOG2_E + MAGIC;
+    let kf = shifted - MAGIC;
+    // r = x - k ln 2
+    let r = (xc - kf * LN2_HI) - kf * LN2_LO;
+    // exp(r) = sum_{i<=13} r^i / i!  (Horner)
+    let mut p = 1.0 / 6_227_020_800.0; // 1/13!
+    p = p * r + 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // 2^k from the exponent bits: (k + 1023) << 52, k in [-1022, 0]
+    let k = (shifted.to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64);
+    let scale = f64::from_bits((k.wrapping_add(1023) as u64) << 52);
+    let e = p * scale;
+    // below the cutoff: 0 (a select; NaN propagates through xc)
+    if x < EXP_CUTOFF {
+        0.0
+    } else {
+        e
+    }
+}
+
+/// Sum with four independent lanes (vectorisable, deterministic order).
+#[inline(always)]
+pub(crate) fn sum_lanes(x: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let chunks = x.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            acc[k] += c[k];
+        }
+    }
+    let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for &v in rest {
+        total += v;
+    }
+    total
+}
+
+/// `sum x_i y_i` with four independent lanes.
+#[inline(always)]
+pub(crate) fn dot_lanes(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let n = x.len().min(y.len());
+    let (x, y) = (&x[..n], &y[..n]);
+    let cx = x.chunks_exact(4);
+    let cy = y.chunks_exact(4);
+    let (rx, ry) = (cx.remainder(), cy.remainder());
+    for (a, b) in cx.zip(cy) {
+        for k in 0..4 {
+            acc[k] += a[k] * b[k];
+        }
+    }
+    let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (a, b) in rx.iter().zip(ry) {
+        total += a * b;
+    }
+    total
+}
+
+/// Maximum of a slice, NaN ignored (-inf if empty or all NaN); four independent chains.
+pub(crate) fn max_ignoring_nan(x: &[f64]) -> f64 {
+    let mut m = [f64::NEG_INFINITY; 4];
+    let chunks = x.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            m[k] = if c[k] > m[k] { c[k] } else { m[k] };
+        }
+    }
+    for &v in rest {
+        m[0] = if v > m[0] { v } else { m[0] };
+    }
+    m.iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, |a, b| if b > a { b } else { a })
+}
+
+/// Normalises log weights given their maximum, in place, and writes the linear weights:
+/// `w_i = exp(lw_i - max) / sum_j exp(lw_j - max)`, `lw_i <- lw_i - max - log(sum)`.
+/// Returns `ESS = 1 / sum(w^2)` clipped to [1, N]. Error if the weights are degenerate (NaN,
+/// +inf, or all -inf).
+pub(crate) fn normalize_with_max(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the running CPU supports AVX2 (checked just above).
+        return unsafe { normalize_avx2(log_w, w, max) };
+    }
+    normalize_body(log_w, w, max)
+}
+
+/// [`normalize_body`] compiled for AVX2 (same operations: bit-identical results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn normalize_avx2(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
+    normalize_body(log_w, w, max)
+}
+
+#[inline(always)]
+fn normalize_body(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
+    let n = log_w.len().min(w.len());
+    let (log_w, w) = (&mut log_w[..n], &mut w[..n]);
+    for (wi, &lw) in w.iter_mut().zip(log_w.iter()) {
+        // e_i = exp(lw_i - max) in [0, 1]
+        *wi = exp_non_positive(lw - max);
+    }
+    let sum = sum_lanes(w);
+    // the maximum contributes exp(0) = 1; anything else is NaN / inf / all -inf
+    if !(sum >= 1.0 && sum.is_finite()) {
+        return Err(CoreError::InvalidState(format!(
+            "log weights are degenerate (max {max}, sum of exp {sum}): expected finite log \
+             weights with at least one > -inf"
+        )));
+    }
+    // log-sum-exp = max + log(sum)
+    let lse = max + sum.ln();
+    let inv = 1.0 / sum;
+    for (wi, lw) in w.iter_mut().zip(log_w.iter_mut()) {
+        // w_i = e_i / sum, log w_i = lw_i - lse
+        *wi *= inv;
+        *lw -= lse;
+    }
+    // ESS = 1 / sum(w^2) (squares of weights < 1e-150 would be subnormal: left out)
+    let mut acc = [0.0; 4];
+    let chunks = w.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            let x = if c[k] > TINY_WEIGHT { c[k] } else { 0.0 };
+            acc[k] += x * x;
+        }
+    }
+    let mut sum_sq = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for &x in rest {
+        let x = if x > TINY_WEIGHT { x } else { 0.0 };
+        sum_sq += x * x;
+    }
+    Ok((1.0 / sum_sq).clamp(1.0, n as f64))
+}
+
+/// Normalises `log_w` in place (to normalised log weights) and writes `w`; returns the ESS.
+pub fn normalize_log_weights(log_w: &mut [f64], w: &mut [f64]) -> CoreResult<f64> {
+    if log_w.is_empty() {
+        return Err(CoreError::invalid("log_w", "at least 1 weight", 0));
+    }
+    check_len("w", log_w.len(), w.len())?;
+    if let Some(i) = log_w.iter().position(|x| x.is_nan() || *x == f64::INFINITY) {
+        return Err(CoreError::invalid(
+            "log_w",
+            "log weights that are not NaN or +inf",
+            format!("{} at index {i}", log_w[i]),
+        ));
+    }
+    let max = log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return Err(CoreError::invalid(
+            "log_w",
+            "at least one log weight > -inf",
+            "all -inf",
+        ));
+    }
+    normalize_with_max(log_w, w, max)
+}
+
+/// `(w, ESS)` of log weights (allocating wrapper).
+pub fn normalize(log_w: &[f64]) -> CoreResult<(Vec<f64>, f64)> {
+    let mut lw = log_w.to_vec();
+    let mut w = vec![0.0; lw.len()];
+    let ess = normalize_log_weights(&mut lw, &mut w)?;
+    Ok((w, ess))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_very_unlikely_particle_gives_no_nan() {
+        let (w, ess) = normalize(&[-1e6, 0.0, 0.0, -1.0]).unwrap();
+        assert!(w.iter().all(|x| x.is_finite()));
+        assert_eq!(w[0], 0.0);
+        let e = (-1.0f64).exp();
+        assert!((w[1] - 1.0 / (2.0 + e)).abs() < 1e-15);
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        assert!((1.0..=4.0).contains(&ess));
+        // every log weight hugely negative (one wrong peak 3 m away): still a distribution
+        let (w, _) = normalize(&[-1e6, -1e6 - 1.0]).unwrap();
+        assert!((w[0] - 1.0 / (1.0 + (-1.0f64).exp())).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fast_exp_matches_std_exp() {
+        let mut max_rel: f64 = 0.0;
+        for i in 0..=200_000 {
+            let x = EXP_CUTOFF * (i as f64 / 200_000.0).powi(3);
+            let (a, b) = (exp_non_positive(x), x.exp());
+            max_rel = max_rel.max(((a - b) / b).abs());
+        }
+        assert!(max_rel < 1e-15, "max relative error {max_rel}");
+        assert_eq!(exp_non_positive(0.0), 1.0);
+        assert_eq!(exp_non_positive(-1e6), 0.0);
+        assert_eq!(exp_non_positive(f64::NEG_INFINITY), 0.0);
+        assert!(exp_non_positive(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn ess_is_between_one_and_n() {
+        let (_, ess) = normalize(&[0.0; 10]).unwrap();
+        assert!((ess - 10.0).abs() < 1e-12);
+        let (_, ess) = normalize(&[0.0, -1e3, -1e3]).unwrap();
+        assert_eq!(ess, 1.0);
+        let lw: Vec<f64> = (0..100)
+            .map(|i| -((i as f64) * 0.37).sin().abs() * 5.0)
+            .collect();
+        let (w, ess) = normalize(&lw).unwrap();
+        assert!((1.0..=100.0).contains(&ess));
+        let direct = 1.0 / w.iter().map(|x| x * x).sum::<f64>();
+        assert!((ess - direct).abs() < 1e-12 * direct);
+    }
+
+    #[test]
+    fn degenerate_weights_are_errors() {
+        assert!(normalize(&[]).is_err());
+        assert!(normalize(&[f64::NAN, 0.0]).is_err());
+        assert!(normalize(&[f64::INFINITY, 0.0]).is_err());
+        assert!(normalize(&[f64::NEG_INFINITY; 3]).is_err());
+        let (w, _) = normalize(&[f64::NEG_INFINITY, 0.0]).unwrap();
+        assert_eq!(w, vec![0.0, 1.0]);
+    }
+}

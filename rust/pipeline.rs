@@ -1,0 +1,777 @@
+//! One capture through stages A-D, and a batch loop over captures.
+//!
+//! Per channel slot the [`Ranger`] keeps the previous LOS-referenced phase and the previous
+//! excess delay; it owns its [`Upsampler`], CFAR workspace and the upsampled buffer, so
+//! [`Ranger::process`] does not allocate after the first capture of a given CIR length.
+
+use crate::cfar::{CfarParams, CfarWorkspace};
+use crate::filter::{FilterParams, ParticleFilter};
+use crate::geometry::Geometry;
+use crate::peak::{clip_cell, find_los, round_to_i64, LosParams};
+use crate::reliability::confidence_scalar;
+use crate::spline::{upsampled_len, Upsampler};
+use crate::{
+    check_finite, check_len, check_positive, wrap_rad, CirSample, Complex64, CoreError, CoreResult,
+    SPEED_OF_LIGHT_AIR_MPS,
+};
+
+/// Which stages run: `A` (coarse distance only), `AD` (+ filter, range only), `ABD`
+/// (+ phase always), `ABCD` (+ confidence gating of the phase).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stages {
+    A,
+    AD,
+    ABD,
+    ABCD,
+}
+
+impl Stages {
+    /// Parses `"A"`, `"AD"`, `"ABD"` or `"ABCD"`.
+    pub fn parse(s: &str) -> CoreResult<Self> {
+        match s {
+            "A" => Ok(Stages::A),
+            "AD" => Ok(Stages::AD),
+            "ABD" => Ok(Stages::ABD),
+            "ABCD" => Ok(Stages::ABCD),
+            other => Err(CoreError::invalid(
+                "stages",
+                "one of \"A\", \"AD\", \"ABD\", \"ABCD\"",
+                format!("{other:?}"),
+            )),
+        }
+    }
+
+    /// The stage string.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Stages::A => "A",
+            Stages::AD => "AD",
+            Stages::ABD => "ABD",
+            Stages::ABCD => "ABCD",
+        }
+    }
+
+    /// Stage D (particle filter) runs.
+    pub fn uses_filter(&self) -> bool {
+        !matches!(self, Stages::A)
+    }
+
+    /// Stage B (phase) feeds the filter.
+    pub fn uses_phase(&self) -> bool {
+        matches!(self, Stages::ABD | Stages::ABCD)
+    }
+
+    /// Stage C (confidence gating) is applied.
+    pub fn uses_gating(&self) -> bool {
+        matches!(self, Stages::ABCD)
+    }
+}
+
+/// Scalar parameters of a [`Ranger`] (the flattened `config.py`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RangerParams {
+    pub upsample_factor: usize,
+    pub cfar: CfarParams,
+    pub los: LosParams,
+    /// Targets start this many bins after the LOS peak.
+    pub los_exclusion_bins: f64,
+    /// Largest accepted coarse distance, m (NaN: no limit).
+    pub max_distance_m: f64,
+    /// Per channel (same order as the channels).
+    pub confidence_slope_per_db: Vec<f64>,
+    /// Per channel (same order as the channels).
+    pub confidence_midpoint_db: Vec<f64>,
+    pub confidence_threshold: f64,
+    pub n_particles: usize,
+    pub filter: FilterParams,
+}
+
+impl RangerParams {
+    /// The paper's values for `n_channels` channels.
+    pub fn paper_defaults(n_channels: usize) -> Self {
+        Self {
+            upsample_factor: 4,
+            cfar: CfarParams {
+                guard_bins: 1,
+                reference_bins: 6,
+                threshold: 1.7,
+                smoothing: 1,
+            },
+            los: LosParams::default(),
+            los_exclusion_bins: 1.5,
+            max_distance_m: f64::NAN,
+            confidence_slope_per_db: vec![0.3; n_channels],
+            confidence_midpoint_db: vec![5.0; n_channels],
+            confidence_threshold: 0.7,
+            n_particles: 1000,
+            filter: FilterParams::default(),
+        }
+    }
+}
+
+/// Everything one capture produced (NaN where a value does not exist).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CaptureOutput {
+    pub t_s: f64,
+    pub channel: u8,
+    pub los_position_bins: f64,
+    pub target_position_bins: f64,
+    pub detected: bool,
+    pub snr_db: f64,
+    pub coarse_distance_m: f64,
+    pub phase_rad: f64,
+    pub dphi_rad: f64,
+    pub confidence: f64,
+    pub phase_used: bool,
+    pub distance_m: f64,
+    pub velocity_mps: f64,
+    pub std_m: f64,
+    pub ess: f64,
+    pub resampled: bool,
+}
+
+/// Outputs of a batch, one entry per capture (structure of arrays).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BatchOutput {
+    pub t_s: Vec<f64>,
+    pub channel: Vec<u8>,
+    pub los_position_bins: Vec<f64>,
+    pub target_position_bins: Vec<f64>,
+    pub detected: Vec<bool>,
+    pub snr_db: Vec<f64>,
+    pub coarse_distance_m: Vec<f64>,
+    pub phase_rad: Vec<f64>,
+    pub dphi_rad: Vec<f64>,
+    pub confidence: Vec<f64>,
+    pub phase_used: Vec<bool>,
+    pub distance_m: Vec<f64>,
+    pub velocity_mps: Vec<f64>,
+    pub std_m: Vec<f64>,
+    pub ess: Vec<f64>,
+    pub resampled: Vec<bool>,
+}
+
+impl BatchOutput {
+    fn with_capacity(n: usize) -> Self {
+        Self {
+            t_s: Vec::with_capacity(n),
+            channel: Vec::with_capacity(n),
+            los_position_bins: Vec::with_capacity(n),
+            target_position_bins: Vec::with_capacity(n),
+            detected: Vec::with_capacity(n),
+            snr_db: Vec::with_capacity(n),
+            coarse_distance_m: Vec::with_capacity(n),
+            phase_rad: Vec::with_capacity(n),
+            dphi_rad: Vec::with_capacity(n),
+            confidence: Vec::with_capacity(n),
+            phase_used: Vec::with_capacity(n),
+            distance_m: Vec::with_capacity(n),
+            velocity_mps: Vec::with_capacity(n),
+            std_m: Vec::with_capacity(n),
+            ess: Vec::with_capacity(n),
+            resampled: Vec::with_capacity(n),
+        }
+    }
+
+    fn push(&mut self, o: &CaptureOutput) {
+        self.t_s.push(o.t_s);
+        self.channel.push(o.channel);
+        self.los_position_bins.push(o.los_position_bins);
+        self.target_position_bins.push(o.target_position_bins);
+        self.detected.push(o.detected);
+        self.snr_db.push(o.snr_db);
+        self.coarse_distance_m.push(o.coarse_distance_m);
+        self.phase_rad.push(o.phase_rad);
+        self.dphi_rad.push(o.dphi_rad);
+        self.confidence.push(o.confidence);
+        self.phase_used.push(o.phase_used);
+        self.distance_m.push(o.distance_m);
+        self.velocity_mps.push(o.velocity_mps);
+        self.std_m.push(o.std_m);
+        self.ess.push(o.ess);
+        self.resampled.push(o.resampled);
+    }
+
+    /// Number of captures.
+    pub fn len(&self) -> usize {
+        self.t_s.len()
+    }
+
+    /// True if empty.
+    pub fn is_empty(&self) -> bool {
+        self.t_s.is_empty()
+    }
+}
+
+/// Streaming ranger: stages A-D over captures of several channels.
+#[derive(Debug, Clone)]
+pub struct Ranger {
+    stages: Stages,
+    params: RangerParams,
+    geometry: Geometry,
+    cir_sample_period_s: f64,
+    channels: Vec<u8>,
+    wavelengths_m: Vec<f64>,
+    /// Per slot: LOS-referenced phase of the last capture that produced one (NaN: none).
+    prev_phase_rad: Vec<f64>,
+    /// Per slot: `target_pos - los_pos` of the last capture with a target, bins (NaN: none).
+    prev_excess_bins: Vec<f64>,
+    filter: Option<ParticleFilter>,
+    /// Time of the last capture processed by the filter (NaN: none).
+    last_t_s: f64,
+    upsampler: Upsampler,
+    upsampled: Vec<Complex64>,
+    cfar: CfarWorkspace,
+}
+
+impl Ranger {
+    /// `channels` (distinct numbers) with their centre frequencies (Hz, same order), antenna
+    /// positions (m), CIR sample period (s), stages and parameters; `seed` seeds the filter.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        channels: &[u8],
+        center_frequencies_hz: &[f64],
+        tx_position_m: [f64; 3],
+        rx_position_m: [f64; 3],
+        cir_sample_period_s: f64,
+        stages: Stages,
+        params: RangerParams,
+        seed: u64,
+    ) -> CoreResult<Self> {
+        if channels.is_empty() {
+            return Err(CoreError::invalid("channels", "at least one channel", "[]"));
+        }
+        for (i, c) in channels.iter().enumerate() {
+            if channels[..i].contains(c) {
+                return Err(CoreError::invalid(
+                    "channels",
+                    "distinct channel numbers",
+                    format!("{channels:?}"),
+                ));
+            }
+        }
+        let k = channels.len();
+        check_len("center_frequencies_hz", k, center_frequencies_hz.len())?;
+        check_len(
+            "confidence_slope_per_db",
+            k,
+            params.confidence_slope_per_db.len(),
+        )?;
+        check_len(
+            "confidence_midpoint_db",
+            k,
+            params.confidence_midpoint_db.len(),
+        )?;
+        for &f in center_frequencies_hz {
+            check_positive("center_frequencies_hz", f)?;
+        }
+        for &s in &params.confidence_slope_per_db {
+            check_finite("confidence_slope_per_db", s)?;
+        }
+        for &m in &params.confidence_midpoint_db {
+            check_finite("confidence_midpoint_db", m)?;
+        }
+        check_positive("cir_sample_period_s", cir_sample_period_s)?;
+        if params.upsample_factor < 1 {
+            return Err(CoreError::invalid(
+                "upsample_factor",
+                "an integer >= 1",
+                params.upsample_factor,
+            ));
+        }
+        params.cfar.validate()?;
+        params
+            .cfar
+            .guard_bins
+            .checked_add(params.cfar.reference_bins)
+            .and_then(|x| x.checked_mul(params.upsample_factor))
+            .ok_or_else(|| {
+                CoreError::invalid(
+                    "cfar_reference_bins",
+                    "(guard + reference) * factor to fit",
+                    params.cfar.reference_bins,
+                )
+            })?;
+        params.los.validate()?;
+        check_finite("los_exclusion_bins", params.los_exclusion_bins)?;
+        if params.max_distance_m.is_infinite() {
+            return Err(CoreError::invalid(
+                "max_distance_m",
+                "a finite number or NaN (no limit)",
+                params.max_distance_m,
+            ));
+        }
+        check_finite("confidence_threshold", params.confidence_threshold)?;
+        let geometry = Geometry::new(tx_position_m, rx_position_m)?;
+        // lambda = c_air / f_c
+        let wavelengths_m: Vec<f64> = center_frequencies_hz
+            .iter()
+            .map(|f| SPEED_OF_LIGHT_AIR_MPS / f)
+            .collect();
+        let filter = if stages.uses_filter() {
+            Some(ParticleFilter::new(
+                params.n_particles,
+                &wavelengths_m,
+                geometry,
+                params.filter,
+                seed,
+            )?)
+        } else {
+            if params.n_particles < 1 {
+                return Err(CoreError::invalid(
+                    "n_particles",
+                    "an integer >= 1",
+                    params.n_particles,
+                ));
+            }
+            params.filter.validate()?;
+            None
+        };
+        Ok(Self {
+            stages,
+            params,
+            geometry,
+            cir_sample_period_s,
+            channels: channels.to_vec(),
+            wavelengths_m,
+            prev_phase_rad: vec![f64::NAN; k],
+            prev_excess_bins: vec![f64::NAN; k],
+            filter,
+            last_t_s: f64::NAN,
+            upsampler: Upsampler::new(),
+            upsampled: Vec::new(),
+            cfar: CfarWorkspace::new(),
+        })
+    }
+
+    /// Stages run.
+    pub fn stages(&self) -> Stages {
+        self.stages
+    }
+
+    /// Channel numbers, in slot order.
+    pub fn channels(&self) -> &[u8] {
+        &self.channels
+    }
+
+    /// Carrier wavelengths per slot, m.
+    pub fn wavelengths_m(&self) -> &[f64] {
+        &self.wavelengths_m
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &RangerParams {
+        &self.params
+    }
+
+    /// The particle filter (stages with D).
+    pub fn filter(&self) -> Option<&ParticleFilter> {
+        self.filter.as_ref()
+    }
+
+    /// Slot of a channel number.
+    pub fn slot_of(&self, channel: u8) -> CoreResult<usize> {
+        self.channels
+            .iter()
+            .position(|&c| c == channel)
+            .ok_or_else(|| {
+                CoreError::invalid(
+                    "channel",
+                    format!("one of the configured channels {:?}", self.channels),
+                    channel,
+                )
+            })
+    }
+
+    fn filter_initialized(&self) -> bool {
+        self.filter.as_ref().is_some_and(|f| f.is_initialized())
+    }
+
+    /// Coarse distance from an excess delay: `L = |tx - rx| + c_air excess Ts`, `d(L)`.
+    #[inline]
+    fn coarse_distance_m(&self, excess_bins: f64) -> f64 {
+        let path_m = self.geometry.direct_path_m()
+            + SPEED_OF_LIGHT_AIR_MPS * excess_bins * self.cir_sample_period_s;
+        self.geometry.distance_m(path_m)
+    }
+
+    /// Processes one capture. Errors (unknown channel, non-finite CIR or time, time going
+    /// backwards for the filter, fewer than 2 CIR samples) leave the state unchanged.
+    pub fn process<T: CirSample>(
+        &mut self,
+        cir: &[T],
+        fp_index: f64,
+        channel: u8,
+        t_s: f64,
+    ) -> CoreResult<CaptureOutput> {
+        let slot = self.slot_of(channel)?;
+        check_finite("t_s", t_s)?;
+        if fp_index.is_infinite() {
+            return Err(CoreError::invalid(
+                "fp_index",
+                "a finite number or NaN",
+                fp_index,
+            ));
+        }
+        if self.filter_initialized() && t_s < self.last_t_s {
+            return Err(CoreError::invalid(
+                "t_s",
+                format!("a time >= the previous capture's {} s", self.last_t_s),
+                t_s,
+            ));
+        }
+        let f = self.params.upsample_factor;
+
+        // --- A: upsampling, CFAR, LOS, target ---
+        let n_up = upsampled_len(cir.len(), f)?;
+        if self.upsampled.len() != n_up {
+            self.upsampled.resize(n_up, Complex64::new(0.0, 0.0));
+        }
+        self.upsampler.upsample_into(cir, f, &mut self.upsampled)?;
+        self.cfar.run(&self.upsampled, f, &self.params.cfar)?;
+        let (los_cell, los_pos) = find_los(self.cfar.magnitude(), f, fp_index, &self.params.los)?;
+        let los_value = self.upsampled[los_cell];
+
+        // target: highest-SNR candidate at >= los + exclusion, within max_distance
+        let det = &self.cfar.detections;
+        let min_pos = los_pos + self.params.los_exclusion_bins;
+        let mut best: Option<(usize, f64)> = None; // (candidate, coarse distance)
+        for i in 0..det.len() {
+            let pos = det.position_bins[i];
+            if pos < min_pos {
+                continue;
+            }
+            let d = self.coarse_distance_m(pos - los_pos);
+            if d > self.params.max_distance_m {
+                continue; // false for NaN (no limit)
+            }
+            if best.is_none_or(|(b, _)| det.snr_db[i] > det.snr_db[b]) {
+                best = Some((i, d));
+            }
+        }
+        let (target_pos, target_value, snr_db, coarse_m, detected) = match best {
+            Some((i, d)) => (det.position_bins[i], det.value[i], det.snr_db[i], d, true),
+            None => {
+                let excess = self.prev_excess_bins[slot];
+                if excess.is_nan() {
+                    (
+                        f64::NAN,
+                        Complex64::new(f64::NAN, f64::NAN),
+                        f64::NAN,
+                        f64::NAN,
+                        false,
+                    )
+                } else {
+                    // cell = round((los_pos + excess) f), clipped
+                    let pos = los_pos + excess;
+                    let cell = clip_cell(round_to_i64(pos * f as f64), n_up);
+                    let a = self.cfar.amplitude()[cell];
+                    let noise = self.cfar.noise()[cell];
+                    // SNR = 20 log10(a / n)
+                    let snr = 20.0 * (a / noise).log10();
+                    (
+                        pos,
+                        self.upsampled[cell],
+                        snr,
+                        self.coarse_distance_m(excess),
+                        false,
+                    )
+                }
+            }
+        };
+        if target_pos.is_finite() {
+            self.prev_excess_bins[slot] = target_pos - los_pos;
+        }
+
+        // --- B: LOS-referenced phase, phi = angle(u_t conj(u_los)), dphi = wrap(phi - phi_prev)
+        let (phase_rad, dphi_rad) = if target_pos.is_finite() {
+            let phi = (target_value * los_value.conj()).arg();
+            let prev = self.prev_phase_rad[slot];
+            self.prev_phase_rad[slot] = phi;
+            (phi, wrap_rad(phi - prev))
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+
+        // --- C: confidence = sigmoid(slope (snr - midpoint)) ---
+        let confidence = confidence_scalar(
+            snr_db,
+            self.params.confidence_slope_per_db[slot],
+            self.params.confidence_midpoint_db[slot],
+        );
+        let gate_open =
+            !self.stages.uses_gating() || confidence >= self.params.confidence_threshold;
+        let dphi_used = if self.stages.uses_phase() && gate_open {
+            dphi_rad
+        } else {
+            f64::NAN
+        };
+
+        let mut out = CaptureOutput {
+            t_s,
+            channel,
+            los_position_bins: los_pos,
+            target_position_bins: target_pos,
+            detected,
+            snr_db,
+            coarse_distance_m: coarse_m,
+            phase_rad,
+            dphi_rad,
+            confidence,
+            phase_used: false,
+            distance_m: f64::NAN,
+            velocity_mps: f64::NAN,
+            std_m: f64::NAN,
+            ess: f64::NAN,
+            resampled: false,
+        };
+
+        // --- D: particle filter ---
+        let Some(pf) = self.filter.as_mut() else {
+            out.distance_m = coarse_m;
+            return Ok(out);
+        };
+        if pf.is_initialized() {
+            pf.predict(t_s - self.last_t_s)?;
+            out.ess = pf.update(slot, coarse_m, dphi_used)?;
+            out.phase_used = dphi_used.is_finite();
+        } else if coarse_m.is_finite() {
+            // first coarse range: draw the particles around it; the update only stores
+            // prev_d[slot] = d (no range or phase term: the prior already centres on z)
+            pf.initialize(coarse_m, 0.0)?;
+            out.ess = pf.update(slot, f64::NAN, f64::NAN)?;
+        } else {
+            return Ok(out); // nothing to start the filter from yet
+        }
+        self.last_t_s = t_s;
+        let est = pf.estimate();
+        out.distance_m = est.mean_d_m;
+        out.velocity_mps = est.mean_v_mps;
+        out.std_m = est.std_d_m;
+        out.resampled = pf.resample_if_needed();
+        Ok(out)
+    }
+
+    /// Processes `n` captures: `cir` row-major `[n, m]`, `fp_index`, `channel`, `t_s` of length
+    /// `n`. Channels and times are checked before any capture is processed.
+    pub fn process_batch<T: CirSample>(
+        &mut self,
+        cir: &[T],
+        m: usize,
+        fp_index: &[f64],
+        channel: &[u8],
+        t_s: &[f64],
+    ) -> CoreResult<BatchOutput> {
+        let n = fp_index.len();
+        check_len("channel", n, channel.len())?;
+        check_len("t_s", n, t_s.len())?;
+        if m < 2 {
+            return Err(CoreError::invalid("cir", "rows of at least 2 samples", m));
+        }
+        check_len("cir", n.saturating_mul(m), cir.len())?;
+        for &c in channel {
+            self.slot_of(c)?;
+        }
+        for &t in t_s {
+            check_finite("t_s", t)?;
+        }
+        if let Some(&fp) = fp_index.iter().find(|x| x.is_infinite()) {
+            return Err(CoreError::invalid("fp_index", "finite numbers or NaN", fp));
+        }
+        if self.stages.uses_filter() {
+            if let Some(i) = (1..n).find(|&i| t_s[i] < t_s[i - 1]) {
+                return Err(CoreError::invalid(
+                    "t_s",
+                    "non-decreasing times",
+                    format!("t_s[{i}] = {} < t_s[{}] = {}", t_s[i], i - 1, t_s[i - 1]),
+                ));
+            }
+        }
+        let mut out = BatchOutput::with_capacity(n);
+        for (i, row) in cir.chunks_exact(m).enumerate() {
+            let o = self.process(row, fp_index[i], channel[i], t_s[i])?;
+            out.push(&o);
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    const TS: f64 = 1.0 / (2.0 * 499.2e6);
+    const TX: [f64; 3] = [0.186, 0.0, 0.181];
+    const RX: [f64; 3] = [0.0, 0.0, 0.0];
+    const FREQS: [f64; 2] = [6489.6e6, 7987.2e6];
+
+    /// Band-limited CIR: a LOS pulse at `los_bin` and a target pulse at the excess delay of
+    /// distance `d`, with carrier phases `-2 pi L / lambda` (common oscillator phase `theta`).
+    fn synthetic_cir(d_m: f64, slot: usize, theta: f64, los_bin: f64, m: usize) -> Vec<Complex64> {
+        let g = Geometry::new(TX, RX).unwrap();
+        let lambda = SPEED_OF_LIGHT_AIR_MPS / FREQS[slot];
+        let direct = g.direct_path_m();
+        let path = g.path_m(d_m);
+        let excess_bins = (path - direct) / (SPEED_OF_LIGHT_AIR_MPS * TS);
+        let pulse = |x: f64| (-0.5 * (x / 0.6).powi(2)).exp();
+        (0..m)
+            .map(|k| {
+                let x = k as f64;
+                let los = Complex64::from_polar(1.0, theta - 2.0 * PI * direct / lambda)
+                    * pulse(x - los_bin);
+                let tgt = Complex64::from_polar(0.5, theta - 2.0 * PI * path / lambda)
+                    * pulse(x - los_bin - excess_bins);
+                los + tgt + Complex64::new(0.01 * (x * 1.7).sin(), 0.01 * (x * 2.3).cos())
+            })
+            .collect()
+    }
+
+    fn ranger(stages: Stages) -> Ranger {
+        Ranger::new(
+            &[5, 9],
+            &FREQS,
+            TX,
+            RX,
+            TS,
+            stages,
+            RangerParams::paper_defaults(2),
+            42,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn stages_parse() {
+        for s in ["A", "AD", "ABD", "ABCD"] {
+            assert_eq!(Stages::parse(s).unwrap().as_str(), s);
+        }
+        assert!(Stages::parse("ABC").is_err());
+        assert!(Stages::parse("").is_err());
+    }
+
+    #[test]
+    fn stage_a_recovers_the_coarse_distance() {
+        let mut r = ranger(Stages::A);
+        let cir = synthetic_cir(2.0, 0, 0.3, 10.0, 50);
+        let o = r.process(&cir, 10.0, 5, 0.0).unwrap();
+        assert!(o.detected);
+        assert!(
+            (o.los_position_bins - 10.0).abs() < 0.05,
+            "{}",
+            o.los_position_bins
+        );
+        assert!(
+            (o.coarse_distance_m - 2.0).abs() < 0.05,
+            "{}",
+            o.coarse_distance_m
+        );
+        assert_eq!(o.distance_m, o.coarse_distance_m);
+        assert!(o.velocity_mps.is_nan() && o.ess.is_nan() && !o.phase_used);
+        assert!(o.dphi_rad.is_nan());
+        // NaN fp_index: the first strong local maximum is the LOS
+        let o = r.process(&cir, f64::NAN, 9, 0.008).unwrap();
+        assert!((o.los_position_bins - 10.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn los_referenced_phase_cancels_the_oscillator_and_tracks_motion() {
+        let mut r = ranger(Stages::ABCD);
+        let lambda = SPEED_OF_LIGHT_AIR_MPS / FREQS[0];
+        let g = Geometry::new(TX, RX).unwrap();
+        // a lambda/8 step of the path, with a different common (oscillator) phase
+        let d0 = 2.0;
+        let o0 = r
+            .process(&synthetic_cir(d0, 0, 1.0, 10.0, 50), 10.0, 5, 0.0)
+            .unwrap();
+        let d1 = d0 + lambda / 8.0 / g.path_derivative(d0);
+        let o1 = r
+            .process(&synthetic_cir(d1, 0, -2.5, 10.0, 50), 10.0, 5, 0.016)
+            .unwrap();
+        assert!(o0.dphi_rad.is_nan());
+        let expect = wrap_rad(-2.0 * PI * (g.path_m(d1) - g.path_m(d0)) / lambda);
+        assert!(
+            (wrap_rad(o1.dphi_rad - expect)).abs() < 0.05,
+            "{} vs {expect}",
+            o1.dphi_rad
+        );
+        assert!(o1.phase_used);
+        assert!(o1.distance_m.is_finite() && o1.ess.is_finite());
+    }
+
+    #[test]
+    fn track_a_moving_target_through_all_stages() {
+        let mut r = ranger(Stages::ABCD);
+        let mut last = None;
+        for step in 0..200 {
+            let t = step as f64 * 0.008;
+            let d = 1.8 + 0.3 * t;
+            let slot = step % 2;
+            let cir = synthetic_cir(d, slot, step as f64 * 0.77, 10.0, 50);
+            let o = r.process(&cir, 10.0, [5, 9][slot], t).unwrap();
+            last = Some((d, o));
+        }
+        let (d, o) = last.unwrap();
+        // the synthetic pulse shape biases the coarse range slightly; the filter follows it
+        assert!((o.distance_m - d).abs() < 0.05, "{} vs {d}", o.distance_m);
+        assert!((o.velocity_mps - 0.3).abs() < 0.1, "{}", o.velocity_mps);
+    }
+
+    #[test]
+    fn batch_equals_streaming_and_rejects_bad_input() {
+        let m = 50;
+        let mut cirs = Vec::new();
+        let mut chans = Vec::new();
+        let mut ts = Vec::new();
+        for step in 0..20 {
+            cirs.extend(synthetic_cir(
+                2.0 + 0.001 * step as f64,
+                step % 2,
+                0.1,
+                10.0,
+                m,
+            ));
+            chans.push([5u8, 9][step % 2]);
+            ts.push(step as f64 * 0.008);
+        }
+        let fp = vec![10.0; 20];
+        let batch = ranger(Stages::ABD)
+            .process_batch(&cirs, m, &fp, &chans, &ts)
+            .unwrap();
+        let mut r = ranger(Stages::ABD);
+        for i in 0..20 {
+            let o = r
+                .process(&cirs[i * m..(i + 1) * m], fp[i], chans[i], ts[i])
+                .unwrap();
+            assert_eq!(o.distance_m.to_bits(), batch.distance_m[i].to_bits());
+            assert_eq!(o.resampled, batch.resampled[i]);
+        }
+        let mut r = ranger(Stages::ABD);
+        assert!(r
+            .process_batch(&cirs, m, &fp, &[5; 20].map(|c| c + 1), &ts)
+            .is_err());
+        let mut back = ts.clone();
+        back[3] = -1.0;
+        assert!(r.process_batch(&cirs, m, &fp, &chans, &back).is_err());
+        assert!(r
+            .process_batch(&cirs[..m * 19], m, &fp, &chans, &ts)
+            .is_err());
+        assert!(r.process(&cirs[..m], 10.0, 7, 0.0).is_err());
+        assert!(r.process(&cirs[..1], 10.0, 5, 0.0).is_err());
+        assert!(r.process(&cirs[..m], f64::INFINITY, 5, 0.0).is_err());
+        // nothing was processed by the failed calls: the filter is still uninitialised
+        assert!(!r.filter().unwrap().is_initialized());
+    }
+
+    #[test]
+    fn process_does_not_reallocate_after_the_first_capture() {
+        let mut r = ranger(Stages::ABCD);
+        let cir = synthetic_cir(2.0, 0, 0.0, 10.0, 50);
+        r.process(&cir, 10.0, 5, 0.0).unwrap();
+        let ptr = r.upsampled.as_ptr();
+        for step in 1..50 {
+            r.process(&cir, 10.0, 5, step as f64 * 0.008).unwrap();
+        }
+        assert_eq!(ptr, r.upsampled.as_ptr());
+    }
+}

@@ -1,0 +1,126 @@
+"""The ranging pipeline end to end on a synthetic point target; streaming == batch; Rust == numpy."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from synthetic import point_target_recording, smooth_motion
+
+from uwbphase import reference
+from uwbphase.config import PipelineConfig
+from uwbphase.errors import InputError
+from uwbphase.io import write_recording
+from uwbphase.pipeline import Ranger, track
+
+
+@pytest.fixture(scope="module")
+def rec():
+    return point_target_recording(smooth_motion, duration_s=12.0, seed=3)
+
+
+def abs_errors_cm(trk, rec, skip_s=1.0):
+    truth = rec.ground_truth.distance_at(trk.t_s)
+    keep = (trk.t_s >= skip_s) & np.isfinite(trk.distance_m) & np.isfinite(truth)
+    return 100 * np.abs(trk.distance_m[keep] - truth[keep])
+
+
+def test_full_pipeline_tracks_with_cm_error_and_beats_cfar(rec):
+    full = abs_errors_cm(track(rec, stages="ABCD", seed=1), rec)
+    cfar = abs_errors_cm(track(rec, stages="A"), rec)
+    assert full.size > 1000
+    assert np.median(full) < 1.0, np.median(full)
+    assert np.median(full) < np.median(cfar)
+    assert np.std(full) < np.std(cfar)
+
+
+def test_phase_improves_on_range_only_filter(rec):
+    ad = abs_errors_cm(track(rec, stages="AD", seed=1), rec)
+    abd = abs_errors_cm(track(rec, stages="ABD", seed=1), rec)
+    assert np.median(abd) < 0.7 * np.median(ad)
+
+
+def test_streaming_equals_batch_for_the_same_seed(rec, tmp_path):
+    ranger = Ranger.for_recording(rec, stages="ABCD", seed=7)
+    rows = [
+        ranger.process(rec.cir[i], rec.fp_index[i], int(rec.channel[i]), rec.t_s[i])
+        for i in range(400)
+    ]
+    path = tmp_path / "r.h5"
+    write_recording(path, rec.select(np.arange(400)))
+    batch = track(path, stages="ABCD", seed=7, chunk_size=64)
+    np.testing.assert_array_equal([r.distance_m for r in rows], batch.distance_m)
+    np.testing.assert_array_equal([r.velocity_mps for r in rows], batch.velocity_mps)
+    np.testing.assert_array_equal([r.phase_used for r in rows], batch.phase_used)
+    assert rows[-1].contributed.startswith("A") and rows[-1].contributed.endswith("D")
+
+
+def test_seed_makes_runs_repeatable(rec):
+    a = track(rec.select(np.arange(300)), seed=11)
+    b = track(rec.select(np.arange(300)), seed=11)
+    c = track(rec.select(np.arange(300)), seed=12)
+    np.testing.assert_array_equal(a.distance_m, b.distance_m)
+    assert not np.array_equal(a.distance_m, c.distance_m)
+
+
+def test_stage_a_matches_numpy_reference(rec):
+    cfg = PipelineConfig()
+    sub = rec.select(np.arange(200))
+    trk = track(sub, stages="A")
+    ref = reference.ReferenceRanger(
+        list(sub.channels), list(sub.channels.values()), sub.tx_position_m, sub.rx_position_m,
+        sub.cir_sample_period_s, "A", **cfg.core_kwargs(list(sub.channels)),
+    )
+    rows = [ref.process(sub.cir[i], sub.fp_index[i], int(sub.channel[i]), sub.t_s[i]) for i in range(200)]
+    for name in ("los_position_bins", "target_position_bins", "coarse_distance_m", "snr_db", "confidence"):
+        np.testing.assert_allclose(getattr(trk, name), [r[name] for r in rows], rtol=1e-6, atol=1e-9, err_msg=name)
+    # phases compared modulo 2 pi
+    d = np.angle(np.exp(1j * (trk.dphi_rad - np.array([r["dphi_rad"] for r in rows]))))
+    assert np.nanmax(np.abs(d)) < 1e-6
+    np.testing.assert_array_equal(trk.detected, [r["detected"] for r in rows])
+
+
+def test_numpy_reference_pipeline_also_tracks(rec):
+    cfg = PipelineConfig()
+    sub = rec.select(np.arange(600))
+    ref = reference.ReferenceRanger(
+        list(sub.channels), list(sub.channels.values()), sub.tx_position_m, sub.rx_position_m,
+        sub.cir_sample_period_s, "ABCD", seed=2, **cfg.core_kwargs(list(sub.channels)),
+    )
+    est = np.array([ref.process(sub.cir[i], sub.fp_index[i], int(sub.channel[i]), sub.t_s[i])["distance_m"] for i in range(600)])
+    truth = sub.ground_truth.distance_at(sub.t_s)
+    err = np.abs(est - truth)[sub.t_s > 1.0]
+    assert np.median(err) < 0.01
+
+
+def test_channel_subset_and_errors(rec):
+    sub = rec.select(np.arange(200))
+    only5 = track(sub, channels=[5])
+    assert set(np.unique(only5.channel)) == {5} and len(only5) == 100
+    with pytest.raises(InputError, match="not in the recording"):
+        track(sub, channels=[7])
+    with pytest.raises(InputError):
+        track(sub, stages="BD")
+    with pytest.raises(InputError):
+        track(sub, method="magic")
+    ranger = Ranger.for_recording(sub)
+    with pytest.raises(InputError):
+        ranger.process(sub.cir[0][:1], 0.0, 5, 0.0)
+    with pytest.raises(InputError, match="channel 3"):
+        ranger.process(sub.cir[0], 0.0, 3, 0.0)
+
+
+def test_nan_fp_index_still_finds_los(rec):
+    sub = rec.select(np.arange(300))
+    with_fp = track(sub, stages="A")
+    no_fp = track(dataclasses.replace(sub, fp_index=np.full(sub.n_captures, np.nan)), stages="A")
+    np.testing.assert_allclose(no_fp.coarse_distance_m, with_fp.coarse_distance_m, atol=1e-9)
+
+
+def test_giurea_baseline_runs_and_ranges(rec):
+    sub = rec.select(np.arange(400))
+    trk = track(sub, method="giurea")
+    truth = sub.ground_truth.distance_at(trk.t_s)
+    assert trk.method == "giurea" and np.all(np.isnan(trk.velocity_mps))
+    assert np.nanmedian(np.abs(trk.distance_m - truth)) < 0.15
