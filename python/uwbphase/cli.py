@@ -126,8 +126,12 @@ def cmd_track(args: argparse.Namespace) -> int:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluate.demo import run_evaluate
 
+    from .config import load_config
+
     paths = [_existing(p) for p in args.recordings]
-    run_evaluate(paths, runs=args.runs, out_dir=args.out, progress=not args.quiet)
+    cfg = load_config(args.config) if args.config else None
+    run_evaluate(paths, runs=args.runs, out_dir=args.out, progress=not args.quiet,
+                 scheduler=args.scheduler, pipeline_config=cfg)
     return 0
 
 
@@ -267,6 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recordings", nargs="+", help="recordings (.h5) with /ground_truth")
     p.add_argument("--runs", type=_positive_int, default=20, help="filter runs per configuration (default 20)")
     p.add_argument("--out", default="uwbphase-evaluation", help="output directory (default: uwbphase-evaluation)")
+    p.add_argument("--config", help="pipeline configuration (.toml) for every configuration's shared parameters")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://host:port (default: local processes)")
 
     p = add("drift", cmd_drift, "Static phase-drift analysis, raw vs LOS-referenced, per channel.")
     p.add_argument("recording", help="input recording (.h5) of a static scene")

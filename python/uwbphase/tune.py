@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -23,6 +23,7 @@ import numpy as np
 
 from .config import FilterConfig, PipelineConfig
 from .errors import InputError
+from .parallel import map_jobs
 
 #: (low, high) of the log-uniform search range per FilterConfig field
 SEARCH_SPACE: dict[str, tuple[float, float]] = {
@@ -75,38 +76,6 @@ def score_job(job: tuple[int, str, int, PipelineConfig, float]) -> tuple[int, np
     return trial, np.abs(errs.valid_error_m)
 
 
-def _run_dask(fn, jobs, scheduler: str, progress) -> list:
-    try:
-        from distributed import Client, as_completed
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise InputError(
-            "--scheduler needs Dask: pip install 'uwbphase[dask]'"
-        ) from None
-    try:
-        client = Client(scheduler, timeout="10s")
-    except OSError as exc:
-        raise InputError(f"{scheduler}: cannot reach the Dask scheduler ({exc})") from None
-    with client:
-        futures = client.map(fn, jobs, pure=False)
-        index = {f.key: k for k, f in enumerate(futures)}
-        out: list = [None] * len(jobs)
-        for done, fut in enumerate(as_completed(futures), start=1):
-            out[index[fut.key]] = fut.result()
-            if progress:
-                progress(done, len(jobs))
-    return out
-
-
-def run_jobs(fn: Callable, jobs: Sequence, *, scheduler: str | None = None, workers: int | None = None,
-             progress=None) -> list:
-    """``[fn(j) for j in jobs]`` on local processes (default) or a Dask cluster, in job order."""
-    if scheduler:
-        return _run_dask(fn, list(jobs), scheduler, progress)
-    from .evaluate.experiments import map_jobs
-
-    return map_jobs(fn, list(jobs), workers=workers, progress=progress)
-
-
 def tune(
     paths: Sequence[str | os.PathLike],
     trials: int = 32,
@@ -135,7 +104,7 @@ def tune(
     jobs = [
         (k, p, s, configs[k], exclude_s) for k in range(trials) for p in files for s in range(runs)
     ]
-    results = run_jobs(score_job, jobs, scheduler=scheduler, workers=workers, progress=progress)
+    results = map_jobs(score_job, jobs, scheduler=scheduler, workers=workers, progress=progress)
     pooled: dict[int, list[np.ndarray]] = {k: [] for k in range(trials)}
     for k, errs in results:
         pooled[k].append(errs)
@@ -181,4 +150,4 @@ def run_tune(
     return ranked
 
 
-__all__ = ["SEARCH_SPACE", "Trial", "draw_trials", "run_jobs", "run_tune", "score_job", "tune"]
+__all__ = ["SEARCH_SPACE", "Trial", "draw_trials", "run_tune", "score_job", "tune"]

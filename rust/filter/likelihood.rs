@@ -1,112 +1,335 @@
-//! Measurement log-likelihoods: coarse range (Gaussian with an optional uniform outlier
-//! floor) and the wrapped-Gaussian phase change.
+//! Measurement log-likelihoods: coarse range (a mixture over the capture's CFAR candidates of
+//! Student-t or Gaussian terms) and the wrapped-Gaussian phase change.
 
 use crate::geometry::Geometry;
 use crate::{check_finite, check_len, check_positive, wrap_rad, CoreError, CoreResult};
 use std::f64::consts::{PI, TAU};
 
-/// `log(a + b)` from `log a`, `log b`: `max + log1p(exp(-|la - lb|))` (exact at -inf).
+/// Most range candidates one update can carry (`range_candidates` is validated against it).
+pub const MAX_RANGE_CANDIDATES: usize = 16;
+
+/// `ln x` for `x > 0`, branch-free and vectorisable (selects, no calls).
+///
+/// `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, `ln x = e ln 2 + 2 atanh(f)`,
+/// `f = (m - 1) / (m + 1)` (|f| <= 0.1716), `atanh(f) = sum_{i<=9} f^(2i+1) / (2i+1)`
+/// (truncation < 1e-17 relative). Within a few ulp of `f64::ln`; subnormal inputs are scaled
+/// by 2^54 first; `ln 0 = -inf`, `ln(+inf) = +inf`, negative or NaN: NaN.
 #[inline(always)]
-pub fn log_add_exp(la: f64, lb: f64) -> f64 {
-    let hi = la.max(lb);
-    if hi == f64::NEG_INFINITY {
-        return hi;
+pub fn ln_positive(x: f64) -> f64 {
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    const TWO54: f64 = 18_014_398_509_481_984.0;
+    const EXP_MAGIC: f64 = 4_503_599_627_370_496.0; // 2^52
+    let sub = x < f64::MIN_POSITIVE;
+    let xs = if sub { x * TWO54 } else { x };
+    let bits = xs.to_bits();
+    // mantissa in [1, 2) with the exponent field of 1.0, and the biased exponent
+    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    // biased exponent as a float: 2^52 + e_biased has e_biased in its low mantissa bits
+    let mut e = f64::from_bits(((bits >> 52) & 0x7ff) | EXP_MAGIC.to_bits()) - (EXP_MAGIC + 1023.0);
+    if sub {
+        e -= 54.0;
     }
-    hi + (-(la - lb).abs()).exp().ln_1p()
+    // m in [sqrt(1/2), sqrt(2)): halve m and bump e when m >= sqrt(2)
+    let big = m >= std::f64::consts::SQRT_2;
+    m = if big { 0.5 * m } else { m };
+    e = if big { e + 1.0 } else { e };
+    // ln m = 2 atanh(f), f = (m - 1) / (m + 1)
+    let f = (m - 1.0) / (m + 1.0);
+    let f2 = f * f;
+    let mut p = 1.0 / 19.0;
+    p = p * f2 + 1.0 / 17.0;
+    p = p * f2 + 1.0 / 15.0;
+    p = p * f2 + 1.0 / 13.0;
+    p = p * f2 + 1.0 / 11.0;
+    p = p * f2 + 1.0 / 9.0;
+    p = p * f2 + 1.0 / 7.0;
+    p = p * f2 + 1.0 / 5.0;
+    p = p * f2 + 1.0 / 3.0;
+    // 2 f (1 + f^2 p), assembled with the split e ln 2 for accuracy
+    let ln_m = 2.0 * f + 2.0 * f * (f2 * p);
+    let r = e * LN2_HI + (ln_m + e * LN2_LO);
+    if x == 0.0 {
+        f64::NEG_INFINITY
+    } else if x == f64::INFINITY {
+        x
+    } else if x > 0.0 {
+        r
+    } else {
+        f64::NAN
+    }
 }
 
-/// Range likelihood `p(z | d) = (1 - eps) N(z; d, sigma^2) + eps / span`, in log domain.
+/// `ln Gamma(x)` for `x > 0` (Lanczos, g = 7, 9 coefficients; ~1e-15 relative).
+pub fn ln_gamma(x: f64) -> f64 {
+    const G: f64 = 7.0;
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        // reflection: Gamma(x) Gamma(1 - x) = pi / sin(pi x)
+        return (PI / (PI * x).sin()).abs().ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let mut a = C[0];
+    let t = x + G + 0.5;
+    for (i, &c) in C.iter().enumerate().skip(1) {
+        a += c / (x + i as f64);
+    }
+    0.5 * (TAU).ln() + (x + 0.5) * t.ln() - t + a.ln()
+}
+
+/// The range noise model: Student-t with `dof` degrees of freedom and scale `sigma`, or a
+/// Gaussian (`dof = 0`, the paper).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RangeLikelihood {
-    z_m: f64,
-    /// `1 / (2 sigma^2)`.
-    inv_two_var: f64,
-    /// `-log(sigma sqrt(2 pi))`.
+pub struct RangeNoise {
+    /// `nu` (0: Gaussian).
+    pub dof: f64,
+    /// `sigma`, m.
+    pub std_m: f64,
+    /// t: `log Gamma((nu+1)/2) - log Gamma(nu/2) - 0.5 log(nu pi) - log sigma`;
+    /// Gaussian: `-log(sigma sqrt(2 pi))`.
     log_norm: f64,
-    /// `log(1 - eps)`.
-    log_inlier: f64,
-    /// `log(eps / span)` (-inf for eps = 0).
-    log_outlier: f64,
-    mixture: bool,
+    /// t: `1 / (nu sigma^2)`; Gaussian: `1 / (2 sigma^2)`.
+    inv_scale: f64,
+    /// t: `(nu + 1) / 2`.
+    half_dof_plus_one: f64,
 }
 
-impl RangeLikelihood {
-    /// Placeholder for monomorphised loops that do not use the range term.
-    pub(crate) const NONE: RangeLikelihood = RangeLikelihood {
-        z_m: 0.0,
-        inv_two_var: 0.0,
-        log_norm: 0.0,
-        log_inlier: 0.0,
-        log_outlier: f64::NEG_INFINITY,
-        mixture: false,
-    };
-
-    /// `z_m` finite, `range_std_m > 0`, `outlier_prob` in [0, 1], `outlier_span_m > 0` if used.
-    pub fn new(
-        z_m: f64,
-        range_std_m: f64,
-        outlier_prob: f64,
-        outlier_span_m: f64,
-    ) -> CoreResult<Self> {
-        check_finite("range_m", z_m)?;
-        check_positive("range_std_m", range_std_m)?;
-        check_outlier(outlier_prob, outlier_span_m)?;
-        let mixture = outlier_prob > 0.0;
-        Ok(Self {
-            z_m,
-            inv_two_var: 0.5 / (range_std_m * range_std_m),
-            log_norm: -(range_std_m * (TAU).sqrt()).ln(),
-            log_inlier: (-outlier_prob).ln_1p(),
-            log_outlier: if mixture {
-                (outlier_prob / outlier_span_m).ln()
-            } else {
-                f64::NEG_INFINITY
-            },
-            mixture,
+impl RangeNoise {
+    /// `std_m > 0`, `dof` finite and >= 0.
+    pub fn new(std_m: f64, dof: f64) -> CoreResult<Self> {
+        check_positive("range_std_m", std_m)?;
+        check_dof(dof)?;
+        Ok(if dof > 0.0 {
+            Self {
+                dof,
+                std_m,
+                log_norm: ln_gamma(0.5 * (dof + 1.0))
+                    - ln_gamma(0.5 * dof)
+                    - 0.5 * (dof * PI).ln()
+                    - std_m.ln(),
+                inv_scale: 1.0 / (dof * std_m * std_m),
+                half_dof_plus_one: 0.5 * (dof + 1.0),
+            }
+        } else {
+            Self {
+                dof,
+                std_m,
+                log_norm: -(std_m * (TAU).sqrt()).ln(),
+                inv_scale: 0.5 / (std_m * std_m),
+                half_dof_plus_one: 0.0,
+            }
         })
     }
 
-    /// True if the outlier floor is active (`eps > 0`).
-    pub fn is_mixture(&self) -> bool {
-        self.mixture
-    }
-
-    /// `log N(z; d, sigma^2) = -(d - z)^2 / (2 sigma^2) - log(sigma sqrt(2 pi))`.
-    #[inline(always)]
-    pub fn log_gaussian(&self, d_m: f64) -> f64 {
-        let r = d_m - self.z_m;
-        self.log_norm - r * r * self.inv_two_var
-    }
-
-    /// `log((1 - eps) N + eps / span) = logaddexp(log(1 - eps) + log N, log(eps / span))`.
-    #[inline(always)]
-    pub fn log_mixture(&self, d_m: f64) -> f64 {
-        log_add_exp(self.log_inlier + self.log_gaussian(d_m), self.log_outlier)
-    }
-
-    /// `log p(z | d)`.
-    #[inline(always)]
-    pub fn log_p(&self, d_m: f64) -> f64 {
-        if self.mixture {
-            self.log_mixture(d_m)
+    /// Which loop evaluates this model with `k` candidates.
+    pub(crate) fn kind(&self, k: usize) -> RangeKind {
+        if k == 0 {
+            RangeKind::None
+        } else if self.dof == 0.0 {
+            if k == 1 {
+                RangeKind::GaussianSingle
+            } else {
+                RangeKind::GaussianMixture
+            }
+        } else if self.dof == 3.0 {
+            RangeKind::StudentT3
         } else {
-            self.log_gaussian(d_m)
+            RangeKind::StudentT
         }
     }
 }
 
-pub(crate) fn check_outlier(outlier_prob: f64, outlier_span_m: f64) -> CoreResult<()> {
-    if !(0.0..=1.0).contains(&outlier_prob) {
+pub(crate) fn check_dof(dof: f64) -> CoreResult<()> {
+    if !(dof.is_finite() && dof >= 0.0) {
         return Err(CoreError::invalid(
-            "range_outlier_prob",
-            "a probability in [0, 1]",
-            outlier_prob,
+            "range_dof",
+            "a finite number >= 0 (0: Gaussian)",
+            dof,
         ));
     }
-    if outlier_prob > 0.0 {
-        check_positive("range_outlier_span_m", outlier_span_m)?;
-    }
     Ok(())
+}
+
+/// How the range term of one update is evaluated (monomorphised loops).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum RangeKind {
+    None,
+    GaussianSingle,
+    GaussianMixture,
+    StudentT3,
+    StudentT,
+}
+
+/// Range likelihood over the `K` candidates of one capture:
+/// `log p(z | d) = log sum_k pi_k f(z_k - d; sigma)`, `pi_k = c_k / sum_j c_j`, `f` Student-t
+/// (`nu > 0`) or Gaussian (`nu = 0`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeMixture {
+    noise: RangeNoise,
+    k: usize,
+    z_m: [f64; MAX_RANGE_CANDIDATES],
+    /// `pi_k`.
+    pi: [f64; MAX_RANGE_CANDIDATES],
+    /// `log pi_k`.
+    log_pi: [f64; MAX_RANGE_CANDIDATES],
+}
+
+impl RangeMixture {
+    /// Placeholder for monomorphised loops that do not use the range term.
+    pub(crate) const NONE: RangeMixture = RangeMixture {
+        noise: RangeNoise {
+            dof: 0.0,
+            std_m: 1.0,
+            log_norm: 0.0,
+            inv_scale: 0.0,
+            half_dof_plus_one: 0.0,
+        },
+        k: 0,
+        z_m: [0.0; MAX_RANGE_CANDIDATES],
+        pi: [0.0; MAX_RANGE_CANDIDATES],
+        log_pi: [0.0; MAX_RANGE_CANDIDATES],
+    };
+
+    /// `z_m` finite (at most [`MAX_RANGE_CANDIDATES`]), `weights` finite, >= 0, with a
+    /// positive sum, same length. An empty `z_m` is no range term.
+    pub fn new(noise: RangeNoise, z_m: &[f64], weights: &[f64]) -> CoreResult<Self> {
+        check_len("range_weights", z_m.len(), weights.len())?;
+        if z_m.len() > MAX_RANGE_CANDIDATES {
+            return Err(CoreError::invalid(
+                "ranges_m",
+                format!("at most {MAX_RANGE_CANDIDATES} range candidates"),
+                z_m.len(),
+            ));
+        }
+        for &z in z_m {
+            check_finite("ranges_m", z)?;
+        }
+        let mut total = 0.0;
+        for &w in weights {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(CoreError::invalid(
+                    "range_weights",
+                    "finite weights >= 0",
+                    w,
+                ));
+            }
+            total += w;
+        }
+        if !z_m.is_empty() && !(total > 0.0 && total.is_finite()) {
+            return Err(CoreError::invalid(
+                "range_weights",
+                "weights with a positive finite sum",
+                total,
+            ));
+        }
+        let mut out = Self {
+            noise,
+            k: z_m.len(),
+            ..Self::NONE
+        };
+        for (i, (&z, &w)) in z_m.iter().zip(weights).enumerate() {
+            // pi_k = c_k / sum_j c_j
+            let pi = w / total;
+            out.z_m[i] = z;
+            out.pi[i] = pi;
+            out.log_pi[i] = pi.ln();
+        }
+        Ok(out)
+    }
+
+    /// Number of candidates (0: no range term).
+    pub fn len(&self) -> usize {
+        self.k
+    }
+
+    /// True if there is no candidate.
+    pub fn is_empty(&self) -> bool {
+        self.k == 0
+    }
+
+    pub(crate) fn kind(&self) -> RangeKind {
+        self.noise.kind(self.k)
+    }
+
+    /// Gaussian, one candidate (the paper): `-(d - z)^2 / (2 sigma^2) - log(sigma sqrt(2 pi))`.
+    #[inline(always)]
+    pub fn log_gaussian_single(&self, d_m: f64) -> f64 {
+        let r = d_m - self.z_m[0];
+        self.noise.log_norm - r * r * self.noise.inv_scale
+    }
+
+    /// Gaussian mixture by log-sum-exp: `l_k = log pi_k - (z_k - d)^2 / (2 sigma^2)`,
+    /// `log p = log_norm + m + log sum_k exp(l_k - m)`, `m = max_k l_k`.
+    #[inline(always)]
+    pub fn log_gaussian_mixture(&self, d_m: f64) -> f64 {
+        let mut l = [0.0; MAX_RANGE_CANDIDATES];
+        let mut m = f64::NEG_INFINITY;
+        for k in 0..self.k {
+            let r = d_m - self.z_m[k];
+            l[k] = self.log_pi[k] - r * r * self.noise.inv_scale;
+            m = if l[k] > m { l[k] } else { m };
+        }
+        let mut s = 0.0;
+        for &lk in &l[..self.k] {
+            s += super::weights::exp_non_positive(lk - m);
+        }
+        self.noise.log_norm + m + ln_positive(s)
+    }
+
+    /// Student-t, nu = 3 (power -2, no log or pow per term):
+    /// `log p = log_norm + log sum_k pi_k (1 + (z_k - d)^2 / (3 sigma^2))^-2`.
+    #[inline(always)]
+    pub fn log_t3(&self, d_m: f64) -> f64 {
+        let mut s = 0.0;
+        for k in 0..self.k {
+            let r = d_m - self.z_m[k];
+            let q = 1.0 + r * r * self.noise.inv_scale;
+            s += self.pi[k] / (q * q);
+        }
+        self.noise.log_norm + ln_positive(s)
+    }
+
+    /// Student-t, any nu > 0, by log-sum-exp:
+    /// `l_k = log pi_k - (nu + 1)/2 log(1 + (z_k - d)^2 / (nu sigma^2))`,
+    /// `log p = log_norm + m + log sum_k exp(l_k - m)`.
+    #[inline(always)]
+    pub fn log_t(&self, d_m: f64) -> f64 {
+        let mut l = [0.0; MAX_RANGE_CANDIDATES];
+        let mut m = f64::NEG_INFINITY;
+        for k in 0..self.k {
+            let r = d_m - self.z_m[k];
+            l[k] = self.log_pi[k]
+                - self.noise.half_dof_plus_one * (r * r * self.noise.inv_scale).ln_1p();
+            m = if l[k] > m { l[k] } else { m };
+        }
+        let mut s = 0.0;
+        for &lk in &l[..self.k] {
+            s += super::weights::exp_non_positive(lk - m);
+        }
+        self.noise.log_norm + m + ln_positive(s)
+    }
+
+    /// `log p(z | d)` (0 without candidates).
+    #[inline(always)]
+    pub fn log_p(&self, d_m: f64) -> f64 {
+        match self.kind() {
+            RangeKind::None => 0.0,
+            RangeKind::GaussianSingle => self.log_gaussian_single(d_m),
+            RangeKind::GaussianMixture => self.log_gaussian_mixture(d_m),
+            RangeKind::StudentT3 => self.log_t3(d_m),
+            RangeKind::StudentT => self.log_t(d_m),
+        }
+    }
 }
 
 /// Wrapped-Gaussian phase-change likelihood of one channel:
@@ -153,20 +376,15 @@ impl PhaseLikelihood {
     }
 }
 
-/// `log p(z | d)` per particle; `z_m` NaN: no range term (all zeros).
+/// `log p(z | d) = log sum_k pi_k f(z_k - d)` per particle (no candidates: all zeros).
 pub fn range_log_likelihood(
     d_m: &[f64],
-    z_m: f64,
+    z_m: &[f64],
+    weights: &[f64],
     range_std_m: f64,
-    outlier_prob: f64,
-    outlier_span_m: f64,
+    dof: f64,
 ) -> CoreResult<Vec<f64>> {
-    if z_m.is_nan() {
-        check_positive("range_std_m", range_std_m)?;
-        check_outlier(outlier_prob, outlier_span_m)?;
-        return Ok(vec![0.0; d_m.len()]);
-    }
-    let lik = RangeLikelihood::new(z_m, range_std_m, outlier_prob, outlier_span_m)?;
+    let lik = RangeMixture::new(RangeNoise::new(range_std_m, dof)?, z_m, weights)?;
     Ok(d_m.iter().map(|&d| lik.log_p(d)).collect())
 }
 
@@ -206,33 +424,87 @@ mod tests {
 
     #[test]
     fn range_gaussian_matches_closed_form() {
-        let ll = range_log_likelihood(&[1.0, 1.07, 4.0], 1.0, 0.07, 0.0, 10.0).unwrap();
+        let ll = range_log_likelihood(&[1.0, 1.07, 4.0], &[1.0], &[1.0], 0.07, 0.0).unwrap();
         let norm = -(0.07 * (2.0 * PI).sqrt()).ln();
         assert!((ll[0] - norm).abs() < 1e-12);
         assert!((ll[1] - (norm - 0.5)).abs() < 1e-12);
         // 3 m off: -0.5 (3 / 0.07)^2, large but finite (no underflow to -inf)
         assert!((ll[2] - (norm - 0.5 * (3.0f64 / 0.07).powi(2))).abs() < 1e-9);
-        assert!(range_log_likelihood(&[1.0], f64::NAN, 0.07, 0.0, 1.0).unwrap() == vec![0.0]);
-        assert!(range_log_likelihood(&[1.0], 1.0, 0.0, 0.0, 1.0).is_err());
-        assert!(range_log_likelihood(&[1.0], 1.0, 0.07, 1.5, 1.0).is_err());
+        assert_eq!(
+            range_log_likelihood(&[1.0], &[], &[], 0.07, 0.0).unwrap(),
+            vec![0.0]
+        );
+        assert!(range_log_likelihood(&[1.0], &[1.0], &[1.0], 0.0, 0.0).is_err());
+        assert!(range_log_likelihood(&[1.0], &[1.0], &[1.0], 0.07, -1.0).is_err());
+        assert!(range_log_likelihood(&[1.0], &[1.0], &[0.0], 0.07, 3.0).is_err());
+        assert!(range_log_likelihood(&[1.0], &[1.0, 2.0], &[1.0], 0.07, 3.0).is_err());
+        assert!(range_log_likelihood(&[1.0], &[f64::NAN], &[1.0], 0.07, 3.0).is_err());
+        assert!(range_log_likelihood(&[1.0], &[1.0; 17], &[1.0; 17], 0.07, 3.0).is_err());
+    }
+
+    /// Direct (non-log-domain) mixture density for checks.
+    fn direct_density(d: f64, z: &[f64], w: &[f64], sigma: f64, nu: f64) -> f64 {
+        let total: f64 = w.iter().sum();
+        z.iter()
+            .zip(w)
+            .map(|(&zk, &wk)| {
+                let r = (zk - d) / sigma;
+                let f = if nu > 0.0 {
+                    (ln_gamma(0.5 * (nu + 1.0)) - ln_gamma(0.5 * nu)).exp()
+                        / ((nu * PI).sqrt() * sigma)
+                        * (1.0 + r * r / nu).powf(-0.5 * (nu + 1.0))
+                } else {
+                    (-0.5 * r * r).exp() / (sigma * TAU.sqrt())
+                };
+                wk / total * f
+            })
+            .sum()
     }
 
     #[test]
-    fn range_mixture_is_stable_in_log_domain() {
-        let (eps, span) = (0.1, 10.0);
-        let ll = range_log_likelihood(&[1.0, 1.05, 30.0], 1.0, 0.07, eps, span).unwrap();
-        for (&d, &l) in [1.0f64, 1.05].iter().zip(&ll) {
-            let g =
-                (-(d - 1.0f64).powi(2) / (2.0 * 0.07 * 0.07)).exp() / (0.07 * (2.0 * PI).sqrt());
-            assert!((l - ((1.0 - eps) * g + eps / span).ln()).abs() < 1e-12);
+    fn range_mixtures_match_the_direct_density() {
+        let z = [1.0, 1.3, 2.2, 0.4];
+        let w = [0.9, 0.2, 0.6, 0.05];
+        let d = [0.9, 1.0, 1.15, 1.8, 2.3];
+        for nu in [0.0, 1.0, 2.5, 3.0, 10.0] {
+            for k in 1..=4 {
+                let ll = range_log_likelihood(&d, &z[..k], &w[..k], 0.07, nu).unwrap();
+                for (&di, &l) in d.iter().zip(&ll) {
+                    let p = direct_density(di, &z[..k], &w[..k], 0.07, nu);
+                    assert!(
+                        (l - p.ln()).abs() < 1e-10 * p.ln().abs().max(1.0),
+                        "nu {nu} k {k} d {di}: {l} vs {}",
+                        p.ln()
+                    );
+                }
+            }
         }
-        // far outlier: the Gaussian underflows, the mixture is the floor log(eps / span)
-        assert!((ll[2] - (eps / span).ln()).abs() < 1e-12);
-        assert_eq!(
-            log_add_exp(f64::NEG_INFINITY, f64::NEG_INFINITY),
-            f64::NEG_INFINITY
-        );
-        assert!((log_add_exp(0.0, 0.0) - 2f64.ln()).abs() < 1e-15);
+        // a far candidate barely changes a t mixture near the right one, unlike a Gaussian
+        let near = range_log_likelihood(&[1.0], &[1.0], &[1.0], 0.07, 3.0).unwrap()[0];
+        let far = range_log_likelihood(&[1.0], &[1.0, 4.0], &[1.0, 1.0], 0.07, 3.0).unwrap()[0];
+        assert!((near - far - 2f64.ln()).abs() < 1e-3);
+        // Gaussian mixture far from every candidate: finite (log-sum-exp), no -inf
+        let g = range_log_likelihood(&[30.0], &[1.0, 2.0], &[1.0, 1.0], 0.07, 0.0).unwrap()[0];
+        assert!(g.is_finite());
+    }
+
+    #[test]
+    fn fast_ln_and_ln_gamma_are_accurate() {
+        let mut max_rel: f64 = 0.0;
+        for i in 1..=100_000 {
+            let x = (i as f64 * 1e-3).powi(7) * 1e-12;
+            let (a, b) = (ln_positive(x), x.ln());
+            max_rel = max_rel.max(((a - b) / b.abs().max(1e-300)).abs().min((a - b).abs()));
+        }
+        assert!(max_rel < 4e-16, "{max_rel}");
+        assert_eq!(ln_positive(1.0), 0.0);
+        assert!((ln_positive(5e-324) - 5e-324f64.ln()).abs() < 1e-12);
+        assert_eq!(ln_positive(0.0), f64::NEG_INFINITY);
+        assert_eq!(ln_positive(f64::INFINITY), f64::INFINITY);
+        assert!(ln_positive(-1.0).is_nan() && ln_positive(f64::NAN).is_nan());
+        assert!(ln_gamma(1.0).abs() < 1e-14 && ln_gamma(2.0).abs() < 1e-14);
+        assert!((ln_gamma(0.5) - PI.sqrt().ln()).abs() < 1e-14);
+        assert!((ln_gamma(10.0) - 362_880f64.ln()).abs() < 1e-12);
     }
 
     #[test]

@@ -17,12 +17,13 @@ pub mod weights;
 
 use crate::geometry::Geometry;
 use crate::{check_finite, check_non_negative, check_positive, CoreError, CoreResult};
-use likelihood::{PhaseLikelihood, RangeLikelihood};
+use likelihood::{PhaseLikelihood, RangeKind, RangeMixture, RangeNoise};
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-/// Filter parameters (defaults: the paper's table V).
+/// Filter parameters. `Default` is the extended filter of docs/architecture.md (Student-t range
+/// term, offset diffusion); [`FilterParams::paper`] is the paper's Table II.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilterParams {
     /// Coarse-range measurement noise, m.
@@ -41,10 +42,11 @@ pub struct FilterParams {
     pub ess_threshold: f64,
     /// Time step the process noise is quoted at, s.
     pub process_noise_ref_dt_s: f64,
-    /// Probability `eps` of a uniform range outlier (0: pure Gaussian).
-    pub range_outlier_prob: f64,
-    /// Span of the uniform outlier density, m.
-    pub range_outlier_span_m: f64,
+    /// Student-t degrees of freedom `nu` of the range likelihood (0: Gaussian, the paper).
+    pub range_dof: f64,
+    /// Absolute-offset random walk per reference step, m, added to `d` and every `prev_d`
+    /// (0: none, the paper).
+    pub offset_std_m: f64,
 }
 
 impl Default for FilterParams {
@@ -58,13 +60,22 @@ impl Default for FilterParams {
             init_std_mps: 0.05,
             ess_threshold: 0.5,
             process_noise_ref_dt_s: 0.008,
-            range_outlier_prob: 0.0,
-            range_outlier_span_m: 10.0,
+            range_dof: 3.0,
+            offset_std_m: 0.003,
         }
     }
 }
 
 impl FilterParams {
+    /// The paper's Table II: Gaussian range term, no offset diffusion.
+    pub fn paper() -> Self {
+        Self {
+            range_dof: 0.0,
+            offset_std_m: 0.0,
+            ..Self::default()
+        }
+    }
+
     /// Checks every parameter's domain.
     pub fn validate(&self) -> CoreResult<()> {
         check_positive("range_std_m", self.range_std_m)?;
@@ -81,7 +92,9 @@ impl FilterParams {
             ));
         }
         check_positive("process_noise_ref_dt_s", self.process_noise_ref_dt_s)?;
-        likelihood::check_outlier(self.range_outlier_prob, self.range_outlier_span_m)
+        likelihood::check_dof(self.range_dof)?;
+        check_non_negative("offset_std_m", self.offset_std_m)?;
+        Ok(())
     }
 }
 
@@ -109,13 +122,15 @@ impl Estimate {
 pub struct ParticleFilter {
     n: usize,
     params: FilterParams,
+    range_noise: RangeNoise,
     geometry: Geometry,
     wavelengths_m: Vec<f64>,
     d_m: Vec<f64>,
     v_mps: Vec<f64>,
     /// Slot-major `[slot][particle]`: distance at this slot's previous update (NaN: none).
     prev_d_m: Vec<f64>,
-    /// Cached `L(prev_d)`, same layout (saves one sqrt per particle per update).
+    /// Cached `L(prev_d)`, same layout (saves one sqrt per particle per update); stale when
+    /// the offset diffusion moves `prev_d` (then the update recomputes `L(prev_d)`).
     prev_path_m: Vec<f64>,
     log_w: Vec<f64>,
     w: Vec<f64>,
@@ -125,6 +140,7 @@ pub struct ParticleFilter {
     // scratch, preallocated
     eps_d: Vec<f64>,
     eps_v: Vec<f64>,
+    eps_offset: Vec<f64>,
     idx: Vec<usize>,
     d_tmp: Vec<f64>,
     v_tmp: Vec<f64>,
@@ -165,6 +181,7 @@ impl ParticleFilter {
         Ok(Self {
             n,
             params,
+            range_noise: RangeNoise::new(params.range_std_m, params.range_dof)?,
             geometry,
             wavelengths_m: wavelengths_m.to_vec(),
             d_m: vec![f64::NAN; n],
@@ -178,6 +195,11 @@ impl ParticleFilter {
             rng: Xoshiro256PlusPlus::seed_from_u64(seed),
             eps_d: vec![0.0; n],
             eps_v: vec![0.0; n],
+            eps_offset: if params.offset_std_m > 0.0 {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            },
             idx: vec![0; n],
             d_tmp: vec![0.0; n],
             v_tmp: vec![0.0; n],
@@ -293,8 +315,10 @@ impl ParticleFilter {
     }
 
     /// Constant-velocity prediction over `dt_s >= 0`:
-    /// `d += v dt + e_d`, `v += e_v`, `e ~ N(0, (sigma sqrt(dt / ref_dt))^2)`.
-    /// Draws all `e_d` first, then all `e_v`.
+    /// `d += v dt + e_d`, `v += e_v`, `e ~ N(0, (sigma sqrt(dt / ref_dt))^2)`; then, with
+    /// `offset_std_m > 0`, the offset diffusion `d += delta`, `prev_d[c] += delta` for every
+    /// slot, `delta ~ N(0, (offset_std_m sqrt(dt / ref_dt))^2)`.
+    /// Draws all `e_d` first, then all `e_v`, then all `delta`.
     pub fn predict(&mut self, dt_s: f64) -> CoreResult<()> {
         self.check_initialized("predict")?;
         check_non_negative("dt_s", dt_s)?;
@@ -309,27 +333,60 @@ impl ParticleFilter {
             dt_s,
             &self.eps_d,
             &self.eps_v,
-        )
+        )?;
+        if self.params.offset_std_m > 0.0 {
+            let so = motion::scaled_process_std(self.params.offset_std_m, dt_s, ref_dt);
+            Self::fill_normal(&mut self.rng, &mut self.eps_offset, 0.0, so);
+            motion::diffuse_offset(&mut self.d_m, &mut self.prev_d_m, &self.eps_offset)?;
+        }
+        Ok(())
     }
 
-    /// Measurement update for channel `slot` with coarse range `range_m` (NaN: no range term)
-    /// and phase change `dphi_rad` (NaN: no phase term):
-    /// `log w += log p(z | d) + log p(dphi | d, prev_d[slot])`, then `prev_d[slot] = d` for every
-    /// particle, log-sum-exp normalisation. Returns the ESS.
+    /// Weighted mean distance `sum w d` (NaN before initialisation).
+    pub fn mean_d_m(&self) -> f64 {
+        if !self.initialized {
+            return f64::NAN;
+        }
+        weights::dot_lanes(&self.w, &self.d_m)
+    }
+
+    /// Measurement update for channel `slot` with one coarse range `range_m` (NaN: no range
+    /// term) and phase change `dphi_rad` (NaN: no phase term); see
+    /// [`update_candidates`](Self::update_candidates).
     pub fn update(&mut self, slot: usize, range_m: f64, dphi_rad: f64) -> CoreResult<f64> {
+        if range_m.is_infinite() {
+            return Err(CoreError::invalid(
+                "range_m",
+                "a finite number or NaN",
+                range_m,
+            ));
+        }
+        if range_m.is_nan() {
+            self.update_candidates(slot, &[], &[], dphi_rad)
+        } else {
+            self.update_candidates(slot, &[range_m], &[1.0], dphi_rad)
+        }
+    }
+
+    /// Measurement update for channel `slot` with the range candidates `ranges_m` (weights
+    /// `range_weights`, same length; empty: no range term) and phase change `dphi_rad` (NaN:
+    /// no phase term):
+    /// `log w += log sum_k pi_k f(z_k - d) + log p(dphi | d, prev_d[slot])`,
+    /// `pi_k = c_k / sum_j c_j`, then `prev_d[slot] = d` for every particle, log-sum-exp
+    /// normalisation. Returns the ESS.
+    pub fn update_candidates(
+        &mut self,
+        slot: usize,
+        ranges_m: &[f64],
+        range_weights: &[f64],
+        dphi_rad: f64,
+    ) -> CoreResult<f64> {
         self.check_initialized("update")?;
         if slot >= self.n_slots() {
             return Err(CoreError::invalid(
                 "slot",
                 format!("a channel slot in [0, {})", self.n_slots()),
                 slot,
-            ));
-        }
-        if range_m.is_infinite() {
-            return Err(CoreError::invalid(
-                "range_m",
-                "a finite number or NaN",
-                range_m,
             ));
         }
         if dphi_rad.is_infinite() {
@@ -339,38 +396,24 @@ impl ParticleFilter {
                 dphi_rad,
             ));
         }
-        let p = &self.params;
-        let range = if range_m.is_nan() {
-            None
-        } else {
-            Some(RangeLikelihood::new(
-                range_m,
-                p.range_std_m,
-                p.range_outlier_prob,
-                p.range_outlier_span_m,
-            )?)
-        };
+        let range = RangeMixture::new(self.range_noise, ranges_m, range_weights)?;
         let phase = if dphi_rad.is_nan() {
             None
         } else {
             Some(PhaseLikelihood::new(
                 dphi_rad,
                 self.wavelengths_m[slot],
-                p.phase_std_rad,
+                self.params.phase_std_rad,
             )?)
         };
+        // the offset diffusion moved prev_d: L(prev_d) is recomputed instead of cached
+        let fresh = self.params.offset_std_m > 0.0;
         // dispatch once to a monomorphised loop without per-particle branches on the options
-        let max = match (range, phase) {
-            (None, None) => self.update_pass::<false, false, false>(slot, None, None),
-            (Some(r), None) if r.is_mixture() => {
-                self.update_pass::<true, true, false>(slot, Some(r), None)
-            }
-            (Some(r), None) => self.update_pass::<true, false, false>(slot, Some(r), None),
-            (None, Some(ph)) => self.update_pass::<false, false, true>(slot, None, Some(ph)),
-            (Some(r), Some(ph)) if r.is_mixture() => {
-                self.update_pass::<true, true, true>(slot, Some(r), Some(ph))
-            }
-            (Some(r), Some(ph)) => self.update_pass::<true, false, true>(slot, Some(r), Some(ph)),
+        let max = match (phase.is_some(), fresh) {
+            (false, false) => self.dispatch_range::<false, false>(slot, range, phase),
+            (false, true) => self.dispatch_range::<false, true>(slot, range, phase),
+            (true, false) => self.dispatch_range::<true, false>(slot, range, phase),
+            (true, true) => self.dispatch_range::<true, true>(slot, range, phase),
         };
         match weights::normalize_with_max(&mut self.log_w, &mut self.w, max) {
             Ok(ess) => {
@@ -386,18 +429,33 @@ impl ParticleFilter {
         }
     }
 
-    /// Likelihood pass over the particles of `slot`; returns the maximum log weight.
-    #[inline(always)]
-    fn update_pass<const RANGE: bool, const MIXTURE: bool, const PHASE: bool>(
+    fn dispatch_range<const PHASE: bool, const FRESH: bool>(
         &mut self,
         slot: usize,
-        range: Option<RangeLikelihood>,
+        range: RangeMixture,
+        phase: Option<PhaseLikelihood>,
+    ) -> f64 {
+        match range.kind() {
+            RangeKind::None => self.update_pass::<0, PHASE, FRESH>(slot, range, phase),
+            RangeKind::GaussianSingle => self.update_pass::<1, PHASE, FRESH>(slot, range, phase),
+            RangeKind::GaussianMixture => self.update_pass::<2, PHASE, FRESH>(slot, range, phase),
+            RangeKind::StudentT3 => self.update_pass::<3, PHASE, FRESH>(slot, range, phase),
+            RangeKind::StudentT => self.update_pass::<4, PHASE, FRESH>(slot, range, phase),
+        }
+    }
+
+    /// Likelihood pass over the particles of `slot`; returns the maximum log weight.
+    #[inline(always)]
+    fn update_pass<const RANGE: u8, const PHASE: bool, const FRESH: bool>(
+        &mut self,
+        slot: usize,
+        range: RangeMixture,
         phase: Option<PhaseLikelihood>,
     ) -> f64 {
         let n = self.n;
         let pass = Pass {
             geometry: self.geometry,
-            range: range.unwrap_or(RangeLikelihood::NONE),
+            range,
             phase: phase.unwrap_or(PhaseLikelihood::NONE),
             d_m: &self.d_m[..n],
             log_w: &mut self.log_w[..n],
@@ -407,9 +465,9 @@ impl ParticleFilter {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the running CPU supports AVX2 (checked just above).
-            return unsafe { pass.run_avx2::<RANGE, MIXTURE, PHASE>() };
+            return unsafe { pass.run_avx2::<RANGE, PHASE, FRESH>() };
         }
-        pass.run::<RANGE, MIXTURE, PHASE>()
+        pass.run::<RANGE, PHASE, FRESH>()
     }
 
     /// True if `ESS < ess_threshold * N`.
@@ -523,7 +581,7 @@ unsafe fn weighted_moments_avx2(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estima
 /// Operands of one likelihood pass (one channel slot).
 struct Pass<'a> {
     geometry: Geometry,
-    range: RangeLikelihood,
+    range: RangeMixture,
     phase: PhaseLikelihood,
     d_m: &'a [f64],
     log_w: &'a mut [f64],
@@ -533,10 +591,12 @@ struct Pass<'a> {
 
 impl Pass<'_> {
     /// `log w += log p(z | d) + log p(dphi | d, prev_d)`, then `prev_d = d`, `L(prev_d) = L(d)`;
-    /// returns the maximum log weight. No reductions and no data-dependent branches in the
-    /// main loop (vectorisable); the maximum is a second, cheap pass.
+    /// returns the maximum log weight. `RANGE`: 0 none, 1 Gaussian single, 2 Gaussian
+    /// mixture, 3 Student-t nu = 3, 4 Student-t; `FRESH`: recompute `L(prev_d)` (the offset
+    /// diffusion moved `prev_d`) instead of using the cache. No reductions and no
+    /// data-dependent branches in the main loop (vectorisable); the maximum is a second pass.
     #[inline(always)]
-    fn run<const RANGE: bool, const MIXTURE: bool, const PHASE: bool>(self) -> f64 {
+    fn run<const RANGE: u8, const PHASE: bool, const FRESH: bool>(self) -> f64 {
         let n = self.d_m.len();
         let (log_w, prev_d, prev_path) = (
             &mut self.log_w[..n],
@@ -548,15 +608,21 @@ impl Pass<'_> {
             // L(d), stored for the next update of this slot
             let path = self.geometry.path_m(d);
             let mut ll = 0.0;
-            if RANGE {
-                ll += if MIXTURE {
-                    self.range.log_mixture(d)
-                } else {
-                    self.range.log_gaussian(d)
-                };
-            }
+            // log p(z | d) = log sum_k pi_k f(z_k - d)
+            ll += match RANGE {
+                1 => self.range.log_gaussian_single(d),
+                2 => self.range.log_gaussian_mixture(d),
+                3 => self.range.log_t3(d),
+                4 => self.range.log_t(d),
+                _ => 0.0,
+            };
             if PHASE {
-                let lp = prev_path[i];
+                // L(prev_d): NaN without a previous distance on this slot
+                let lp = if FRESH {
+                    self.geometry.path_m(prev_d[i])
+                } else {
+                    prev_path[i]
+                };
                 let t = self.phase.log_p_from_paths(path, lp);
                 // no previous distance on this slot: no phase term (a select, not a branch)
                 ll += if lp.is_nan() { 0.0 } else { t };
@@ -572,8 +638,8 @@ impl Pass<'_> {
     /// [`run`](Self::run) compiled for AVX2 (same operations, so bit-identical results).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2<const RANGE: bool, const MIXTURE: bool, const PHASE: bool>(self) -> f64 {
-        self.run::<RANGE, MIXTURE, PHASE>()
+    unsafe fn run_avx2<const RANGE: u8, const PHASE: bool, const FRESH: bool>(self) -> f64 {
+        self.run::<RANGE, PHASE, FRESH>()
     }
 }
 
@@ -603,7 +669,7 @@ mod tests {
     }
 
     fn filter(n: usize, seed: u64) -> ParticleFilter {
-        ParticleFilter::new(n, &wavelengths(), rover(), FilterParams::default(), seed).unwrap()
+        ParticleFilter::new(n, &wavelengths(), rover(), FilterParams::paper(), seed).unwrap()
     }
 
     /// Distance of a target at rest until 0.5 s, then accelerating at 2 m/s^2 up to 1.7 m/s.

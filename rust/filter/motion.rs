@@ -42,6 +42,28 @@ pub fn predict(
     Ok(())
 }
 
+/// Absolute-offset diffusion, in place: `d += delta`, `prev_d[c] += delta` for every slot `c`
+/// (`prev_d` slot-major `[slot][particle]`; NaN stays NaN). The increments `d - prev_d[c]`, and
+/// so the phase likelihood, are unchanged; only the range term sees the shift.
+pub fn diffuse_offset(d: &mut [f64], prev_d: &mut [f64], delta: &[f64]) -> CoreResult<()> {
+    check_len("delta", d.len(), delta.len())?;
+    let n = d.len();
+    if n == 0 || prev_d.len() % n != 0 {
+        return check_len("prev_d", n, prev_d.len());
+    }
+    for (x, dx) in d.iter_mut().zip(delta) {
+        // d_i <- d_i + delta_i
+        *x += dx;
+    }
+    for row in prev_d.chunks_exact_mut(n) {
+        for (x, dx) in row.iter_mut().zip(delta) {
+            // prev_d_i <- prev_d_i + delta_i (NaN + delta = NaN)
+            *x += dx;
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -57,5 +79,19 @@ mod tests {
         assert!(predict(&mut d, &mut v, -1.0, &[0.0; 2], &[0.0; 2]).is_err());
         assert!(predict(&mut d, &mut v, 0.1, &[0.0; 3], &[0.0; 2]).is_err());
         assert!((scaled_process_std(0.06, 0.032, 0.008) - 0.12).abs() < 1e-15);
+    }
+
+    #[test]
+    fn offset_diffusion_keeps_increments() {
+        let mut d = vec![1.0, 2.0];
+        let mut prev = vec![0.9, f64::NAN, 1.5, 2.1];
+        diffuse_offset(&mut d, &mut prev, &[0.25, -0.125]).unwrap();
+        assert_eq!(d, vec![1.25, 1.875]);
+        assert_eq!(prev[0], 1.15);
+        assert!(prev[1].is_nan());
+        assert_eq!(prev[2], 1.75);
+        assert_eq!(prev[3], 1.975);
+        assert!(diffuse_offset(&mut d, &mut prev, &[0.0]).is_err());
+        assert!(diffuse_offset(&mut d, &mut prev[..3], &[0.0, 0.0]).is_err());
     }
 }

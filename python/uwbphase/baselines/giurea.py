@@ -26,14 +26,20 @@ from ..geometry import distance_from_path_m, path_from_excess_delay_m
 
 @dataclass(frozen=True)
 class GiureaConfig:
-    """Thresholds of the baseline (tuned once on the simulator's traj1, like the paper did)."""
+    """Thresholds of the baseline.
+
+    "Parameters were tuned to our configuration" (paper): tuned once, by MAE, on the
+    simulator's traj1-approach (its default seed 1) over prominence {1.5, 2, 3, 5, 7, 10, 15, 20, 30} x
+    width {0.3 .. 1.6} bins x SNR {4 .. 12} dB; the SNR threshold never bound once the
+    prominence was 5x the floor or more. Not re-tuned per scene.
+    """
 
     #: leading CIR samples taken as the noise floor
     noise_samples: int = 4
     #: minimum peak width at half prominence, CIR bins
-    min_width_bins: float = 0.6
+    min_width_bins: float = 1.0
     #: minimum prominence, as a multiple of the noise floor amplitude
-    min_prominence: float = 3.0
+    min_prominence: float = 15.0
     #: minimum SNR against the noise floor, dB (20 log10 of the amplitude ratio)
     min_snr_db: float = 10.0
 

@@ -20,12 +20,12 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..parallel import map_jobs
 from ..progress import ProgressBar
 from .experiments import (
     CHANNEL_CONFIGURATIONS,
     MAIN_CONFIGURATIONS,
     ExperimentResults,
-    map_jobs,
     run_experiments,
 )
 from .report import main_table_text, package_version, write_report
@@ -195,9 +195,11 @@ def run_evaluate(paths: Sequence[str | os.PathLike[str]], runs: int = DEFAULT_RU
                  out_dir: str | os.PathLike[str] = "uwbphase-evaluation",
                  workers: int | None = None,
                  progress: bool | Callable[[int, int], None] = True, *,
-                 echo: bool = True) -> DemoResult:
+                 echo: bool = True, scheduler: str | None = None,
+                 pipeline_config: Any = None) -> DemoResult:
     """The main table and the speed bins on recordings with ground truth (refuses a recording
-    without ground truth, naming the file)."""
+    without ground truth, naming the file). ``scheduler``: a Dask scheduler address to run the
+    jobs on (the workers must see the recording paths); default: local processes."""
     from ..io import open_recording
     from .plots import all_figures
 
@@ -216,8 +218,9 @@ def run_evaluate(paths: Sequence[str | os.PathLike[str]], runs: int = DEFAULT_RU
     timings: dict[str, float] = {}
     try:
         t = time.perf_counter()
-        results = run_experiments([str(p) for p in paths], MAIN_CONFIGURATIONS, runs=runs,
-                                  names=names, workers=workers,
+        results = run_experiments([str(p.resolve()) for p in paths], MAIN_CONFIGURATIONS,
+                                  runs=runs, names=names, workers=workers, scheduler=scheduler,
+                                  pipeline_config=pipeline_config,
                                   progress=_progress_fn(progress, "evaluate"))
         timings["experiments"] = time.perf_counter() - t
         t = time.perf_counter()

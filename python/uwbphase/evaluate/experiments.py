@@ -17,9 +17,9 @@ total, the rate of a single-channel configuration) and the two channels of a pai
 apart as in the original. :func:`decimation_rates` reports the per-channel rates before and
 after so the claim is checked on the data (the report prints them).
 
-Parallelism: the (recording, configuration, seed) jobs are spread over processes with
-``concurrent.futures.ProcessPoolExecutor`` ("spawn" start method: no fork of a process that may
-hold Rust or HDF5 threads). Recordings reach the workers once per worker, by file path (each
+Parallelism: the (recording, configuration, seed) jobs are spread over local processes, or a
+Dask cluster given its scheduler address, by :func:`uwbphase.parallel.map_jobs`. Recordings
+reach the workers once per worker, by file path (each
 worker reads and caches the file) or, for in-memory recordings, as initializer arguments
 (pickled once per worker, not once per job). Every job is a pure function of (recording,
 configuration, seed), so a parallel run gives exactly the results of a serial one
@@ -32,14 +32,13 @@ import math
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..parallel import map_jobs
 from ..progress import ProgressBar
 from .metrics import (
     PAPER_PER_CHANNEL_RATE_HZ,
@@ -68,6 +67,9 @@ class Configuration:
     channels: tuple[int, ...] | None = None  # None: every channel of the recording
     decimate: bool = False  # keep capture pairs i with (i // 2) % 2 == 0
     key: str = ""  # short identifier (JSON keys, file names)
+    #: "" runs the shared pipeline configuration; "paper" the paper's exact filter
+    #: (``PipelineConfig.paper()``: Table II with uwbphase's extensions switched off)
+    preset: str = ""
 
     @property
     def deterministic(self) -> bool:
@@ -82,6 +84,7 @@ class Configuration:
             "stages": None if self.method == "giurea" else self.stages,
             "channels": list(self.channels) if self.channels is not None else None,
             "decimate": self.decimate,
+            "preset": self.preset or "default",
             "deterministic": self.deterministic,
         }
 
@@ -91,9 +94,17 @@ CFAR = Configuration("CFAR baseline (A)", stages="A", key="A")
 PF = Configuration("PF (A+D)", stages="AD", key="AD")
 PF_PHASE = Configuration("PF + phase (A+B+D)", stages="ABD", key="ABD")
 FULL = Configuration("PF + phase + gating (A+B+C+D)", stages="ABCD", key="ABCD")
+PF_PAPER = Configuration("PF (A+D), paper's filter", stages="AD", key="AD_paper", preset="paper")
+PF_PHASE_PAPER = Configuration("PF + phase (A+B+D), paper's filter", stages="ABD",
+                               key="ABD_paper", preset="paper")
+FULL_PAPER = Configuration("PF + phase + gating (A+B+C+D), paper's filter", stages="ABCD",
+                           key="ABCD_paper", preset="paper")
 
-#: Table III of the paper, in its order.
-MAIN_CONFIGURATIONS: tuple[Configuration, ...] = (GIUREA, CFAR, PF, PF_PHASE, FULL)
+#: Table III of the paper, in its order, then the same filter rows with the paper's exact
+#: filter (the rows above use uwbphase's default configuration, see docs/architecture.md).
+MAIN_CONFIGURATIONS: tuple[Configuration, ...] = (
+    GIUREA, CFAR, PF, PF_PHASE, FULL, PF_PAPER, PF_PHASE_PAPER, FULL_PAPER,
+)
 
 #: Fig. channel ablation: the full system per channel and on both channels at 62.5 Hz total.
 CHANNEL_CONFIGURATIONS: tuple[Configuration, ...] = (
@@ -111,6 +122,8 @@ PAPER_MAIN_TABLE: dict[str, dict[str, float]] = {
     "ABD": {"mae_cm": 2.70, "medae_cm": 1.81, "ae90_cm": 4.45, "std_cm": 6.54},
     "ABCD": {"mae_cm": 2.48, "medae_cm": 1.69, "ae90_cm": 4.76, "std_cm": 3.39},
 }
+for _k in ("AD", "ABD", "ABCD"):
+    PAPER_MAIN_TABLE[f"{_k}_paper"] = PAPER_MAIN_TABLE[_k]
 #: Paper VI-D, MedAE (cm) of the channel ablation.
 PAPER_CHANNEL_MEDAE_CM: dict[str, float] = {"ch5": 3.7, "ch9": 4.0, "ch59_62hz": 2.2}
 #: Paper VI-C, MedAE (cm) on the fine-motion trajectory (the paper gives no CFAR/Giurea value).
@@ -220,52 +233,18 @@ def _run_job(job: tuple[int, int, int, Configuration]) -> JobResult:
     if cfg.decimate:
         rec = rec.select(decimation_mask(rec.n_captures))
     track_fn = _W_TRACK if _W_TRACK is not None else _default_track()
-    tr = track_fn(rec, _W_CONFIG, stages=cfg.stages, method=cfg.method,
+    pipeline_config = _W_CONFIG
+    if cfg.preset == "paper":
+        from ..config import PipelineConfig
+
+        pipeline_config = PipelineConfig.paper()
+    tr = track_fn(rec, pipeline_config, stages=cfg.stages, method=cfg.method,
                   channels=list(cfg.channels) if cfg.channels is not None else None, seed=seed)
     gt = rec.ground_truth
     errs = track_errors(tr.t_s, tr.distance_m, gt.t_s, gt.distance_m, exclude_s=_W_EXCLUDE_S)
     return JobResult(rec_i, cfg_i, seed, errs.valid_error_m, errs.valid_speed_mps,
                      np.asarray(tr.t_s, dtype=np.float64),
                      np.asarray(tr.distance_m, dtype=np.float64), time.perf_counter() - t0)
-
-
-def map_jobs(fn: Callable[[Any], Any], items: Sequence[Any], *, workers: int | None = None,
-             progress: ProgressFn | None = None, initializer: Callable[..., None] | None = None,
-             initargs: tuple[Any, ...] = ()) -> list[Any]:
-    """``[fn(x) for x in items]`` over a process pool (``workers=1``: serially in-process),
-    results in the order of ``items``; ``progress(done, total)`` after every item."""
-    items = list(items)
-    total = len(items)
-    n_workers = (os.cpu_count() or 1) if workers is None else int(workers)
-    if n_workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    n_workers = max(1, min(n_workers, total))
-    out: list[Any] = [None] * total
-    if progress:
-        progress(0, total)
-    if n_workers == 1:
-        if initializer is not None:
-            initializer(*initargs)
-        for k, item in enumerate(items):
-            out[k] = fn(item)
-            if progress:
-                progress(k + 1, total)
-        return out
-    with ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn"),
-                             initializer=initializer, initargs=initargs) as pool:
-        futures = {pool.submit(fn, item): k for k, item in enumerate(items)}
-        done = 0
-        try:
-            for fut in as_completed(futures):
-                out[futures[fut]] = fut.result()
-                done += 1
-                if progress:
-                    progress(done, total)
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -447,6 +426,7 @@ def run_experiments(
     names: Sequence[str] | None = None,
     pipeline_config: Any = None,
     workers: int | None = None,
+    scheduler: str | None = None,
     progress: ProgressFn | None = None,
     exclude_s: float = 1.0,
     track_fn: Callable[..., Any] | None = None,
@@ -503,7 +483,7 @@ def run_experiments(
                 jobs.append((ri, ci, seed, cfg))
 
     worker_sources = list(sources)
-    results = map_jobs(_run_job, jobs, workers=workers, progress=progress,
+    results = map_jobs(_run_job, jobs, workers=workers, scheduler=scheduler, progress=progress,
                        initializer=_init_worker,
                        initargs=(worker_sources, track_fn, pipeline_config, exclude_s))
     _init_worker([], None, None, 1.0)  # drop the in-process references of a serial run
@@ -560,6 +540,5 @@ __all__ = [
     "channel_rates_hz",
     "decimation_mask",
     "decimation_rates",
-    "map_jobs",
     "run_experiments",
 ]

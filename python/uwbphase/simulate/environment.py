@@ -130,7 +130,7 @@ _HALL_CLUTTER = (
 def hall(seed: int = 2025, *, plate: Plate | None = None, n_diffuse: int = 200,
          diffuse_amplitude: float = 0.065, diffuse_decay_m: float = 30.0,
          reference_robot_x_m: float = 3.5, mount_height_m: float = 0.25,
-         max_range_m: float = 7.0, diffuse_cap: float = 2.0) -> Environment:
+         max_range_m: float = 7.0, diffuse_cap: float = 1.4) -> Environment:
     """The benchmark hall: fixed clutter plus ``n_diffuse`` diffuse scatterers drawn from ``seed``.
 
     Diffuse scatterers fill the CIR window's delays: around the reference robot position
@@ -143,6 +143,12 @@ def hall(seed: int = 2025, *, plate: Plate | None = None, n_diffuse: int = 200,
     ``x_ref`` the geometry (1 / (R1 R2)) changes the strengths as the robot moves, as in a real
     hall; ``rho <= cap A0 r_perp^2`` keeps a scatterer the robot drives past (lane distance
     ``r_perp``) below ``cap A0``. Deterministic in ``seed``.
+
+    Calibration: ``diffuse_cap = 1.4`` was chosen (among 1.0, 1.4, 2.0) as the level at which the
+    CFAR baseline's pooled error over the 8 benchmark trajectories is of the order the paper
+    reports for its hall (measured: AE90 28 cm, MAE 20 cm vs the paper's 27 and 16 cm); 1.0
+    makes CFAR right 95 % of the time (AE90 7 cm), 2.0 only 85 % (AE90 78 cm). Only the
+    simulator was calibrated, against the paper's baseline row; no pipeline parameter was.
     """
     plate = plate or Plate()
     rng = np.random.default_rng(seed)
