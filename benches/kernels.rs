@@ -111,7 +111,7 @@ fn bench_ranger(c: &mut Criterion) {
         RX_M,
         TS_S,
         Stages::ABCD,
-        RangerParams::paper_defaults(2),
+        RangerParams::defaults(2),
         7,
     )
     .unwrap();

@@ -5,14 +5,15 @@
 //! [`Ranger::process`] does not allocate after the first capture of a given CIR length.
 
 use crate::cfar::{CfarParams, CfarWorkspace};
+use crate::filter::likelihood::MAX_RANGE_CANDIDATES;
 use crate::filter::{FilterParams, ParticleFilter};
 use crate::geometry::Geometry;
 use crate::peak::{clip_cell, find_los, round_to_i64, LosParams};
 use crate::reliability::confidence_scalar;
 use crate::spline::{upsampled_len, Upsampler};
 use crate::{
-    check_finite, check_len, check_positive, wrap_rad, CirSample, Complex64, CoreError, CoreResult,
-    SPEED_OF_LIGHT_AIR_MPS,
+    check_finite, check_len, check_non_negative, check_positive, wrap_rad, CirSample, Complex64,
+    CoreError, CoreResult, SPEED_OF_LIGHT_AIR_MPS,
 };
 
 /// Which stages run: `A` (coarse distance only), `AD` (+ filter, range only), `ABD`
@@ -84,10 +85,34 @@ pub struct RangerParams {
     pub confidence_threshold: f64,
     pub n_particles: usize,
     pub filter: FilterParams,
+    /// `K`: the range term is a mixture over the K highest-SNR qualifying candidates
+    /// (1: the selected target only, the paper); at most [`MAX_RANGE_CANDIDATES`].
+    pub range_candidates: usize,
+    /// Delayed initialisation window, s (0: start on the first coarse range, the paper).
+    pub init_window_s: f64,
+    /// With a running filter the phase target is the qualifying candidate nearest the
+    /// predicted distance within this gate, m (0: always the highest-SNR target, the paper).
+    pub phase_association_gate_m: f64,
+    /// With stage C the phase term also needs the phase target's excess delay to have moved
+    /// by at most this many bins since the channel's previous phase target (inf: off).
+    pub phase_continuity_bins: f64,
 }
 
 impl RangerParams {
-    /// The paper's values for `n_channels` channels.
+    /// The defaults of `config.py` (the paper's values plus the extensions of
+    /// docs/architecture.md) for `n_channels` channels.
+    pub fn defaults(n_channels: usize) -> Self {
+        Self {
+            filter: FilterParams::default(),
+            range_candidates: 1,
+            init_window_s: 0.5,
+            phase_association_gate_m: 0.15,
+            phase_continuity_bins: 0.25,
+            ..Self::paper_defaults(n_channels)
+        }
+    }
+
+    /// The paper's values (Table II, no extensions) for `n_channels` channels.
     pub fn paper_defaults(n_channels: usize) -> Self {
         Self {
             upsample_factor: 4,
@@ -104,7 +129,11 @@ impl RangerParams {
             confidence_midpoint_db: vec![5.0; n_channels],
             confidence_threshold: 0.7,
             n_particles: 1000,
-            filter: FilterParams::default(),
+            filter: FilterParams::paper(),
+            range_candidates: 1,
+            init_window_s: 0.0,
+            phase_association_gate_m: 0.0,
+            phase_continuity_bins: f64::INFINITY,
         }
     }
 }
@@ -203,6 +232,62 @@ impl BatchOutput {
     }
 }
 
+/// Coarse distance from an excess delay: `L = |tx - rx| + c_air excess Ts`, `d(L)`.
+#[inline]
+fn coarse_distance_m(geometry: &Geometry, ts_s: f64, excess_bins: f64) -> f64 {
+    let path_m = geometry.direct_path_m() + SPEED_OF_LIGHT_AIR_MPS * excess_bins * ts_s;
+    geometry.distance_m(path_m)
+}
+
+/// A target peak of one capture (NaN fields: none).
+#[derive(Debug, Clone, Copy)]
+struct Target {
+    pos: f64,
+    value: Complex64,
+    snr_db: f64,
+    coarse_m: f64,
+}
+
+impl Target {
+    const NONE: Target = Target {
+        pos: f64::NAN,
+        value: Complex64::new(f64::NAN, f64::NAN),
+        snr_db: f64::NAN,
+        coarse_m: f64::NAN,
+    };
+}
+
+/// Start value of the delayed initialisation: `z* = z_j` with the most `z_i` within
+/// `+-radius` (ties: earliest), and the median of the `z_i` within `+-radius` of `z*`
+/// (NaN if `z` is empty). `scratch` holds the cluster (it may grow).
+pub fn densest_value(z: &[f64], radius: f64, scratch: &mut Vec<f64>) -> f64 {
+    let mut best: Option<(usize, usize)> = None; // (j, count)
+    for (j, &zj) in z.iter().enumerate() {
+        let count = z.iter().filter(|&&zi| (zi - zj).abs() <= radius).count();
+        if best.is_none_or(|(_, c)| count > c) {
+            best = Some((j, count));
+        }
+    }
+    let Some((j, _)) = best else {
+        return f64::NAN;
+    };
+    let centre = z[j];
+    scratch.clear();
+    scratch.extend(
+        z.iter()
+            .copied()
+            .filter(|&zi| (zi - centre).abs() <= radius),
+    );
+    scratch.sort_by(f64::total_cmp);
+    let n = scratch.len();
+    // median (mean of the two middle values for an even count)
+    if n % 2 == 1 {
+        scratch[n / 2]
+    } else {
+        0.5 * (scratch[n / 2 - 1] + scratch[n / 2])
+    }
+}
+
 /// Streaming ranger: stages A-D over captures of several channels.
 #[derive(Debug, Clone)]
 pub struct Ranger {
@@ -214,8 +299,19 @@ pub struct Ranger {
     wavelengths_m: Vec<f64>,
     /// Per slot: LOS-referenced phase of the last capture that produced one (NaN: none).
     prev_phase_rad: Vec<f64>,
-    /// Per slot: `target_pos - los_pos` of the last capture with a target, bins (NaN: none).
+    /// Per slot: `target_pos - los_pos` of the last capture with a phase target, bins (NaN:
+    /// none).
     prev_excess_bins: Vec<f64>,
+    /// Qualifying CFAR candidates of the current capture: (index, coarse distance m).
+    qualifying: Vec<(usize, f64)>,
+    /// Range candidates of the current capture (first `n` of each).
+    cand_idx: [usize; MAX_RANGE_CANDIDATES],
+    cand_z_m: [f64; MAX_RANGE_CANDIDATES],
+    cand_w: [f64; MAX_RANGE_CANDIDATES],
+    /// Delayed initialisation: coarse distances collected so far, time of the first.
+    init_z_m: Vec<f64>,
+    init_t0_s: f64,
+    init_scratch: Vec<f64>,
     filter: Option<ParticleFilter>,
     /// Time of the last capture processed by the filter (NaN: none).
     last_t_s: f64,
@@ -302,6 +398,22 @@ impl Ranger {
             ));
         }
         check_finite("confidence_threshold", params.confidence_threshold)?;
+        if !(1..=MAX_RANGE_CANDIDATES).contains(&params.range_candidates) {
+            return Err(CoreError::invalid(
+                "range_candidates",
+                format!("an integer in [1, {MAX_RANGE_CANDIDATES}]"),
+                params.range_candidates,
+            ));
+        }
+        check_non_negative("init_window_s", params.init_window_s)?;
+        check_non_negative("phase_association_gate_m", params.phase_association_gate_m)?;
+        if params.phase_continuity_bins.is_nan() || params.phase_continuity_bins < 0.0 {
+            return Err(CoreError::invalid(
+                "phase_continuity_bins",
+                "a number >= 0 or inf (off)",
+                params.phase_continuity_bins,
+            ));
+        }
         let geometry = Geometry::new(tx_position_m, rx_position_m)?;
         // lambda = c_air / f_c
         let wavelengths_m: Vec<f64> = center_frequencies_hz
@@ -336,6 +448,13 @@ impl Ranger {
             wavelengths_m,
             prev_phase_rad: vec![f64::NAN; k],
             prev_excess_bins: vec![f64::NAN; k],
+            qualifying: Vec::with_capacity(64),
+            cand_idx: [0; MAX_RANGE_CANDIDATES],
+            cand_z_m: [f64::NAN; MAX_RANGE_CANDIDATES],
+            cand_w: [0.0; MAX_RANGE_CANDIDATES],
+            init_z_m: Vec::new(),
+            init_t0_s: f64::NAN,
+            init_scratch: Vec::new(),
             filter,
             last_t_s: f64::NAN,
             upsampler: Upsampler::new(),
@@ -387,14 +506,6 @@ impl Ranger {
         self.filter.as_ref().is_some_and(|f| f.is_initialized())
     }
 
-    /// Coarse distance from an excess delay: `L = |tx - rx| + c_air excess Ts`, `d(L)`.
-    #[inline]
-    fn coarse_distance_m(&self, excess_bins: f64) -> f64 {
-        let path_m = self.geometry.direct_path_m()
-            + SPEED_OF_LIGHT_AIR_MPS * excess_bins * self.cir_sample_period_s;
-        self.geometry.distance_m(path_m)
-    }
-
     /// Processes one capture. Errors (unknown channel, non-finite CIR or time, time going
     /// backwards for the filter, fewer than 2 CIR samples) leave the state unchanged.
     pub fn process<T: CirSample>(
@@ -432,35 +543,44 @@ impl Ranger {
         let (los_cell, los_pos) = find_los(self.cfar.magnitude(), f, fp_index, &self.params.los)?;
         let los_value = self.upsampled[los_cell];
 
-        // target: highest-SNR candidate at >= los + exclusion, within max_distance
+        // qualifying candidates: at >= los + exclusion, within max_distance; (index, coarse d)
+        let (geometry, ts) = (self.geometry, self.cir_sample_period_s);
         let det = &self.cfar.detections;
         let min_pos = los_pos + self.params.los_exclusion_bins;
-        let mut best: Option<(usize, f64)> = None; // (candidate, coarse distance)
+        self.qualifying.clear();
         for i in 0..det.len() {
             let pos = det.position_bins[i];
             if pos < min_pos {
                 continue;
             }
-            let d = self.coarse_distance_m(pos - los_pos);
+            let d = coarse_distance_m(&geometry, ts, pos - los_pos);
             if d > self.params.max_distance_m {
                 continue; // false for NaN (no limit)
             }
+            self.qualifying.push((i, d));
+        }
+        // stage-A target: the highest-SNR qualifying candidate (first on ties)
+        let mut best: Option<(usize, f64)> = None;
+        for &(i, d) in &self.qualifying {
             if best.is_none_or(|(b, _)| det.snr_db[i] > det.snr_db[b]) {
                 best = Some((i, d));
             }
         }
-        let (target_pos, target_value, snr_db, coarse_m, detected) = match best {
-            Some((i, d)) => (det.position_bins[i], det.value[i], det.snr_db[i], d, true),
+        let (slope, midpoint) = (
+            self.params.confidence_slope_per_db[slot],
+            self.params.confidence_midpoint_db[slot],
+        );
+        let stage_a = match best {
+            Some((i, d)) => Target {
+                pos: det.position_bins[i],
+                value: det.value[i],
+                snr_db: det.snr_db[i],
+                coarse_m: d,
+            },
             None => {
                 let excess = self.prev_excess_bins[slot];
                 if excess.is_nan() {
-                    (
-                        f64::NAN,
-                        Complex64::new(f64::NAN, f64::NAN),
-                        f64::NAN,
-                        f64::NAN,
-                        false,
-                    )
+                    Target::NONE
                 } else {
                     // cell = round((los_pos + excess) f), clipped
                     let pos = los_pos + excess;
@@ -468,24 +588,95 @@ impl Ranger {
                     let a = self.cfar.amplitude()[cell];
                     let noise = self.cfar.noise()[cell];
                     // SNR = 20 log10(a / n)
-                    let snr = 20.0 * (a / noise).log10();
-                    (
+                    Target {
                         pos,
-                        self.upsampled[cell],
-                        snr,
-                        self.coarse_distance_m(excess),
-                        false,
-                    )
+                        value: self.upsampled[cell],
+                        snr_db: 20.0 * (a / noise).log10(),
+                        coarse_m: coarse_distance_m(&geometry, ts, excess),
+                    }
                 }
             }
         };
-        if target_pos.is_finite() {
-            self.prev_excess_bins[slot] = target_pos - los_pos;
+        let detected = best.is_some();
+        let coarse_m = stage_a.coarse_m;
+
+        // range candidates: the K highest-SNR qualifying candidates (ties: earlier first),
+        // weights c_k = sigmoid confidence of their SNR; none: the fallback target, weight 1
+        let k_max = self.params.range_candidates;
+        let mut n_cand = 0usize;
+        for &(i, d) in &self.qualifying {
+            let snr = det.snr_db[i];
+            // insertion position: after every kept candidate with SNR >= this one
+            let mut j = n_cand;
+            while j > 0 && det.snr_db[self.cand_idx[j - 1]] < snr {
+                j -= 1;
+            }
+            if j >= k_max {
+                continue;
+            }
+            let end = n_cand.min(k_max - 1);
+            for m in (j..end).rev() {
+                self.cand_idx[m + 1] = self.cand_idx[m];
+                self.cand_z_m[m + 1] = self.cand_z_m[m];
+            }
+            self.cand_idx[j] = i;
+            self.cand_z_m[j] = d;
+            n_cand = (n_cand + 1).min(k_max);
+        }
+        for j in 0..n_cand {
+            // c_k = 1 / (1 + exp(-slope (snr_k - midpoint)))
+            self.cand_w[j] = confidence_scalar(det.snr_db[self.cand_idx[j]], slope, midpoint);
+        }
+        if n_cand == 0 && coarse_m.is_finite() {
+            self.cand_z_m[0] = coarse_m;
+            self.cand_w[0] = 1.0;
+            n_cand = 1;
+        }
+
+        // --- D (predict first: the phase association needs the predicted mean) ---
+        let initialized = self.filter_initialized();
+        let mut predicted_mean_m = f64::NAN;
+        if let (true, Some(pf)) = (initialized, self.filter.as_mut()) {
+            pf.predict(t_s - self.last_t_s)?;
+            predicted_mean_m = pf.mean_d_m();
+        }
+
+        // phase target: the qualifying candidate nearest the predicted mean, if within the
+        // gate; otherwise the stage-A target
+        let gate = self.params.phase_association_gate_m;
+        let mut target = stage_a;
+        if gate > 0.0 && predicted_mean_m.is_finite() {
+            let mut nearest: Option<(usize, f64)> = None; // (index, |d - mean|)
+            for &(i, d) in &self.qualifying {
+                let e = (d - predicted_mean_m).abs();
+                if nearest.is_none_or(|(_, b)| e < b) {
+                    nearest = Some((i, e));
+                }
+            }
+            if let Some((i, e)) = nearest {
+                if e <= gate {
+                    target = Target {
+                        pos: det.position_bins[i],
+                        value: det.value[i],
+                        snr_db: det.snr_db[i],
+                        coarse_m: f64::NAN, // not used: coarse_distance_m is stage A's
+                    };
+                }
+            }
+        }
+
+        // continuity: |excess - excess_prev| <= continuity_bins (excess of the phase target)
+        let excess = target.pos - los_pos;
+        let jump = (excess - self.prev_excess_bins[slot]).abs();
+        // NaN jump (no previous phase target): continuous
+        let continuous = jump.is_nan() || jump <= self.params.phase_continuity_bins;
+        if target.pos.is_finite() {
+            self.prev_excess_bins[slot] = excess;
         }
 
         // --- B: LOS-referenced phase, phi = angle(u_t conj(u_los)), dphi = wrap(phi - phi_prev)
-        let (phase_rad, dphi_rad) = if target_pos.is_finite() {
-            let phi = (target_value * los_value.conj()).arg();
+        let (phase_rad, dphi_rad) = if target.pos.is_finite() {
+            let phi = (target.value * los_value.conj()).arg();
             let prev = self.prev_phase_rad[slot];
             self.prev_phase_rad[slot] = phi;
             (phi, wrap_rad(phi - prev))
@@ -493,14 +684,10 @@ impl Ranger {
             (f64::NAN, f64::NAN)
         };
 
-        // --- C: confidence = sigmoid(slope (snr - midpoint)) ---
-        let confidence = confidence_scalar(
-            snr_db,
-            self.params.confidence_slope_per_db[slot],
-            self.params.confidence_midpoint_db[slot],
-        );
-        let gate_open =
-            !self.stages.uses_gating() || confidence >= self.params.confidence_threshold;
+        // --- C: confidence = sigmoid(slope (snr - midpoint)) of the phase target ---
+        let confidence = confidence_scalar(target.snr_db, slope, midpoint);
+        let gate_open = !self.stages.uses_gating()
+            || (confidence >= self.params.confidence_threshold && continuous);
         let dphi_used = if self.stages.uses_phase() && gate_open {
             dphi_rad
         } else {
@@ -511,9 +698,9 @@ impl Ranger {
             t_s,
             channel,
             los_position_bins: los_pos,
-            target_position_bins: target_pos,
+            target_position_bins: target.pos,
             detected,
-            snr_db,
+            snr_db: target.snr_db,
             coarse_distance_m: coarse_m,
             phase_rad,
             dphi_rad,
@@ -526,22 +713,50 @@ impl Ranger {
             resampled: false,
         };
 
-        // --- D: particle filter ---
+        // --- D: update (or delayed initialisation) ---
         let Some(pf) = self.filter.as_mut() else {
             out.distance_m = coarse_m;
             return Ok(out);
         };
-        if pf.is_initialized() {
-            pf.predict(t_s - self.last_t_s)?;
-            out.ess = pf.update(slot, coarse_m, dphi_used)?;
+        if initialized {
+            out.ess = pf.update_candidates(
+                slot,
+                &self.cand_z_m[..n_cand],
+                &self.cand_w[..n_cand],
+                dphi_used,
+            )?;
             out.phase_used = dphi_used.is_finite();
-        } else if coarse_m.is_finite() {
-            // first coarse range: draw the particles around it; the update only stores
-            // prev_d[slot] = d (no range or phase term: the prior already centres on z)
-            pf.initialize(coarse_m, 0.0)?;
-            out.ess = pf.update(slot, f64::NAN, f64::NAN)?;
         } else {
-            return Ok(out); // nothing to start the filter from yet
+            let start_m = if self.params.init_window_s > 0.0 {
+                // collect the stage-A coarse distances of detected captures; start at the
+                // first capture with t - t_first >= window, at the densest value
+                if detected {
+                    if self.init_z_m.is_empty() {
+                        self.init_t0_s = t_s;
+                    }
+                    self.init_z_m.push(coarse_m);
+                }
+                if !self.init_z_m.is_empty() && t_s - self.init_t0_s >= self.params.init_window_s {
+                    densest_value(
+                        &self.init_z_m,
+                        pf.params().range_std_m,
+                        &mut self.init_scratch,
+                    )
+                } else {
+                    f64::NAN
+                }
+            } else {
+                coarse_m // the paper: the first coarse range
+            };
+            if !start_m.is_finite() {
+                return Ok(out); // nothing to start the filter from yet
+            }
+            // draw the particles around it; the update only stores prev_d[slot] = d (no range
+            // or phase term: the prior already centres on the start value)
+            pf.initialize(start_m, 0.0)?;
+            out.ess = pf.update(slot, f64::NAN, f64::NAN)?;
+            self.init_z_m.clear();
+            self.init_scratch.clear();
         }
         self.last_t_s = t_s;
         let est = pf.estimate();
@@ -761,6 +976,53 @@ mod tests {
         assert!(r.process(&cirs[..m], f64::INFINITY, 5, 0.0).is_err());
         // nothing was processed by the failed calls: the filter is still uninitialised
         assert!(!r.filter().unwrap().is_initialized());
+    }
+
+    #[test]
+    fn densest_value_picks_the_biggest_cluster() {
+        let mut scratch = Vec::new();
+        let z = [3.7, 2.5, 2.52, 2.48, 3.69, 2.6];
+        assert!((densest_value(&z, 0.07, &mut scratch) - 2.5).abs() < 1e-12);
+        assert!(densest_value(&[], 0.07, &mut scratch).is_nan());
+        // ties: the earliest centre
+        assert_eq!(densest_value(&[1.0, 5.0], 0.07, &mut scratch), 1.0);
+    }
+
+    #[test]
+    fn extended_defaults_wait_for_the_init_window_and_track() {
+        let mut r = Ranger::new(
+            &[5, 9],
+            &FREQS,
+            TX,
+            RX,
+            TS,
+            Stages::ABCD,
+            RangerParams::defaults(2),
+            42,
+        )
+        .unwrap();
+        let mut last = None;
+        for step in 0..200 {
+            let t = step as f64 * 0.008;
+            let slot = step % 2;
+            let o = r
+                .process(
+                    &synthetic_cir(2.0, slot, step as f64 * 0.77, 10.0, 50),
+                    10.0,
+                    [5, 9][slot],
+                    t,
+                )
+                .unwrap();
+            assert_eq!(o.distance_m.is_finite(), t >= 0.5 - 1e-9, "t {t}");
+            last = Some(o);
+        }
+        let o = last.unwrap();
+        assert!((o.distance_m - 2.0).abs() < 0.05, "{}", o.distance_m);
+        let bad = RangerParams {
+            range_candidates: 17,
+            ..RangerParams::defaults(2)
+        };
+        assert!(Ranger::new(&[5, 9], &FREQS, TX, RX, TS, Stages::ABCD, bad, 0).is_err());
     }
 
     #[test]

@@ -319,21 +319,19 @@ fn pf_predict<'py>(
     Ok((PyArray1::from_vec(py, d_out), PyArray1::from_vec(py, v_out)))
 }
 
-/// Range log-likelihood per particle (`z_m` NaN: zeros).
+/// Range log-likelihood per particle: `log sum_k pi_k f(z_k - d)` (`z_m` empty: zeros).
 #[pyfunction]
 fn pf_log_likelihood_range<'py>(
     py: Python<'py>,
     d: PyReadonlyArray1<'py, f64>,
-    z_m: f64,
+    z_m: PyReadonlyArray1<'py, f64>,
+    weights: PyReadonlyArray1<'py, f64>,
     range_std_m: f64,
-    outlier_prob: f64,
-    outlier_span_m: f64,
+    dof: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let d = data(&d);
+    let (d, z, w) = (data(&d), data(&z_m), data(&weights));
     let out = py
-        .detach(|| {
-            likelihood::range_log_likelihood(&d, z_m, range_std_m, outlier_prob, outlier_span_m)
-        })
+        .detach(|| likelihood::range_log_likelihood(&d, &z, &w, range_std_m, dof))
         .map_err(value_error)?;
     Ok(PyArray1::from_vec(py, out))
 }
@@ -400,7 +398,7 @@ impl PyParticleFilter {
     #[new]
     #[pyo3(signature = (n_particles, wavelengths_m, tx_position_m, rx_position_m, *,
         range_std_m, phase_std_rad, process_std_m, process_std_mps, init_std_m, init_std_mps,
-        ess_threshold, process_noise_ref_dt_s, range_outlier_prob, range_outlier_span_m, seed))]
+        ess_threshold, process_noise_ref_dt_s, range_dof, offset_std_m, seed))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         n_particles: i64,
@@ -415,8 +413,8 @@ impl PyParticleFilter {
         init_std_mps: f64,
         ess_threshold: f64,
         process_noise_ref_dt_s: f64,
-        range_outlier_prob: f64,
-        range_outlier_span_m: f64,
+        range_dof: f64,
+        offset_std_m: f64,
         seed: i128,
     ) -> PyResult<Self> {
         let params = FilterParams {
@@ -428,8 +426,8 @@ impl PyParticleFilter {
             init_std_mps,
             ess_threshold,
             process_noise_ref_dt_s,
-            range_outlier_prob,
-            range_outlier_span_m,
+            range_dof,
+            offset_std_m,
         };
         let inner = ParticleFilter::new(
             to_count("n_particles", n_particles)?,
@@ -456,11 +454,40 @@ impl PyParticleFilter {
         py.detach(|| pf.predict(dt_s)).map_err(value_error)
     }
 
-    /// Measurement update of channel `slot`; NaN range / dphi: no such term. Returns the ESS.
-    fn update(&mut self, py: Python<'_>, slot: i64, range_m: f64, dphi_rad: f64) -> PyResult<f64> {
+    /// Measurement update of channel `slot`: `ranges_m` one range (NaN: no range term) or a
+    /// 1-D array of candidates (empty: none) with `range_weights` (None: equal weights);
+    /// `dphi_rad` NaN: no phase term. Returns the ESS.
+    #[pyo3(signature = (slot, ranges_m, dphi_rad, range_weights=None))]
+    fn update(
+        &mut self,
+        py: Python<'_>,
+        slot: i64,
+        ranges_m: &Bound<'_, PyAny>,
+        dphi_rad: f64,
+        range_weights: Option<PyReadonlyArray1<'_, f64>>,
+    ) -> PyResult<f64> {
         let slot = to_usize("slot", slot)?;
+        let z: Vec<f64> = if let Ok(x) = ranges_m.extract::<f64>() {
+            if x.is_nan() {
+                Vec::new()
+            } else {
+                vec![x]
+            }
+        } else if let Ok(a) = ranges_m.extract::<PyReadonlyArray1<'_, f64>>() {
+            data(&a).into_owned()
+        } else {
+            return Err(value_error(CoreError::invalid(
+                "ranges_m",
+                "a float or a 1-D float64 array",
+                ranges_m.get_type().name()?,
+            )));
+        };
+        let w: Vec<f64> = match &range_weights {
+            Some(a) => data(a).into_owned(),
+            None => vec![1.0; z.len()],
+        };
         let pf = &mut self.inner;
-        py.detach(|| pf.update(slot, range_m, dphi_rad))
+        py.detach(|| pf.update_candidates(slot, &z, &w, dphi_rad))
             .map_err(value_error)
     }
 
@@ -577,7 +604,8 @@ impl PyRanger {
         los_exclusion_bins, max_distance_m, confidence_slope_per_db, confidence_midpoint_db,
         confidence_threshold, n_particles, range_std_m, phase_std_rad, process_std_m,
         process_std_mps, init_std_m, init_std_mps, ess_threshold, process_noise_ref_dt_s,
-        range_outlier_prob, range_outlier_span_m, seed))]
+        range_dof, range_candidates, offset_std_m, init_window_s, phase_association_gate_m,
+        phase_continuity_bins, seed))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         channels: Vec<i64>,
@@ -608,8 +636,12 @@ impl PyRanger {
         init_std_mps: f64,
         ess_threshold: f64,
         process_noise_ref_dt_s: f64,
-        range_outlier_prob: f64,
-        range_outlier_span_m: f64,
+        range_dof: f64,
+        range_candidates: i64,
+        offset_std_m: f64,
+        init_window_s: f64,
+        phase_association_gate_m: f64,
+        phase_continuity_bins: f64,
         seed: i128,
     ) -> PyResult<Self> {
         let channels = channels
@@ -644,9 +676,13 @@ impl PyRanger {
                 init_std_mps,
                 ess_threshold,
                 process_noise_ref_dt_s,
-                range_outlier_prob,
-                range_outlier_span_m,
+                range_dof,
+                offset_std_m,
             },
+            range_candidates: to_count("range_candidates", range_candidates)?,
+            init_window_s,
+            phase_association_gate_m,
+            phase_continuity_bins,
         };
         let inner = Ranger::new(
             &channels,

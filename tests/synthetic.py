@@ -69,5 +69,5 @@ def point_target_recording(
 
 
 def smooth_motion(t):
-    """2.5 m +- 0.8 m, period 8 s: up to 0.63 m/s."""
-    return 2.5 + 0.8 * np.sin(2 * np.pi * np.asarray(t) / 8.0)
+    """From rest at 1.7 m, 2.5 m +- 0.8 m with a period of 8 s: up to 0.63 m/s."""
+    return 2.5 - 0.8 * np.cos(2 * np.pi * np.asarray(t) / 8.0)

@@ -2,10 +2,39 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from uwbphase.config import PipelineConfig, config_from_dict, load_config
 from uwbphase.errors import ConfigError
+
+
+def test_paper_preset_and_extension_defaults():
+    p = PipelineConfig.paper()
+    f = p.filter
+    assert (f.range_dof, f.range_candidates, f.offset_std_m, f.init_window_s) == (0.0, 1, 0.0, 0.0)
+    assert p.phase.association_gate_m == 0.0 and math.isinf(p.phase.continuity_bins)
+    assert f.n_particles == 1000 and f.range_std_m == 0.07 and p.stages == "ABCD"
+    d = PipelineConfig()
+    assert (d.filter.range_dof, d.filter.range_candidates) == (3.0, 1)
+    assert (d.filter.offset_std_m, d.filter.init_window_s) == (0.003, 0.5)
+    assert (d.phase.association_gate_m, d.phase.continuity_bins) == (0.15, 0.25)
+    kw = p.core_kwargs([5])
+    assert kw["range_dof"] == 0.0 and math.isinf(kw["phase_continuity_bins"])
+    assert "range_outlier_prob" not in kw
+
+
+def test_toml_round_trip_with_inf(tmp_path):
+    for c in (PipelineConfig.paper(), PipelineConfig()):
+        text = c.to_toml()
+        p = tmp_path / "c.toml"
+        p.write_text(text)
+        back = load_config(p)
+        assert back == c
+    assert "continuity_bins = inf" in PipelineConfig.paper().to_toml()
+    c = config_from_dict({"phase": {"continuity_bins": math.inf}, "filter": {"range_candidates": 2}})
+    assert math.isinf(c.phase.continuity_bins) and c.filter.range_candidates == 2
 
 
 def test_paper_defaults():
@@ -45,6 +74,12 @@ def test_toml_round_trip(tmp_path):
         ({"cfar": {"threshold": True}}, "threshold"),
         ({"reliability": {"threshold": 1.5}}, "threshold"),
         ({"reliability": {"channel": {"x": {}}}}, "channel"),
+        ({"filter": {"range_candidates": 0}}, "range_candidates"),
+        ({"filter": {"range_dof": -1}}, "range_dof"),
+        ({"filter": {"offset_std_m": -0.1}}, "offset_std_m"),
+        ({"filter": {"range_outlier_prob": 0.1}}, "range_outlier_prob"),
+        ({"phase": {"continuity_bins": -1}}, "continuity_bins"),
+        ({"phase": {"association_gate_m": math.inf}}, "association_gate_m"),
     ],
 )
 def test_errors_name_the_field(data, needle):

@@ -27,7 +27,8 @@ def test_quick_demo_smoke(tmp_path, capsys):
     assert res.report_path.exists() and res.metrics_path.exists()
     md = res.report_path.read_text()
     metrics = json.loads(res.metrics_path.read_text())
-    assert set(metrics["main"]) == {"giurea", "A", "AD", "ABD", "ABCD"}
+    assert set(metrics["main"]) == {"giurea", "A", "AD", "ABD", "ABCD", "AD_paper", "ABD_paper",
+                                    "ABCD_paper"}
     assert set(metrics["channel_ablation"]) == {"ch5", "ch9", "ch59_62hz"}
     full = metrics["main"]["ABCD"]
     assert full["n"] > 0

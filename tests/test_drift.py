@@ -40,7 +40,9 @@ def test_static_synthetic_target_drift_cancels():
         # the strongest reflection of the LOS-aligned profile is the plate, ~20 bins after LOS
         assert 19 < d.target_offset_bins < 22
         assert d.raw_median_rad > 1.0
-        assert d.corrected_median_rad < 0.05
+        # noise-limited: the plate is ~19 dB below the LOS here, so |dphi| ~ 0.1 rad remains
+        assert d.corrected_median_rad < 0.15
+        assert d.corrected_median_rad < d.raw_median_rad / 8
 
 
 def test_drift_cli_json(real_logs, tmp_path, capsys):

@@ -207,9 +207,12 @@ def test_figures_are_written(tmp_path):
 
 def test_configuration_list():
     labels = [c.label for c in MAIN_CONFIGURATIONS]
-    assert labels == ["Giurea et al.", "CFAR baseline (A)", "PF (A+D)", "PF + phase (A+B+D)",
-                      "PF + phase + gating (A+B+C+D)"]
-    assert [c.deterministic for c in MAIN_CONFIGURATIONS] == [True, True, False, False, False]
+    assert labels[:5] == ["Giurea et al.", "CFAR baseline (A)", "PF (A+D)", "PF + phase (A+B+D)",
+                          "PF + phase + gating (A+B+C+D)"]
+    assert [c.deterministic for c in MAIN_CONFIGURATIONS] == [True, True] + [False] * 6
+    # the same filter rows again with the paper's exact filter
+    assert [c.preset for c in MAIN_CONFIGURATIONS[5:]] == ["paper"] * 3
+    assert [c.stages for c in MAIN_CONFIGURATIONS[5:]] == ["AD", "ABD", "ABCD"]
     assert all(c.stages == "ABCD" for c in CHANNEL_CONFIGURATIONS)
     assert Configuration("x", stages="A").deterministic
     assert not math.isnan(len(ALL))

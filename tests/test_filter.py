@@ -19,6 +19,9 @@ RX = np.zeros(3)
 FREQS = [6489.6e6, 7987.2e6]
 
 
+PAPER = dict(range_dof=0.0, range_candidates=1, offset_std_m=0.0, init_window_s=0.0)
+
+
 def make(seed=0, **kw):
     return ParticleFilter(FREQS, TX, RX, FilterConfig(**kw), seed=seed)
 
@@ -81,10 +84,10 @@ def test_static_target_converges():
     assert np.std(late - 3.0) < 0.035
 
 
-def _track_truth(speed_mps, use_phase, seed=4, seconds=6.0):
+def _track_truth(speed_mps, use_phase, seed=4, seconds=6.0, signed=False, **cfg):
     """Feed the filter range (7 cm noise) and wrapped phase changes (0.05 rad noise) from truth."""
     rng = np.random.default_rng(seed)
-    pf = make(seed)
+    pf = make(seed, **cfg)
     dt = 0.008
     n = int(seconds / dt)
     t = np.arange(n) * dt
@@ -106,22 +109,98 @@ def _track_truth(speed_mps, use_phase, seed=4, seconds=6.0):
         pf.update(slot, d[i] + rng.normal(0, 0.07), dphi)
         errs.append(pf.estimate()[0] - d[i])
         pf.resample_if_needed()
-    return np.abs(np.array(errs)[int(1.0 / dt):])
+    e = np.array(errs)[int(1.0 / dt):]
+    return e if signed else np.abs(e)
+
+
+def _signed_track_truth(speed_mps, use_phase, **kw):
+    """Signed errors: _track_truth keeps |e|, the jitter test needs e itself."""
+    return _track_truth(speed_mps, use_phase, signed=True, **kw)
 
 
 def test_fast_target_followed_with_phase_mm_level():
-    # 1.7 m/s is beyond both channels' phase-ambiguity speed (0.72 and 0.59 m/s at 62.5 Hz)
-    err = _track_truth(1.7, use_phase=True)
+    # the paper's filter: 1.7 m/s is beyond both channels' phase-ambiguity speed (0.72 and
+    # 0.59 m/s at 62.5 Hz). (The default offset diffusion trades this mm-level absolute lock on
+    # unbiased range noise for the ability to correct a wrong offset: ~1 cm here.)
+    err = _track_truth(1.7, use_phase=True, **PAPER)
     assert np.median(err) < 0.005, np.median(err)
     assert np.percentile(err, 90) < 0.015
 
 
 def test_phase_beats_range_only():
-    with_phase = _track_truth(0.5, use_phase=True)
-    without = _track_truth(0.5, use_phase=False)
-    assert np.median(with_phase) < 0.3 * np.median(without)
+    # What the phase buys (default filter): the capture-to-capture error jitter drops (measured:
+    # 2.9 vs 8.2 mm; the resampled cloud's mean still moves by mm per step with the offset walk)
+    # and the absolute error is lower. (The absolute error is bounded by the deliberate offset random walk that lets the
+    # range keep correcting the absolute offset; the paper's filter, without it, is tested for
+    # mm-level tracking above.)
+    with_phase = _signed_track_truth(0.5, use_phase=True)
+    without = _signed_track_truth(0.5, use_phase=False)
+    assert np.std(np.diff(with_phase)) < 0.5 * np.std(np.diff(without))
+    assert np.median(np.abs(with_phase)) < np.median(np.abs(without))
 
 
 def test_bad_arguments_raise_value_error():
     with pytest.raises(ValueError):
         make(n_particles=10).update(5, 1.0, 0.0)  # slot out of range (2 channels)
+
+
+def test_offset_diffusion_leaves_increments_unchanged():
+    pf = make(2, n_particles=300, process_std_m=0.0, process_std_mps=0.0, init_std_mps=0.3,
+              offset_std_m=0.01)
+    pf.initialize(2.0)
+    pf.update(0)
+    pf.update(1)
+    before = pf.particles()
+    pf.predict(0.008)
+    after = pf.particles()
+    v_dt = before["v"] * 0.008
+    inc_before = before["d"][:, None] - before["prev_d"]
+    inc_after = after["d"][:, None] - after["prev_d"]
+    # d - prev_d changes by exactly the motion v dt, not by the offset delta
+    np.testing.assert_allclose(inc_after - inc_before, v_dt[:, None] * np.ones((1, 2)), atol=1e-12)
+    shift = after["d"] - before["d"] - v_dt
+    assert np.std(shift) == pytest.approx(0.01, rel=0.2)
+    # the paper (offset 0): no shift at all
+    pf = make(2, n_particles=300, process_std_m=0.0, process_std_mps=0.0, **PAPER)
+    pf.initialize(2.0)
+    d0 = pf.particles()["d"]
+    pf.predict(0.008)
+    np.testing.assert_allclose(pf.particles()["d"], d0 + 0.008 * pf.particles()["v"], atol=1e-15)
+
+
+def test_student_t_mixture_is_not_dragged_by_a_wrong_peak():
+    # a static target at 2 m; every 4th capture the strongest CFAR peak is a reflection 1.5 m away
+    def run(paper=False, **cfg):
+        rng = np.random.default_rng(9)
+        pf = make(9, **cfg)
+        pf.initialize(2.0)
+        out = []
+        for i in range(600):
+            pf.predict(0.008)
+            z = 2.0 + rng.normal(0, 0.07)
+            if i % 4 == 0 and paper:
+                pf.update(i % 2, 3.5)  # the paper: only the highest-SNR peak, Gaussian
+            elif i % 4 == 0:
+                pf.update(i % 2, np.array([3.5, z]), range_weights=np.array([0.9, 0.6]))
+            else:
+                pf.update(i % 2, z)
+            out.append(pf.estimate()[0])
+            pf.resample_if_needed()
+        return np.abs(np.array(out[200:]) - 2.0)
+
+    gaussian_single = run(paper=True, **PAPER)
+    robust = run()
+    assert np.median(robust) < 0.02, np.median(robust)
+    assert np.median(robust) < 0.2 * np.median(gaussian_single)
+
+
+def test_update_with_candidates_and_bad_candidates():
+    pf = make(1, n_particles=100)
+    pf.initialize(2.0)
+    pf.predict(0.008)
+    assert 1 <= pf.update(0, np.array([2.0, 2.5]), range_weights=[0.5, 0.5]) <= 100
+    assert 1 <= pf.update(1, np.zeros(0)) <= 100
+    with pytest.raises(ValueError):
+        pf.update(0, np.array([2.0, 2.5]), range_weights=[1.0])
+    with pytest.raises(ValueError):
+        pf.update(0, np.array([2.0]), range_weights=[0.0])

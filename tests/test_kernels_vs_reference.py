@@ -9,6 +9,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from scipy import stats
 from scipy.interpolate import CubicSpline
 
 from uwbphase import _core, reference
@@ -165,15 +166,40 @@ def test_pf_predict_matches_reference(n, dt, seed):
     np.testing.assert_allclose(gv, rv, rtol=1e-14)
 
 
-@given(particle_counts, st.floats(0.5, 6), st.floats(0.01, 0.5), st.sampled_from([0.0, 0.05, 0.3]),
-       st.integers(0, 2**32 - 1))
-def test_pf_range_likelihood_matches_reference(n, z, sigma, eps, seed):
-    d = np.random.default_rng(seed).uniform(0.5, 8, n)
+@given(particle_counts, st.integers(1, 5), st.floats(0.01, 0.5),
+       st.sampled_from([0.0, 1.0, 2.5, 3.0, 7.0]), st.integers(0, 2**32 - 1))
+def test_pf_range_mixture_matches_reference(n, k, sigma, dof, seed):
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(0.5, 8, n)
+    z = rng.uniform(0.5, 8, k)
+    w = rng.uniform(0.01, 1.0, k)
+    got = _core.pf_log_likelihood_range(d, z, w, sigma, dof)
     np.testing.assert_allclose(
-        _core.pf_log_likelihood_range(d, z, sigma, eps, 10.0),
-        reference.pf_log_likelihood_range(d, z, sigma, eps, 10.0),
-        rtol=1e-10, atol=1e-9,
+        got, reference.pf_log_likelihood_range(d, z, w, sigma, dof), rtol=1e-10, atol=1e-9
     )
+    if k == 1:
+        # one candidate: the paper's Gaussian (dof 0) or scipy's Student-t
+        if dof == 0:
+            exp = -0.5 * ((d - z[0]) / sigma) ** 2 - math.log(sigma * math.sqrt(2 * math.pi))
+        else:
+            exp = stats.t.logpdf(d, dof, loc=z[0], scale=sigma)
+        np.testing.assert_allclose(got, exp, rtol=1e-10, atol=1e-9)
+    # weights only matter relative to each other
+    np.testing.assert_allclose(
+        _core.pf_log_likelihood_range(d, z, 7.0 * w, sigma, dof), got, rtol=1e-12, atol=1e-12
+    )
+
+
+def test_pf_range_mixture_edges():
+    d = np.linspace(1.0, 3.0, 7)
+    empty = np.zeros(0)
+    np.testing.assert_array_equal(_core.pf_log_likelihood_range(d, empty, empty, 0.07, 3.0), 0.0)
+    for z, w in [([1.0], [0.0]), ([1.0], [-1.0]), ([1.0, 2.0], [1.0]), ([np.nan], [1.0]),
+                 (np.ones(17), np.ones(17))]:
+        with pytest.raises(ValueError):
+            _core.pf_log_likelihood_range(d, np.asarray(z, float), np.asarray(w, float), 0.07, 3.0)
+    with pytest.raises(ValueError):
+        _core.pf_log_likelihood_range(d, np.ones(1), np.ones(1), 0.07, -1.0)
 
 
 @given(particle_counts, st.floats(-math.pi, math.pi), st.sampled_from([0.04618, 0.03753]),
@@ -207,7 +233,7 @@ def test_pf_normalize_matches_reference_and_invariants(log_w):
 def test_pf_normalize_survives_a_far_outlier():
     # one wrong CFAR peak 3 m away must not turn every weight into 0/0
     d = np.linspace(1.9, 2.1, 1000)
-    ll = _core.pf_log_likelihood_range(d, 5.0, 0.07, 0.0, 10.0)
+    ll = _core.pf_log_likelihood_range(d, np.array([5.0]), np.array([1.0]), 0.07, 0.0)
     w, ess = _core.pf_normalize(ll)
     assert np.all(np.isfinite(w)) and w.sum() == pytest.approx(1.0)
     assert ess >= 1.0

@@ -126,9 +126,13 @@ def pf_predict(d: F64, v: F64, dt_s: float, eps_d: F64, eps_v: F64) -> tuple[F64
     """(d + v dt + eps_d, v + eps_v); the noise is already scaled; ``dt_s >= 0``."""
 
 def pf_log_likelihood_range(
-    d: F64, z_m: float, range_std_m: float, outlier_prob: float, outlier_span_m: float
+    d: F64, z_m: F64, weights: F64, range_std_m: float, dof: float
 ) -> F64:
-    """log[(1 - eps) N(z; d, sigma^2) + eps / span] (log domain); ``z_m`` NaN: zeros."""
+    """log sum_k pi_k f(z_k - d; sigma), pi_k = weights_k / sum(weights) (log domain).
+
+    ``f`` Student-t with ``dof`` degrees of freedom, ``dof = 0``: Gaussian (the paper). At most
+    16 candidates; finite ``z_m``; ``weights`` finite, >= 0, positive sum; empty ``z_m``: zeros.
+    """
 
 def pf_log_likelihood_phase(
     d: F64,
@@ -175,16 +179,27 @@ class ParticleFilter:
         init_std_mps: float,
         ess_threshold: float,
         process_noise_ref_dt_s: float,
-        range_outlier_prob: float,
-        range_outlier_span_m: float,
+        range_dof: float,
+        offset_std_m: float,
         seed: int,
     ) -> None: ...
     def initialize(self, distance_m: float, velocity_mps: float = 0.0) -> None:
         """d ~ N(distance, init_std_m^2), v ~ N(velocity, init_std_mps^2), equal weights."""
     def predict(self, dt_s: float) -> None:
-        """Constant-velocity step with noise scaled by sqrt(dt / process_noise_ref_dt_s)."""
-    def update(self, slot: int, range_m: float, dphi_rad: float) -> float:
-        """Weight by the range (NaN: none) and phase change (NaN: none); returns the ESS."""
+        """Constant-velocity step with noise scaled by sqrt(dt / process_noise_ref_dt_s),
+        then (offset_std_m > 0) the same offset delta added to d and every prev_d."""
+    def update(
+        self,
+        slot: int,
+        ranges_m: float | F64,
+        dphi_rad: float,
+        range_weights: F64 | None = None,
+    ) -> float:
+        """Weight by the range term and the phase change; returns the ESS.
+
+        ``ranges_m``: one range (NaN: no range term) or up to 16 candidates (empty: none),
+        mixed with ``range_weights`` (None: equal); ``dphi_rad`` NaN: no phase term.
+        """
     def resample_if_needed(self) -> bool:
         """Systematic resampling when ESS < ess_threshold * n; returns whether it did."""
     def estimate(self) -> tuple[float, float, float]:
@@ -230,11 +245,16 @@ class Ranger:
         init_std_mps: float,
         ess_threshold: float,
         process_noise_ref_dt_s: float,
-        range_outlier_prob: float,
-        range_outlier_span_m: float,
+        range_dof: float,
+        range_candidates: int,
+        offset_std_m: float,
+        init_window_s: float,
+        phase_association_gate_m: float,
+        phase_continuity_bins: float,
         seed: int,
     ) -> None:
-        """``stages`` one of "A", "AD", "ABD", "ABCD"; ``max_distance_m`` NaN: no limit."""
+        """``stages`` one of "A", "AD", "ABD", "ABCD"; ``max_distance_m`` NaN: no limit;
+        ``range_candidates`` in [1, 16]; ``phase_continuity_bins`` inf: off."""
     def process(
         self,
         cir: npt.NDArray[np.complex64] | npt.NDArray[np.complex128],

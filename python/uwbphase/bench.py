@@ -136,7 +136,7 @@ def _filter_step_us(n_particles, freqs, rec, cfg, seed, compiled: bool, steps: i
         range_std_m=f.range_std_m, phase_std_rad=f.phase_std_rad, process_std_m=f.process_std_m,
         process_std_mps=f.process_std_mps, init_std_m=f.init_std_m, init_std_mps=f.init_std_mps,
         ess_threshold=f.ess_threshold, process_noise_ref_dt_s=f.process_noise_ref_dt_s,
-        range_outlier_prob=f.range_outlier_prob, range_outlier_span_m=f.range_outlier_span_m,
+        range_dof=f.range_dof, offset_std_m=f.offset_std_m,
         seed=seed,
     )
     lams = [wavelength_m(x) for x in freqs]

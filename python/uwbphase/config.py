@@ -1,4 +1,4 @@
-"""Pipeline configuration: frozen dataclasses with the paper's values (Table II) as defaults.
+"""Pipeline configuration: frozen dataclasses, the paper's values (Table II) plus extensions.
 
 A configuration is data. It loads from TOML with one table per stage::
 
@@ -17,6 +17,14 @@ A configuration is data. It loads from TOML with one table per stage::
 
     [reliability.channel.9]      # per-channel override of the sigmoid
     midpoint_db = 6.0
+
+    [phase]
+    association_gate_m = 0.15
+    continuity_bins = inf        # inf: off (the paper)
+
+The defaults are the paper's values plus the robustness extensions of docs/architecture.md
+(Student-t range mixture over CFAR candidates, offset diffusion, delayed initialisation, phase
+target association and continuity); ``PipelineConfig.paper()`` is the paper's exact Table II.
 
 Every value is validated on construction; errors name the field and what was expected.
 """
@@ -178,9 +186,14 @@ class FilterConfig:
     ess_threshold: float = 0.5
     #: the step the process noise is given for; noise scales with sqrt(dt / ref)
     process_noise_ref_dt_s: float = 0.008
-    #: weight of a uniform outlier component in the range likelihood (paper: 0, pure Gaussian)
-    range_outlier_prob: float = 0.0
-    range_outlier_span_m: float = 10.0
+    #: Student-t degrees of freedom of the range likelihood; 0 = Gaussian (the paper)
+    range_dof: float = 3.0
+    #: the range term is a mixture over this many highest-SNR CFAR candidates (1: the paper)
+    range_candidates: int = 1
+    #: absolute-offset random walk per reference step, added to d and every prev_d (0: paper)
+    offset_std_m: float = 0.003
+    #: delayed initialisation: start at the densest coarse range of this window, s (0: paper)
+    init_window_s: float = 0.5
 
     def __post_init__(self) -> None:
         _check(
@@ -194,9 +207,20 @@ class FilterConfig:
             "phase_std_rad",
             "init_std_m",
             "process_noise_ref_dt_s",
-            "range_outlier_span_m",
         )
-        for name in ("process_std_m", "process_std_mps", "init_std_mps"):
+        _check(
+            isinstance(self.range_candidates, int) and 1 <= self.range_candidates <= 16,
+            "filter.range_candidates",
+            f"expected an integer in [1, 16], got {self.range_candidates!r}",
+        )
+        for name in (
+            "process_std_m",
+            "process_std_mps",
+            "init_std_mps",
+            "range_dof",
+            "offset_std_m",
+            "init_window_s",
+        ):
             value = getattr(self, name)
             _check(
                 isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
@@ -208,11 +232,33 @@ class FilterConfig:
             "filter.ess_threshold",
             f"expected a fraction in [0, 1], got {self.ess_threshold!r}",
         )
+
+
+@dataclass(frozen=True)
+class PhaseConfig:
+    """Stage B extensions: which peak's phase is used, and when it is trusted."""
+
+    #: with a running filter, the phase target is the qualifying CFAR candidate nearest the
+    #: predicted distance if within this gate, m; else the highest-SNR target (0: the paper)
+    association_gate_m: float = 0.15
+    #: with stage C the phase term also needs the phase target's excess delay to have moved by
+    #: <= this many bins since the channel's previous phase target (math.inf: off, the paper)
+    continuity_bins: float = 0.25
+
+    def __post_init__(self) -> None:
         _check(
-            isinstance(self.range_outlier_prob, (int, float))
-            and 0 <= self.range_outlier_prob < 1,
-            "filter.range_outlier_prob",
-            f"expected a probability in [0, 1), got {self.range_outlier_prob!r}",
+            isinstance(self.association_gate_m, (int, float))
+            and math.isfinite(self.association_gate_m)
+            and self.association_gate_m >= 0,
+            "phase.association_gate_m",
+            f"expected a finite number >= 0, got {self.association_gate_m!r}",
+        )
+        _check(
+            isinstance(self.continuity_bins, (int, float))
+            and not math.isnan(self.continuity_bins)
+            and self.continuity_bins >= 0,
+            "phase.continuity_bins",
+            f"expected a number >= 0 or inf (off), got {self.continuity_bins!r}",
         )
 
 
@@ -226,6 +272,7 @@ class PipelineConfig:
     los: LosConfig = field(default_factory=LosConfig)
     reliability: ReliabilityConfig = field(default_factory=ReliabilityConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
+    phase: PhaseConfig = field(default_factory=PhaseConfig)
     #: targets beyond this coarse distance are ignored (None: no limit)
     max_distance_m: float | None = None
 
@@ -237,6 +284,18 @@ class PipelineConfig:
         )
         if self.max_distance_m is not None:
             _positive(self, "max_distance_m")
+
+    @classmethod
+    def paper(cls) -> PipelineConfig:
+        """The paper's exact pipeline (Table II): Gaussian range term on the selected target
+        only, no offset diffusion, initialisation on the first coarse range, phase always at
+        the highest-SNR target, no continuity check."""
+        return cls(
+            filter=FilterConfig(
+                range_dof=0.0, range_candidates=1, offset_std_m=0.0, init_window_s=0.0
+            ),
+            phase=PhaseConfig(association_gate_m=0.0, continuity_bins=math.inf),
+        )
 
     def replace(self, **changes: Any) -> PipelineConfig:
         """A copy with top-level fields changed (``config.replace(stages="AD")``)."""
@@ -269,8 +328,12 @@ class PipelineConfig:
             "init_std_mps": float(f.init_std_mps),
             "ess_threshold": float(f.ess_threshold),
             "process_noise_ref_dt_s": float(f.process_noise_ref_dt_s),
-            "range_outlier_prob": float(f.range_outlier_prob),
-            "range_outlier_span_m": float(f.range_outlier_span_m),
+            "range_dof": float(f.range_dof),
+            "range_candidates": f.range_candidates,
+            "offset_std_m": float(f.offset_std_m),
+            "init_window_s": float(f.init_window_s),
+            "phase_association_gate_m": float(self.phase.association_gate_m),
+            "phase_continuity_bins": float(self.phase.continuity_bins),
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -278,7 +341,7 @@ class PipelineConfig:
         out: dict[str, Any] = {"stages": self.stages}
         if self.max_distance_m is not None:
             out["max_distance_m"] = self.max_distance_m
-        for name in ("upsample", "cfar", "los", "reliability", "filter"):
+        for name in _SECTION_NAMES:
             section = dataclasses.asdict(getattr(self, name))
             if name == "reliability":
                 section["channel"] = {
@@ -296,7 +359,7 @@ class PipelineConfig:
         data = self.to_dict()
         if "max_distance_m" in data:
             lines.append(f"max_distance_m = {data['max_distance_m']!r}")
-        for name in ("upsample", "cfar", "los", "reliability", "filter"):
+        for name in _SECTION_NAMES:
             section = dict(data[name])
             channel = section.pop("channel", {})
             lines.append("")
@@ -314,6 +377,9 @@ def _toml_value(v: Any) -> str:
         return "true" if v else "false"
     if isinstance(v, str):
         return f'"{v}"'
+    if isinstance(v, float) and not math.isfinite(v):
+        # TOML spells them inf, -inf, nan
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
     return repr(v)
 
 
@@ -323,7 +389,9 @@ _SECTIONS = {
     "los": LosConfig,
     "reliability": ReliabilityConfig,
     "filter": FilterConfig,
+    "phase": PhaseConfig,
 }
+_SECTION_NAMES = tuple(_SECTIONS)
 
 
 def _coerce(cls: type, name: str, where: str, value: Any) -> Any:
@@ -418,6 +486,7 @@ __all__ = [
     "ChannelSigmoid",
     "ReliabilityConfig",
     "FilterConfig",
+    "PhaseConfig",
     "PipelineConfig",
     "config_from_dict",
     "load_config",

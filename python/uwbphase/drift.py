@@ -77,7 +77,7 @@ class DriftResult:
 
 
 def _strongest_offset_cells(u: np.ndarray, los_cell: np.ndarray, min_cells: int) -> int:
-    """Offset (cells after the LOS cell) of the peak of the LOS-aligned mean magnitude.
+    """Offset (cells after the LOS cell) of the highest peak of the LOS-aligned mean magnitude.
 
     Aligning on each capture's LOS peak and averaging |u| over captures makes the static
     reflections stand out of the noise; the strongest one beyond the LOS main lobe is the tap.
@@ -88,7 +88,13 @@ def _strongest_offset_cells(u: np.ndarray, los_cell: np.ndarray, min_cells: int)
     offsets = np.arange(min_cells, max_cells + 1)
     rows = np.arange(u.shape[0])[:, None]
     profile = np.abs(u[rows, los_cell[:, None] + offsets[None, :]]).mean(axis=0)
-    return int(offsets[np.argmax(profile)])
+    # a reflection is a local maximum of the profile: the LOS pulse's decaying tail at the
+    # start of the window is not one
+    k = np.arange(1, profile.size - 1)
+    peaks = k[(profile[k] >= profile[k - 1]) & (profile[k] > profile[k + 1])]
+    if peaks.size == 0:
+        return -1
+    return int(offsets[peaks[np.argmax(profile[peaks])]])
 
 
 def analyze_drift(

@@ -44,8 +44,8 @@ class ParticleFilter:
             init_std_mps=cfg.init_std_mps,
             ess_threshold=cfg.ess_threshold,
             process_noise_ref_dt_s=cfg.process_noise_ref_dt_s,
-            range_outlier_prob=cfg.range_outlier_prob,
-            range_outlier_span_m=cfg.range_outlier_span_m,
+            range_dof=cfg.range_dof,
+            offset_std_m=cfg.offset_std_m,
             seed=int(seed),
         )
 
@@ -63,9 +63,28 @@ class ParticleFilter:
     def predict(self, dt_s: float) -> None:
         self._pf.predict(float(dt_s))
 
-    def update(self, slot: int, range_m: float = float("nan"), dphi_rad: float = float("nan")) -> float:
-        """Weight by the range (NaN: none) and phase change (NaN: none, e.g. gated); returns ESS."""
-        return self._pf.update(int(slot), float(range_m), float(dphi_rad))
+    def update(
+        self,
+        slot: int,
+        range_m=float("nan"),
+        dphi_rad: float = float("nan"),
+        range_weights=None,
+    ) -> float:
+        """Weight by the range and the phase change (NaN: none, e.g. gated); returns the ESS.
+
+        ``range_m``: one coarse range (NaN: no range term) or an array of candidates (empty:
+        none), mixed with ``range_weights`` (None: equal weights; normalised to sum 1).
+        """
+        if np.ndim(range_m) == 0:
+            ranges = float(range_m)
+            if range_weights is not None:
+                range_weights = np.atleast_1d(np.asarray(range_weights, dtype=np.float64))
+                ranges = np.atleast_1d(np.asarray(ranges, dtype=np.float64))
+        else:
+            ranges = np.ascontiguousarray(range_m, dtype=np.float64)
+            if range_weights is not None:
+                range_weights = np.ascontiguousarray(range_weights, dtype=np.float64)
+        return self._pf.update(int(slot), ranges, float(dphi_rad), range_weights)
 
     def resample_if_needed(self) -> bool:
         return self._pf.resample_if_needed()

@@ -206,19 +206,37 @@ def pf_predict(d, v, dt_s: float, eps_d, eps_v):
     return d + v * dt_s + np.asarray(eps_d, float), v + np.asarray(eps_v, float)
 
 
-def pf_log_likelihood_range(
-    d, z_m: float, range_std_m: float, outlier_prob: float = 0.0, outlier_span_m: float = 10.0,
-    dof: float = 0.0,
-) -> np.ndarray:
-    """log[(1 - eps) N(z; d, sigma^2) + eps / span]."""
-    d = np.asarray(d, float)
+def range_log_norm(range_std_m: float, dof: float) -> float:
+    """t: log Gamma((nu+1)/2) - log Gamma(nu/2) - 0.5 log(nu pi) - log sigma;
+    Gaussian (nu = 0): -log(sigma sqrt(2 pi))."""
     if dof > 0:
-        r2 = ((d - z_m) / range_std_m) ** 2
-        return -0.5 * (dof + 1) * np.log1p(r2 / dof)
-    gauss = -0.5 * ((d - z_m) / range_std_m) ** 2 - math.log(range_std_m * math.sqrt(TWO_PI))
-    if outlier_prob <= 0.0:
-        return gauss
-    return np.logaddexp(gauss + math.log1p(-outlier_prob), math.log(outlier_prob / outlier_span_m))
+        return (
+            math.lgamma(0.5 * (dof + 1.0)) - math.lgamma(0.5 * dof)
+            - 0.5 * math.log(dof * math.pi) - math.log(range_std_m)
+        )
+    return -math.log(range_std_m * math.sqrt(TWO_PI))
+
+
+def pf_log_likelihood_range(d, z_m, weights, range_std_m: float, dof: float) -> np.ndarray:
+    """log p(z | d) = log sum_k pi_k f(z_k - d; sigma), pi_k = c_k / sum_j c_j.
+
+    f: Student-t, log t_nu(r) = log_norm - (nu+1)/2 log(1 + r^2 / (nu sigma^2)); nu = 0:
+    Gaussian, -0.5 r^2 / sigma^2 - log(sigma sqrt(2 pi)). Log-sum-exp over the K terms.
+    No candidates: zeros.
+    """
+    d = np.asarray(d, float)
+    z = np.atleast_1d(np.asarray(z_m, float))
+    c = np.atleast_1d(np.asarray(weights, float))
+    if z.size == 0:
+        return np.zeros(d.shape)
+    log_pi = np.log(c / c.sum())
+    r = d[:, None] - z[None, :]
+    if dof > 0:
+        terms = -0.5 * (dof + 1.0) * np.log1p(r * r / (dof * range_std_m**2))
+    else:
+        terms = -0.5 * (r / range_std_m) ** 2
+    lse = np.logaddexp.reduce(log_pi[None, :] + terms, axis=1)
+    return range_log_norm(range_std_m, dof) + lse
 
 
 def pf_log_likelihood_phase(
@@ -272,10 +290,8 @@ class ReferenceParticleFilter:
     init_std_mps: float = 0.05
     ess_threshold: float = 0.5
     process_noise_ref_dt_s: float = 0.008
-    range_outlier_prob: float = 0.0
-    range_outlier_span_m: float = 10.0
-    offset_std_m: float = 0.0
-    range_dof: float = 0.0
+    range_dof: float = 3.0
+    offset_std_m: float = 0.003
     seed: int = 0
     initialized: bool = field(default=False, init=False)
 
@@ -298,26 +314,32 @@ class ReferenceParticleFilter:
         self.initialized = True
 
     def predict(self, dt_s: float) -> None:
+        # e ~ N(0, (sigma sqrt(dt / ref_dt))^2)
         scale = math.sqrt(max(dt_s, 0.0) / self.process_noise_ref_dt_s)
         n = self.n_particles
         eps_d = self.process_std_m * scale * self.rng.standard_normal(n)
         eps_v = self.process_std_mps * scale * self.rng.standard_normal(n)
         self.d, self.v = pf_predict(self.d, self.v, dt_s, eps_d, eps_v)
         if self.offset_std_m > 0:
-            # offset diffusion: d and every prev_d move together, invisible to the phase term
+            # offset diffusion: d += delta, prev_d[:, c] += delta (NaN stays NaN); the
+            # increments d - prev_d, and so the phase term, do not see it
             delta = self.offset_std_m * scale * self.rng.standard_normal(n)
             self.d = self.d + delta
             self.prev_d = self.prev_d + delta[:, None]
 
-    def update(self, slot: int, range_m: float, dphi_rad: float) -> float:
-        ll = np.zeros(self.n_particles)
-        if math.isfinite(range_m):
-            ll += pf_log_likelihood_range(
-                self.d, range_m, self.range_std_m, self.range_outlier_prob,
-                self.range_outlier_span_m, self.range_dof,
-            )
+    def mean_d_m(self) -> float:
+        w = np.exp(self.log_w)
+        return float(np.dot(w / w.sum(), self.d))
+
+    def update(self, slot: int, ranges_m, dphi_rad: float, range_weights=None) -> float:
+        """ranges_m: one range (NaN: none) or an array of candidates (empty: none)."""
+        z = np.atleast_1d(np.asarray(ranges_m, float))
+        if z.size == 1 and not np.isfinite(z[0]) and range_weights is None:
+            z = z[:0]
+        c = np.ones(z.size) if range_weights is None else np.atleast_1d(np.asarray(range_weights, float))
+        ll = pf_log_likelihood_range(self.d, z, c, self.range_std_m, self.range_dof)
         if math.isfinite(dphi_rad):
-            ll += pf_log_likelihood_phase(
+            ll = ll + pf_log_likelihood_phase(
                 self.d, self.prev_d[:, slot], dphi_rad, self.wavelengths_m[slot],
                 self.phase_std_rad, self.tx_position_m, self.rx_position_m,
             )
@@ -345,13 +367,28 @@ class ReferenceParticleFilter:
         return True
 
 
+def densest_value(z, radius: float) -> float:
+    """z* = the z_j with the most z_i within +-radius (ties: earliest); the median of the z_i
+    within +-radius of z* (NaN if z is empty)."""
+    z = np.asarray(z, float)
+    if z.size == 0:
+        return math.nan
+    counts = (np.abs(z[:, None] - z[None, :]) <= radius).sum(axis=1)
+    centre = z[int(np.argmax(counts))]
+    return float(np.median(z[np.abs(z - centre) <= radius]))
+
+
 # --------------------------------------------------------------------------------------------
 # The per-capture step, stages A-D
 # --------------------------------------------------------------------------------------------
 
 
 class ReferenceRanger:
-    """One capture at a time through stages A-D, as rust/pipeline.rs (numpy, for tests/bench)."""
+    """One capture at a time through stages A-D, as rust/pipeline.rs (numpy, for tests/bench).
+
+    ``params`` are the flattened keyword arguments of ``_core.Ranger``
+    (``PipelineConfig.core_kwargs``).
+    """
 
     def __init__(
         self,
@@ -375,6 +412,8 @@ class ReferenceRanger:
         self.prev_phase = [math.nan] * len(channels)
         self.prev_excess_bins = [math.nan] * len(channels)
         self.t_last = math.nan
+        self.init_z: list[float] = []
+        self.init_t0 = math.nan
         self.pf = ReferenceParticleFilter(
             n_particles=params["n_particles"],
             wavelengths_m=self.wavelengths_m,
@@ -388,10 +427,8 @@ class ReferenceRanger:
             init_std_mps=params["init_std_mps"],
             ess_threshold=params["ess_threshold"],
             process_noise_ref_dt_s=params["process_noise_ref_dt_s"],
-            range_outlier_prob=params["range_outlier_prob"],
-            range_outlier_span_m=params["range_outlier_span_m"],
-            offset_std_m=params.get("offset_std_m", 0.0),
-            range_dof=params.get("range_dof", 0.0),
+            range_dof=params["range_dof"],
+            offset_std_m=params["offset_std_m"],
             seed=seed,
         )
 
@@ -404,6 +441,8 @@ class ReferenceRanger:
         p = self.p
         slot = self.slots[int(channel)]
         f = p["upsample_factor"]
+        slope = p["confidence_slope_per_db"][slot]
+        mid = p["confidence_midpoint_db"][slot]
         u = upsample(cir, f)
         los_cell, los_pos = find_los(
             u, f, fp_index, p["los_before_bins"], p["los_after_bins"], p["los_relative_threshold"]
@@ -412,15 +451,12 @@ class ReferenceRanger:
             u, f, p["cfar_guard_bins"], p["cfar_reference_bins"], p["cfar_threshold"],
             p["cfar_smoothing"],
         )
-        keep = det.position_bins >= los_pos + p["los_exclusion_bins"]
-        coarse_all = np.array(
-            [self.coarse_distance_m(x, los_pos) for x in det.position_bins[keep]]
-        )
-        if math.isfinite(p["max_distance_m"]) and coarse_all.size:
-            ok = coarse_all <= p["max_distance_m"]
-            idx_keep = np.flatnonzero(keep)[ok]
-        else:
-            idx_keep = np.flatnonzero(keep)
+        # qualifying candidates: beyond the LOS exclusion, within max_distance_m
+        idx = np.flatnonzero(det.position_bins >= los_pos + p["los_exclusion_bins"])
+        cand_d = np.array([self.coarse_distance_m(x, los_pos) for x in det.position_bins[idx]])
+        if math.isfinite(p["max_distance_m"]) and idx.size:
+            ok = cand_d <= p["max_distance_m"]
+            idx, cand_d = idx[ok], cand_d[ok]
         out = {
             "t_s": t_s, "channel": channel, "los_position_bins": los_pos,
             "target_position_bins": math.nan, "detected": False, "snr_db": math.nan,
@@ -428,57 +464,93 @@ class ReferenceRanger:
             "confidence": math.nan, "phase_used": False, "distance_m": math.nan,
             "velocity_mps": math.nan, "std_m": math.nan, "ess": math.nan, "resampled": False,
         }
-        value = None
-        self._continuous = True
-        if idx_keep.size:
-            best = idx_keep[np.argmax(det.snr_db[idx_keep])]
-            target_pos = float(det.position_bins[best])
-            value = det.value[best]
+        # stage-A target: highest SNR (first on ties); none: previous excess delay (fallback)
+        target = None  # (position_bins, value, snr_db)
+        if idx.size:
+            best = int(np.argmax(det.snr_db[idx]))
+            target = (float(det.position_bins[idx[best]]), det.value[idx[best]],
+                      float(det.snr_db[idx[best]]))
             out["detected"] = True
-            out["snr_db"] = float(det.snr_db[best])
-            jump = abs((target_pos - los_pos) - self.prev_excess_bins[slot])
-            self._continuous = not (jump > p.get("phase_continuity_bins", math.inf))
-            self.prev_excess_bins[slot] = target_pos - los_pos
+            out["coarse_distance_m"] = float(cand_d[best])
         elif math.isfinite(self.prev_excess_bins[slot]):
-            target_pos = los_pos + self.prev_excess_bins[slot]
-            cell = int(np.clip(_round_half_away(target_pos * f), 0, u.size - 1))
+            pos = los_pos + self.prev_excess_bins[slot]
+            cell = int(np.clip(_round_half_away(pos * f), 0, u.size - 1))
             a = smooth(np.abs(u), p["cfar_smoothing"])
             noise = cfar_noise(a, p["cfar_guard_bins"] * f, p["cfar_reference_bins"] * f)
-            value = u[cell]
             with np.errstate(divide="ignore"):
-                out["snr_db"] = float(20.0 * np.log10(a[cell] / noise[cell]))
-        if value is not None:
-            out["target_position_bins"] = target_pos
-            out["coarse_distance_m"] = self.coarse_distance_m(target_pos, los_pos)
+                snr = float(20.0 * np.log10(a[cell] / noise[cell]))
+            target = (pos, u[cell], snr)
+            out["coarse_distance_m"] = self.coarse_distance_m(pos, los_pos)
+        z = out["coarse_distance_m"]
+
+        # range candidates: the K highest-SNR qualifying ones (stable: ties keep the earlier),
+        # weights c_k = confidence(snr_k); none: the fallback target with weight 1
+        order = np.argsort(-det.snr_db[idx], kind="stable")[: p["range_candidates"]]
+        ranges = cand_d[order]
+        range_w = confidence(det.snr_db[idx][order], slope, mid)
+        if ranges.size == 0 and math.isfinite(z):
+            ranges, range_w = np.array([z]), np.array([1.0])
+
+        # D: predict first (the association needs the predicted mean)
+        running = "D" in self.stages and self.pf.initialized
+        predicted = math.nan
+        if running:
+            self.pf.predict(t_s - self.t_last)
+            predicted = self.pf.mean_d_m()
+
+        # phase target: the qualifying candidate nearest the predicted mean within the gate
+        gate = p["phase_association_gate_m"]
+        if gate > 0 and math.isfinite(predicted) and idx.size:
+            j = int(np.argmin(np.abs(cand_d - predicted)))
+            if abs(cand_d[j] - predicted) <= gate:
+                target = (float(det.position_bins[idx[j]]), det.value[idx[j]],
+                          float(det.snr_db[idx[j]]))
+
+        continuous = True
+        if target is not None:
+            pos, value, snr = target
+            excess = pos - los_pos
+            # continuity: |excess - excess_prev| <= continuity_bins (NaN prev: continuous)
+            continuous = not (abs(excess - self.prev_excess_bins[slot]) > p["phase_continuity_bins"])
+            self.prev_excess_bins[slot] = excess
+            out["target_position_bins"] = pos
+            out["snr_db"] = snr
             # phi = angle(h_target conj(h_LOS)); dphi = wrap(phi - phi_prev) per channel
             phi = float(np.angle(value * np.conj(u[los_cell])))
             out["phase_rad"] = phi
             if math.isfinite(self.prev_phase[slot]):
                 out["dphi_rad"] = float(wrap(phi - self.prev_phase[slot]))
             self.prev_phase[slot] = phi
-            slope = p["confidence_slope_per_db"][slot]
-            mid = p["confidence_midpoint_db"][slot]
-            out["confidence"] = float(confidence(out["snr_db"], slope, mid))
+            out["confidence"] = float(confidence(snr, slope, mid))
         use_phase = (
             "B" in self.stages
             and math.isfinite(out["dphi_rad"])
-            and ("C" not in self.stages or (out["confidence"] >= p["confidence_threshold"] and self._continuous))
+            and ("C" not in self.stages
+                 or (out["confidence"] >= p["confidence_threshold"] and continuous))
         )
-        out["phase_used"] = bool(use_phase)
         if "D" not in self.stages:
-            out["distance_m"] = out["coarse_distance_m"]
+            out["distance_m"] = z
             return out
-        z = out["coarse_distance_m"]
-        if not self.pf.initialized:
-            if not math.isfinite(z):
-                out["phase_used"] = False
-                return out
-            self.pf.initialize(z, 0.0)
-            self.pf.update(slot, math.nan, math.nan)
-            out["phase_used"] = False
+        if running:
+            self.pf.update(slot, ranges, out["dphi_rad"] if use_phase else math.nan, range_w)
+            out["phase_used"] = bool(use_phase)
         else:
-            self.pf.predict(t_s - self.t_last)
-            self.pf.update(slot, z, out["dphi_rad"] if use_phase else math.nan)
+            if p["init_window_s"] > 0:
+                # delayed initialisation: densest stage-A coarse range of the window
+                if out["detected"]:
+                    if not self.init_z:
+                        self.init_t0 = t_s
+                    self.init_z.append(z)
+                start = math.nan
+                if self.init_z and t_s - self.init_t0 >= p["init_window_s"]:
+                    start = densest_value(self.init_z, p["range_std_m"])
+            else:
+                start = z
+            if not math.isfinite(start):
+                return out
+            self.pf.initialize(start, 0.0)
+            self.pf.update(slot, math.nan, math.nan)
+            self.init_z = []
         self.t_last = t_s
         out["distance_m"], out["velocity_mps"], out["std_m"] = self.pf.estimate()
         out["ess"] = self.pf.ess

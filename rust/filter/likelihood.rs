@@ -225,7 +225,7 @@ impl RangeMixture {
             }
             total += w;
         }
-        if !z_m.is_empty() && !(total > 0.0 && total.is_finite()) {
+        if !(z_m.is_empty() || (total > 0.0 && total.is_finite())) {
             return Err(CoreError::invalid(
                 "range_weights",
                 "weights with a positive finite sum",
@@ -274,10 +274,14 @@ impl RangeMixture {
     pub fn log_gaussian_mixture(&self, d_m: f64) -> f64 {
         let mut l = [0.0; MAX_RANGE_CANDIDATES];
         let mut m = f64::NEG_INFINITY;
-        for k in 0..self.k {
-            let r = d_m - self.z_m[k];
-            l[k] = self.log_pi[k] - r * r * self.noise.inv_scale;
-            m = if l[k] > m { l[k] } else { m };
+        for (lk, (&z, &lp)) in l
+            .iter_mut()
+            .zip(self.z_m.iter().zip(&self.log_pi))
+            .take(self.k)
+        {
+            let r = d_m - z;
+            *lk = lp - r * r * self.noise.inv_scale;
+            m = if *lk > m { *lk } else { m };
         }
         let mut s = 0.0;
         for &lk in &l[..self.k] {
@@ -306,11 +310,14 @@ impl RangeMixture {
     pub fn log_t(&self, d_m: f64) -> f64 {
         let mut l = [0.0; MAX_RANGE_CANDIDATES];
         let mut m = f64::NEG_INFINITY;
-        for k in 0..self.k {
-            let r = d_m - self.z_m[k];
-            l[k] = self.log_pi[k]
-                - self.noise.half_dof_plus_one * (r * r * self.noise.inv_scale).ln_1p();
-            m = if l[k] > m { l[k] } else { m };
+        for (lk, (&z, &lp)) in l
+            .iter_mut()
+            .zip(self.z_m.iter().zip(&self.log_pi))
+            .take(self.k)
+        {
+            let r = d_m - z;
+            *lk = lp - self.noise.half_dof_plus_one * (r * r * self.noise.inv_scale).ln_1p();
+            m = if *lk > m { *lk } else { m };
         }
         let mut s = 0.0;
         for &lk in &l[..self.k] {
