@@ -42,14 +42,19 @@ def point_target_recording(
     fc = np.array([FREQ[int(c)] for c in ch])
     d = distance_fn(t)
     los_path = float(np.linalg.norm(TX - RX))
-    tau = np.stack([np.full(n, los_path), bistatic_path_m(d, TX, RX)], axis=1) / SPEED_OF_LIGHT_AIR_MPS
+    tau = (
+        np.stack([np.full(n, los_path), bistatic_path_m(d, TX, RX)], axis=1)
+        / SPEED_OF_LIGHT_AIR_MPS
+    )
     amp = np.stack([np.ones(n), target_amplitude * 2.0 / bistatic_path_m(d, TX, RX)], axis=1)
     los_bin = rng.uniform(6.0, 8.0, n)
     t0 = tau[:, 0] - los_bin * ts
     theta = rng.uniform(-np.pi, np.pi, n)
     grid = np.arange(m) * ts
     delay = grid[None, None, :] + t0[:, None, None] - tau[:, :, None]
-    paths = amp[:, :, None] * np.exp(-2j * np.pi * fc[:, None, None] * tau[:, :, None]) * pulse(delay)
+    paths = (
+        amp[:, :, None] * np.exp(-2j * np.pi * fc[:, None, None] * tau[:, :, None]) * pulse(delay)
+    )
     cir = np.exp(1j * theta)[:, None] * paths.sum(axis=1)
     cir += noise_std * (rng.normal(size=cir.shape) + 1j * rng.normal(size=cir.shape))
     fp = np.round((los_bin - 0.3 + rng.normal(0, 0.05, n)) * 64) / 64

@@ -12,17 +12,34 @@ from uwbphase.cli import main
 def test_bench_reports_all_fields():
     r = run_bench(n_captures=60, n_particles=200, warmup=20)
     d = r.to_json()
-    for key in ("rust_us_per_capture", "reference_us_per_capture", "speedup", "pf_update_us", "n_particles"):
+    for key in (
+        "rust_us_per_capture",
+        "reference_us_per_capture",
+        "speedup",
+        "pf_update_us",
+        "n_particles",
+    ):
         assert key in d
     assert d["n_particles"] == 200 and d["n_captures"] == 60
-    assert all(math.isfinite(d[k]) and d[k] > 0 for k in ("rust_us_per_capture", "reference_us_per_capture", "pf_update_us"))
+    assert all(
+        math.isfinite(d[k]) and d[k] > 0
+        for k in ("rust_us_per_capture", "reference_us_per_capture", "pf_update_us")
+    )
     assert "speedup" in r.table()
 
 
 def test_bench_cli_json(capsys, monkeypatch):
     import uwbphase.bench as bench
 
-    monkeypatch.setattr(bench, "run_bench", lambda: run_bench(n_captures=30, n_particles=100, warmup=10))
+    monkeypatch.setattr(
+        bench, "run_bench", lambda: run_bench(n_captures=30, n_particles=100, warmup=10)
+    )
     assert main(["bench", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert set(data) >= {"rust_us_per_capture", "reference_us_per_capture", "speedup", "pf_update_us", "n_particles"}
+    assert set(data) >= {
+        "rust_us_per_capture",
+        "reference_us_per_capture",
+        "speedup",
+        "pf_update_us",
+        "n_particles",
+    }

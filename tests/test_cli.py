@@ -7,8 +7,8 @@ import sys
 
 import numpy as np
 import pytest
-from synthetic import point_target_recording, smooth_motion
 
+from synthetic import point_target_recording, smooth_motion
 from uwbphase.cli import main
 from uwbphase.io import read_track_csv, write_recording
 
@@ -21,7 +21,17 @@ def rec_path(tmp_path_factory):
 
 
 def test_help_for_every_command():
-    for cmd in ["demo", "simulate", "track", "evaluate", "drift", "convert", "info", "tune", "bench"]:
+    for cmd in [
+        "demo",
+        "simulate",
+        "track",
+        "evaluate",
+        "drift",
+        "convert",
+        "info",
+        "tune",
+        "bench",
+    ]:
         with pytest.raises(SystemExit) as e:
             main([cmd, "--help"])
         assert e.value.code == 0
@@ -29,7 +39,24 @@ def test_help_for_every_command():
 
 def test_track_writes_csv_with_spec_columns(rec_path, tmp_path, capsys):
     out = tmp_path / "t.csv"
-    assert main(["track", str(rec_path), "-o", str(out), "--stages", "ABCD", "--channels", "5,9", "--seed", "3", "-q"]) == 0
+    assert (
+        main(
+            [
+                "track",
+                str(rec_path),
+                "-o",
+                str(out),
+                "--stages",
+                "ABCD",
+                "--channels",
+                "5,9",
+                "--seed",
+                "3",
+                "-q",
+            ]
+        )
+        == 0
+    )
     header = out.read_text().splitlines()[0].split(",")
     assert header[:3] == ["t_s", "distance_m", "velocity_mps"]
     cols = read_track_csv(out)
@@ -40,7 +67,10 @@ def test_track_writes_csv_with_spec_columns(rec_path, tmp_path, capsys):
 def test_track_with_config_file(rec_path, tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[filter]\nn_particles = 300\n")
-    assert main(["track", str(rec_path), "-o", str(tmp_path / "t.csv"), "--config", str(cfg), "-q"]) == 0
+    assert (
+        main(["track", str(rec_path), "-o", str(tmp_path / "t.csv"), "--config", str(cfg), "-q"])
+        == 0
+    )
 
 
 def test_info(rec_path, capsys):
@@ -91,5 +121,7 @@ def test_convert_real_log(real_logs, tmp_path, capsys):
 
 
 def test_python_dash_m_entry_point():
-    r = subprocess.run([sys.executable, "-m", "uwbphase", "--version"], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "uwbphase", "--version"], capture_output=True, text=True
+    )
     assert r.returncode == 0 and r.stdout.startswith("uwbphase")

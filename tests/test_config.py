@@ -33,15 +33,28 @@ def test_toml_round_trip_with_inf(tmp_path):
         back = load_config(p)
         assert back == c
     assert "continuity_bins = inf" in PipelineConfig.paper().to_toml()
-    c = config_from_dict({"phase": {"continuity_bins": math.inf}, "filter": {"range_candidates": 2}})
+    c = config_from_dict(
+        {"phase": {"continuity_bins": math.inf}, "filter": {"range_candidates": 2}}
+    )
     assert math.isinf(c.phase.continuity_bins) and c.filter.range_candidates == 2
 
 
 def test_paper_defaults():
     c = PipelineConfig()
-    assert (c.upsample.factor, c.cfar.guard_bins, c.cfar.reference_bins, c.cfar.threshold) == (4, 1, 6, 1.7)
+    assert (c.upsample.factor, c.cfar.guard_bins, c.cfar.reference_bins, c.cfar.threshold) == (
+        4,
+        1,
+        6,
+        1.7,
+    )
     f = c.filter
-    assert (f.n_particles, f.range_std_m, f.phase_std_rad, f.process_std_m, f.process_std_mps) == (1000, 0.07, 0.04, 0.0012, 0.06)
+    assert (f.n_particles, f.range_std_m, f.phase_std_rad, f.process_std_m, f.process_std_mps) == (
+        1000,
+        0.07,
+        0.04,
+        0.0012,
+        0.06,
+    )
     assert (f.init_std_m, f.init_std_mps, f.ess_threshold) == (0.2, 0.05, 0.5)
     r = c.reliability
     assert (r.slope_per_db, r.midpoint_db, r.threshold) == (0.3, 5.0, 0.7)
@@ -50,8 +63,12 @@ def test_paper_defaults():
 
 def test_toml_round_trip(tmp_path):
     c = config_from_dict(
-        {"stages": "ABD", "filter": {"n_particles": 500, "range_std_m": 0.05},
-         "reliability": {"channel": {"9": {"midpoint_db": 6}}}, "max_distance_m": 8}
+        {
+            "stages": "ABD",
+            "filter": {"n_particles": 500, "range_std_m": 0.05},
+            "reliability": {"channel": {"9": {"midpoint_db": 6}}},
+            "max_distance_m": 8,
+        }
     )
     p = tmp_path / "c.toml"
     p.write_text(c.to_toml())

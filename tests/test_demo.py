@@ -12,8 +12,12 @@ def _need_pieces():
     pipeline = pytest.importorskip("uwbphase.pipeline", reason="uwbphase.pipeline missing")
     sim = pytest.importorskip("uwbphase.simulate", reason="uwbphase.simulate missing")
     drift = pytest.importorskip("uwbphase.drift", reason="uwbphase.drift missing")
-    for mod, name in ((pipeline, "track"), (sim, "simulate"), (sim, "SCENES"),
-                      (drift, "analyze_drift")):
+    for mod, name in (
+        (pipeline, "track"),
+        (sim, "simulate"),
+        (sim, "SCENES"),
+        (drift, "analyze_drift"),
+    ):
         if not hasattr(mod, name):
             pytest.skip(f"{mod.__name__}.{name} not available yet")
 
@@ -27,8 +31,16 @@ def test_quick_demo_smoke(tmp_path, capsys):
     assert res.report_path.exists() and res.metrics_path.exists()
     md = res.report_path.read_text()
     metrics = json.loads(res.metrics_path.read_text())
-    assert set(metrics["main"]) == {"giurea", "A", "AD", "ABD", "ABCD", "AD_paper", "ABD_paper",
-                                    "ABCD_paper"}
+    assert set(metrics["main"]) == {
+        "giurea",
+        "A",
+        "AD",
+        "ABD",
+        "ABCD",
+        "AD_paper",
+        "ABD_paper",
+        "ABCD_paper",
+    }
     assert set(metrics["channel_ablation"]) == {"ch5", "ch9", "ch59_62hz"}
     full = metrics["main"]["ABCD"]
     assert full["n"] > 0
@@ -51,10 +63,17 @@ def test_evaluate_refuses_recording_without_truth(tmp_path):
     from uwbphase.evaluate.demo import run_evaluate
 
     n = 20
-    rec = io.Recording(np.arange(n) / 125.0, np.where(np.arange(n) % 2, 9, 5),
-                       np.ones((n, 4), np.complex64), np.full(n, 1.0),
-                       {5: 6489.6e6, 9: 7987.2e6}, 1.0016e-9, np.array([0.186, 0, 0.181]),
-                       np.zeros(3), "no truth")
+    rec = io.Recording(
+        np.arange(n) / 125.0,
+        np.where(np.arange(n) % 2, 9, 5),
+        np.ones((n, 4), np.complex64),
+        np.full(n, 1.0),
+        {5: 6489.6e6, 9: 7987.2e6},
+        1.0016e-9,
+        np.array([0.186, 0, 0.181]),
+        np.zeros(3),
+        "no truth",
+    )
     path = tmp_path / "bare.h5"
     io.write_recording(path, rec)
     with pytest.raises(UwbPhaseError, match="bare.h5: recording has no ground truth"):

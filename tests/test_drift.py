@@ -1,4 +1,4 @@
-"""Static phase drift: the paper's section VI-A result on real DW1000 chip data and synthetic data."""
+"""Static phase drift: the paper's section VI-A result on real DW1000 chip data and synthetic."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-from synthetic import point_target_recording
 
+from synthetic import point_target_recording
 from uwbphase.cli import main
 from uwbphase.drift import analyze_drift
 from uwbphase.io import read_decaranging
@@ -33,7 +33,9 @@ def test_real_dw1000_default_tap(real_logs):
 
 
 def test_static_synthetic_target_drift_cancels():
-    rec = point_target_recording(lambda t: np.full_like(np.asarray(t, float), 3.1), duration_s=6.0, seed=5)
+    rec = point_target_recording(
+        lambda t: np.full_like(np.asarray(t, float), 3.1), duration_s=6.0, seed=5
+    )
     res = analyze_drift(rec)
     for ch in (5, 9):
         d = res.channels[ch]
@@ -52,5 +54,11 @@ def test_drift_cli_json(real_logs, tmp_path, capsys):
     assert main(["drift", str(out), "--target-offset", "3", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     ch = data["channels"]["2"]
-    assert set(ch) >= {"raw_median_rad", "raw_p90_rad", "corrected_median_rad", "corrected_p90_rad", "n"}
+    assert set(ch) >= {
+        "raw_median_rad",
+        "raw_p90_rad",
+        "corrected_median_rad",
+        "corrected_p90_rad",
+        "n",
+    }
     assert ch["corrected_median_rad"] < ch["raw_median_rad"]

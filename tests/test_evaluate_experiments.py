@@ -25,8 +25,9 @@ from uwbphase.io import GroundTruth, Recording, write_recording
 ALL = MAIN_CONFIGURATIONS + CHANNEL_CONFIGURATIONS
 
 
-def make_recording(duration_s: float = 6.0, speed_mps: float = 0.4, name: str = "synthetic",
-                   hold_s: float = 1.0) -> Recording:
+def make_recording(
+    duration_s: float = 6.0, speed_mps: float = 0.4, name: str = "synthetic", hold_s: float = 1.0
+) -> Recording:
     """Interleaved ch 5 / ch 9 at 125 Hz, tiny CIRs, truth: hold then constant speed."""
     n = int(duration_s * 125)
     t = np.arange(n) / 125.0
@@ -34,9 +35,18 @@ def make_recording(duration_s: float = 6.0, speed_mps: float = 0.4, name: str = 
     cir = np.ones((n, 4), dtype=np.complex64)
     gt_t = np.arange(0.0, duration_s, 0.01)
     gt_d = 2.0 + speed_mps * np.clip(gt_t - hold_s, 0.0, None)
-    return Recording(t, ch, cir, np.full(n, 1.0), {5: 6489.6e6, 9: 7987.2e6}, 1.0016e-9,
-                     np.array([0.186, 0.0, 0.181]), np.zeros(3), name,
-                     GroundTruth(gt_t, gt_d))
+    return Recording(
+        t,
+        ch,
+        cir,
+        np.full(n, 1.0),
+        {5: 6489.6e6, 9: 7987.2e6},
+        1.0016e-9,
+        np.array([0.186, 0.0, 0.181]),
+        np.zeros(3),
+        name,
+        GroundTruth(gt_t, gt_d),
+    )
 
 
 def fake_track(rec, config=None, *, stages="ABCD", method="pipeline", channels=None, seed=0):
@@ -45,7 +55,8 @@ def fake_track(rec, config=None, *, stages="ABCD", method="pipeline", channels=N
     t = rec.t_s[keep]
     truth = rec.ground_truth.distance_at(t)
     scale = {"giurea": 0.08, "A": 0.06, "AD": 0.02, "ABD": 0.015, "ABCD": 0.01}[
-        "giurea" if method == "giurea" else stages]
+        "giurea" if method == "giurea" else stages
+    ]
     det = method == "giurea" or stages == "A"
     rng = np.random.default_rng(12345 if det else 1000 + seed)
     d = truth + scale * rng.standard_normal(t.size)
@@ -78,8 +89,9 @@ def test_runs_seeds_and_pooling():
     for r, rec in enumerate(recs):
         for seed in range(3):
             tr = fake_track(rec, stages="ABCD", seed=seed)
-            e = track_errors(tr.t_s, tr.distance_m, rec.ground_truth.t_s,
-                             rec.ground_truth.distance_m)
+            e = track_errors(
+                tr.t_s, tr.distance_m, rec.ground_truth.t_s, rec.ground_truth.distance_m
+            )
             pooled.append(e.valid_error_m)
         assert res.stats(ci, [r]).n > 0
     expect = ErrorStats.from_errors(np.concatenate(pooled))
@@ -110,8 +122,7 @@ def test_serial_equals_parallel(tmp_path):
     cfgs = (MAIN_CONFIGURATIONS[1], MAIN_CONFIGURATIONS[4], CHANNEL_CONFIGURATIONS[2])
     serial = run_experiments(paths, cfgs, runs=2, workers=1, track_fn=fake_track)
     parallel = run_experiments(paths, cfgs, runs=2, workers=2, track_fn=fake_track)
-    inmem = run_experiments(recs, cfgs, runs=2, names=["a", "b"], workers=2,
-                            track_fn=fake_track)
+    inmem = run_experiments(recs, cfgs, runs=2, names=["a", "b"], workers=2, track_fn=fake_track)
     for other in (parallel, inmem):
         assert serial.jobs.keys() == other.jobs.keys()
         for k in serial.jobs:
@@ -124,36 +135,63 @@ def test_serial_equals_parallel(tmp_path):
 
 def test_missing_ground_truth_is_refused():
     rec = make_recording(2.0)
-    bare = Recording(rec.t_s, rec.channel, rec.cir, rec.fp_index, rec.channels,
-                     rec.cir_sample_period_s, rec.tx_position_m, rec.rx_position_m, "bare")
+    bare = Recording(
+        rec.t_s,
+        rec.channel,
+        rec.cir,
+        rec.fp_index,
+        rec.channels,
+        rec.cir_sample_period_s,
+        rec.tx_position_m,
+        rec.rx_position_m,
+        "bare",
+    )
     with pytest.raises(ValueError, match="bare: recording has no ground truth"):
         run_experiments([bare], ALL, runs=1, names=["bare"], workers=1, track_fn=fake_track)
 
 
 def test_progress_callback_counts_jobs():
     calls = []
-    run_experiments([make_recording(3.0)], (MAIN_CONFIGURATIONS[1], MAIN_CONFIGURATIONS[2]),
-                    runs=3, workers=1, track_fn=fake_track,
-                    progress=lambda d, t: calls.append((d, t)))
+    run_experiments(
+        [make_recording(3.0)],
+        (MAIN_CONFIGURATIONS[1], MAIN_CONFIGURATIONS[2]),
+        runs=3,
+        workers=1,
+        track_fn=fake_track,
+        progress=lambda d, t: calls.append((d, t)),
+    )
     assert calls[0] == (0, 4) and calls[-1] == (4, 4)
 
 
 def _drift_stub():
     rng = np.random.default_rng(0)
     t = np.arange(200) / 62.5
-    ch = {c: SimpleNamespace(t_s=t, raw_dphi_rad=rng.uniform(-np.pi, np.pi, t.size),
-                             corrected_dphi_rad=0.05 * rng.standard_normal(t.size))
-          for c in (5, 9)}
-    js = {"channels": {str(c): {"raw_median_rad": 1.6, "raw_p90_rad": 2.8,
-                                "corrected_median_rad": 0.033 + 0.1 * (c == 9),
-                                "corrected_p90_rad": 0.08, "n": 200} for c in (5, 9)}}
+    ch = {
+        c: SimpleNamespace(
+            t_s=t,
+            raw_dphi_rad=rng.uniform(-np.pi, np.pi, t.size),
+            corrected_dphi_rad=0.05 * rng.standard_normal(t.size),
+        )
+        for c in (5, 9)
+    }
+    js = {
+        "channels": {
+            str(c): {
+                "raw_median_rad": 1.6,
+                "raw_p90_rad": 2.8,
+                "corrected_median_rad": 0.033 + 0.1 * (c == 9),
+                "corrected_p90_rad": 0.08,
+                "n": 200,
+            }
+            for c in (5, 9)
+        }
+    }
     return SimpleNamespace(channels=ch, to_json=lambda: js)
 
 
 def test_report_files_and_numbers(tmp_path, capsys):
     recs = [make_recording(5.0, 0.3, "slow"), make_recording(6.0, 1.0, "fast")]
-    res = run_experiments(recs, ALL, runs=2, names=["slow", "fast"], workers=1,
-                          track_fn=fake_track)
+    res = run_experiments(recs, ALL, runs=2, names=["slow", "fast"], workers=1, track_fn=fake_track)
     drift = _drift_stub()
     rpath, mpath = write_report(tmp_path / "out", res, drift, {"runs": 2, "simulated": True})
     md = rpath.read_text()
@@ -180,10 +218,12 @@ def test_reading_is_conditional_on_the_measurements():
     res = run_experiments(recs, MAIN_CONFIGURATIONS, runs=1, workers=1, track_fn=fake_track)
     text = " ".join(reading(res))
     assert "beats the CFAR baseline" in text
+
     # swap the noise levels: the full system now loses to CFAR, the sentence must follow
     def worse(rec, config=None, *, stages="ABCD", method="pipeline", channels=None, seed=0):
         s = {"ABCD": "A", "A": "ABCD"}.get(stages, stages)
         return fake_track(rec, config, stages=s, method=method, channels=channels, seed=seed)
+
     res2 = run_experiments(recs, MAIN_CONFIGURATIONS, runs=1, workers=1, track_fn=worse)
     text2 = " ".join(reading(res2))
     assert "does not beat the CFAR baseline" in text2
@@ -193,22 +233,34 @@ def test_figures_are_written(tmp_path):
     from uwbphase.evaluate.plots import all_figures
 
     recs = [make_recording(5.0, 0.3, "slow"), make_recording(6.0, 1.0, "fast")]
-    res = run_experiments(recs, ALL, runs=1, names=["slow", "fast"], workers=1,
-                          track_fn=fake_track)
+    res = run_experiments(recs, ALL, runs=1, names=["slow", "fast"], workers=1, track_fn=fake_track)
     truth = {r.source: r.ground_truth for r in recs}
     paths = all_figures(tmp_path, res, _drift_stub(), recs[1], truth)
     names = {p.name for p in paths}
-    assert {"cir_heatmap.png", "error_cdf.png", "boxplot_main.png", "boxplot_channels.png",
-            "boxplot_fine_motion.png", "boxplot_speed.png", "track_fine_motion.png",
-            "track_high_speed.png", "drift.png"} <= names
+    assert {
+        "cir_heatmap.png",
+        "error_cdf.png",
+        "boxplot_main.png",
+        "boxplot_channels.png",
+        "boxplot_fine_motion.png",
+        "boxplot_speed.png",
+        "track_fine_motion.png",
+        "track_high_speed.png",
+        "drift.png",
+    } <= names
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000
 
 
 def test_configuration_list():
     labels = [c.label for c in MAIN_CONFIGURATIONS]
-    assert labels[:5] == ["Giurea et al.", "CFAR baseline (A)", "PF (A+D)", "PF + phase (A+B+D)",
-                          "PF + phase + gating (A+B+C+D)"]
+    assert labels[:5] == [
+        "Giurea et al.",
+        "CFAR baseline (A)",
+        "PF (A+D)",
+        "PF + phase (A+B+D)",
+        "PF + phase + gating (A+B+C+D)",
+    ]
     assert [c.deterministic for c in MAIN_CONFIGURATIONS] == [True, True] + [False] * 6
     # the same filter rows again with the paper's exact filter
     assert [c.preset for c in MAIN_CONFIGURATIONS[5:]] == ["paper"] * 3

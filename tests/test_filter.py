@@ -27,7 +27,11 @@ def make(seed=0, **kw):
 
 
 @settings(max_examples=25)
-@given(st.integers(0, 2**32 - 1), st.floats(0.5, 6.0), st.lists(st.floats(-3, 3), min_size=1, max_size=20))
+@given(
+    st.integers(0, 2**32 - 1),
+    st.floats(0.5, 6.0),
+    st.lists(st.floats(-3, 3), min_size=1, max_size=20),
+)
 def test_weights_and_ess_invariants(seed, d0, dphis):
     pf = make(seed, n_particles=200)
     pf.initialize(d0)
@@ -109,7 +113,7 @@ def _track_truth(speed_mps, use_phase, seed=4, seconds=6.0, signed=False, **cfg)
         pf.update(slot, d[i] + rng.normal(0, 0.07), dphi)
         errs.append(pf.estimate()[0] - d[i])
         pf.resample_if_needed()
-    e = np.array(errs)[int(1.0 / dt):]
+    e = np.array(errs)[int(1.0 / dt) :]
     return e if signed else np.abs(e)
 
 
@@ -130,9 +134,9 @@ def test_fast_target_followed_with_phase_mm_level():
 def test_phase_beats_range_only():
     # What the phase buys (default filter): the capture-to-capture error jitter drops (measured:
     # 2.9 vs 8.2 mm; the resampled cloud's mean still moves by mm per step with the offset walk)
-    # and the absolute error is lower. (The absolute error is bounded by the deliberate offset random walk that lets the
-    # range keep correcting the absolute offset; the paper's filter, without it, is tested for
-    # mm-level tracking above.)
+    # and the absolute error is lower. (The absolute error is bounded by the deliberate offset
+    # random walk that lets the range keep correcting the absolute offset; the paper's filter,
+    # without it, is tested for mm-level tracking above.)
     with_phase = _signed_track_truth(0.5, use_phase=True)
     without = _signed_track_truth(0.5, use_phase=False)
     assert np.std(np.diff(with_phase)) < 0.5 * np.std(np.diff(without))
@@ -145,8 +149,14 @@ def test_bad_arguments_raise_value_error():
 
 
 def test_offset_diffusion_leaves_increments_unchanged():
-    pf = make(2, n_particles=300, process_std_m=0.0, process_std_mps=0.0, init_std_mps=0.3,
-              offset_std_m=0.01)
+    pf = make(
+        2,
+        n_particles=300,
+        process_std_m=0.0,
+        process_std_mps=0.0,
+        init_std_mps=0.3,
+        offset_std_m=0.01,
+    )
     pf.initialize(2.0)
     pf.update(0)
     pf.update(1)

@@ -37,7 +37,9 @@ def test_paper_distance_formula():
         alpha = np.arcsin(0.181 / path)
         paper = (0.186 + 0.181 / np.tan(alpha)) / 2
         assert distance_from_path_m(path, ROVER_TX, ROVER_RX) == pytest.approx(paper, rel=1e-12)
-        assert _core.distance_from_path_m(np.array([path]), ROVER_TX, ROVER_RX)[0] == pytest.approx(paper, rel=1e-12)
+        assert _core.distance_from_path_m(np.array([path]), ROVER_TX, ROVER_RX)[0] == pytest.approx(
+            paper, rel=1e-12
+        )
 
 
 @given(st.floats(0.3, 30.0))
@@ -51,7 +53,9 @@ def test_bistatic_factor_is_about_two(d):
     slope = path_slope(d, ROVER_TX, ROVER_RX)
     assert 1.99 < slope <= 2.0
     h = 1e-6
-    numeric = (bistatic_path_m(d + h, ROVER_TX, ROVER_RX) - bistatic_path_m(d - h, ROVER_TX, ROVER_RX)) / (2 * h)
+    numeric = (
+        bistatic_path_m(d + h, ROVER_TX, ROVER_RX) - bistatic_path_m(d - h, ROVER_TX, ROVER_RX)
+    ) / (2 * h)
     assert slope == pytest.approx(numeric, rel=1e-6)
 
 
@@ -59,7 +63,9 @@ def test_quarter_wavelength_displacement_wraps_phase_by_pi():
     for fc in (6489.6e6, 7987.2e6):
         lam = wavelength_m(fc)
         d = 2.5
-        dL = bistatic_path_m(d + lam / 4, ROVER_TX, ROVER_RX) - bistatic_path_m(d, ROVER_TX, ROVER_RX)
+        dL = bistatic_path_m(d + lam / 4, ROVER_TX, ROVER_RX) - bistatic_path_m(
+            d, ROVER_TX, ROVER_RX
+        )
         # phase of a path: -2 pi L / lambda
         assert abs(-2 * np.pi * dL / lam) == pytest.approx(np.pi, rel=2e-3)
 
@@ -68,5 +74,7 @@ def test_wavelengths_and_sample_length():
     assert wavelength_m(6489.6e6) == pytest.approx(0.0462, abs=1e-4)
     assert wavelength_m(7987.2e6) == pytest.approx(0.0375, abs=1e-4)
     # one CIR sample of excess delay is about 30 cm of path
-    assert path_from_excess_delay_m(1 / (2 * 499.2e6), ROVER_TX, ROVER_RX) - np.linalg.norm(ROVER_TX) == pytest.approx(0.30, abs=0.001)
+    assert path_from_excess_delay_m(1 / (2 * 499.2e6), ROVER_TX, ROVER_RX) - np.linalg.norm(
+        ROVER_TX
+    ) == pytest.approx(0.30, abs=0.001)
     assert SPEED_OF_LIGHT_AIR_MPS < 299_792_458.0

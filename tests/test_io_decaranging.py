@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from uwbphase.constants import DW_CIR_SAMPLE_PERIOD_S
 from uwbphase.errors import ImportFormatError
 from uwbphase.io import DW1000_TIMER_PERIOD_S, read_decaranging, read_recording, write_recording
@@ -76,12 +77,20 @@ def test_real_log_converts_to_recording(tmp_path: Path) -> None:
 
 # --- synthetic logs --------------------------------------------------------------------------
 
-HEADER = ("File:x_DecaWaveAllAccum.log, created by DecaRanging MP Version 3.05\r\n"
-          "Mode: 2, Chan {chan}, Code 9, PRF 64, Plength 1024, DataRate 1, PAC 2\r\n\r\n")
+HEADER = (
+    "File:x_DecaWaveAllAccum.log, created by DecaRanging MP Version 3.05\r\n"
+    "Mode: 2, Chan {chan}, Code 9, PRF 64, Plength 1024, DataRate 1, PAC 2\r\n\r\n"
+)
 
 
-def block(t_s: float | None, hlp: float | None, samples: list[tuple[int, int]] | None = None,
-          *, status: str = "OK", length: int | None = None) -> str:
+def block(
+    t_s: float | None,
+    hlp: float | None,
+    samples: list[tuple[int, int]] | None = None,
+    *,
+    status: str = "OK",
+    length: int | None = None,
+) -> str:
     samples = samples if samples is not None else [(k, -k) for k in range(4)]
     out = []
     if t_s is not None:
@@ -106,8 +115,9 @@ def write_log(tmp_path: Path, *blocks: str, chan: int = 2, name: str = "s.log") 
 
 
 def test_synthetic_complete_blocks(tmp_path: Path) -> None:
-    path = write_log(tmp_path, block(1.0, 2.5), block(1.5, 1.25, [(7, 8), (-9, 10), (0, 0),
-                                                                   (1, 1)]))
+    path = write_log(
+        tmp_path, block(1.0, 2.5), block(1.5, 1.25, [(7, 8), (-9, 10), (0, 0), (1, 1)])
+    )
     result = read_decaranging(path)
     rec = result.recording
     assert (result.n_blocks, result.n_skipped, result.skipped) == (2, 0, {})
@@ -133,8 +143,13 @@ def test_synthetic_incomplete_and_error_blocks(tmp_path: Path) -> None:
     result = read_decaranging(path)
     assert result.recording.n_captures == 1
     assert result.n_blocks == 8
-    assert result.skipped == {"length_mismatch": 1, "missing_first_path": 1,
-                              "missing_rx_time": 1, "rx_error": 2, "truncated": 2}
+    assert result.skipped == {
+        "length_mismatch": 1,
+        "missing_first_path": 1,
+        "missing_rx_time": 1,
+        "rx_error": 2,
+        "truncated": 2,
+    }
     assert result.n_skipped == 7
 
 

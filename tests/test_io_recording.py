@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from uwbphase.errors import RecordingFormatError
 from uwbphase.io import (
     GroundTruth,
@@ -23,8 +24,9 @@ from uwbphase.io import (
 N_EXAMPLES = int(os.environ.get("UWBPHASE_HYPOTHESIS_EXAMPLES", "25"))
 
 
-def make_recording(n: int = 10, m: int = 8, *, seed: int = 0, ground_truth: bool = True
-                   ) -> Recording:
+def make_recording(
+    n: int = 10, m: int = 8, *, seed: int = 0, ground_truth: bool = True
+) -> Recording:
     rng = np.random.default_rng(seed)
     cir = (rng.standard_normal((n, m)) + 1j * rng.standard_normal((n, m))).astype(np.complex64)
     fp = rng.uniform(0, m - 1, n)
@@ -116,8 +118,9 @@ def test_file_layout_follows_spec(tmp_path: Path) -> None:
     chunk=st.integers(1, 5),
     compression=st.sampled_from([None, "gzip", "lzf"]),
 )
-def test_round_trip_property(n: int, m: int, seed: int, with_gt: bool, chunk: int,
-                             compression: str | None) -> None:
+def test_round_trip_property(
+    n: int, m: int, seed: int, with_gt: bool, chunk: int, compression: str | None
+) -> None:
     rng = np.random.default_rng(seed)
     t = np.cumsum(rng.choice([0.0, 0.001, 0.5], size=n))  # repeated times are allowed
     rec = Recording(
@@ -131,7 +134,8 @@ def test_round_trip_property(n: int, m: int, seed: int, with_gt: bool, chunk: in
         rx_position_m=rng.normal(size=3),
         source="prop ✓",
         ground_truth=GroundTruth(np.sort(rng.normal(size=n)), rng.normal(size=n))
-        if with_gt else None,
+        if with_gt
+        else None,
     )
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "r.h5"
@@ -162,8 +166,9 @@ def test_streaming_chunks_equal_read_all(tmp_path: Path) -> None:
     assert [c.start for c in chunks] == [0, 8, 16, 24, 32]
     assert [c.cir.shape[0] for c in chunks] == [8, 8, 8, 8, 5]
     for name in ("t_s", "channel", "cir", "fp_index"):
-        np.testing.assert_array_equal(np.concatenate([getattr(c, name) for c in chunks]),
-                                      getattr(everything, name))
+        np.testing.assert_array_equal(
+            np.concatenate([getattr(c, name) for c in chunks]), getattr(everything, name)
+        )
     assert_same(rec, everything)
 
 
@@ -236,9 +241,14 @@ def test_recordings_compare_by_identity() -> None:
 def test_recording_normalises_dtypes() -> None:
     rec = make_recording()
     rec2 = Recording(
-        t_s=rec.t_s.astype(np.float32), channel=rec.channel.astype(np.int64),
-        cir=rec.cir.astype(np.complex128), fp_index=rec.fp_index, channels={5: 1e9, 9: 2e9},
-        cir_sample_period_s=1e-9, tx_position_m=[0, 0, 0], rx_position_m=(1, 2, 3),
+        t_s=rec.t_s.astype(np.float32),
+        channel=rec.channel.astype(np.int64),
+        cir=rec.cir.astype(np.complex128),
+        fp_index=rec.fp_index,
+        channels={5: 1e9, 9: 2e9},
+        cir_sample_period_s=1e-9,
+        tx_position_m=[0, 0, 0],
+        rx_position_m=(1, 2, 3),
     )
     assert rec2.t_s.dtype == np.float64 and rec2.channel.dtype == np.uint8
     assert rec2.cir.dtype == np.complex64 and rec2.rx_position_m.dtype == np.float64
@@ -246,8 +256,9 @@ def test_recording_normalises_dtypes() -> None:
 
 
 def test_ground_truth_interpolation() -> None:
-    gt = GroundTruth(np.array([0.0, 1.0, 2.0, 3.0, 3.0, 4.0]),
-                     np.array([1.0, 2.0, np.nan, 4.0, 5.0, 6.0]))
+    gt = GroundTruth(
+        np.array([0.0, 1.0, 2.0, 3.0, 3.0, 4.0]), np.array([1.0, 2.0, np.nan, 4.0, 5.0, 6.0])
+    )
     got = gt.distance_at(np.array([-0.1, 0.0, 0.25, 1.0, 1.5, 2.5, 3.0, 3.5, 4.0, 4.1]))
     expected = [np.nan, 1.0, 1.25, 2.0, np.nan, np.nan, 5.0, 5.5, 6.0, np.nan]
     np.testing.assert_array_equal(got, expected)
@@ -273,24 +284,28 @@ def _replace(key: str, value: object):  # type: ignore[no-untyped-def]
     def edit(f: h5py.File) -> None:
         del f[key]
         f[key] = value
+
     return edit
 
 
 def _set_attr(key: str, value: object):  # type: ignore[no-untyped-def]
     def edit(f: h5py.File) -> None:
         f.attrs[key] = value
+
     return edit
 
 
 def _del_attr(key: str):  # type: ignore[no-untyped-def]
     def edit(f: h5py.File) -> None:
         del f.attrs[key]
+
     return edit
 
 
 def _del(key: str):  # type: ignore[no-untyped-def]
     def edit(f: h5py.File) -> None:
         del f[key]
+
     return edit
 
 
@@ -306,6 +321,7 @@ def _nonfinite_cir(*rows: int):  # type: ignore[no-untyped-def]
         for k, row in enumerate(rows):
             cir[row, k % 6] = np.complex64(complex(np.nan, 0.0) if k % 2 else complex(0, np.inf))
         f["captures/cir"][...] = cir
+
     return edit
 
 
@@ -330,52 +346,89 @@ BAD_FILES = {
     "missing cir": (_del("captures/cir"), "missing dataset /captures/cir"),
     "missing t_s": (_del("captures/t_s"), "missing dataset /captures/t_s"),
     "missing channels": (_del("channels"), "missing dataset /channels/number"),
-    "float cir": (_replace("captures/cir", np.zeros((20, 6), np.float32)),
-                  r"/captures/cir has dtype float32, expected complex64 \(complex128 accepted\)"),
-    "float32 t_s": (_replace("captures/t_s", np.arange(20, dtype=np.float32)),
-                    "/captures/t_s has dtype float32, expected float64"),
-    "int64 channel": (_replace("captures/channel", np.full(20, 5, np.int64)),
-                      "/captures/channel has dtype int64, expected uint8"),
-    "decreasing t": (_decreasing_t,
-                     r"/captures/t_s is not non-decreasing \(first decrease at capture 17\)"),
-    "nan t": (_replace("captures/t_s", np.r_[np.arange(19.0), np.nan]),
-              r"/captures/t_s holds non-finite values \(first at index 19\)"),
-    "version 2": (_set_attr("version", 2),
-                  r"unsupported recording version 2 \(this reader supports 1\)"),
+    "float cir": (
+        _replace("captures/cir", np.zeros((20, 6), np.float32)),
+        r"/captures/cir has dtype float32, expected complex64 \(complex128 accepted\)",
+    ),
+    "float32 t_s": (
+        _replace("captures/t_s", np.arange(20, dtype=np.float32)),
+        "/captures/t_s has dtype float32, expected float64",
+    ),
+    "int64 channel": (
+        _replace("captures/channel", np.full(20, 5, np.int64)),
+        "/captures/channel has dtype int64, expected uint8",
+    ),
+    "decreasing t": (
+        _decreasing_t,
+        r"/captures/t_s is not non-decreasing \(first decrease at capture 17\)",
+    ),
+    "nan t": (
+        _replace("captures/t_s", np.r_[np.arange(19.0), np.nan]),
+        r"/captures/t_s holds non-finite values \(first at index 19\)",
+    ),
+    "version 2": (
+        _set_attr("version", 2),
+        r"unsupported recording version 2 \(this reader supports 1\)",
+    ),
     "no version": (_del_attr("version"), "missing root attribute 'version'"),
     "text version": (_set_attr("version", "1"), "version attribute is '1', expected an integer"),
-    "no period": (_del_attr("cir_sample_period_s"),
-                  "missing root attribute 'cir_sample_period_s'"),
+    "no period": (_del_attr("cir_sample_period_s"), "missing root attribute 'cir_sample_period_s'"),
     "format": (_set_attr("format", "x"), "format attribute is 'x', expected 'uwbphase.recording'"),
     "no format": (_del_attr("format"), "missing root attribute 'format'"),
-    "unknown channel": (_unknown_channel, "channel 9 appears in /captures/channel but has no "
-                                          "center frequency in /channels"),
-    "short fp_index": (_replace("captures/fp_index", np.zeros(19)),
-                       r"/captures/fp_index has shape \(19,\), expected \(20,\)"),
-    "short channel": (_replace("captures/channel", np.full(21, 5, np.uint8)),
-                      r"/captures/channel has shape \(21,\), expected \(20,\)"),
-    "cir rows": (_replace("captures/cir", np.zeros((19, 6), np.complex64)),
-                 r"/captures/cir has shape \(19, 6\), expected \(20, m\)"),
-    "cir 1-D": (_replace("captures/cir", np.zeros(20, np.complex64)),
-                r"/captures/cir has shape \(20,\), expected \(20, m\)"),
-    "cir m=1": (_replace("captures/cir", np.zeros((20, 1), np.complex64)),
-                "1 samples per capture, expected >= 2"),
-    "tx shape": (_set_attr("tx_position_m", np.zeros(2)),
-                 r"tx_position_m has shape \(2,\), expected \(3,\)"),
-    "rx shape": (_set_attr("rx_position_m", np.zeros((3, 1))),
-                 r"rx_position_m has shape \(3, 1\), expected \(3,\)"),
+    "unknown channel": (
+        _unknown_channel,
+        "channel 9 appears in /captures/channel but has no center frequency in /channels",
+    ),
+    "short fp_index": (
+        _replace("captures/fp_index", np.zeros(19)),
+        r"/captures/fp_index has shape \(19,\), expected \(20,\)",
+    ),
+    "short channel": (
+        _replace("captures/channel", np.full(21, 5, np.uint8)),
+        r"/captures/channel has shape \(21,\), expected \(20,\)",
+    ),
+    "cir rows": (
+        _replace("captures/cir", np.zeros((19, 6), np.complex64)),
+        r"/captures/cir has shape \(19, 6\), expected \(20, m\)",
+    ),
+    "cir 1-D": (
+        _replace("captures/cir", np.zeros(20, np.complex64)),
+        r"/captures/cir has shape \(20,\), expected \(20, m\)",
+    ),
+    "cir m=1": (
+        _replace("captures/cir", np.zeros((20, 1), np.complex64)),
+        "1 samples per capture, expected >= 2",
+    ),
+    "tx shape": (
+        _set_attr("tx_position_m", np.zeros(2)),
+        r"tx_position_m has shape \(2,\), expected \(3,\)",
+    ),
+    "rx shape": (
+        _set_attr("rx_position_m", np.zeros((3, 1))),
+        r"rx_position_m has shape \(3, 1\), expected \(3,\)",
+    ),
     "zero period": (_set_attr("cir_sample_period_s", 0.0), "cir_sample_period_s must be positive"),
-    "negative period": (_set_attr("cir_sample_period_s", -1e-9),
-                        "cir_sample_period_s must be positive"),
-    "inf fp": (_replace("captures/fp_index", np.r_[np.zeros(7), np.inf, np.zeros(12)]),
-               r"/captures/fp_index holds infinite values \(first at capture 7\)"),
-    "bad frequency": (_replace("channels/center_frequency_hz", np.array([6489.6e6, -1.0])),
-                      "channel 9 has center frequency -1.0 Hz"),
+    "negative period": (
+        _set_attr("cir_sample_period_s", -1e-9),
+        "cir_sample_period_s must be positive",
+    ),
+    "inf fp": (
+        _replace("captures/fp_index", np.r_[np.zeros(7), np.inf, np.zeros(12)]),
+        r"/captures/fp_index holds infinite values \(first at capture 7\)",
+    ),
+    "bad frequency": (
+        _replace("channels/center_frequency_hz", np.array([6489.6e6, -1.0])),
+        "channel 9 has center frequency -1.0 Hz",
+    ),
     "gt decreasing": (_decreasing_gt, "/ground_truth/t_s is not non-decreasing"),
-    "gt lengths": (_replace("ground_truth/distance_m", np.zeros(3)),
-                   "/ground_truth/t_s has shape .* and /ground_truth/distance_m"),
-    "gt missing distance": (_del("ground_truth/distance_m"),
-                            "missing dataset /ground_truth/distance_m"),
+    "gt lengths": (
+        _replace("ground_truth/distance_m", np.zeros(3)),
+        "/ground_truth/t_s has shape .* and /ground_truth/distance_m",
+    ),
+    "gt missing distance": (
+        _del("ground_truth/distance_m"),
+        "missing dataset /ground_truth/distance_m",
+    ),
 }
 
 
@@ -393,8 +446,9 @@ def test_bad_files_rejected(tmp_path: Path, case: str) -> None:
 
 def test_nonfinite_cir_detected_per_chunk(tmp_path: Path) -> None:
     path = _edit(_good_file(tmp_path / "bad3.h5"), _nonfinite_cir(3, 11))
-    with pytest.raises(RecordingFormatError,
-                       match=r"/captures/cir holds non-finite values \(first at capture 3\)"):
+    with pytest.raises(
+        RecordingFormatError, match=r"/captures/cir holds non-finite values \(first at capture 3\)"
+    ):
         read_recording(path)
     path = _edit(_good_file(tmp_path / "bad11.h5"), _nonfinite_cir(11, 13))
     with pytest.raises(RecordingFormatError, match="first at capture 11"):
@@ -421,20 +475,46 @@ def test_validate_names_the_recording() -> None:
     rec = make_recording()
     t = rec.t_s.copy()
     t[4] = -1.0
-    bad = Recording(t, rec.channel, rec.cir, rec.fp_index, rec.channels,
-                    rec.cir_sample_period_s, rec.tx_position_m, rec.rx_position_m)
-    with pytest.raises(RecordingFormatError,
-                       match=r"^sim: /captures/t_s is not non-decreasing \(first decrease at "
-                             r"capture 4\)"):
+    bad = Recording(
+        t,
+        rec.channel,
+        rec.cir,
+        rec.fp_index,
+        rec.channels,
+        rec.cir_sample_period_s,
+        rec.tx_position_m,
+        rec.rx_position_m,
+    )
+    with pytest.raises(
+        RecordingFormatError,
+        match=r"^sim: /captures/t_s is not non-decreasing \(first decrease at "
+        r"capture 4\)",
+    ):
         bad.validate("sim")
     nan_cir = rec.cir.copy()
     nan_cir[6, 1] = np.nan
-    bad = Recording(rec.t_s, rec.channel, nan_cir, rec.fp_index, rec.channels,
-                    rec.cir_sample_period_s, rec.tx_position_m, rec.rx_position_m)
+    bad = Recording(
+        rec.t_s,
+        rec.channel,
+        nan_cir,
+        rec.fp_index,
+        rec.channels,
+        rec.cir_sample_period_s,
+        rec.tx_position_m,
+        rec.rx_position_m,
+    )
     with pytest.raises(RecordingFormatError, match=r"^<recording>: .*first at capture 6"):
         bad.validate()
-    bad = Recording(rec.t_s, rec.channel, rec.cir, rec.fp_index, {5: 6489.6e6},
-                    rec.cir_sample_period_s, rec.tx_position_m, rec.rx_position_m)
+    bad = Recording(
+        rec.t_s,
+        rec.channel,
+        rec.cir,
+        rec.fp_index,
+        {5: 6489.6e6},
+        rec.cir_sample_period_s,
+        rec.tx_position_m,
+        rec.rx_position_m,
+    )
     with pytest.raises(RecordingFormatError, match="channel 9 appears"):
         bad.validate()
 
@@ -444,8 +524,16 @@ def test_validate_names_the_recording() -> None:
 
 def test_no_file_written_for_invalid_recording(tmp_path: Path) -> None:
     rec = make_recording()
-    bad = Recording(rec.t_s, rec.channel, rec.cir, rec.fp_index, rec.channels, -1.0,
-                    rec.tx_position_m, rec.rx_position_m)
+    bad = Recording(
+        rec.t_s,
+        rec.channel,
+        rec.cir,
+        rec.fp_index,
+        rec.channels,
+        -1.0,
+        rec.tx_position_m,
+        rec.rx_position_m,
+    )
     with pytest.raises(RecordingFormatError, match="cir_sample_period_s"):
         write_recording(tmp_path / "out.h5", bad)
     assert list(tmp_path.iterdir()) == []

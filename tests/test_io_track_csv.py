@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+
 from uwbphase.io import read_track_csv, write_track_csv
 
 N_EXAMPLES = int(os.environ.get("UWBPHASE_HYPOTHESIS_EXAMPLES", "25"))
@@ -116,14 +117,19 @@ def test_100k_rows_fast(tmp_path: Path) -> None:
 
 @settings(derandomize=True, deadline=None, max_examples=N_EXAMPLES)
 @given(
-    data=hnp.arrays(np.float64, st.integers(0, 20),
-                    elements=st.floats(allow_nan=True, allow_infinity=True)),
+    data=hnp.arrays(
+        np.float64, st.integers(0, 20), elements=st.floats(allow_nan=True, allow_infinity=True)
+    ),
     ints=st.lists(st.integers(-(2**62), 2**62), min_size=20, max_size=20),
 )
 def test_round_trip_property(data: np.ndarray, ints: list[int]) -> None:
     n = data.shape[0]
-    cols = {"t_s": data, "distance_m": data[::-1].copy(), "velocity_mps": -data,
-            "k": np.array(ints[:n], dtype=np.int64)}
+    cols = {
+        "t_s": data,
+        "distance_m": data[::-1].copy(),
+        "velocity_mps": -data,
+        "k": np.array(ints[:n], dtype=np.int64),
+    }
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "t.csv"
         write_track_csv(path, cols)

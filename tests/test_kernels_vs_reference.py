@@ -1,4 +1,4 @@
-"""Property tests: every compiled kernel against its numpy reference (python/uwbphase/reference.py)."""
+"""Property tests: every compiled kernel against its numpy twin (python/uwbphase/reference.py)."""
 
 from __future__ import annotations
 
@@ -84,7 +84,11 @@ def test_upsample_rejects_bad_factor():
         _core.upsample(np.zeros(5, complex), 0)
 
 
-@given(arrays(np.float64, st.integers(1, 300), elements=st.floats(0, 1e4)), st.integers(0, 8), st.integers(1, 30))
+@given(
+    arrays(np.float64, st.integers(1, 300), elements=st.floats(0, 1e4)),
+    st.integers(0, 8),
+    st.integers(1, 30),
+)
 def test_cfar_noise_matches_reference(mag, guard, ref):
     got = _core.cfar_noise(mag, guard, ref)
     expected = reference.cfar_noise(mag, guard, ref)
@@ -93,9 +97,17 @@ def test_cfar_noise_matches_reference(mag, guard, ref):
     np.testing.assert_allclose(got[fin], expected[fin], rtol=1e-9, atol=1e-9)
 
 
-@given(realistic_cirs(), st.sampled_from([1, 2, 4]), st.integers(0, 2), st.integers(2, 8),
-       st.floats(1.2, 3.0), st.sampled_from([1, 2, 3]))
-def test_cfar_detect_matches_reference_away_from_threshold(cir, factor, guard, ref, threshold, smoothing):
+@given(
+    realistic_cirs(),
+    st.sampled_from([1, 2, 4]),
+    st.integers(0, 2),
+    st.integers(2, 8),
+    st.floats(1.2, 3.0),
+    st.sampled_from([1, 2, 3]),
+)
+def test_cfar_detect_matches_reference_away_from_threshold(
+    cir, factor, guard, ref, threshold, smoothing
+):
     up = reference.upsample(cir, factor)
     a = reference.smooth(np.abs(up), smoothing)
     noise = reference.cfar_noise(a, guard * factor, ref * factor)
@@ -139,17 +151,26 @@ positions = arrays(np.float64, 3, elements=st.floats(-0.5, 0.5))
 
 @given(arrays(np.float64, st.integers(1, 50), elements=st.floats(0.6, 20.0)), positions, positions)
 def test_geometry_matches_numpy(d, tx, rx):
-    np.testing.assert_allclose(_core.bistatic_path_m(d, tx, rx), bistatic_path_m(d, tx, rx), rtol=1e-12)
+    np.testing.assert_allclose(
+        _core.bistatic_path_m(d, tx, rx), bistatic_path_m(d, tx, rx), rtol=1e-12
+    )
     path = bistatic_path_m(d, tx, rx)
     np.testing.assert_allclose(
         _core.distance_from_path_m(path, tx, rx), distance_from_path_m(path, tx, rx), rtol=1e-12
     )
 
 
-@given(arrays(np.float64, st.integers(1, 50), elements=st.floats(-100, 100)), st.floats(0.01, 3), st.floats(-20, 20))
+@given(
+    arrays(np.float64, st.integers(1, 50), elements=st.floats(-100, 100)),
+    st.floats(0.01, 3),
+    st.floats(-20, 20),
+)
 def test_confidence_matches_reference(snr, slope, mid):
     np.testing.assert_allclose(
-        _core.confidence(snr, slope, mid), reference.confidence(snr, slope, mid), rtol=1e-12, atol=1e-300
+        _core.confidence(snr, slope, mid),
+        reference.confidence(snr, slope, mid),
+        rtol=1e-12,
+        atol=1e-300,
     )
 
 
@@ -159,15 +180,25 @@ particle_counts = st.integers(1, 400)
 @given(particle_counts, st.floats(0, 0.1), st.integers(0, 2**32 - 1))
 def test_pf_predict_matches_reference(n, dt, seed):
     rng = np.random.default_rng(seed)
-    d, v, ed, ev = rng.normal(3, 1, n), rng.normal(0, 1, n), rng.normal(0, 0.01, n), rng.normal(0, 0.1, n)
+    d, v, ed, ev = (
+        rng.normal(3, 1, n),
+        rng.normal(0, 1, n),
+        rng.normal(0, 0.01, n),
+        rng.normal(0, 0.1, n),
+    )
     gd, gv = _core.pf_predict(d, v, dt, ed, ev)
     rd, rv = reference.pf_predict(d, v, dt, ed, ev)
     np.testing.assert_allclose(gd, rd, rtol=1e-14)
     np.testing.assert_allclose(gv, rv, rtol=1e-14)
 
 
-@given(particle_counts, st.integers(1, 5), st.floats(0.01, 0.5),
-       st.sampled_from([0.0, 1.0, 2.5, 3.0, 7.0]), st.integers(0, 2**32 - 1))
+@given(
+    particle_counts,
+    st.integers(1, 5),
+    st.floats(0.01, 0.5),
+    st.sampled_from([0.0, 1.0, 2.5, 3.0, 7.0]),
+    st.integers(0, 2**32 - 1),
+)
 def test_pf_range_mixture_matches_reference(n, k, sigma, dof, seed):
     rng = np.random.default_rng(seed)
     d = rng.uniform(0.5, 8, n)
@@ -194,16 +225,26 @@ def test_pf_range_mixture_edges():
     d = np.linspace(1.0, 3.0, 7)
     empty = np.zeros(0)
     np.testing.assert_array_equal(_core.pf_log_likelihood_range(d, empty, empty, 0.07, 3.0), 0.0)
-    for z, w in [([1.0], [0.0]), ([1.0], [-1.0]), ([1.0, 2.0], [1.0]), ([np.nan], [1.0]),
-                 (np.ones(17), np.ones(17))]:
+    for z, w in [
+        ([1.0], [0.0]),
+        ([1.0], [-1.0]),
+        ([1.0, 2.0], [1.0]),
+        ([np.nan], [1.0]),
+        (np.ones(17), np.ones(17)),
+    ]:
         with pytest.raises(ValueError):
             _core.pf_log_likelihood_range(d, np.asarray(z, float), np.asarray(w, float), 0.07, 3.0)
     with pytest.raises(ValueError):
         _core.pf_log_likelihood_range(d, np.ones(1), np.ones(1), 0.07, -1.0)
 
 
-@given(particle_counts, st.floats(-math.pi, math.pi), st.sampled_from([0.04618, 0.03753]),
-       st.floats(0.01, 1.0), st.integers(0, 2**32 - 1))
+@given(
+    particle_counts,
+    st.floats(-math.pi, math.pi),
+    st.sampled_from([0.04618, 0.03753]),
+    st.floats(0.01, 1.0),
+    st.integers(0, 2**32 - 1),
+)
 def test_pf_phase_likelihood_matches_reference(n, dphi, lam, sigma, seed):
     rng = np.random.default_rng(seed)
     d = rng.uniform(1, 6, n)
@@ -214,7 +255,12 @@ def test_pf_phase_likelihood_matches_reference(n, dphi, lam, sigma, seed):
     exp = reference.pf_log_likelihood_phase(d, prev, dphi, lam, sigma, tx, rx)
     # the wrapped residual is compared modulo 2 pi through the likelihood: both must agree
     # except where the residual sits on the +-pi seam (tie of two equal values)
-    pred = -2 * np.pi * (bistatic_path_m(d, tx, rx) - bistatic_path_m(np.nan_to_num(prev, nan=0), tx, rx)) / lam
+    pred = (
+        -2
+        * np.pi
+        * (bistatic_path_m(d, tx, rx) - bistatic_path_m(np.nan_to_num(prev, nan=0), tx, rx))
+        / lam
+    )
     seam = np.abs(np.abs(wrap_rad(dphi - pred)) - np.pi) < 1e-9
     np.testing.assert_allclose(got[~seam], exp[~seam], rtol=1e-9, atol=1e-9)
 
@@ -239,7 +285,10 @@ def test_pf_normalize_survives_a_far_outlier():
     assert ess >= 1.0
 
 
-@given(arrays(np.float64, st.integers(1, 500), elements=st.floats(0, 1)), st.floats(0, 1, exclude_max=True))
+@given(
+    arrays(np.float64, st.integers(1, 500), elements=st.floats(0, 1)),
+    st.floats(0, 1, exclude_max=True),
+)
 def test_systematic_resample_index_for_index(raw_w, u0):
     assume(raw_w.sum() > 1e-9)
     w = raw_w / raw_w.sum()

@@ -1,4 +1,4 @@
-"""The ranging pipeline end to end on a synthetic point target; streaming == batch; Rust == numpy."""
+"""The ranging pipeline end to end on a synthetic target; streaming == batch; Rust == numpy."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 import pytest
-from synthetic import point_target_recording, smooth_motion
 
+from synthetic import point_target_recording, smooth_motion
 from uwbphase import reference
 from uwbphase.config import FilterConfig, PhaseConfig, PipelineConfig
 from uwbphase.errors import InputError
@@ -81,12 +81,28 @@ def test_stage_a_matches_numpy_reference(rec):
     sub = rec.select(np.arange(200))
     trk = track(sub, stages="A")
     ref = reference.ReferenceRanger(
-        list(sub.channels), list(sub.channels.values()), sub.tx_position_m, sub.rx_position_m,
-        sub.cir_sample_period_s, "A", **cfg.core_kwargs(list(sub.channels)),
+        list(sub.channels),
+        list(sub.channels.values()),
+        sub.tx_position_m,
+        sub.rx_position_m,
+        sub.cir_sample_period_s,
+        "A",
+        **cfg.core_kwargs(list(sub.channels)),
     )
-    rows = [ref.process(sub.cir[i], sub.fp_index[i], int(sub.channel[i]), sub.t_s[i]) for i in range(200)]
-    for name in ("los_position_bins", "target_position_bins", "coarse_distance_m", "snr_db", "confidence"):
-        np.testing.assert_allclose(getattr(trk, name), [r[name] for r in rows], rtol=1e-6, atol=1e-9, err_msg=name)
+    rows = [
+        ref.process(sub.cir[i], sub.fp_index[i], int(sub.channel[i]), sub.t_s[i])
+        for i in range(200)
+    ]
+    for name in (
+        "los_position_bins",
+        "target_position_bins",
+        "coarse_distance_m",
+        "snr_db",
+        "confidence",
+    ):
+        np.testing.assert_allclose(
+            getattr(trk, name), [r[name] for r in rows], rtol=1e-6, atol=1e-9, err_msg=name
+        )
     # phases compared modulo 2 pi
     d = np.angle(np.exp(1j * (trk.dphi_rad - np.array([r["dphi_rad"] for r in rows]))))
     assert np.nanmax(np.abs(d)) < 1e-6
@@ -97,10 +113,21 @@ def test_numpy_reference_pipeline_also_tracks(rec):
     cfg = PipelineConfig()
     sub = rec.select(np.arange(600))
     ref = reference.ReferenceRanger(
-        list(sub.channels), list(sub.channels.values()), sub.tx_position_m, sub.rx_position_m,
-        sub.cir_sample_period_s, "ABCD", seed=2, **cfg.core_kwargs(list(sub.channels)),
+        list(sub.channels),
+        list(sub.channels.values()),
+        sub.tx_position_m,
+        sub.rx_position_m,
+        sub.cir_sample_period_s,
+        "ABCD",
+        seed=2,
+        **cfg.core_kwargs(list(sub.channels)),
     )
-    est = np.array([ref.process(sub.cir[i], sub.fp_index[i], int(sub.channel[i]), sub.t_s[i])["distance_m"] for i in range(600)])
+    est = np.array(
+        [
+            ref.process(sub.cir[i], sub.fp_index[i], int(sub.channel[i]), sub.t_s[i])["distance_m"]
+            for i in range(600)
+        ]
+    )
     truth = sub.ground_truth.distance_at(sub.t_s)
     err = np.abs(est - truth)[sub.t_s > 1.0]
     assert np.median(err) < 0.01
@@ -167,11 +194,21 @@ def test_delayed_init_picks_the_densest_cluster():
             dm = out.distance_m
         else:
             ref = reference.ReferenceRanger(
-                list(r.channels), list(r.channels.values()), r.tx_position_m, r.rx_position_m,
-                r.cir_sample_period_s, "ABCD", seed=1, **cfg.core_kwargs(list(r.channels)),
+                list(r.channels),
+                list(r.channels.values()),
+                r.tx_position_m,
+                r.rx_position_m,
+                r.cir_sample_period_s,
+                "ABCD",
+                seed=1,
+                **cfg.core_kwargs(list(r.channels)),
             )
-            dm = np.array([ref.process(r.cir[i], r.fp_index[i], int(r.channel[i]), r.t_s[i])["distance_m"]
-                           for i in range(r.n_captures)])
+            dm = np.array(
+                [
+                    ref.process(r.cir[i], r.fp_index[i], int(r.channel[i]), r.t_s[i])["distance_m"]
+                    for i in range(r.n_captures)
+                ]
+            )
         first = int(np.flatnonzero(np.isfinite(dm))[0])
         assert r.t_s[first] == pytest.approx(0.5, abs=0.009), impl
         assert abs(dm[first] - 2.5) < 0.05, (impl, dm[first])

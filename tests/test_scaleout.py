@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-from synthetic import point_target_recording, smooth_motion
 
+from synthetic import point_target_recording, smooth_motion
 from uwbphase.cli import main
 from uwbphase.io import write_recording
 from uwbphase.pipeline import Ranger
@@ -29,11 +29,26 @@ def test_evaluate_local_processes_equal_dask_cluster(rec_path, tmp_path, capsys)
     distributed = pytest.importorskip("distributed")
     local = tmp_path / "local"
     assert main(["evaluate", str(rec_path), "--runs", "2", "--out", str(local), "-q"]) == 0
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         remote = tmp_path / "dask"
-        assert main(["evaluate", str(rec_path), "--runs", "2", "--out", str(remote),
-                     "--scheduler", cluster.scheduler_address, "-q"]) == 0
+        assert (
+            main(
+                [
+                    "evaluate",
+                    str(rec_path),
+                    "--runs",
+                    "2",
+                    "--out",
+                    str(remote),
+                    "--scheduler",
+                    cluster.scheduler_address,
+                    "-q",
+                ]
+            )
+            == 0
+        )
     capsys.readouterr()
     a, b = _main_table(local), _main_table(remote)
     strip = {"wall_s", "settings", "timings", "wall_time_s"}
@@ -44,8 +59,19 @@ def test_evaluate_local_processes_equal_dask_cluster(rec_path, tmp_path, capsys)
 
 def test_unreachable_scheduler_is_a_one_line_error(rec_path, tmp_path, capsys):
     pytest.importorskip("distributed")
-    rc = main(["evaluate", str(rec_path), "--runs", "1", "--out", str(tmp_path / "x"),
-               "--scheduler", "tcp://127.0.0.1:9", "-q"])
+    rc = main(
+        [
+            "evaluate",
+            str(rec_path),
+            "--runs",
+            "1",
+            "--out",
+            str(tmp_path / "x"),
+            "--scheduler",
+            "tcp://127.0.0.1:9",
+            "-q",
+        ]
+    )
     err = capsys.readouterr().err.strip()
     assert rc != 0 and err.startswith("error: tcp://127.0.0.1:9") and "\n" not in err
     assert not (tmp_path / "x").exists()

@@ -40,7 +40,7 @@ def los_and_target_bins(cir, fp, min_excess_bins=3.0):
     tgt = np.empty(len(cir), dtype=int)
     for i in range(len(cir)):
         lo = int(round(fp[i] - 2))
-        los[i] = lo + int(np.argmax(a[i, lo:int(round(fp[i] + 4)) + 1]))
+        los[i] = lo + int(np.argmax(a[i, lo : int(round(fp[i] + 4)) + 1]))
         start = los[i] + int(np.ceil(min_excess_bins))
         tgt[i] = start + int(np.argmax(a[i, start:-1]))
     return los, tgt
@@ -107,8 +107,9 @@ def test_fresnel_fades_differ_between_channels():
 
 @pytest.mark.parametrize("distance_m", [1.8, 3.8, 4.6, 5.6])  # high SNR: outside the fades
 def test_strongest_non_los_peak_is_where_geometry_puts_the_plate(distance_m):
-    rec = simulate_plate(np.full(20, distance_m), np.arange(20) / 125.0,
-                         np.tile([5, 9], 10), clean_radar(), 3)
+    rec = simulate_plate(
+        np.full(20, distance_m), np.arange(20) / 125.0, np.tile([5, 9], 10), clean_radar(), 3
+    )
     # beyond LOS + 3 bins: past the LOS floor bounce (+2.5 bins)
     los, tgt = los_and_target_bins(rec.cir, rec.fp_index, min_excess_bins=3.0)
     expected_excess = (plate_path_m(distance_m) - np.linalg.norm(TX)) / BIN_M
@@ -134,8 +135,9 @@ def test_reproducible_from_seed_and_trajectory_independent_of_seed():
 
 def test_recording_layout_and_ground_truth_at_100_hz():
     calls = []
-    rec = simulate("traj1-approach", duration_s=3.0, progress=lambda done, tot: calls.append(
-        (done, tot)))
+    rec = simulate(
+        "traj1-approach", duration_s=3.0, progress=lambda done, tot: calls.append((done, tot))
+    )
     n = rec.t_s.shape[0]
     assert rec.cir.shape == (n, 50) and rec.cir.dtype == np.complex64
     assert rec.channel.dtype == np.uint8 and set(rec.channel.tolist()) == {5, 9}

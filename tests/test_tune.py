@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic import point_target_recording, smooth_motion
 
+from synthetic import point_target_recording, smooth_motion
 from uwbphase.cli import main
 from uwbphase.config import FilterConfig, load_config
 from uwbphase.errors import InputError
@@ -39,8 +39,9 @@ def test_tune_serial_equals_parallel(rec_path):
 
 def test_tune_on_local_dask_cluster_matches_local_processes(rec_path):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         on_dask = tune([rec_path], trials=3, runs=1, scheduler=cluster.scheduler_address)
     local = tune([rec_path], trials=3, runs=1, workers=1)
     assert [t.index for t in on_dask] == [t.index for t in local]

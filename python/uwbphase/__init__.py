@@ -23,21 +23,35 @@ from typing import TYPE_CHECKING
 # `import uwbphase.io` or the CLI's `--help` do not load the compiled core or matplotlib.
 _EXPORTS: dict[str, str] = {
     **dict.fromkeys(
-        ["STAGES", "CfarConfig", "FilterConfig", "LosConfig", "PipelineConfig",
-         "ReliabilityConfig", "UpsampleConfig", "load_config"],
+        [
+            "STAGES",
+            "CfarConfig",
+            "FilterConfig",
+            "LosConfig",
+            "PipelineConfig",
+            "ReliabilityConfig",
+            "UpsampleConfig",
+            "load_config",
+        ],
         "config",
     ),
     **dict.fromkeys(["SPEED_OF_LIGHT_AIR_MPS", "wavelength_m"], "constants"),
     **dict.fromkeys(
-        ["ConfigError", "ImportFormatError", "InputError", "RecordingFormatError",
-         "UwbPhaseError"],
+        ["ConfigError", "ImportFormatError", "InputError", "RecordingFormatError", "UwbPhaseError"],
         "errors",
     ),
     "ParticleFilter": "filter",
     **dict.fromkeys(["bistatic_path_m", "distance_from_path_m"], "geometry"),
     **dict.fromkeys(
-        ["GroundTruth", "Recording", "open_recording", "read_decaranging", "read_recording",
-         "write_recording", "write_track_csv"],
+        [
+            "GroundTruth",
+            "Recording",
+            "open_recording",
+            "read_decaranging",
+            "read_recording",
+            "write_recording",
+            "write_track_csv",
+        ],
         "io",
     ),
     **dict.fromkeys(["Estimate", "Ranger", "Track", "track"], "pipeline"),
@@ -47,18 +61,33 @@ _EXPORTS: dict[str, str] = {
 
 if TYPE_CHECKING:
     from .config import (
-        STAGES, CfarConfig, FilterConfig, LosConfig, PipelineConfig, ReliabilityConfig,
-        UpsampleConfig, load_config,
+        STAGES,
+        CfarConfig,
+        FilterConfig,
+        LosConfig,
+        PipelineConfig,
+        ReliabilityConfig,
+        UpsampleConfig,
+        load_config,
     )
     from .constants import SPEED_OF_LIGHT_AIR_MPS, wavelength_m
     from .errors import (
-        ConfigError, ImportFormatError, InputError, RecordingFormatError, UwbPhaseError,
+        ConfigError,
+        ImportFormatError,
+        InputError,
+        RecordingFormatError,
+        UwbPhaseError,
     )
     from .filter import ParticleFilter
     from .geometry import bistatic_path_m, distance_from_path_m
     from .io import (
-        GroundTruth, Recording, open_recording, read_decaranging, read_recording,
-        write_recording, write_track_csv,
+        GroundTruth,
+        Recording,
+        open_recording,
+        read_decaranging,
+        read_recording,
+        write_recording,
+        write_track_csv,
     )
     from .pipeline import Estimate, Ranger, Track, track
     from .reliability import confidence

@@ -77,9 +77,7 @@ class BatchResult(TypedDict):
     ess: F64
     resampled: npt.NDArray[np.bool_]
 
-def upsample(
-    cir: npt.NDArray[np.complex128] | npt.NDArray[np.complex64], factor: int
-) -> C128:
+def upsample(cir: npt.NDArray[np.complex128] | npt.NDArray[np.complex64], factor: int) -> C128:
     """Natural cubic spline through the samples at 0..m-1, evaluated at k / factor.
 
     ``cir`` of shape (m,) or (n, m), m >= 2, finite; ``factor >= 1`` (1 returns the input).
@@ -125,9 +123,7 @@ def confidence(snr_db: F64, slope_per_db: float, midpoint_db: float) -> F64:
 def pf_predict(d: F64, v: F64, dt_s: float, eps_d: F64, eps_v: F64) -> tuple[F64, F64]:
     """(d + v dt + eps_d, v + eps_v); the noise is already scaled; ``dt_s >= 0``."""
 
-def pf_log_likelihood_range(
-    d: F64, z_m: F64, weights: F64, range_std_m: float, dof: float
-) -> F64:
+def pf_log_likelihood_range(d: F64, z_m: F64, weights: F64, range_std_m: float, dof: float) -> F64:
     """log sum_k pi_k f(z_k - d; sigma), pi_k = weights_k / sum(weights) (log domain).
 
     ``f`` Student-t with ``dof`` degrees of freedom, ``dof = 0``: Gaussian (the paper). At most

@@ -64,7 +64,9 @@ def _median_us(samples_ns: list[int]) -> float:
     return float(np.median(np.asarray(samples_ns, dtype=np.float64))) / 1e3
 
 
-def run_bench(n_captures: int = 2000, n_particles: int = 1000, warmup: int = 200, seed: int = 0) -> BenchResult:
+def run_bench(
+    n_captures: int = 2000, n_particles: int = 1000, warmup: int = 200, seed: int = 0
+) -> BenchResult:
     """Measure both pipelines on the same captures; timings are medians in microseconds."""
     from .simulate import SCENES, simulate
 
@@ -133,17 +135,25 @@ def _filter_step_us(n_particles, freqs, rec, cfg, seed, compiled: bool, steps: i
 
     f = cfg.filter
     params = dict(
-        range_std_m=f.range_std_m, phase_std_rad=f.phase_std_rad, process_std_m=f.process_std_m,
-        process_std_mps=f.process_std_mps, init_std_m=f.init_std_m, init_std_mps=f.init_std_mps,
-        ess_threshold=f.ess_threshold, process_noise_ref_dt_s=f.process_noise_ref_dt_s,
-        range_dof=f.range_dof, offset_std_m=f.offset_std_m,
+        range_std_m=f.range_std_m,
+        phase_std_rad=f.phase_std_rad,
+        process_std_m=f.process_std_m,
+        process_std_mps=f.process_std_mps,
+        init_std_m=f.init_std_m,
+        init_std_mps=f.init_std_mps,
+        ess_threshold=f.ess_threshold,
+        process_noise_ref_dt_s=f.process_noise_ref_dt_s,
+        range_dof=f.range_dof,
+        offset_std_m=f.offset_std_m,
         seed=seed,
     )
     lams = [wavelength_m(x) for x in freqs]
     if compiled:
         pf = _core.ParticleFilter(n_particles, lams, rec.tx_position_m, rec.rx_position_m, **params)
     else:
-        pf = ReferenceParticleFilter(n_particles, lams, rec.tx_position_m, rec.rx_position_m, **params)
+        pf = ReferenceParticleFilter(
+            n_particles, lams, rec.tx_position_m, rec.rx_position_m, **params
+        )
     pf.initialize(2.0, 0.0)
     rng = np.random.default_rng(seed)
     z = 2.0 + 0.07 * rng.standard_normal(steps)

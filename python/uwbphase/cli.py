@@ -27,7 +27,9 @@ def _channels_arg(text: str) -> list[int]:
     try:
         chans = [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected channel numbers like 5,9, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected channel numbers like 5,9, got {text!r}"
+        ) from None
     if not chans:
         raise argparse.ArgumentTypeError("expected at least one channel")
     return chans
@@ -124,14 +126,19 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from .evaluate.demo import run_evaluate
-
     from .config import load_config
+    from .evaluate.demo import run_evaluate
 
     paths = [_existing(p) for p in args.recordings]
     cfg = load_config(args.config) if args.config else None
-    run_evaluate(paths, runs=args.runs, out_dir=args.out, progress=not args.quiet,
-                 scheduler=args.scheduler, pipeline_config=cfg)
+    run_evaluate(
+        paths,
+        runs=args.runs,
+        out_dir=args.out,
+        progress=not args.quiet,
+        scheduler=args.scheduler,
+        pipeline_config=cfg,
+    )
     return 0
 
 
@@ -142,11 +149,16 @@ def cmd_drift(args: argparse.Namespace) -> int:
     rec = read_recording(_existing(args.recording))
     result = analyze_drift(rec, args.target_offset)
     if not result.channels:
-        raise CliError(f"{args.recording}: no channel with two captures and a reflection to analyse")
+        raise CliError(
+            f"{args.recording}: no channel with two captures and a reflection to analyse"
+        )
     if args.json:
         print(json.dumps(result.to_json(), indent=2))
         return 0
-    print(f"{'channel':>7} {'n':>6} {'tap':>6}  {'raw med':>8} {'raw p90':>8}  {'corr med':>8} {'corr p90':>8}  (|dphi|, rad)")
+    print(
+        f"{'channel':>7} {'n':>6} {'tap':>6}  {'raw med':>8} {'raw p90':>8}  "
+        f"{'corr med':>8} {'corr p90':>8}  (|dphi|, rad)"
+    )
     for ch, d in sorted(result.channels.items()):
         print(
             f"{ch:>7} {d.n:>6} {d.target_offset_bins:>6.2f}  {d.raw_median_rad:>8.3f} "
@@ -181,15 +193,23 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"format version  {r.version}")
         if r.source:
             print(f"source          {r.source}")
-        print(f"captures        {n} over {duration:.3f} s" + (f" ({(n - 1) / duration:.1f} /s)" if duration > 0 else ""))
+        print(
+            f"captures        {n} over {duration:.3f} s"
+            + (f" ({(n - 1) / duration:.1f} /s)" if duration > 0 else "")
+        )
         print(f"CIR length      {r.cir_length} samples, {r.cir_sample_period_s * 1e9:.4f} ns each")
-        print(f"tx / rx (m)     {np.round(r.tx_position_m, 4).tolist()} / {np.round(r.rx_position_m, 4).tolist()}")
+        print(
+            f"tx / rx (m)     {np.round(r.tx_position_m, 4).tolist()} / "
+            f"{np.round(r.rx_position_m, 4).tolist()}"
+        )
         for ch, fc in sorted(r.channels.items()):
             t = r.t_s[r.channel == ch]
             rate = (t.size - 1) / (t[-1] - t[0]) if t.size > 1 and t[-1] > t[0] else math.nan
             fp = r.fp_index[r.channel == ch]
             fp_txt = (
-                f"fp_index {np.nanmedian(fp):.2f} (median)" if np.isfinite(fp).any() else "fp_index unknown"
+                f"fp_index {np.nanmedian(fp):.2f} (median)"
+                if np.isfinite(fp).any()
+                else "fp_index unknown"
             )
             print(f"channel {ch:<7} {t.size} captures, {rate:.2f} /s, {fc / 1e6:.1f} MHz, {fp_txt}")
         gt = r.ground_truth
@@ -202,7 +222,10 @@ def cmd_info(args: argparse.Namespace) -> int:
                 if ok.any()
                 else "all NaN"
             )
-            print(f"ground truth    {gt.t_s.size} samples, distance {rng}, {np.count_nonzero(~ok)} lost")
+            print(
+                f"ground truth    {gt.t_s.size} samples, distance {rng}, "
+                f"{np.count_nonzero(~ok)} lost"
+            )
     return 0
 
 
@@ -222,8 +245,12 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     paths = [_existing(p) for p in args.recordings]
     run_tune(
-        paths, trials=args.trials, scheduler=args.scheduler, output=args.output,
-        seed=args.seed, progress=not args.quiet,
+        paths,
+        trials=args.trials,
+        scheduler=args.scheduler,
+        output=args.output,
+        seed=args.seed,
+        progress=not args.quiet,
     )
     return 0
 
@@ -248,10 +275,23 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(func=func)
         return p
 
-    p = add("demo", cmd_demo, "Simulate the benchmark scenes, run every pipeline configuration, write a report.")
-    p.add_argument("--out", default="uwbphase-report", help="output directory (default: uwbphase-report)")
-    p.add_argument("--runs", type=_positive_int, default=None, help="filter runs per configuration (default 20; 2 with --quick)")
-    p.add_argument("--quick", action="store_true", help="short scenes and few runs (well under a minute)")
+    p = add(
+        "demo",
+        cmd_demo,
+        "Simulate the benchmark scenes, run every pipeline configuration, write a report.",
+    )
+    p.add_argument(
+        "--out", default="uwbphase-report", help="output directory (default: uwbphase-report)"
+    )
+    p.add_argument(
+        "--runs",
+        type=_positive_int,
+        default=None,
+        help="filter runs per configuration (default 20; 2 with --quick)",
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="short scenes and few runs (well under a minute)"
+    )
 
     p = add("simulate", cmd_simulate, "Write one simulated recording.")
     p.add_argument("scene", nargs="?", help="scene name (see --list)")
@@ -259,39 +299,84 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, default=None, help="noise seed (default: the scene's)")
     p.add_argument("--list", action="store_true", help="list the built-in scenes")
 
-    p = add("track", cmd_track, "Run the ranging pipeline over a recording and write the track CSV.")
+    p = add(
+        "track", cmd_track, "Run the ranging pipeline over a recording and write the track CSV."
+    )
     p.add_argument("recording", help="input recording (.h5)")
     p.add_argument("-o", "--output", required=True, help="output track (.csv)")
     p.add_argument("--config", help="pipeline configuration (.toml)")
-    p.add_argument("--stages", choices=["A", "AD", "ABD", "ABCD"], default=None, help="pipeline stages (default: the configuration's, ABCD)")
-    p.add_argument("--channels", type=_channels_arg, default=None, help="channels to use, e.g. 5,9 (default: all)")
+    p.add_argument(
+        "--stages",
+        choices=["A", "AD", "ABD", "ABCD"],
+        default=None,
+        help="pipeline stages (default: the configuration's, ABCD)",
+    )
+    p.add_argument(
+        "--channels",
+        type=_channels_arg,
+        default=None,
+        help="channels to use, e.g. 5,9 (default: all)",
+    )
     p.add_argument("--seed", type=_seed, default=0, help="filter seed (default 0)")
 
-    p = add("evaluate", cmd_evaluate, "Error tables per configuration for recordings with ground truth.")
+    p = add(
+        "evaluate", cmd_evaluate, "Error tables per configuration for recordings with ground truth."
+    )
     p.add_argument("recordings", nargs="+", help="recordings (.h5) with /ground_truth")
-    p.add_argument("--runs", type=_positive_int, default=20, help="filter runs per configuration (default 20)")
-    p.add_argument("--out", default="uwbphase-evaluation", help="output directory (default: uwbphase-evaluation)")
-    p.add_argument("--config", help="pipeline configuration (.toml) for every configuration's shared parameters")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://host:port (default: local processes)")
+    p.add_argument(
+        "--runs", type=_positive_int, default=20, help="filter runs per configuration (default 20)"
+    )
+    p.add_argument(
+        "--out",
+        default="uwbphase-evaluation",
+        help="output directory (default: uwbphase-evaluation)",
+    )
+    p.add_argument(
+        "--config",
+        help="pipeline configuration (.toml) for every configuration's shared parameters",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address tcp://host:port (default: local processes)",
+    )
 
     p = add("drift", cmd_drift, "Static phase-drift analysis, raw vs LOS-referenced, per channel.")
     p.add_argument("recording", help="input recording (.h5) of a static scene")
-    p.add_argument("--target-offset", type=float, default=None, metavar="SAMPLES", help="target tap in samples after the LOS peak (default: the strongest reflection)")
+    p.add_argument(
+        "--target-offset",
+        type=float,
+        default=None,
+        metavar="SAMPLES",
+        help="target tap in samples after the LOS peak (default: the strongest reflection)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
 
     p = add("convert", cmd_convert, "Convert a vendor log into a recording.")
     p.add_argument("kind", choices=["decaranging"], help="log kind")
     p.add_argument("log", help="input log")
     p.add_argument("-o", "--output", required=True, help="output recording (.h5)")
-    p.add_argument("--channel", type=int, default=None, help="channel number (default: from the log header)")
+    p.add_argument(
+        "--channel", type=int, default=None, help="channel number (default: from the log header)"
+    )
 
     p = add("info", cmd_info, "What a recording holds.")
     p.add_argument("recording", help="input recording (.h5)")
 
-    p = add("tune", cmd_tune, "Random search over the filter's parameters on recordings with ground truth.")
+    p = add(
+        "tune",
+        cmd_tune,
+        "Random search over the filter's parameters on recordings with ground truth.",
+    )
     p.add_argument("recordings", nargs="+", help="recordings (.h5) with /ground_truth")
-    p.add_argument("--trials", type=_positive_int, default=32, help="parameter sets to try (default 32)")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://host:port (default: local processes)")
+    p.add_argument(
+        "--trials", type=_positive_int, default=32, help="parameter sets to try (default 32)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address tcp://host:port (default: local processes)",
+    )
     p.add_argument("-o", "--output", required=True, help="best configuration (.toml)")
     p.add_argument("--seed", type=_seed, default=0, help="search seed (default 0)")
 

@@ -125,8 +125,7 @@ class LosConfig:
                 f"expected a finite number >= 0, got {value!r}",
             )
         _check(
-            isinstance(self.relative_threshold, (int, float))
-            and 0 < self.relative_threshold <= 1,
+            isinstance(self.relative_threshold, (int, float)) and 0 < self.relative_threshold <= 1,
             "los.relative_threshold",
             f"expected a number in (0, 1], got {self.relative_threshold!r}",
         )
@@ -315,7 +314,9 @@ class PipelineConfig:
             "los_after_bins": float(self.los.after_bins),
             "los_relative_threshold": float(self.los.relative_threshold),
             "los_exclusion_bins": float(self.los.exclusion_bins),
-            "max_distance_m": math.nan if self.max_distance_m is None else float(self.max_distance_m),
+            "max_distance_m": math.nan
+            if self.max_distance_m is None
+            else float(self.max_distance_m),
             "confidence_slope_per_db": [s for s, _ in sigmoids],
             "confidence_midpoint_db": [m for _, m in sigmoids],
             "confidence_threshold": float(self.reliability.threshold),

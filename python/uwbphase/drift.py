@@ -106,7 +106,9 @@ def analyze_drift(
     if target_offset_bins is not None and not (
         math.isfinite(target_offset_bins) and target_offset_bins > 0
     ):
-        raise InputError(f"target offset: expected a positive number of samples, got {target_offset_bins}")
+        raise InputError(
+            f"target offset: expected a positive number of samples, got {target_offset_bins}"
+        )
     result: dict[int, ChannelDrift] = {}
     for ch in sorted(int(c) for c in np.unique(recording.channel)):
         idx = np.flatnonzero(recording.channel == ch)
@@ -116,7 +118,11 @@ def analyze_drift(
         u = _core.upsample(cir, f)
         los = [
             _core.find_los(
-                row, f, float(fp), cfg.los.before_bins, cfg.los.after_bins,
+                row,
+                f,
+                float(fp),
+                cfg.los.before_bins,
+                cfg.los.after_bins,
                 cfg.los.relative_threshold,
             )
             for row, fp in zip(u, recording.fp_index[idx], strict=True)

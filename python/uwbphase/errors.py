@@ -28,4 +28,10 @@ class InputError(UwbPhaseError, ValueError):
     """An array or argument handed to the API has the wrong shape, dtype or value."""
 
 
-__all__ = ["UwbPhaseError", "RecordingFormatError", "ImportFormatError", "ConfigError", "InputError"]
+__all__ = [
+    "UwbPhaseError",
+    "RecordingFormatError",
+    "ImportFormatError",
+    "ConfigError",
+    "InputError",
+]

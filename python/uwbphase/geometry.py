@@ -1,4 +1,4 @@
-"""Bistatic geometry of a flat target perpendicular to x (numpy; same equations as rust/geometry.rs).
+"""Bistatic geometry of a flat target normal to x (numpy; the equations of rust/geometry.rs).
 
 The target surface is the plane x = d. By the mirror-image method the reflected ray
 Tx -> plane -> Rx is as long as the straight line from the transmitter's image

@@ -98,8 +98,12 @@ def map_jobs(
             if progress:
                 progress(k + 1, total)
         return out
-    with ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn"),
-                             initializer=initializer, initargs=initargs) as pool:
+    with ProcessPoolExecutor(
+        max_workers=n_workers,
+        mp_context=get_context("spawn"),
+        initializer=initializer,
+        initargs=initargs,
+    ) as pool:
         futures = {pool.submit(fn, item): k for k, item in enumerate(items)}
         try:
             for done, fut in enumerate(as_completed(futures), start=1):

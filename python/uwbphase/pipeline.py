@@ -74,7 +74,7 @@ class Estimate:
 
     @property
     def contributed(self) -> str:
-        """Stages that shaped this estimate: A (coarse range), B (phase), C (gate on), D (filter)."""
+        """Stages that shaped this estimate: A (coarse range), B (phase), C (gate), D (filter)."""
         out = "A" if math.isfinite(self.coarse_distance_m) else ""
         if self.phase_used:
             out += "B"
@@ -165,7 +165,9 @@ class Ranger:
             raise InputError(f"cir: expected a 1-D array of >= 2 samples, got shape {arr.shape}")
         if int(channel) not in self.channels:
             raise InputError(f"channel {channel} is not one of {sorted(self.channels)}")
-        arr = np.ascontiguousarray(arr, dtype=np.complex64 if arr.dtype == np.complex64 else np.complex128)
+        arr = np.ascontiguousarray(
+            arr, dtype=np.complex64 if arr.dtype == np.complex64 else np.complex128
+        )
         if not np.all(np.isfinite(arr)):
             raise InputError("cir: holds non-finite values")
         out = self._core.process(arr, float(fp_index), int(channel), float(t_s))
@@ -182,7 +184,8 @@ class Ranger:
         t = np.ascontiguousarray(t_s, dtype=np.float64)
         if fp.shape != (n,) or ch.shape != (n,) or t.shape != (n,):
             raise InputError(
-                f"fp_index, channel and t_s must have shape ({n},), got {fp.shape}, {ch.shape}, {t.shape}"
+                f"fp_index, channel and t_s must have shape ({n},), "
+                f"got {fp.shape}, {ch.shape}, {t.shape}"
             )
         return self._core.process_batch(cir, fp, ch, t)
 
@@ -244,16 +247,21 @@ def track(
     """Run the pipeline (or the Giurea et al. baseline) over a recording.
 
     ``source`` is a Recording, an open RecordingReader or a path to a recording file (files are
-    streamed chunk by chunk, so memory does not grow with the recording's length). Captures of unselected channels are skipped.
+    streamed chunk by chunk, so memory does not grow with the recording's length). Captures of
+    unselected channels are skipped.
     ``progress(done, total)`` is called after each chunk.
     """
     cfg = config or PipelineConfig()
     if method not in ("pipeline", "giurea"):
         raise InputError(f"method: expected 'pipeline' or 'giurea', got {method!r}")
     if isinstance(source, (Recording, RecordingReader)):
-        return _track_open(source, source, cfg, stages, method, channels, seed, progress, chunk_size)
+        return _track_open(
+            source, source, cfg, stages, method, channels, seed, progress, chunk_size
+        )
     with open_recording(Path(source)) as reader:
-        return _track_open(reader, reader, cfg, stages, method, channels, seed, progress, chunk_size)
+        return _track_open(
+            reader, reader, cfg, stages, method, channels, seed, progress, chunk_size
+        )
 
 
 def _track_open(meta, source, cfg, stages, method, channels, seed, progress, chunk_size) -> Track:

@@ -95,7 +95,7 @@ def cfar_noise(magnitude: np.ndarray, guard_cells: int, reference_cells: int) ->
 
 
 def parabolic_offset(a: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """delta = 0.5 (a[k-1] - a[k+1]) / (a[k-1] - 2 a[k] + a[k+1]), 0 at edges or flat, in [-.5, .5]."""
+    """delta = 0.5 (a[k-1] - a[k+1]) / (a[k-1] - 2 a[k] + a[k+1]); 0 at edges/flat; in [-.5, .5]."""
     a = np.asarray(a, dtype=np.float64)
     k = np.asarray(k, dtype=np.int64)
     interior = (k >= 1) & (k <= a.size - 2)
@@ -166,7 +166,7 @@ def find_los(
     a = np.abs(np.asarray(upsampled))
     n = a.size
     if math.isfinite(fp_index):
-        lo = int(np.clip(_round_half_away(( fp_index - before_bins) * factor), 0, n - 1))
+        lo = int(np.clip(_round_half_away((fp_index - before_bins) * factor), 0, n - 1))
         hi = int(np.clip(_round_half_away((fp_index + after_bins) * factor), 0, n - 1))
         if hi < lo:
             lo, hi = hi, lo
@@ -211,8 +211,10 @@ def range_log_norm(range_std_m: float, dof: float) -> float:
     Gaussian (nu = 0): -log(sigma sqrt(2 pi))."""
     if dof > 0:
         return (
-            math.lgamma(0.5 * (dof + 1.0)) - math.lgamma(0.5 * dof)
-            - 0.5 * math.log(dof * math.pi) - math.log(range_std_m)
+            math.lgamma(0.5 * (dof + 1.0))
+            - math.lgamma(0.5 * dof)
+            - 0.5 * math.log(dof * math.pi)
+            - math.log(range_std_m)
         )
     return -math.log(range_std_m * math.sqrt(TWO_PI))
 
@@ -248,9 +250,11 @@ def pf_log_likelihood_phase(
     """
     d, prev_d = np.asarray(d, float), np.asarray(prev_d, float)
     valid = np.isfinite(prev_d)
-    pred = -TWO_PI * (
-        bistatic_path_m(d, tx, rx) - bistatic_path_m(np.where(valid, prev_d, d), tx, rx)
-    ) / wavelength_m
+    pred = (
+        -TWO_PI
+        * (bistatic_path_m(d, tx, rx) - bistatic_path_m(np.where(valid, prev_d, d), tx, rx))
+        / wavelength_m
+    )
     r = wrap(dphi_rad - pred)
     ll = -0.5 * (r / phase_std_rad) ** 2 - math.log(phase_std_rad * math.sqrt(TWO_PI))
     return np.where(valid, ll, 0.0)
@@ -336,12 +340,21 @@ class ReferenceParticleFilter:
         z = np.atleast_1d(np.asarray(ranges_m, float))
         if z.size == 1 and not np.isfinite(z[0]) and range_weights is None:
             z = z[:0]
-        c = np.ones(z.size) if range_weights is None else np.atleast_1d(np.asarray(range_weights, float))
+        c = (
+            np.ones(z.size)
+            if range_weights is None
+            else np.atleast_1d(np.asarray(range_weights, float))
+        )
         ll = pf_log_likelihood_range(self.d, z, c, self.range_std_m, self.range_dof)
         if math.isfinite(dphi_rad):
             ll = ll + pf_log_likelihood_phase(
-                self.d, self.prev_d[:, slot], dphi_rad, self.wavelengths_m[slot],
-                self.phase_std_rad, self.tx_position_m, self.rx_position_m,
+                self.d,
+                self.prev_d[:, slot],
+                dphi_rad,
+                self.wavelengths_m[slot],
+                self.phase_std_rad,
+                self.tx_position_m,
+                self.rx_position_m,
             )
         self.prev_d[:, slot] = self.d
         w, self.ess = pf_normalize(self.log_w + ll)
@@ -448,7 +461,11 @@ class ReferenceRanger:
             u, f, fp_index, p["los_before_bins"], p["los_after_bins"], p["los_relative_threshold"]
         )
         det = cfar_detect(
-            u, f, p["cfar_guard_bins"], p["cfar_reference_bins"], p["cfar_threshold"],
+            u,
+            f,
+            p["cfar_guard_bins"],
+            p["cfar_reference_bins"],
+            p["cfar_threshold"],
             p["cfar_smoothing"],
         )
         # qualifying candidates: beyond the LOS exclusion, within max_distance_m
@@ -458,18 +475,32 @@ class ReferenceRanger:
             ok = cand_d <= p["max_distance_m"]
             idx, cand_d = idx[ok], cand_d[ok]
         out = {
-            "t_s": t_s, "channel": channel, "los_position_bins": los_pos,
-            "target_position_bins": math.nan, "detected": False, "snr_db": math.nan,
-            "coarse_distance_m": math.nan, "phase_rad": math.nan, "dphi_rad": math.nan,
-            "confidence": math.nan, "phase_used": False, "distance_m": math.nan,
-            "velocity_mps": math.nan, "std_m": math.nan, "ess": math.nan, "resampled": False,
+            "t_s": t_s,
+            "channel": channel,
+            "los_position_bins": los_pos,
+            "target_position_bins": math.nan,
+            "detected": False,
+            "snr_db": math.nan,
+            "coarse_distance_m": math.nan,
+            "phase_rad": math.nan,
+            "dphi_rad": math.nan,
+            "confidence": math.nan,
+            "phase_used": False,
+            "distance_m": math.nan,
+            "velocity_mps": math.nan,
+            "std_m": math.nan,
+            "ess": math.nan,
+            "resampled": False,
         }
         # stage-A target: highest SNR (first on ties); none: previous excess delay (fallback)
         target = None  # (position_bins, value, snr_db)
         if idx.size:
             best = int(np.argmax(det.snr_db[idx]))
-            target = (float(det.position_bins[idx[best]]), det.value[idx[best]],
-                      float(det.snr_db[idx[best]]))
+            target = (
+                float(det.position_bins[idx[best]]),
+                det.value[idx[best]],
+                float(det.snr_db[idx[best]]),
+            )
             out["detected"] = True
             out["coarse_distance_m"] = float(cand_d[best])
         elif math.isfinite(self.prev_excess_bins[slot]):
@@ -503,15 +534,20 @@ class ReferenceRanger:
         if gate > 0 and math.isfinite(predicted) and idx.size:
             j = int(np.argmin(np.abs(cand_d - predicted)))
             if abs(cand_d[j] - predicted) <= gate:
-                target = (float(det.position_bins[idx[j]]), det.value[idx[j]],
-                          float(det.snr_db[idx[j]]))
+                target = (
+                    float(det.position_bins[idx[j]]),
+                    det.value[idx[j]],
+                    float(det.snr_db[idx[j]]),
+                )
 
         continuous = True
         if target is not None:
             pos, value, snr = target
             excess = pos - los_pos
             # continuity: |excess - excess_prev| <= continuity_bins (NaN prev: continuous)
-            continuous = not (abs(excess - self.prev_excess_bins[slot]) > p["phase_continuity_bins"])
+            continuous = not (
+                abs(excess - self.prev_excess_bins[slot]) > p["phase_continuity_bins"]
+            )
             self.prev_excess_bins[slot] = excess
             out["target_position_bins"] = pos
             out["snr_db"] = snr
@@ -525,8 +561,10 @@ class ReferenceRanger:
         use_phase = (
             "B" in self.stages
             and math.isfinite(out["dphi_rad"])
-            and ("C" not in self.stages
-                 or (out["confidence"] >= p["confidence_threshold"] and continuous))
+            and (
+                "C" not in self.stages
+                or (out["confidence"] >= p["confidence_threshold"] and continuous)
+            )
         )
         if "D" not in self.stages:
             out["distance_m"] = z

@@ -18,7 +18,9 @@ from .reference import Detections
 def _complex_array(x, name: str, ndim: tuple[int, ...]) -> np.ndarray:
     arr = np.asarray(x)
     if arr.ndim not in ndim:
-        raise InputError(f"{name}: expected {' or '.join(f'{d}-D' for d in ndim)}, got shape {arr.shape}")
+        raise InputError(
+            f"{name}: expected {' or '.join(f'{d}-D' for d in ndim)}, got shape {arr.shape}"
+        )
     if not (np.issubdtype(arr.dtype, np.complexfloating) or np.issubdtype(arr.dtype, np.number)):
         raise InputError(f"{name}: expected a numeric (complex) array, got dtype {arr.dtype}")
     arr = np.ascontiguousarray(arr, dtype=np.complex128)
@@ -69,7 +71,11 @@ def find_los(
     """(cell, position_bins) of the LOS peak: near fp_index if given, else the first strong peak."""
     arr = _complex_array(upsampled, "upsampled", (1,))
     return _core.find_los(
-        arr, int(factor), float(fp_index), float(before_bins), float(after_bins),
+        arr,
+        int(factor),
+        float(fp_index),
+        float(before_bins),
+        float(after_bins),
         float(relative_threshold),
     )
 

@@ -142,7 +142,11 @@ impl RangeNoise {
                 RangeKind::GaussianMixture
             }
         } else if self.dof == 3.0 {
-            RangeKind::StudentT3
+            if k == 1 {
+                RangeKind::StudentT3Single
+            } else {
+                RangeKind::StudentT3
+            }
         } else {
             RangeKind::StudentT
         }
@@ -166,6 +170,7 @@ pub(crate) enum RangeKind {
     None,
     GaussianSingle,
     GaussianMixture,
+    StudentT3Single,
     StudentT3,
     StudentT,
 }
@@ -290,6 +295,14 @@ impl RangeMixture {
         self.noise.log_norm + m + ln_positive(s)
     }
 
+    /// Student-t, nu = 3, one candidate (the default): `log p = log_norm - 2 log(1 + (z - d)^2 /
+    /// (3 sigma^2))` (pi = 1). No inner loop, so the particle loop vectorises.
+    #[inline(always)]
+    pub fn log_t3_single(&self, d_m: f64) -> f64 {
+        let r = d_m - self.z_m[0];
+        self.noise.log_norm - 2.0 * ln_positive(1.0 + r * r * self.noise.inv_scale)
+    }
+
     /// Student-t, nu = 3 (power -2, no log or pow per term):
     /// `log p = log_norm + log sum_k pi_k (1 + (z_k - d)^2 / (3 sigma^2))^-2`.
     #[inline(always)]
@@ -334,6 +347,7 @@ impl RangeMixture {
             RangeKind::GaussianSingle => self.log_gaussian_single(d_m),
             RangeKind::GaussianMixture => self.log_gaussian_mixture(d_m),
             RangeKind::StudentT3 => self.log_t3(d_m),
+            RangeKind::StudentT3Single => self.log_t3_single(d_m),
             RangeKind::StudentT => self.log_t(d_m),
         }
     }

@@ -440,6 +440,7 @@ impl ParticleFilter {
             RangeKind::GaussianSingle => self.update_pass::<1, PHASE, FRESH>(slot, range, phase),
             RangeKind::GaussianMixture => self.update_pass::<2, PHASE, FRESH>(slot, range, phase),
             RangeKind::StudentT3 => self.update_pass::<3, PHASE, FRESH>(slot, range, phase),
+            RangeKind::StudentT3Single => self.update_pass::<5, PHASE, FRESH>(slot, range, phase),
             RangeKind::StudentT => self.update_pass::<4, PHASE, FRESH>(slot, range, phase),
         }
     }
@@ -592,7 +593,7 @@ struct Pass<'a> {
 impl Pass<'_> {
     /// `log w += log p(z | d) + log p(dphi | d, prev_d)`, then `prev_d = d`, `L(prev_d) = L(d)`;
     /// returns the maximum log weight. `RANGE`: 0 none, 1 Gaussian single, 2 Gaussian
-    /// mixture, 3 Student-t nu = 3, 4 Student-t; `FRESH`: recompute `L(prev_d)` (the offset
+    /// mixture, 3 Student-t nu = 3, 4 Student-t, 5 Student-t nu = 3 single; `FRESH`: recompute `L(prev_d)` (the offset
     /// diffusion moved `prev_d`) instead of using the cache. No reductions and no
     /// data-dependent branches in the main loop (vectorisable); the maximum is a second pass.
     #[inline(always)]
@@ -614,6 +615,7 @@ impl Pass<'_> {
                 2 => self.range.log_gaussian_mixture(d),
                 3 => self.range.log_t3(d),
                 4 => self.range.log_t(d),
+                5 => self.range.log_t3_single(d),
                 _ => 0.0,
             };
             if PHASE {

@@ -29,9 +29,9 @@ class GiureaConfig:
     """Thresholds of the baseline.
 
     "Parameters were tuned to our configuration" (paper): tuned once, by MAE, on the
-    simulator's traj1-approach (its default seed 1) over prominence {1.5, 2, 3, 5, 7, 10, 15, 20, 30} x
-    width {0.3 .. 1.6} bins x SNR {4 .. 12} dB; the SNR threshold never bound once the
-    prominence was 5x the floor or more. Not re-tuned per scene.
+    simulator's traj1-approach (its default seed 1) over prominence
+    {1.5, 2, 3, 5, 7, 10, 15, 20, 30} x width {0.3 .. 1.6} bins x SNR {4 .. 12} dB; the SNR
+    threshold never bound once the prominence was 5x the floor or more. Not re-tuned per scene.
     """
 
     #: leading CIR samples taken as the noise floor
@@ -72,11 +72,16 @@ class GiureaDetector:
         if channels is not None:
             missing = [c for c in channels if int(c) not in available]
             if missing:
-                raise InputError(f"channels {missing} not in the recording (it has {sorted(available)})")
+                raise InputError(
+                    f"channels {missing} not in the recording (it has {sorted(available)})"
+                )
             available = {int(c): available[int(c)] for c in channels}
         return cls(
-            available, recording.tx_position_m, recording.rx_position_m,
-            recording.cir_sample_period_s, config,
+            available,
+            recording.tx_position_m,
+            recording.rx_position_m,
+            recording.cir_sample_period_s,
+            config,
         )
 
     def _coarse_m(self, excess_bins: float) -> float:
@@ -92,8 +97,15 @@ class GiureaDetector:
         out = {
             name: np.full(n, np.nan)
             for name in (
-                "distance_m", "velocity_mps", "coarse_distance_m", "std_m", "snr_db",
-                "confidence", "dphi_rad", "los_position_bins", "target_position_bins",
+                "distance_m",
+                "velocity_mps",
+                "coarse_distance_m",
+                "std_m",
+                "snr_db",
+                "confidence",
+                "dphi_rad",
+                "los_position_bins",
+                "target_position_bins",
             )
         }
         out["t_s"] = np.asarray(t_s, dtype=np.float64).copy()
@@ -104,7 +116,11 @@ class GiureaDetector:
         for i in range(n):
             a = np.abs(up[i])
             _, los_pos = signal.find_los(
-                up[i], f, float(fp_index[i]), cfg.los.before_bins, cfg.los.after_bins,
+                up[i],
+                f,
+                float(fp_index[i]),
+                cfg.los.before_bins,
+                cfg.los.after_bins,
                 cfg.los.relative_threshold,
             )
             out["los_position_bins"][i] = los_pos
@@ -114,7 +130,9 @@ class GiureaDetector:
             )
             pos = peaks / f
             with np.errstate(divide="ignore"):
-                snr = 20.0 * np.log10(a[peaks] / floor) if floor > 0 else np.full(peaks.size, np.inf)
+                snr = (
+                    20.0 * np.log10(a[peaks] / floor) if floor > 0 else np.full(peaks.size, np.inf)
+                )
             ok = (
                 (peaks >= noise_cells)
                 & (pos >= los_pos + cfg.los.exclusion_bins)

@@ -51,8 +51,9 @@ class DemoResult:
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
-def _progress_fn(progress: bool | Callable[[int, int], None], label: str
-                 ) -> Callable[[int, int], None] | None:
+def _progress_fn(
+    progress: bool | Callable[[int, int], None], label: str
+) -> Callable[[int, int], None] | None:
     if callable(progress):
         return progress
     return ProgressBar(label) if progress else None
@@ -79,9 +80,17 @@ def _publish(staging: Path, out_dir: Path, names: Sequence[str]) -> list[Path]:
     return moved
 
 
-def _finish(staging: Path, out_dir: Path, results: ExperimentResults, drift: Any,
-            settings: dict[str, Any], figures: list[Path], t0: float,
-            timings: dict[str, float], echo: bool) -> DemoResult:
+def _finish(
+    staging: Path,
+    out_dir: Path,
+    results: ExperimentResults,
+    drift: Any,
+    settings: dict[str, Any],
+    figures: list[Path],
+    t0: float,
+    timings: dict[str, float],
+    echo: bool,
+) -> DemoResult:
     settings["wall_time_s"] = time.perf_counter() - t0
     settings["timings_s"] = dict(timings)
     write_report(staging, results, drift, settings, [p.name for p in figures])
@@ -92,11 +101,20 @@ def _finish(staging: Path, out_dir: Path, results: ExperimentResults, drift: Any
     metrics = json.loads((out_dir / "metrics.json").read_text(encoding="utf-8"))
     if echo:
         print(main_table_text(results))
-        print(f"wrote {out_dir / 'report.md'}, {out_dir / 'metrics.json'} and "
-              f"{len(figures)} figures ({settings['wall_time_s']:.1f} s)")
-    return DemoResult(out_dir, out_dir / "report.md", out_dir / "metrics.json",
-                      [out_dir / p.name for p in figures], metrics, results,
-                      settings["wall_time_s"], timings)
+        print(
+            f"wrote {out_dir / 'report.md'}, {out_dir / 'metrics.json'} and "
+            f"{len(figures)} figures ({settings['wall_time_s']:.1f} s)"
+        )
+    return DemoResult(
+        out_dir,
+        out_dir / "report.md",
+        out_dir / "metrics.json",
+        [out_dir / p.name for p in figures],
+        metrics,
+        results,
+        settings["wall_time_s"],
+        timings,
+    )
 
 
 def _staging_for(out_dir: Path) -> Path:
@@ -105,11 +123,17 @@ def _staging_for(out_dir: Path) -> Path:
     return Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.staging-", dir=parent))
 
 
-def run_demo(out_dir: str | os.PathLike[str] = "uwbphase-report", runs: int | None = None,
-             quick: bool = False, workers: int | None = None,
-             progress: bool | Callable[[int, int], None] = True, *,
-             duration_s: float | None = None, scenes: Sequence[str] | None = None,
-             echo: bool = True) -> DemoResult:
+def run_demo(
+    out_dir: str | os.PathLike[str] = "uwbphase-report",
+    runs: int | None = None,
+    quick: bool = False,
+    workers: int | None = None,
+    progress: bool | Callable[[int, int], None] = True,
+    *,
+    duration_s: float | None = None,
+    scenes: Sequence[str] | None = None,
+    echo: bool = True,
+) -> DemoResult:
     """Simulate the benchmark scenes, run every configuration, write the report.
 
     ``runs``: particle-filter runs per configuration and trajectory (default 20, ``quick``: 2).
@@ -128,8 +152,7 @@ def run_demo(out_dir: str | os.PathLike[str] = "uwbphase-report", runs: int | No
         runs = QUICK_RUNS if quick else DEFAULT_RUNS
     if duration_s is None and quick:
         duration_s = QUICK_DURATION_S
-    trajectories = list(scenes) if scenes is not None else [
-        n for n in SCENES if n != STATIC_SCENE]
+    trajectories = list(scenes) if scenes is not None else [n for n in SCENES if n != STATIC_SCENE]
     unknown = [n for n in trajectories if n not in SCENES]
     if unknown:
         raise InputError(f"unknown scene(s) {unknown}; known: {list(SCENES)}")
@@ -141,18 +164,25 @@ def run_demo(out_dir: str | os.PathLike[str] = "uwbphase-report", runs: int | No
         with tempfile.TemporaryDirectory(prefix="uwbphase-demo-") as tmp:
             # 1. simulate every scene, in parallel, into recording files
             t = time.perf_counter()
-            jobs = [(n, SCENES[n].default_seed, duration_s, os.path.join(tmp, f"{n}.h5"))
-                    for n in all_scenes]
-            paths = map_jobs(_simulate_job, jobs, workers=workers,
-                             progress=_progress_fn(progress, "simulate"))
+            jobs = [
+                (n, SCENES[n].default_seed, duration_s, os.path.join(tmp, f"{n}.h5"))
+                for n in all_scenes
+            ]
+            paths = map_jobs(
+                _simulate_job, jobs, workers=workers, progress=_progress_fn(progress, "simulate")
+            )
             timings["simulate"] = time.perf_counter() - t
             traj_paths = paths[: len(trajectories)]
             # 2. every configuration over the trajectories
             t = time.perf_counter()
             results = run_experiments(
-                traj_paths, MAIN_CONFIGURATIONS + CHANNEL_CONFIGURATIONS, runs=runs,
-                names=trajectories, workers=workers,
-                progress=_progress_fn(progress, "evaluate"))
+                traj_paths,
+                MAIN_CONFIGURATIONS + CHANNEL_CONFIGURATIONS,
+                runs=runs,
+                names=trajectories,
+                workers=workers,
+                progress=_progress_fn(progress, "evaluate"),
+            )
             timings["experiments"] = time.perf_counter() - t
             # 3. drift of the static trial
             t = time.perf_counter()
@@ -178,10 +208,14 @@ def run_demo(out_dir: str | os.PathLike[str] = "uwbphase-report", runs: int | No
             "quick": quick,
             "runs": runs,
             "seeds": list(range(runs)),
-            "scenes": {n: {"seed": SCENES[n].default_seed,
-                           "duration_s": duration_s if duration_s is not None
-                           else SCENES[n].duration_s,
-                           "description": SCENES[n].description} for n in all_scenes},
+            "scenes": {
+                n: {
+                    "seed": SCENES[n].default_seed,
+                    "duration_s": duration_s if duration_s is not None else SCENES[n].duration_s,
+                    "description": SCENES[n].description,
+                }
+                for n in all_scenes
+            },
             "workers": workers or os.cpu_count(),
             "package_version": package_version(),
             "python": sys.version.split()[0],
@@ -191,12 +225,17 @@ def run_demo(out_dir: str | os.PathLike[str] = "uwbphase-report", runs: int | No
         shutil.rmtree(staging, ignore_errors=True)
 
 
-def run_evaluate(paths: Sequence[str | os.PathLike[str]], runs: int = DEFAULT_RUNS,
-                 out_dir: str | os.PathLike[str] = "uwbphase-evaluation",
-                 workers: int | None = None,
-                 progress: bool | Callable[[int, int], None] = True, *,
-                 echo: bool = True, scheduler: str | None = None,
-                 pipeline_config: Any = None) -> DemoResult:
+def run_evaluate(
+    paths: Sequence[str | os.PathLike[str]],
+    runs: int = DEFAULT_RUNS,
+    out_dir: str | os.PathLike[str] = "uwbphase-evaluation",
+    workers: int | None = None,
+    progress: bool | Callable[[int, int], None] = True,
+    *,
+    echo: bool = True,
+    scheduler: str | None = None,
+    pipeline_config: Any = None,
+) -> DemoResult:
     """The main table and the speed bins on recordings with ground truth (refuses a recording
     without ground truth, naming the file). ``scheduler``: a Dask scheduler address to run the
     jobs on (the workers must see the recording paths); default: local processes."""
@@ -210,18 +249,25 @@ def run_evaluate(paths: Sequence[str | os.PathLike[str]], runs: int = DEFAULT_RU
     for p in paths:
         with open_recording(p) as reader:
             if reader.ground_truth is None:
-                raise InputError(f"{p}: recording has no ground truth (/ground_truth); "
-                                 "evaluate needs it")
+                raise InputError(
+                    f"{p}: recording has no ground truth (/ground_truth); evaluate needs it"
+                )
     names = _unique_names(paths)
     out = Path(out_dir)
     staging = _staging_for(out)
     timings: dict[str, float] = {}
     try:
         t = time.perf_counter()
-        results = run_experiments([str(p.resolve()) for p in paths], MAIN_CONFIGURATIONS,
-                                  runs=runs, names=names, workers=workers, scheduler=scheduler,
-                                  pipeline_config=pipeline_config,
-                                  progress=_progress_fn(progress, "evaluate"))
+        results = run_experiments(
+            [str(p.resolve()) for p in paths],
+            MAIN_CONFIGURATIONS,
+            runs=runs,
+            names=names,
+            workers=workers,
+            scheduler=scheduler,
+            pipeline_config=pipeline_config,
+            progress=_progress_fn(progress, "evaluate"),
+        )
         timings["experiments"] = time.perf_counter() - t
         t = time.perf_counter()
         figures = all_figures(staging, results)

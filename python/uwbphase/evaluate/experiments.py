@@ -95,23 +95,31 @@ PF = Configuration("PF (A+D)", stages="AD", key="AD")
 PF_PHASE = Configuration("PF + phase (A+B+D)", stages="ABD", key="ABD")
 FULL = Configuration("PF + phase + gating (A+B+C+D)", stages="ABCD", key="ABCD")
 PF_PAPER = Configuration("PF (A+D), paper's filter", stages="AD", key="AD_paper", preset="paper")
-PF_PHASE_PAPER = Configuration("PF + phase (A+B+D), paper's filter", stages="ABD",
-                               key="ABD_paper", preset="paper")
-FULL_PAPER = Configuration("PF + phase + gating (A+B+C+D), paper's filter", stages="ABCD",
-                           key="ABCD_paper", preset="paper")
+PF_PHASE_PAPER = Configuration(
+    "PF + phase (A+B+D), paper's filter", stages="ABD", key="ABD_paper", preset="paper"
+)
+FULL_PAPER = Configuration(
+    "PF + phase + gating (A+B+C+D), paper's filter", stages="ABCD", key="ABCD_paper", preset="paper"
+)
 
 #: Table III of the paper, in its order, then the same filter rows with the paper's exact
 #: filter (the rows above use uwbphase's default configuration, see docs/architecture.md).
 MAIN_CONFIGURATIONS: tuple[Configuration, ...] = (
-    GIUREA, CFAR, PF, PF_PHASE, FULL, PF_PAPER, PF_PHASE_PAPER, FULL_PAPER,
+    GIUREA,
+    CFAR,
+    PF,
+    PF_PHASE,
+    FULL,
+    PF_PAPER,
+    PF_PHASE_PAPER,
+    FULL_PAPER,
 )
 
 #: Fig. channel ablation: the full system per channel and on both channels at 62.5 Hz total.
 CHANNEL_CONFIGURATIONS: tuple[Configuration, ...] = (
     Configuration("CH5 only (A+B+C+D)", stages="ABCD", channels=(5,), key="ch5"),
     Configuration("CH9 only (A+B+C+D)", stages="ABCD", channels=(9,), key="ch9"),
-    Configuration("CH5+CH9 at 62.5 Hz (A+B+C+D)", stages="ABCD", decimate=True,
-                  key="ch59_62hz"),
+    Configuration("CH5+CH9 at 62.5 Hz (A+B+C+D)", stages="ABCD", decimate=True, key="ch59_62hz"),
 )
 
 #: The paper's numbers (Table III, cm), keyed by configuration key.
@@ -182,8 +190,12 @@ _W_CONFIG: Any = None
 _W_EXCLUDE_S = 1.0
 
 
-def _init_worker(sources: Sequence[Source], track_fn: Callable[..., Any] | None,
-                 pipeline_config: Any, exclude_s: float) -> None:
+def _init_worker(
+    sources: Sequence[Source],
+    track_fn: Callable[..., Any] | None,
+    pipeline_config: Any,
+    exclude_s: float,
+) -> None:
     global _W_SOURCES, _W_TRACK, _W_CONFIG, _W_EXCLUDE_S
     _W_SOURCES = list(sources)
     _W_CACHE.clear()
@@ -238,13 +250,26 @@ def _run_job(job: tuple[int, int, int, Configuration]) -> JobResult:
         from ..config import PipelineConfig
 
         pipeline_config = PipelineConfig.paper()
-    tr = track_fn(rec, pipeline_config, stages=cfg.stages, method=cfg.method,
-                  channels=list(cfg.channels) if cfg.channels is not None else None, seed=seed)
+    tr = track_fn(
+        rec,
+        pipeline_config,
+        stages=cfg.stages,
+        method=cfg.method,
+        channels=list(cfg.channels) if cfg.channels is not None else None,
+        seed=seed,
+    )
     gt = rec.ground_truth
     errs = track_errors(tr.t_s, tr.distance_m, gt.t_s, gt.distance_m, exclude_s=_W_EXCLUDE_S)
-    return JobResult(rec_i, cfg_i, seed, errs.valid_error_m, errs.valid_speed_mps,
-                     np.asarray(tr.t_s, dtype=np.float64),
-                     np.asarray(tr.distance_m, dtype=np.float64), time.perf_counter() - t0)
+    return JobResult(
+        rec_i,
+        cfg_i,
+        seed,
+        errs.valid_error_m,
+        errs.valid_speed_mps,
+        np.asarray(tr.t_s, dtype=np.float64),
+        np.asarray(tr.distance_m, dtype=np.float64),
+        time.perf_counter() - t0,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -313,10 +338,10 @@ class ExperimentResults:
     def stats(self, cfg: int, recordings: Sequence[int] | None = None) -> ErrorStats:
         return ErrorStats.from_errors(self.errors(cfg, recordings))
 
-    def speed_stats(self, cfg: int, recordings: Sequence[int] | None = None
-                    ) -> dict[str, ErrorStats]:
-        return stats_by_speed(self.errors(cfg, recordings), self.speeds(cfg, recordings),
-                              self.bins)
+    def speed_stats(
+        self, cfg: int, recordings: Sequence[int] | None = None
+    ) -> dict[str, ErrorStats]:
+        return stats_by_speed(self.errors(cfg, recordings), self.speeds(cfg, recordings), self.bins)
 
     def region_stats(self, cfg: int, rec: int, min_speed_mps: float) -> ErrorStats:
         e, s = self.errors(cfg, [rec]), self.speeds(cfg, [rec])
@@ -338,25 +363,33 @@ class ExperimentResults:
             "configurations": {c.key: c.to_dict() for c in self.configs},
             "recordings": [r.to_dict() for r in self.recordings],
             "ambiguity_limits_mps": {str(k): v for k, v in self.limits_mps.items()},
-            "speed_bins": [{"label": b.label, "low_mps": b.low_mps,
-                            "high_mps": None if math.isinf(b.high_mps) else b.high_mps}
-                           for b in self.bins],
+            "speed_bins": [
+                {
+                    "label": b.label,
+                    "low_mps": b.low_mps,
+                    "high_mps": None if math.isinf(b.high_mps) else b.high_mps,
+                }
+                for b in self.bins
+            ],
             "main": {self.configs[i].key: self.stats(i).to_dict() for i in main + other},
             "channel_ablation": {self.configs[i].key: self.stats(i).to_dict() for i in chan},
-            "speed": {self.configs[i].key: {k: v.to_dict() for k, v in
-                                            self.speed_stats(i).items()}
-                      for i in range(len(self.configs))},
+            "speed": {
+                self.configs[i].key: {k: v.to_dict() for k, v in self.speed_stats(i).items()}
+                for i in range(len(self.configs))
+            },
             "per_recording": {
                 r.name: {c.key: self.stats(i, [k]).to_dict() for i, c in enumerate(self.configs)}
-                for k, r in enumerate(self.recordings)},
+                for k, r in enumerate(self.recordings)
+            },
             "decimation": self.decimation,
         }
         if self.fine_motion is not None:
             fm = self.fine_motion
             out["fine_motion"] = {
                 "recording": self.recordings[fm].name,
-                "configs": {c.key: self.stats(i, [fm]).to_dict()
-                            for i, c in enumerate(self.configs)},
+                "configs": {
+                    c.key: self.stats(i, [fm]).to_dict() for i, c in enumerate(self.configs)
+                },
             }
         if self.high_speed is not None:
             hs = self.high_speed
@@ -366,10 +399,14 @@ class ExperimentResults:
                 "max_speed_mps": self.recordings[hs].max_speed_mps,
                 "above_all_limits_mps": hi,
                 "above_any_limit_mps": lo,
-                "above_all": {c.key: self.region_stats(i, hs, hi).to_dict()
-                              for i, c in enumerate(self.configs)},
-                "above_any": {c.key: self.region_stats(i, hs, lo).to_dict()
-                              for i, c in enumerate(self.configs)},
+                "above_all": {
+                    c.key: self.region_stats(i, hs, hi).to_dict()
+                    for i, c in enumerate(self.configs)
+                },
+                "above_any": {
+                    c.key: self.region_stats(i, hs, lo).to_dict()
+                    for i, c in enumerate(self.configs)
+                },
             }
         return out
 
@@ -408,8 +445,11 @@ def _pick_fine_motion(infos: Sequence[RecordingInfo]) -> int | None:
     for i, r in enumerate(infos):
         if "fine" in r.name.lower():
             return i
-    moving = [(r.range_m[1] - r.range_m[0], i) for i, r in enumerate(infos)
-              if r.range_m[1] - r.range_m[0] > 0.01]
+    moving = [
+        (r.range_m[1] - r.range_m[0], i)
+        for i, r in enumerate(infos)
+        if r.range_m[1] - r.range_m[0] > 0.01
+    ]
     return min(moving)[1] if len(infos) > 1 and moving else None
 
 
@@ -455,13 +495,16 @@ def run_experiments(
             from ..io import open_recording
 
             with open_recording(src) as reader:  # metadata and truth only, not the CIRs
-                recs.append(_Meta(reader.t_s, reader.channel, dict(reader.channels),
-                                  reader.ground_truth))
+                recs.append(
+                    _Meta(reader.t_s, reader.channel, dict(reader.channels), reader.ground_truth)
+                )
         else:
             recs.append(_Meta(src.t_s, src.channel, dict(src.channels), src.ground_truth))
     if names is None:
-        names = [Path(s).stem if isinstance(s, (str, os.PathLike)) else f"recording{i}"
-                 for i, s in enumerate(sources)]
+        names = [
+            Path(s).stem if isinstance(s, (str, os.PathLike)) else f"recording{i}"
+            for i, s in enumerate(sources)
+        ]
     names = list(names)
     for name, rec in zip(names, recs, strict=True):
         if rec.ground_truth is None:
@@ -483,9 +526,15 @@ def run_experiments(
                 jobs.append((ri, ci, seed, cfg))
 
     worker_sources = list(sources)
-    results = map_jobs(_run_job, jobs, workers=workers, scheduler=scheduler, progress=progress,
-                       initializer=_init_worker,
-                       initargs=(worker_sources, track_fn, pipeline_config, exclude_s))
+    results = map_jobs(
+        _run_job,
+        jobs,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+        initializer=_init_worker,
+        initargs=(worker_sources, track_fn, pipeline_config, exclude_s),
+    )
     _init_worker([], None, None, 1.0)  # drop the in-process references of a serial run
 
     by_key: dict[tuple[int, int], list[JobResult]] = {}

@@ -86,8 +86,10 @@ class ErrorStats:
 
     def to_dict(self) -> dict[str, float | int | None]:
         """JSON-friendly dict (NaN becomes None)."""
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                for k, v in asdict(self).items()}
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in asdict(self).items()
+        }
 
 
 def truth_at(t_s: np.ndarray, truth_t_s: np.ndarray, truth_m: np.ndarray) -> np.ndarray:
@@ -138,8 +140,9 @@ def motion_onset_s(truth_t_s: np.ndarray, truth_m: np.ndarray, threshold_m: floa
     return float(gt_t[moved[0]] if moved.size else gt_t[finite[0]])
 
 
-def truth_speed_mps(truth_t_s: np.ndarray, truth_m: np.ndarray,
-                    smooth_s: float = 0.05) -> np.ndarray:
+def truth_speed_mps(
+    truth_t_s: np.ndarray, truth_m: np.ndarray, smooth_s: float = 0.05
+) -> np.ndarray:
     """Instantaneous speed |dd/dt| of the truth at its own samples: central finite differences
     (``np.gradient`` on the sample times), then a centred moving average over ``smooth_s``
     (window of ``max(1, round(smooth_s / median dt))`` samples, odd, NaN-aware: the mean of
@@ -177,8 +180,11 @@ def ambiguity_limits_mps(
 ) -> dict[int, float]:
     """Per-channel phase-ambiguity speed ``lambda_c / (4 dt)``, ``dt = 1 / per_channel_rate_hz``
     (a bistatic path changes by twice the distance change). Default channels: 5 and 9."""
-    freqs = dict(center_frequencies_hz) if center_frequencies_hz else {
-        c: CHANNEL_CENTER_FREQUENCY_HZ[c] for c in (5, 9)}
+    freqs = (
+        dict(center_frequencies_hz)
+        if center_frequencies_hz
+        else {c: CHANNEL_CENTER_FREQUENCY_HZ[c] for c in (5, 9)}
+    )
     dt = 1.0 / per_channel_rate_hz
     return {int(c): wavelength_m(f) / (4.0 * dt) for c, f in sorted(freqs.items())}
 
@@ -270,8 +276,9 @@ def track_errors(
     return TrackErrors(t, est, truth, err, speed, valid, onset)
 
 
-def stats_by_speed(errors_m: np.ndarray, speed_mps: np.ndarray,
-                   bins: Sequence[SpeedBin]) -> dict[str, ErrorStats]:
+def stats_by_speed(
+    errors_m: np.ndarray, speed_mps: np.ndarray, bins: Sequence[SpeedBin]
+) -> dict[str, ErrorStats]:
     """ErrorStats of the errors whose truth speed falls in each bin (NaN speeds in none)."""
     e = np.asarray(errors_m, dtype=np.float64).ravel()
     s = np.asarray(speed_mps, dtype=np.float64).ravel()

@@ -18,8 +18,7 @@ from matplotlib.figure import Figure
 
 from ..constants import SPEED_OF_LIGHT_AIR_MPS
 
-_COLORS = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3",
-           "#8c8c8c"]
+_COLORS = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c"]
 
 
 def _new(figsize: tuple[float, float], nrows: int = 1, ncols: int = 1, **kw: Any):
@@ -61,8 +60,11 @@ def expected_target_bin(rec: Any, smooth_captures: int = 25) -> np.ndarray:
     window where fp_index is NaN), averaged per channel over ``smooth_captures`` captures."""
     tx = np.asarray(rec.tx_position_m, dtype=np.float64)
     rx = np.asarray(rec.rx_position_m, dtype=np.float64)
-    d = rec.ground_truth.distance_at(rec.t_s) if rec.ground_truth is not None else \
-        np.full(rec.n_captures, np.nan)
+    d = (
+        rec.ground_truth.distance_at(rec.t_s)
+        if rec.ground_truth is not None
+        else np.full(rec.n_captures, np.nan)
+    )
     b2 = (tx[1] - rx[1]) ** 2 + (tx[2] - rx[2]) ** 2
     path = np.sqrt((2.0 * np.asarray(d) - tx[0] - rx[0]) ** 2 + b2)
     direct = float(np.linalg.norm(tx - rx))
@@ -94,9 +96,16 @@ def plot_cir_heatmaps(path: str | os.PathLike[str], rec: Any, title: str = "") -
         db = 20.0 * np.log10(np.maximum(mag, 1e-12) / max(float(mag.max()), 1e-12))
         t = np.asarray(rec.t_s)[sel]
         m = db.shape[1]
-        im = ax.imshow(db.T, origin="lower", aspect="auto", cmap="viridis", vmin=-40, vmax=0,
-                       extent=(float(t[0]), float(t[-1]), -0.5, m - 0.5),
-                       interpolation="nearest")
+        im = ax.imshow(
+            db.T,
+            origin="lower",
+            aspect="auto",
+            cmap="viridis",
+            vmin=-40,
+            vmax=0,
+            extent=(float(t[0]), float(t[-1]), -0.5, m - 0.5),
+            interpolation="nearest",
+        )
         ax.plot(t, expected[sel], color="w", lw=1.0, ls="--", label="truth (expected bin)")
         ax.set_ylabel("CIR bin")
         ax.set_title(f"channel {c}")
@@ -109,11 +118,16 @@ def plot_cir_heatmaps(path: str | os.PathLike[str], rec: Any, title: str = "") -
     return _save(fig, path)
 
 
-def plot_track_comparison(path: str | os.PathLike[str], truth_t_s: np.ndarray,
-                          truth_m: np.ndarray, speed_mps: np.ndarray,
-                          tracks: Mapping[str, tuple[np.ndarray, np.ndarray]],
-                          shade_above_mps: float | None = None, title: str = "",
-                          limits_mps: Mapping[int, float] | None = None) -> Path:
+def plot_track_comparison(
+    path: str | os.PathLike[str],
+    truth_t_s: np.ndarray,
+    truth_m: np.ndarray,
+    speed_mps: np.ndarray,
+    tracks: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    shade_above_mps: float | None = None,
+    title: str = "",
+    limits_mps: Mapping[int, float] | None = None,
+) -> Path:
     """Estimate vs truth (top) and the truth's speed profile (bottom), shading where the speed
     exceeds ``shade_above_mps``."""
     fig, axes = _new((10, 6), 2, 1, sharex=True, height_ratios=[2.2, 1])
@@ -145,9 +159,17 @@ def plot_track_comparison(path: str | os.PathLike[str], truth_t_s: np.ndarray,
     if shade_above_mps is not None:
         above = np.asarray(speed_mps) > shade_above_mps
         for axx in (ax, axs):
-            axx.fill_between(gt_t, 0, 1, where=above, color="tab:red", alpha=0.12,
-                             transform=axx.get_xaxis_transform(), step="mid",
-                             label=f"> {shade_above_mps:.2f} m/s" if axx is axs else None)
+            axx.fill_between(
+                gt_t,
+                0,
+                1,
+                where=above,
+                color="tab:red",
+                alpha=0.12,
+                transform=axx.get_xaxis_transform(),
+                step="mid",
+                label=f"> {shade_above_mps:.2f} m/s" if axx is axs else None,
+            )
     axs.set_ylabel("speed (m/s)")
     axs.set_xlabel("time (s)")
     axs.grid(alpha=0.3)
@@ -157,8 +179,12 @@ def plot_track_comparison(path: str | os.PathLike[str], truth_t_s: np.ndarray,
     return _save(fig, path)
 
 
-def plot_error_cdfs(path: str | os.PathLike[str], abs_errors_m: Mapping[str, np.ndarray],
-                    title: str = "Absolute error CDF", max_cm: float | None = None) -> Path:
+def plot_error_cdfs(
+    path: str | os.PathLike[str],
+    abs_errors_m: Mapping[str, np.ndarray],
+    title: str = "Absolute error CDF",
+    max_cm: float | None = None,
+) -> Path:
     """Empirical CDF of |error| (cm) per configuration, log-scaled x."""
     fig, axes = _new((8, 5))
     ax = axes[0, 0]
@@ -168,8 +194,13 @@ def plot_error_cdfs(path: str | os.PathLike[str], abs_errors_m: Mapping[str, np.
         if a.size == 0:
             continue
         idx = _thin(a, 3000)
-        ax.plot(np.maximum(a[idx], 1e-3), (idx + 1) / a.size, lw=1.4,
-                color=_COLORS[k % len(_COLORS)], label=label)
+        ax.plot(
+            np.maximum(a[idx], 1e-3),
+            (idx + 1) / a.size,
+            lw=1.4,
+            color=_COLORS[k % len(_COLORS)],
+            label=label,
+        )
     ax.set_xscale("log")
     if max_cm:
         ax.set_xlim(right=max_cm)
@@ -182,9 +213,12 @@ def plot_error_cdfs(path: str | os.PathLike[str], abs_errors_m: Mapping[str, np.
     return _save(fig, path)
 
 
-def plot_boxplots(path: str | os.PathLike[str], abs_errors_m: Mapping[str, np.ndarray],
-                  title: str = "", ylabel: str = "absolute error (cm), whiskers 5-95 %"
-                  ) -> Path:
+def plot_boxplots(
+    path: str | os.PathLike[str],
+    abs_errors_m: Mapping[str, np.ndarray],
+    title: str = "",
+    ylabel: str = "absolute error (cm), whiskers 5-95 %",
+) -> Path:
     """Boxplots of |error| (cm) per group (whiskers 5th-95th percentile, no fliers), median
     annotated above each box."""
     labels = [k for k, v in abs_errors_m.items() if np.isfinite(np.asarray(v)).any()]
@@ -193,13 +227,26 @@ def plot_boxplots(path: str | os.PathLike[str], abs_errors_m: Mapping[str, np.nd
     fig, axes = _new((max(6.0, 1.5 * len(labels) + 2), 5))
     ax = axes[0, 0]
     if data:
-        ax.boxplot(data, whis=(5, 95), showfliers=False, widths=0.6,
-                   medianprops={"color": "tab:red", "lw": 1.5})
+        ax.boxplot(
+            data,
+            whis=(5, 95),
+            showfliers=False,
+            widths=0.6,
+            medianprops={"color": "tab:red", "lw": 1.5},
+        )
         ax.set_xticks(range(1, len(labels) + 1), [_wrap(s) for s in labels], fontsize=8)
         for i, d in enumerate(data, start=1):
             med = float(np.median(d))
-            ax.annotate(f"{med:.2f}", (i, med), xytext=(0, 3), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=8, color="tab:red")
+            ax.annotate(
+                f"{med:.2f}",
+                (i, med),
+                xytext=(0, 3),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=8,
+                color="tab:red",
+            )
         top = max(float(np.percentile(d, 95)) for d in data)
         ax.set_ylim(0, top * 1.1 if top > 0 else 1.0)
     ax.set_ylabel(ylabel)
@@ -209,9 +256,12 @@ def plot_boxplots(path: str | os.PathLike[str], abs_errors_m: Mapping[str, np.nd
     return _save(fig, path)
 
 
-def plot_grouped_boxplots(path: str | os.PathLike[str],
-                          groups: Mapping[str, Mapping[str, np.ndarray]], title: str = "",
-                          ylabel: str = "absolute error (cm)") -> Path:
+def plot_grouped_boxplots(
+    path: str | os.PathLike[str],
+    groups: Mapping[str, Mapping[str, np.ndarray]],
+    title: str = "",
+    ylabel: str = "absolute error (cm)",
+) -> Path:
     """Boxplots of |error| (cm) grouped on the x axis (e.g. speed bins), one box per series
     (e.g. configuration) within each group; medians annotated."""
     group_names = list(groups)
@@ -235,13 +285,28 @@ def plot_grouped_boxplots(path: str | os.PathLike[str],
         if not data:
             continue
         color = _COLORS[k % len(_COLORS)]
-        ax.boxplot(data, positions=pos, widths=width * 0.85, whis=(5, 95), showfliers=False,
-                   patch_artist=True, boxprops={"facecolor": color, "alpha": 0.5},
-                   medianprops={"color": "k", "lw": 1.2}, manage_ticks=False)
+        ax.boxplot(
+            data,
+            positions=pos,
+            widths=width * 0.85,
+            whis=(5, 95),
+            showfliers=False,
+            patch_artist=True,
+            boxprops={"facecolor": color, "alpha": 0.5},
+            medianprops={"color": "k", "lw": 1.2},
+            manage_ticks=False,
+        )
         for p, d in zip(pos, data, strict=True):
             med = float(np.median(d))
-            ax.annotate(f"{med:.2f}", (p, med), xytext=(0, 3), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=7)
+            ax.annotate(
+                f"{med:.2f}",
+                (p, med),
+                xytext=(0, 3),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+            )
             top = max(top, float(np.percentile(d, 95)))
         ax.plot([], [], color=color, lw=6, alpha=0.5, label=s)
     ax.set_xticks(range(len(group_names)), group_names)
@@ -254,8 +319,7 @@ def plot_grouped_boxplots(path: str | os.PathLike[str],
     return _save(fig, path)
 
 
-def plot_drift(path: str | os.PathLike[str], drift: Any, title: str = "Static phase drift"
-               ) -> Path:
+def plot_drift(path: str | os.PathLike[str], drift: Any, title: str = "Static phase drift") -> Path:
     """Left: inter-capture phase change over time per channel, raw vs LOS-referenced. Right:
     CDF of |dphi| per channel, raw and corrected."""
     chans = sorted(drift.channels)
@@ -276,13 +340,20 @@ def plot_drift(path: str | os.PathLike[str], drift: Any, title: str = "Static ph
         ax.legend(loc="upper right", fontsize=8, markerscale=5)
         if k == n - 1:
             ax.set_xlabel("time (s)")
-        for arr, ls, lab in ((cd.raw_dphi_rad, ":", "raw"),
-                             (cd.corrected_dphi_rad, "-", "corrected")):
+        for arr, ls, lab in (
+            (cd.raw_dphi_rad, ":", "raw"),
+            (cd.corrected_dphi_rad, "-", "corrected"),
+        ):
             a = np.sort(np.abs(np.asarray(arr, dtype=np.float64)))
             a = a[np.isfinite(a)]
             if a.size:
-                ax_cdf.plot(a, np.arange(1, a.size + 1) / a.size, ls=ls, color=_COLORS[k],
-                            label=f"ch{c} {lab}")
+                ax_cdf.plot(
+                    a,
+                    np.arange(1, a.size + 1) / a.size,
+                    ls=ls,
+                    color=_COLORS[k],
+                    label=f"ch{c} {lab}",
+                )
     ax_cdf.set_xlabel("|dphi| (rad)")
     ax_cdf.set_ylabel("fraction of captures")
     ax_cdf.set_xlim(0, np.pi)
@@ -306,9 +377,13 @@ def _wrap(label: str, width: int = 16) -> str:
     return "\n".join(lines)
 
 
-def all_figures(out_dir: str | os.PathLike[str], results: Any, drift: Any = None,
-                heatmap_recording: Any = None, truth: Mapping[str, Any] | None = None
-                ) -> list[Path]:
+def all_figures(
+    out_dir: str | os.PathLike[str],
+    results: Any,
+    drift: Any = None,
+    heatmap_recording: Any = None,
+    truth: Mapping[str, Any] | None = None,
+) -> list[Path]:
     """Every figure of the report into ``out_dir``; returns the paths written.
 
     ``truth``: recording name -> GroundTruth (for the estimate-vs-truth plots);
@@ -327,21 +402,39 @@ def all_figures(out_dir: str | os.PathLike[str], results: Any, drift: Any = None
 
     if heatmap_recording is not None and heatmap_recording.ground_truth is not None:
         name = heatmap_recording.source or "trajectory"
-        paths.append(plot_cir_heatmaps(out / "cir_heatmap.png", heatmap_recording,
-                                       f"CIR magnitude over time: {name}"))
+        paths.append(
+            plot_cir_heatmaps(
+                out / "cir_heatmap.png", heatmap_recording, f"CIR magnitude over time: {name}"
+            )
+        )
     if main:
-        paths.append(plot_error_cdfs(out / "error_cdf.png", errs(main + chan),
-                                     "Absolute error CDF (all trajectories, runs pooled)"))
-        paths.append(plot_boxplots(out / "boxplot_main.png", errs(main),
-                                   "Absolute error per configuration (all trajectories)"))
+        paths.append(
+            plot_error_cdfs(
+                out / "error_cdf.png",
+                errs(main + chan),
+                "Absolute error CDF (all trajectories, runs pooled)",
+            )
+        )
+        paths.append(
+            plot_boxplots(
+                out / "boxplot_main.png",
+                errs(main),
+                "Absolute error per configuration (all trajectories)",
+            )
+        )
     if chan:
-        paths.append(plot_boxplots(out / "boxplot_channels.png", errs(chan),
-                                   "Channel ablation, full system"))
+        paths.append(
+            plot_boxplots(out / "boxplot_channels.png", errs(chan), "Channel ablation, full system")
+        )
     if results.fine_motion is not None and main:
         name = results.recordings[results.fine_motion].name
-        paths.append(plot_boxplots(out / "boxplot_fine_motion.png",
-                                   errs(main, [results.fine_motion]),
-                                   f"Fine-motion trajectory ({name})"))
+        paths.append(
+            plot_boxplots(
+                out / "boxplot_fine_motion.png",
+                errs(main, [results.fine_motion]),
+                f"Fine-motion trajectory ({name})",
+            )
+        )
     # speed bins, filter configurations of the main table
     filt = [i for i in main if not results.configs[i].deterministic] or main
     if filt:
@@ -350,8 +443,11 @@ def all_figures(out_dir: str | os.PathLike[str], results: Any, drift: Any = None
             e, s = results.errors(i), results.speeds(i)
             for b in results.bins:
                 groups[b.label][results.configs[i].label] = e[b.contains(s)]
-        paths.append(plot_grouped_boxplots(out / "boxplot_speed.png", groups,
-                                           "Absolute error per truth-speed bin"))
+        paths.append(
+            plot_grouped_boxplots(
+                out / "boxplot_speed.png", groups, "Absolute error per truth-speed bin"
+            )
+        )
     # estimate vs truth
     truth = truth or {}
     pairs = [k for k in ("AD", "ABD") if results.has(k)]
@@ -369,10 +465,18 @@ def all_figures(out_dir: str | os.PathLike[str], results: Any, drift: Any = None
             if tr is not None:
                 tracks[results.configs[results.config_index(k)].label + " (seed 0)"] = tr
         speed = truth_speed_mps(gt.t_s, gt.distance_m)
-        paths.append(plot_track_comparison(
-            out / f"track_{tag}.png", gt.t_s, gt.distance_m, speed, tracks,
-            shade_above_mps=lo, limits_mps=results.limits_mps,
-            title=f"Estimate vs truth: {name}"))
+        paths.append(
+            plot_track_comparison(
+                out / f"track_{tag}.png",
+                gt.t_s,
+                gt.distance_m,
+                speed,
+                tracks,
+                shade_above_mps=lo,
+                limits_mps=results.limits_mps,
+                title=f"Estimate vs truth: {name}",
+            )
+        )
     if drift is not None and getattr(drift, "channels", None):
         paths.append(plot_drift(out / "drift.png", drift))
     return paths

@@ -80,8 +80,7 @@ def _count_sample_lines(lines: list[bytes], start: int, count: int) -> int:
     return len(block)  # pragma: no cover - the fast path accepts such a block
 
 
-def read_decaranging(path: str | os.PathLike[str], channel: int | None = None
-                     ) -> DecaRangingImport:
+def read_decaranging(path: str | os.PathLike[str], channel: int | None = None) -> DecaRangingImport:
     """Parse a DecaRanging AllAccum log into a recording (one capture per complete block).
 
     ``channel``: the UWB channel of the log; default: the ``Mode: ..., Chan N`` header line.
@@ -172,17 +171,20 @@ def read_decaranging(path: str | os.PathLike[str], channel: int | None = None
 
     if channel is None:
         if header_channel is None:
-            raise ImportFormatError(f"{name}: no 'Mode: ..., Chan N' header line; pass the "
-                                    "channel explicitly")
+            raise ImportFormatError(
+                f"{name}: no 'Mode: ..., Chan N' header line; pass the channel explicitly"
+            )
         channel = header_channel
     channel = int(channel)
     if channel not in CHANNEL_CENTER_FREQUENCY_HZ:
-        raise ImportFormatError(f"{name}: unknown UWB channel {channel} (known: "
-                                f"{sorted(CHANNEL_CENTER_FREQUENCY_HZ)})")
+        raise ImportFormatError(
+            f"{name}: unknown UWB channel {channel} (known: {sorted(CHANNEL_CENTER_FREQUENCY_HZ)})"
+        )
     if not times:
         detail = ", ".join(f"{k}: {v}" for k, v in sorted(skipped.items())) or "none"
-        raise ImportFormatError(f"{name}: no complete CIR block ({n_blocks} 'Accum Len' "
-                                f"blocks, skipped: {detail})")
+        raise ImportFormatError(
+            f"{name}: no complete CIR block ({n_blocks} 'Accum Len' blocks, skipped: {detail})"
+        )
 
     # All kept runs are validated "re, im" integer lines: parse them in one vectorised call.
     text = b"\n".join(sample_runs).replace(b",", b" ")
@@ -201,8 +203,9 @@ def read_decaranging(path: str | os.PathLike[str], channel: int | None = None
     notes = []
     n_wraps = int(wraps[-1])
     if n_wraps:
-        notes.append(f"Rx time unwrapped across {n_wraps} DW1000 timer wraps "
-                     f"({DW1000_TIMER_PERIOD_S:.4f} s)")
+        notes.append(
+            f"Rx time unwrapped across {n_wraps} DW1000 timer wraps ({DW1000_TIMER_PERIOD_S:.4f} s)"
+        )
     if np.any(np.diff(t_s) < 0):
         order = np.argsort(t_s, kind="stable")
         t_s, cir, fp_index = t_s[order], cir[order], fp_index[order]
@@ -210,8 +213,10 @@ def read_decaranging(path: str | os.PathLike[str], channel: int | None = None
     if header_channel is not None and header_channel != channel:
         notes.append(f"channel {channel} given, header says {header_channel}")
 
-    source = (f"DecaRanging AllAccum log {path.name}, DW1000 channel {channel}; tag-based, "
-              "no radar geometry")
+    source = (
+        f"DecaRanging AllAccum log {path.name}, DW1000 channel {channel}; tag-based, "
+        "no radar geometry"
+    )
     if notes:
         source += "; " + "; ".join(notes)
     recording = Recording(
@@ -227,5 +232,9 @@ def read_decaranging(path: str | os.PathLike[str], channel: int | None = None
     )
     recording.validate(name)
     n_skipped = sum(skipped.values())
-    return DecaRangingImport(recording=recording, n_blocks=n_blocks, n_skipped=n_skipped,
-                             skipped=dict(sorted(skipped.items())))
+    return DecaRangingImport(
+        recording=recording,
+        n_blocks=n_blocks,
+        n_skipped=n_skipped,
+        skipped=dict(sorted(skipped.items())),
+    )

@@ -188,8 +188,15 @@ class Recording:
             raise RecordingFormatError(f"{name}: channel numbers must be in 0..255")
         _check_header(name, self.cir_sample_period_s, self.tx_position_m, self.rx_position_m)
         _check_channels(name, numbers.astype(np.uint8), freqs)
-        _check_captures(name, self.t_s, self.channel, self.fp_index, self.cir.dtype,
-                        self.cir.shape, set(self.channels))
+        _check_captures(
+            name,
+            self.t_s,
+            self.channel,
+            self.fp_index,
+            self.cir.dtype,
+            self.cir.shape,
+            set(self.channels),
+        )
         _check_cir_values(name, self.cir, 0)
         if self.ground_truth is not None:
             _check_ground_truth(name, self.ground_truth.t_s, self.ground_truth.distance_m)
@@ -243,41 +250,58 @@ def _check_times(name: str, label: str, t: np.ndarray) -> None:
         raise _fail(name, f"{label} holds non-finite values (first at index {_first(bad)})")
     dec = np.diff(t) < 0
     if dec.any():
-        raise _fail(name, f"{label} is not non-decreasing (first decrease at capture "
-                          f"{_first(dec) + 1})")
+        raise _fail(
+            name, f"{label} is not non-decreasing (first decrease at capture {_first(dec) + 1})"
+        )
 
 
 def _check_channels(name: str, numbers: np.ndarray, freqs: np.ndarray) -> None:
     _check_dtype(name, "/channels/number", numbers.dtype, "uint8")
     _check_dtype(name, "/channels/center_frequency_hz", freqs.dtype, "float64")
     if numbers.ndim != 1 or freqs.shape != numbers.shape:
-        raise _fail(name, f"/channels/number has shape {numbers.shape} and "
-                          f"/channels/center_frequency_hz {freqs.shape}, expected equal 1-D")
+        raise _fail(
+            name,
+            f"/channels/number has shape {numbers.shape} and "
+            f"/channels/center_frequency_hz {freqs.shape}, expected equal 1-D",
+        )
     if np.unique(numbers).size != numbers.size:
         raise _fail(name, f"/channels/number lists a channel twice: {numbers.tolist()}")
     bad = ~(np.isfinite(freqs) & (freqs > 0))
     if bad.any():
         i = _first(bad)
-        raise _fail(name, f"channel {int(numbers[i])} has center frequency {float(freqs[i])!r} Hz, "
-                          "expected positive and finite")
+        raise _fail(
+            name,
+            f"channel {int(numbers[i])} has center frequency {float(freqs[i])!r} Hz, "
+            "expected positive and finite",
+        )
 
 
-def _check_captures(name: str, t: np.ndarray, channel: np.ndarray, fp: np.ndarray,
-                    cir_dtype: np.dtype, cir_shape: tuple[int, ...], known: set[int],
-                    *, accept_complex128: bool = False) -> None:
+def _check_captures(
+    name: str,
+    t: np.ndarray,
+    channel: np.ndarray,
+    fp: np.ndarray,
+    cir_dtype: np.dtype,
+    cir_shape: tuple[int, ...],
+    known: set[int],
+    *,
+    accept_complex128: bool = False,
+) -> None:
     _check_dtype(name, "/captures/t_s", t.dtype, "float64")
     _check_dtype(name, "/captures/channel", channel.dtype, "uint8")
     _check_dtype(name, "/captures/fp_index", fp.dtype, "float64")
     if cir_dtype != np.complex64 and not (accept_complex128 and cir_dtype == np.complex128):
-        raise _fail(name, f"/captures/cir has dtype {cir_dtype}, expected complex64 "
-                          "(complex128 accepted)")
+        raise _fail(
+            name, f"/captures/cir has dtype {cir_dtype}, expected complex64 (complex128 accepted)"
+        )
     if t.ndim != 1:
         raise _fail(name, f"/captures/t_s has shape {t.shape}, expected 1-D")
     n = t.shape[0]
     for label, a in (("channel", channel), ("fp_index", fp)):
         if a.shape != (n,):
-            raise _fail(name, f"/captures/{label} has shape {a.shape}, expected ({n},) like "
-                              "/captures/t_s")
+            raise _fail(
+                name, f"/captures/{label} has shape {a.shape}, expected ({n},) like /captures/t_s"
+            )
     if len(cir_shape) != 2 or cir_shape[0] != n:
         raise _fail(name, f"/captures/cir has shape {tuple(cir_shape)}, expected ({n}, m)")
     if cir_shape[1] < 2:
@@ -285,12 +309,18 @@ def _check_captures(name: str, t: np.ndarray, channel: np.ndarray, fp: np.ndarra
     _check_times(name, "/captures/t_s", t)
     inf = np.isinf(fp)
     if inf.any():
-        raise _fail(name, f"/captures/fp_index holds infinite values (first at capture "
-                          f"{_first(inf)}); NaN marks unknown")
+        raise _fail(
+            name,
+            f"/captures/fp_index holds infinite values (first at capture "
+            f"{_first(inf)}); NaN marks unknown",
+        )
     for ch in np.unique(channel).tolist():
         if ch not in known:
-            raise _fail(name, f"channel {ch} appears in /captures/channel but has no center "
-                              "frequency in /channels")
+            raise _fail(
+                name,
+                f"channel {ch} appears in /captures/channel but has no center "
+                "frequency in /channels",
+            )
 
 
 def _check_cir_values(name: str, cir: np.ndarray, start: int) -> None:
@@ -299,21 +329,26 @@ def _check_cir_values(name: str, cir: np.ndarray, start: int) -> None:
     finite = np.isfinite(cir)
     if not finite.all():
         row = _first(~finite.all(axis=1))
-        raise _fail(name, f"/captures/cir holds non-finite values (first at capture "
-                          f"{start + row})")
+        raise _fail(name, f"/captures/cir holds non-finite values (first at capture {start + row})")
 
 
 def _check_ground_truth(name: str, t: np.ndarray, d: np.ndarray) -> None:
     _check_dtype(name, "/ground_truth/t_s", t.dtype, "float64")
     _check_dtype(name, "/ground_truth/distance_m", d.dtype, "float64")
     if t.ndim != 1 or d.shape != t.shape:
-        raise _fail(name, f"/ground_truth/t_s has shape {t.shape} and /ground_truth/distance_m "
-                          f"{d.shape}, expected equal 1-D")
+        raise _fail(
+            name,
+            f"/ground_truth/t_s has shape {t.shape} and /ground_truth/distance_m "
+            f"{d.shape}, expected equal 1-D",
+        )
     _check_times(name, "/ground_truth/t_s", t)
     inf = np.isinf(d)
     if inf.any():
-        raise _fail(name, f"/ground_truth/distance_m holds infinite values (first at index "
-                          f"{_first(inf)}); NaN marks lost")
+        raise _fail(
+            name,
+            f"/ground_truth/distance_m holds infinite values (first at index "
+            f"{_first(inf)}); NaN marks lost",
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -363,8 +398,9 @@ def write_recording(
         raise
 
 
-def _write_contents(f: h5py.File, rec: Recording, compression: str | None,
-                    extras: dict[str, Any]) -> None:
+def _write_contents(
+    f: h5py.File, rec: Recording, compression: str | None, extras: dict[str, Any]
+) -> None:
     f.attrs["format"] = FORMAT_NAME
     f.attrs["version"] = np.int64(FORMAT_VERSION)
     f.attrs["cir_sample_period_s"] = np.float64(rec.cir_sample_period_s)
@@ -387,8 +423,9 @@ def _write_contents(f: h5py.File, rec: Recording, compression: str | None,
     ch = f.create_group("channels")
     numbers = sorted(rec.channels)
     ch.create_dataset("number", data=np.array(numbers, dtype=np.uint8))
-    ch.create_dataset("center_frequency_hz",
-                      data=np.array([rec.channels[k] for k in numbers], dtype=np.float64))
+    ch.create_dataset(
+        "center_frequency_hz", data=np.array([rec.channels[k] for k in numbers], dtype=np.float64)
+    )
     if rec.ground_truth is not None:
         gt = f.create_group("ground_truth")
         gt.create_dataset("t_s", data=rec.ground_truth.t_s)
@@ -469,8 +506,11 @@ class RecordingReader:
             raise _fail(name, f"version attribute is {version.tolist()!r}, expected an integer")
         version_int = int(version.reshape(()))
         if version_int != FORMAT_VERSION:
-            raise _fail(name, f"unsupported recording version {version_int} (this reader "
-                              f"supports {FORMAT_VERSION})")
+            raise _fail(
+                name,
+                f"unsupported recording version {version_int} (this reader "
+                f"supports {FORMAT_VERSION})",
+            )
         self.version = version_int
         period = np.asarray(_attr(f, name, "cir_sample_period_s"))
         if period.shape not in ((), (1,)) or period.dtype.kind not in "fiu":
@@ -493,8 +533,16 @@ class RecordingReader:
         self.channel = _load(f, name, "/captures/channel")
         self.fp_index = _load(f, name, "/captures/fp_index")
         self._cir = _dataset(f, name, "/captures/cir")
-        _check_captures(name, self.t_s, self.channel, self.fp_index, self._cir.dtype,
-                        self._cir.shape, set(self.channels), accept_complex128=True)
+        _check_captures(
+            name,
+            self.t_s,
+            self.channel,
+            self.fp_index,
+            self._cir.dtype,
+            self._cir.shape,
+            set(self.channels),
+            accept_complex128=True,
+        )
         self.n_captures = int(self._cir.shape[0])
         self.cir_length = int(self._cir.shape[1])
 
@@ -508,8 +556,11 @@ class RecordingReader:
     def iter_chunks(self, chunk_size: int = 4096) -> Iterator[CaptureChunk]:
         """Yield consecutive chunks of at most ``chunk_size`` captures; CIR rows are read from
         disk per chunk (complex128 files converted to complex64 per chunk) and checked finite."""
-        if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) \
-                or chunk_size < 1:
+        if (
+            isinstance(chunk_size, bool)
+            or not isinstance(chunk_size, (int, np.integer))
+            or chunk_size < 1
+        ):
             raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
         if self._file is None:
             raise ValueError(f"{self._name}: reader is closed")
@@ -559,8 +610,10 @@ class RecordingReader:
         self.close()
 
     def __repr__(self) -> str:
-        return (f"RecordingReader({str(self.path)!r}, n_captures={self.n_captures}, "
-                f"cir_length={self.cir_length}, channels={sorted(self.channels)})")
+        return (
+            f"RecordingReader({str(self.path)!r}, n_captures={self.n_captures}, "
+            f"cir_length={self.cir_length}, channels={sorted(self.channels)})"
+        )
 
 
 def open_recording(path: str | os.PathLike[str]) -> RecordingReader:

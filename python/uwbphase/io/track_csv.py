@@ -36,8 +36,9 @@ def _format_column(name: str, values: np.ndarray) -> list[str]:
             return [f"{v:.9g}" for v in values.tolist()]
         # repr(float) is the shortest round-trip text; it spells NaN "nan" and inf "inf".
         return [repr(v) for v in values.astype(np.float64).tolist()]
-    raise InputError(f"track column {name!r} has dtype {values.dtype}, expected bool, "
-                     "integer or float")
+    raise InputError(
+        f"track column {name!r} has dtype {values.dtype}, expected bool, integer or float"
+    )
 
 
 def write_track_csv(path: str | os.PathLike[str], columns: Mapping[str, Any]) -> None:
@@ -49,14 +50,18 @@ def write_track_csv(path: str | os.PathLike[str], columns: Mapping[str, Any]) ->
     path = Path(path)
     names = list(columns)
     if tuple(names[:3]) != REQUIRED_TRACK_COLUMNS:
-        raise InputError(f"track columns must start with {','.join(REQUIRED_TRACK_COLUMNS)}, "
-                         f"got {','.join(map(str, names[:3])) or '(none)'}")
+        raise InputError(
+            f"track columns must start with {','.join(REQUIRED_TRACK_COLUMNS)}, "
+            f"got {','.join(map(str, names[:3])) or '(none)'}"
+        )
     arrays: list[np.ndarray] = []
     n_rows: int | None = None
     for name in names:
         if not isinstance(name, str) or not name or any(c in name for c in ',"\r\n'):
-            raise InputError(f"track column name {name!r} must be non-empty text without "
-                             "commas, quotes or line breaks")
+            raise InputError(
+                f"track column name {name!r} must be non-empty text without "
+                "commas, quotes or line breaks"
+            )
         a = np.asarray(columns[name])
         if a.ndim != 1:
             raise InputError(f"track column {name!r} has shape {a.shape}, expected 1-D")
@@ -106,8 +111,9 @@ def read_track_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     n_cols, rows = len(header), lines[1:]
     for k, row in enumerate(rows):
         if row.count(",") != n_cols - 1:
-            raise InputError(f"{name}: line {k + 2} has {row.count(',') + 1} cells, "
-                             f"expected {n_cols}")
+            raise InputError(
+                f"{name}: line {k + 2} has {row.count(',') + 1} cells, expected {n_cols}"
+            )
     if not rows:
         return {col: np.empty(0, dtype=np.float64) for col in header}
     table = np.array(",".join(rows).split(","), dtype=str).reshape(len(rows), n_cols)
@@ -123,8 +129,9 @@ def read_track_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
             out[col] = column.astype(np.float64)
         except ValueError:
             bad = next(k for k, v in enumerate(column.tolist()) if not _is_float(v))
-            raise InputError(f"{name}: line {bad + 2}, column {col!r}: {str(column[bad])!r} is not "
-                             "a number") from None
+            raise InputError(
+                f"{name}: line {bad + 2}, column {col!r}: {str(column[bad])!r} is not a number"
+            ) from None
     return out
 
 

@@ -79,9 +79,9 @@ class Plate:
     #: plate's imperfect specular return). Sign: a perfect conductor flips the E-field.
     reflectivity: float = -0.9
     attached_m: tuple[tuple[float, float, float], ...] = (
-        (0.0, 0.5, 0.34),    # left edge, near the specular height
-        (0.0, -0.5, 0.34),   # right edge
-        (0.0, 0.0, 1.2),     # top edge
+        (0.0, 0.5, 0.34),  # left edge, near the specular height
+        (0.0, -0.5, 0.34),  # right edge
+        (0.0, 0.0, 1.2),  # top edge
         (-0.02, 0.0, 0.02),  # bottom edge / floor under the plate
         (-0.30, 0.35, 0.03),  # stand foot, left
         (-0.30, -0.35, 0.03),  # stand foot, right
@@ -115,22 +115,30 @@ class Environment:
 # the wall behind the robot's start (seen through the antennas' back lobe).
 _HALL_CLUTTER = (
     # x_m, y_m, z_m, rho_m, phase_rad
-    (2.0, 2.3, 1.0, 0.40, 0.3),    # shelving upright A
-    (4.2, 2.3, 0.6, 0.50, -1.9),   # shelving upright B
-    (6.3, 2.4, 1.2, 0.40, 2.2),    # shelving upright C
-    (5.0, -2.6, 1.0, 0.70, 1.1),   # concrete pillar with steel corner guard
+    (2.0, 2.3, 1.0, 0.40, 0.3),  # shelving upright A
+    (4.2, 2.3, 0.6, 0.50, -1.9),  # shelving upright B
+    (6.3, 2.4, 1.2, 0.40, 2.2),  # shelving upright C
+    (5.0, -2.6, 1.0, 0.70, 1.1),  # concrete pillar with steel corner guard
     (8.6, -1.5, 0.8, 0.60, -0.4),  # machine corner beyond the plate, off-axis
-    (9.8, 1.8, 1.0, 0.70, 2.9),    # steel cabinet
+    (9.8, 1.8, 1.0, 0.70, 2.9),  # steel cabinet
     (-2.5, 0.4, 1.0, 1.20, -2.6),  # wall behind the robot (back lobe)
-    (3.0, -1.4, 0.4, 0.25, 0.8),   # trolley
-    (7.8, 1.1, 0.3, 0.30, -1.2),   # table leg behind-left of the plate
+    (3.0, -1.4, 0.4, 0.25, 0.8),  # trolley
+    (7.8, 1.1, 0.3, 0.30, -1.2),  # table leg behind-left of the plate
 )
 
 
-def hall(seed: int = 2025, *, plate: Plate | None = None, n_diffuse: int = 200,
-         diffuse_amplitude: float = 0.065, diffuse_decay_m: float = 30.0,
-         reference_robot_x_m: float = 3.5, mount_height_m: float = 0.25,
-         max_range_m: float = 7.0, diffuse_cap: float = 1.4) -> Environment:
+def hall(
+    seed: int = 2025,
+    *,
+    plate: Plate | None = None,
+    n_diffuse: int = 200,
+    diffuse_amplitude: float = 0.065,
+    diffuse_decay_m: float = 30.0,
+    reference_robot_x_m: float = 3.5,
+    mount_height_m: float = 0.25,
+    max_range_m: float = 7.0,
+    diffuse_cap: float = 1.4,
+) -> Environment:
     """The benchmark hall: fixed clutter plus ``n_diffuse`` diffuse scatterers drawn from ``seed``.
 
     Diffuse scatterers fill the CIR window's delays: around the reference robot position
@@ -211,10 +219,18 @@ def _point_paths(points_radar: np.ndarray, tx: np.ndarray, rx: np.ndarray):
     return r1 + r2, 1.0 / (r1 * r2), a[..., 0] / r1, b[..., 0] / r2
 
 
-def propagation_paths(env: Environment, distance_m: np.ndarray, *, tx_position_m: np.ndarray,
-                      rx_position_m: np.ndarray, mount_height_m: float,
-                      floor_bounces: bool = True, target_scatterers: bool = True,
-                      static_clutter: bool = True, diffuse_count: int = 0) -> PathSet:
+def propagation_paths(
+    env: Environment,
+    distance_m: np.ndarray,
+    *,
+    tx_position_m: np.ndarray,
+    rx_position_m: np.ndarray,
+    mount_height_m: float,
+    floor_bounces: bool = True,
+    target_scatterers: bool = True,
+    static_clutter: bool = True,
+    diffuse_count: int = 0,
+) -> PathSet:
     """All paths for captures with true plate distances ``distance_m`` (n,).
 
     The robot's world position is ``x_robot = plate.x_m - d`` (the plate is fixed in the world).
@@ -248,21 +264,36 @@ def propagation_paths(env: Environment, distance_m: np.ndarray, *, tx_position_m
 
     # LOS: L = |tx - rx|, amplitude 1 / L
     length, c_dep, c_arr = _image_path(tx, rx, tx, rx)
-    add(np.full((n, 1), length), np.full((n, 1), 1.0 / length), np.full((n, 1), c_dep),
-        np.full((n, 1), c_arr), PATH_LOS)
+    add(
+        np.full((n, 1), length),
+        np.full((n, 1), 1.0 / length),
+        np.full((n, 1), c_dep),
+        np.full((n, 1), c_arr),
+        PATH_LOS,
+    )
     if floor_bounces:
         # LOS floor bounce: image M_f(tx), amplitude Gamma_f / L
         length, c_dep, c_arr = _image_path(floor(tx), floor(rx), tx, rx)
-        add(np.full((n, 1), length), np.full((n, 1), gf / length), np.full((n, 1), c_dep),
-            np.full((n, 1), c_arr), PATH_LOS_FLOOR)
+        add(
+            np.full((n, 1), length),
+            np.full((n, 1), gf / length),
+            np.full((n, 1), c_dep),
+            np.full((n, 1), c_arr),
+            PATH_LOS_FLOOR,
+        )
     # plate: image M_p(tx), L(d) = |M_p(tx) - rx|, amplitude Gamma_p / L
     length, c_dep, c_arr = _image_path(plate(tx), plate(rx), tx, rx)
     add(length[:, None], (gp / length)[:, None], c_dep[:, None], c_arr[:, None], PATH_PLATE)
     if floor_bounces:
         # plate + floor: image M_p(M_f(tx)), amplitude Gamma_p Gamma_f / L
         length, c_dep, c_arr = _image_path(plate(floor(tx)), plate(floor(rx)), tx, rx)
-        add(length[:, None], (gp * gf / length)[:, None], c_dep[:, None], c_arr[:, None],
-            PATH_PLATE_FLOOR)
+        add(
+            length[:, None],
+            (gp * gf / length)[:, None],
+            c_dep[:, None],
+            c_arr[:, None],
+            PATH_PLATE_FLOOR,
+        )
     origin = np.stack([env.plate.x_m - d, np.zeros(n), np.full(n, h)], axis=1)  # (n, 3) world
     if target_scatterers and len(env.plate.attached_m):
         off = np.asarray(env.plate.attached_m, dtype=np.float64)  # (dx, y, z_world)
@@ -272,12 +303,18 @@ def propagation_paths(env: Environment, distance_m: np.ndarray, *, tx_position_m
         world[:, :, 2] = off[None, :, 2]
         length, spread, c_dep, c_arr = _point_paths(world - origin[:, None, :], tx, rx)
         coef = np.asarray(env.plate.attached_rho_m) * np.exp(
-            1j * np.asarray(env.plate.attached_phase_rad))
+            1j * np.asarray(env.plate.attached_phase_rad)
+        )
         add(length, coef[None, :] * spread, c_dep, c_arr, PATH_TARGET_SCATTERER)
     for on, pos, rho, ph, kind in (
         (static_clutter, env.clutter_m, env.clutter_rho_m, env.clutter_phase_rad, PATH_CLUTTER),
-        (diffuse_count > 0, env.diffuse_m[:diffuse_count], env.diffuse_rho_m[:diffuse_count],
-         env.diffuse_phase_rad[:diffuse_count], PATH_DIFFUSE),
+        (
+            diffuse_count > 0,
+            env.diffuse_m[:diffuse_count],
+            env.diffuse_rho_m[:diffuse_count],
+            env.diffuse_phase_rad[:diffuse_count],
+            PATH_DIFFUSE,
+        ),
     ):
         if not on or len(pos) == 0:
             continue

@@ -22,8 +22,9 @@ __all__ = ["PULSE_SUPPORT_BINS", "pulse", "noise_colouring_kernel"]
 PULSE_SUPPORT_BINS = 10.0
 
 
-def pulse(x_bins: np.ndarray, bandwidth_times_period: float = 0.5,
-          window_sigma_bins: float = 2.0) -> np.ndarray:
+def pulse(
+    x_bins: np.ndarray, bandwidth_times_period: float = 0.5, window_sigma_bins: float = 2.0
+) -> np.ndarray:
     """Pulse amplitude ``p(x)`` at offsets ``x_bins`` (float array, any shape), real, ``p(0) = 1``.
 
     ``bandwidth_times_period`` is ``B * Ts`` (0.5 for the DW3000: 499.2 MHz sampled at
@@ -36,8 +37,9 @@ def pulse(x_bins: np.ndarray, bandwidth_times_period: float = 0.5,
     return out
 
 
-def noise_colouring_kernel(bandwidth_times_period: float = 0.5,
-                           window_sigma_bins: float = 2.0, half_length: int = 4) -> np.ndarray:
+def noise_colouring_kernel(
+    bandwidth_times_period: float = 0.5, window_sigma_bins: float = 2.0, half_length: int = 4
+) -> np.ndarray:
     """FIR kernel ``k[j] = p(j) / sqrt(sum p(j)^2)``, ``j = -half_length..half_length``.
 
     White receiver noise passes the same ~499.2 MHz filter as the signal, so the noise in the CIR

@@ -96,8 +96,9 @@ class RadarModel:
     def __post_init__(self) -> None:
         unknown = [c for c in self.channels if c not in CHANNEL_CENTER_FREQUENCY_HZ]
         if unknown or not self.channels:
-            raise ValueError(f"channels must be among {sorted(CHANNEL_CENTER_FREQUENCY_HZ)}, "
-                             f"got {self.channels}")
+            raise ValueError(
+                f"channels must be among {sorted(CHANNEL_CENTER_FREQUENCY_HZ)}, got {self.channels}"
+            )
         known = dict(self.noise_std)
         missing = [c for c in self.channels if c not in known]
         if missing:
@@ -123,9 +124,15 @@ class RadarModel:
         Random carrier phase, CFO and CIR timing jitter stay: they are what LOS referencing
         removes.
         """
-        return replace(self, noise_std=tuple((c, 0.0) for c, _ in self.noise_std),
-                       static_clutter=False, diffuse_count=0, target_scatterers=False,
-                       agc_jitter_db=0.0, agc_step_rate_hz=0.0)
+        return replace(
+            self,
+            noise_std=tuple((c, 0.0) for c, _ in self.noise_std),
+            static_clutter=False,
+            diffuse_count=0,
+            target_scatterers=False,
+            agc_jitter_db=0.0,
+            agc_step_rate_hz=0.0,
+        )
 
 
 def antenna_gain(cos_theta: np.ndarray, back_gain: float, exponent: float) -> np.ndarray:
@@ -133,8 +140,9 @@ def antenna_gain(cos_theta: np.ndarray, back_gain: float, exponent: float) -> np
     return back_gain + (1.0 - back_gain) * (0.5 * (1.0 + cos_theta)) ** exponent
 
 
-def capture_schedule(duration_s: float, radar: RadarModel,
-                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def capture_schedule(
+    duration_s: float, radar: RadarModel, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """Interleaved capture times and channels: ``t_i = i / rate + N(0, jitter^2)``, channels in
     round-robin order (5, 9, 5, 9, ...); times sorted (the jitter is << 1 / rate)."""
     n = int(np.floor(duration_s * radar.capture_rate_hz)) + 1
@@ -149,12 +157,18 @@ def _as_seed_sequence(seed: int | np.random.SeedSequence | None) -> np.random.Se
     return seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
 
 
-def simulate_plate(distance_m: np.ndarray, t_s: np.ndarray, channels: np.ndarray,
-                   radar: RadarModel | None = None,
-                   seed: int | np.random.SeedSequence | None = 0, *,
-                   environment: Environment | None = None,
-                   ground_truth: GroundTruth | None = None, source: str = "",
-                   progress: Callable[[int, int], None] | None = None) -> Recording:
+def simulate_plate(
+    distance_m: np.ndarray,
+    t_s: np.ndarray,
+    channels: np.ndarray,
+    radar: RadarModel | None = None,
+    seed: int | np.random.SeedSequence | None = 0,
+    *,
+    environment: Environment | None = None,
+    ground_truth: GroundTruth | None = None,
+    source: str = "",
+    progress: Callable[[int, int], None] | None = None,
+) -> Recording:
     """Simulate captures with the plate at ``distance_m[i]`` at time ``t_s[i]`` on ``channels[i]``.
 
     ``environment`` defaults to :func:`.environment.hall` (the benchmark hall); the robot sits at
@@ -168,8 +182,10 @@ def simulate_plate(distance_m: np.ndarray, t_s: np.ndarray, channels: np.ndarray
     ch = np.ascontiguousarray(channels).reshape(-1).astype(np.uint8)
     n = d.shape[0]
     if t.shape[0] != n or ch.shape[0] != n:
-        raise ValueError(f"distance_m, t_s and channels must have one length; got {n}, "
-                         f"{t.shape[0]}, {ch.shape[0]}")
+        raise ValueError(
+            f"distance_m, t_s and channels must have one length; got {n}, "
+            f"{t.shape[0]}, {ch.shape[0]}"
+        )
     if not np.all(np.isfinite(d)) or np.any(d <= 0):
         raise ValueError("distance_m must be finite and > 0")
     bad = sorted(set(ch.tolist()) - set(radar.channels))
@@ -204,8 +220,9 @@ def simulate_plate(distance_m: np.ndarray, t_s: np.ndarray, channels: np.ndarray
     # common per-capture factor g_i exp(j theta_i) exp(-j Phi_cfo(t_i))
     common = gain * np.exp(1j * (theta - np.mod(phi_cfo, 2.0 * np.pi)))
 
-    kernel = noise_colouring_kernel(radar.pulse_bandwidth_times_period,
-                                    radar.pulse_window_sigma_bins)
+    kernel = noise_colouring_kernel(
+        radar.pulse_bandwidth_times_period, radar.pulse_window_sigma_bins
+    )
     half = kernel.shape[0] // 2
     los_length_m = float(np.linalg.norm(tx - rx))
     bins = np.arange(m, dtype=np.float64)
@@ -214,14 +231,20 @@ def simulate_plate(distance_m: np.ndarray, t_s: np.ndarray, channels: np.ndarray
     for ci in range(n_chunks):
         sl = slice(ci * CHUNK_CAPTURES, min(n, (ci + 1) * CHUNK_CAPTURES))
         paths = propagation_paths(
-            env, d[sl], tx_position_m=tx, rx_position_m=rx,
-            mount_height_m=radar.mount_height_m, floor_bounces=radar.floor_bounces,
-            target_scatterers=radar.target_scatterers, static_clutter=radar.static_clutter,
-            diffuse_count=radar.diffuse_count)
+            env,
+            d[sl],
+            tx_position_m=tx,
+            rx_position_m=rx,
+            mount_height_m=radar.mount_height_m,
+            floor_bounces=radar.floor_bounces,
+            target_scatterers=radar.target_scatterers,
+            static_clutter=radar.static_clutter,
+            diffuse_count=radar.diffuse_count,
+        )
         # G_k = g(cos dep) g(cos arr), LOS x foam attenuation
-        g_ant = antenna_gain(paths.cos_departure, radar.antenna_back_gain,
-                             radar.antenna_pattern_exponent) * antenna_gain(
-            paths.cos_arrival, radar.antenna_back_gain, radar.antenna_pattern_exponent)
+        g_ant = antenna_gain(
+            paths.cos_departure, radar.antenna_back_gain, radar.antenna_pattern_exponent
+        ) * antenna_gain(paths.cos_arrival, radar.antenna_back_gain, radar.antenna_pattern_exponent)
         g_ant = np.where(paths.kind[None, :] == PATH_LOS, g_ant * radar.los_attenuation, g_ant)
         # carrier phase -2 pi (f_c + df_c) tau_k, tau_k = L_k / c_air (reduced mod 2 pi in cycles)
         cycles = paths.length_m * ((fc[sl] + cfo_hz[sl]) / c_air)[:, None]
@@ -229,28 +252,37 @@ def simulate_plate(distance_m: np.ndarray, t_s: np.ndarray, channels: np.ndarray
         w = (g_ant * paths.amplitude * carrier) * common[sl, None]  # (c, K) complex weights
         # pulse position x_ik = n_los,i + (L_k - L_los) / (c_air Ts), then h[n] = sum_k w p(n - x)
         x = n_los[sl, None] + (paths.length_m - los_length_m) / (c_air * ts)
-        p = pulse(bins[None, None, :] - x[:, :, None], radar.pulse_bandwidth_times_period,
-                  radar.pulse_window_sigma_bins)  # (c, K, m) real
+        p = pulse(
+            bins[None, None, :] - x[:, :, None],
+            radar.pulse_bandwidth_times_period,
+            radar.pulse_window_sigma_bins,
+        )  # (c, K, m) real
         h = (np.matmul(w.real[:, None, :], p) + 1j * np.matmul(w.imag[:, None, :], p))[:, 0, :]
         # receiver noise: complex Gaussian, std sigma_c per bin, coloured by the band limit
         c = h.shape[0]
         if np.any(sigma[sl] > 0):
-            white = (rng_noise.standard_normal((c, m + 2 * half))
-                     + 1j * rng_noise.standard_normal((c, m + 2 * half))) / np.sqrt(2.0)
+            white = (
+                rng_noise.standard_normal((c, m + 2 * half))
+                + 1j * rng_noise.standard_normal((c, m + 2 * half))
+            ) / np.sqrt(2.0)
             if radar.noise_colouring:
-                noise = sum(kernel[j] * white[:, j:j + m] for j in range(kernel.shape[0]))
+                noise = sum(kernel[j] * white[:, j : j + m] for j in range(kernel.shape[0]))
             else:
-                noise = white[:, half:half + m]
+                noise = white[:, half : half + m]
             h = h + (gain[sl] * sigma[sl])[:, None] * noise
         cir[sl] = h
         if progress is not None:
             progress(sl.stop, n)
 
     return Recording(
-        t_s=t, channel=ch, cir=cir, fp_index=fp,
+        t_s=t,
+        channel=ch,
+        cir=cir,
+        fp_index=fp,
         channels=radar.center_frequencies_hz,
         cir_sample_period_s=ts,
-        tx_position_m=tx, rx_position_m=rx,
+        tx_position_m=tx,
+        rx_position_m=rx,
         source=source or "uwbphase simulator 0.1, simulate_plate",
         ground_truth=ground_truth,
     )

@@ -54,49 +54,121 @@ def _scene(name: str, description: str, seed: int, trajectory: Trajectory) -> Sc
 def _build() -> dict[str, SceneSpec]:
     a = 1.5  # rover acceleration limit, m/s^2
     scenes = [
-        _scene("traj1-approach",
-               "Slow approach 5.6 -> 1.35 m at 0.5 m/s (below both phase-ambiguity speeds).", 1,
-               Trajectory(5.6, (Hold(3.0), Move(1.35, 0.5), Hold(3.0)), a)),
-        _scene("traj2-recede",
-               "Recede 1.3 -> 5.5 m at 0.65 m/s (ambiguous for ch 9 only), then creep back to "
-               "4.0 m at 0.3 m/s.", 2,
-               Trajectory(1.3, (Hold(2.0), Move(5.5, 0.65), Hold(1.5), Move(4.0, 0.3),
-                                Hold(2.0)), a)),
-        _scene("traj3-fast",
-               "Fastest trial: full-range sweeps 5.65 <-> 1.29 m at 1.7 m/s (above both "
-               "ambiguity speeds), then 1.2 m/s to 3.5 m.", 3,
-               Trajectory(5.65, (Hold(1.5), Move(1.29, 1.7), Hold(1.5), Move(5.6, 1.7),
-                                 Hold(1.5), Move(1.35, 1.7), Hold(1.5), Move(3.5, 1.2),
-                                 Hold(1.5)), a)),
-        _scene("traj4-shuttle",
-               "Shuttle between 2.0 and 4.5 m at 1.0 m/s, six legs with short stops.", 4,
-               Trajectory(2.0, (Hold(1.5),) + tuple(
-                   s for k in range(6) for s in (Move(4.5 if k % 2 == 0 else 2.0, 1.0),
-                                                 Hold(0.8))), a)),
-        _scene("traj5-stop-and-go",
-               "Stop-and-go approach 5.4 -> 1.5 m in 0.65 m steps (~0.8 m/s) with 1.5 s stops, "
-               "then back to 4.0 m at 1.0 m/s.", 5,
-               Trajectory(5.4, (Hold(1.5),) + tuple(
-                   s for k in range(1, 7) for s in (Move(5.4 - 0.65 * k, 0.8), Hold(1.5)))
-                   + (Move(4.0, 1.0), Hold(1.5)), a)),
-        _scene("traj6-slow",
-               "Slow moves: 3.0 -> 1.6 m at 0.3 m/s, 1.6 -> 4.8 m at 0.35 m/s, 4.8 -> 3.2 m "
-               "at 0.2 m/s.", 6,
-               Trajectory(3.0, (Hold(1.5), Move(1.6, 0.3), Hold(2.0), Move(4.8, 0.35),
-                                Hold(2.0), Move(3.2, 0.2), Hold(1.5)), a)),
-        _scene("traj7-mixed-speed",
-               "Legs at 0.4, 0.9, 1.3, 1.5 and 0.6 m/s between 1.4 and 5.6 m: every speed regime "
-               "of the paper's speed analysis.", 7,
-               Trajectory(1.4, (Hold(1.5), Move(2.6, 0.4), Hold(0.5), Move(4.2, 0.9), Hold(0.5),
-                                Move(5.6, 1.3), Hold(1.0), Move(2.8, 1.5), Hold(0.5),
-                                Move(1.5, 0.6), Hold(1.5)), a)),
-        _scene("fine-motion",
-               "Irregular back-and-forth steps of 1-20 cm at 0.05-0.35 m/s around 2.5 m.", 8,
-               fine_motion(2.5, 30.0, seed=8)),
-        _scene("static",
-               "Robot and plate still for 55 s, plate at 3.38 m (target near CIR bin 28): phase "
-               "drift-cancellation trial.", 9,
-               Trajectory(3.38, (Hold(55.0),), a)),
+        _scene(
+            "traj1-approach",
+            "Slow approach 5.6 -> 1.35 m at 0.5 m/s (below both phase-ambiguity speeds).",
+            1,
+            Trajectory(5.6, (Hold(3.0), Move(1.35, 0.5), Hold(3.0)), a),
+        ),
+        _scene(
+            "traj2-recede",
+            "Recede 1.3 -> 5.5 m at 0.65 m/s (ambiguous for ch 9 only), then creep back to "
+            "4.0 m at 0.3 m/s.",
+            2,
+            Trajectory(1.3, (Hold(2.0), Move(5.5, 0.65), Hold(1.5), Move(4.0, 0.3), Hold(2.0)), a),
+        ),
+        _scene(
+            "traj3-fast",
+            "Fastest trial: full-range sweeps 5.65 <-> 1.29 m at 1.7 m/s (above both "
+            "ambiguity speeds), then 1.2 m/s to 3.5 m.",
+            3,
+            Trajectory(
+                5.65,
+                (
+                    Hold(1.5),
+                    Move(1.29, 1.7),
+                    Hold(1.5),
+                    Move(5.6, 1.7),
+                    Hold(1.5),
+                    Move(1.35, 1.7),
+                    Hold(1.5),
+                    Move(3.5, 1.2),
+                    Hold(1.5),
+                ),
+                a,
+            ),
+        ),
+        _scene(
+            "traj4-shuttle",
+            "Shuttle between 2.0 and 4.5 m at 1.0 m/s, six legs with short stops.",
+            4,
+            Trajectory(
+                2.0,
+                (Hold(1.5),)
+                + tuple(
+                    s for k in range(6) for s in (Move(4.5 if k % 2 == 0 else 2.0, 1.0), Hold(0.8))
+                ),
+                a,
+            ),
+        ),
+        _scene(
+            "traj5-stop-and-go",
+            "Stop-and-go approach 5.4 -> 1.5 m in 0.65 m steps (~0.8 m/s) with 1.5 s stops, "
+            "then back to 4.0 m at 1.0 m/s.",
+            5,
+            Trajectory(
+                5.4,
+                (Hold(1.5),)
+                + tuple(s for k in range(1, 7) for s in (Move(5.4 - 0.65 * k, 0.8), Hold(1.5)))
+                + (Move(4.0, 1.0), Hold(1.5)),
+                a,
+            ),
+        ),
+        _scene(
+            "traj6-slow",
+            "Slow moves: 3.0 -> 1.6 m at 0.3 m/s, 1.6 -> 4.8 m at 0.35 m/s, 4.8 -> 3.2 m "
+            "at 0.2 m/s.",
+            6,
+            Trajectory(
+                3.0,
+                (
+                    Hold(1.5),
+                    Move(1.6, 0.3),
+                    Hold(2.0),
+                    Move(4.8, 0.35),
+                    Hold(2.0),
+                    Move(3.2, 0.2),
+                    Hold(1.5),
+                ),
+                a,
+            ),
+        ),
+        _scene(
+            "traj7-mixed-speed",
+            "Legs at 0.4, 0.9, 1.3, 1.5 and 0.6 m/s between 1.4 and 5.6 m: every speed regime "
+            "of the paper's speed analysis.",
+            7,
+            Trajectory(
+                1.4,
+                (
+                    Hold(1.5),
+                    Move(2.6, 0.4),
+                    Hold(0.5),
+                    Move(4.2, 0.9),
+                    Hold(0.5),
+                    Move(5.6, 1.3),
+                    Hold(1.0),
+                    Move(2.8, 1.5),
+                    Hold(0.5),
+                    Move(1.5, 0.6),
+                    Hold(1.5),
+                ),
+                a,
+            ),
+        ),
+        _scene(
+            "fine-motion",
+            "Irregular back-and-forth steps of 1-20 cm at 0.05-0.35 m/s around 2.5 m.",
+            8,
+            fine_motion(2.5, 30.0, seed=8),
+        ),
+        _scene(
+            "static",
+            "Robot and plate still for 55 s, plate at 3.38 m (target near CIR bin 28): phase "
+            "drift-cancellation trial.",
+            9,
+            Trajectory(3.38, (Hold(55.0),), a),
+        ),
     ]
     return {s.name: s for s in scenes}
 
@@ -119,9 +191,14 @@ def _resolve(scene: str | SceneSpec) -> SceneSpec:
         raise ValueError(f"unknown scene {scene!r}; known scenes: {', '.join(SCENES)}") from None
 
 
-def simulate(scene: str | SceneSpec, seed: int | None = None, *, duration_s: float | None = None,
-             radar: RadarModel | None = None,
-             progress: Callable[[int, int], None] | None = None) -> Recording:
+def simulate(
+    scene: str | SceneSpec,
+    seed: int | None = None,
+    *,
+    duration_s: float | None = None,
+    radar: RadarModel | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Recording:
     """Simulate one scene; returns a :class:`~uwbphase.io.Recording` with 100 Hz ground truth.
 
     ``seed`` None uses the scene's default seed; ``duration_s`` truncates the scene (quick runs);
@@ -141,10 +218,22 @@ def simulate(scene: str | SceneSpec, seed: int | None = None, *, duration_s: flo
     t, ch = capture_schedule(duration, radar, np.random.default_rng(s_schedule))
     d = spec.trajectory.distance_m(t)
     # MOCAP ground truth at 100 Hz: d(t_g) + N(0, sigma_mocap^2)
-    tg = np.arange(int(np.floor(duration * radar.ground_truth_rate_hz + 1e-9)) + 1) \
+    tg = (
+        np.arange(int(np.floor(duration * radar.ground_truth_rate_hz + 1e-9)) + 1)
         / radar.ground_truth_rate_hz
+    )
     dg = spec.trajectory.distance_m(tg) + np.random.default_rng(s_mocap).normal(
-        0.0, radar.ground_truth_noise_m, tg.shape[0])
+        0.0, radar.ground_truth_noise_m, tg.shape[0]
+    )
     source = f"uwbphase simulator {SIMULATOR_VERSION}, scene {spec.name}, seed {seed}"
-    return simulate_plate(d, t, ch, radar, s_radar, environment=spec.environment,
-                          ground_truth=GroundTruth(tg, dg), source=source, progress=progress)
+    return simulate_plate(
+        d,
+        t,
+        ch,
+        radar,
+        s_radar,
+        environment=spec.environment,
+        ground_truth=GroundTruth(tg, dg),
+        source=source,
+        progress=progress,
+    )

@@ -158,9 +158,16 @@ class Trajectory:
         return self._evaluate(t_s)[2]
 
 
-def fine_motion(center_m: float, duration_s: float, *, seed: int = 8,
-                min_step_m: float = 0.01, max_step_m: float = 0.20,
-                max_offset_m: float = 0.12, accel_mps2: float = 1.0) -> Trajectory:
+def fine_motion(
+    center_m: float,
+    duration_s: float,
+    *,
+    seed: int = 8,
+    min_step_m: float = 0.01,
+    max_step_m: float = 0.20,
+    max_offset_m: float = 0.12,
+    accel_mps2: float = 1.0,
+) -> Trajectory:
     """Irregular back-and-forth steps of 1-20 cm around ``center_m`` (paper: fine-motion trial).
 
     Steps alternate in direction most of the time, with sizes ~ U(min_step, max_step), speeds
