@@ -31,7 +31,10 @@ test-python:
 test: install test-rust test-python
 
 bench: install
+	$(PY) -m pip install -q ".[bench]"
 	cargo bench --bench kernels -- --warm-up-time 1 --measurement-time 2
+	$(PY) -m pytest -q -p no:cacheprovider benches/bench_python.py --benchmark-only \
+		--benchmark-group-by=group --benchmark-columns=median,iqr,rounds
 	$(VENV)/bin/uwbphase bench
 
 lint:

@@ -7,23 +7,7 @@ import json
 import pytest
 
 
-def _need_pieces():
-    pytest.importorskip("uwbphase._core", reason="compiled core not built yet")
-    pipeline = pytest.importorskip("uwbphase.pipeline", reason="uwbphase.pipeline missing")
-    sim = pytest.importorskip("uwbphase.simulate", reason="uwbphase.simulate missing")
-    drift = pytest.importorskip("uwbphase.drift", reason="uwbphase.drift missing")
-    for mod, name in (
-        (pipeline, "track"),
-        (sim, "simulate"),
-        (sim, "SCENES"),
-        (drift, "analyze_drift"),
-    ):
-        if not hasattr(mod, name):
-            pytest.skip(f"{mod.__name__}.{name} not available yet")
-
-
 def test_quick_demo_smoke(tmp_path, capsys):
-    _need_pieces()
     from uwbphase.evaluate.demo import run_demo
 
     out = tmp_path / "report"
@@ -79,3 +63,16 @@ def test_evaluate_refuses_recording_without_truth(tmp_path):
     with pytest.raises(UwbPhaseError, match="bare.h5: recording has no ground truth"):
         run_evaluate([path], runs=1, out_dir=tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_cli_quick_demo_full_pipeline_beats_cfar(tmp_path, capsys):
+    """`uwbphase demo --quick` as a user runs it; the issue's check on the demo's own table."""
+    from uwbphase.cli import main
+
+    out = tmp_path / "quick"
+    assert main(["demo", "--quick", "--out", str(out), "-q"]) == 0
+    assert "PF + phase + gating" in capsys.readouterr().out
+    main_table = json.loads((out / "metrics.json").read_text())["main"]
+    full, cfar = main_table["ABCD"], main_table["A"]
+    assert full["medae_cm"] < cfar["medae_cm"]
+    assert full["std_cm"] < cfar["std_cm"]

@@ -60,6 +60,25 @@ class BenchResult:
         return "\n".join(lines)
 
 
+def _machine() -> str:
+    """CPU model, core count, OS and Python: what a timing means depends on them."""
+    import os
+
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return (
+        f"{model}, {os.cpu_count()} cores, {platform.system()}, "
+        f"Python {platform.python_version()}"
+    )
+
+
 def _median_us(samples_ns: list[int]) -> float:
     return float(np.median(np.asarray(samples_ns, dtype=np.float64))) / 1e3
 
@@ -123,8 +142,7 @@ def run_bench(
         n_particles=n_particles,
         n_captures=len(rust_ns),
         cir_length=int(rec.cir_length),
-        machine=f"{platform.machine()} {platform.processor() or ''} {platform.system()} "
-        f"python {platform.python_version()}".replace("  ", " "),
+        machine=_machine(),
     )
 
 
