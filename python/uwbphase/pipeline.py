@@ -51,6 +51,17 @@ def _resolve_seed(seed: int | None) -> int:
     return int(seed)
 
 
+def select_channels(recording, channels: Sequence[int] | None) -> dict[int, float]:
+    """Channel number -> centre frequency of the recording's channels to use (all by default)."""
+    available = {int(c): float(f) for c, f in recording.channels.items()}
+    if channels is None:
+        return {c: available[c] for c in sorted(available)}
+    missing = [c for c in channels if int(c) not in available]
+    if missing:
+        raise InputError(f"channels {missing} not in the recording (it has {sorted(available)})")
+    return {int(c): available[int(c)] for c in channels}
+
+
 @dataclass(frozen=True)
 class Estimate:
     """The pipeline's output for one capture."""
@@ -138,18 +149,8 @@ class Ranger:
         seed: int | None = 0,
     ) -> Ranger:
         """A Ranger set up with a recording's (or RecordingReader's) radar geometry."""
-        available = {int(c): float(f) for c, f in recording.channels.items()}
-        if channels is None:
-            chosen = {c: available[c] for c in sorted(available)}
-        else:
-            missing = [c for c in channels if int(c) not in available]
-            if missing:
-                raise InputError(
-                    f"channels {missing} not in the recording (it has {sorted(available)})"
-                )
-            chosen = {int(c): available[int(c)] for c in channels}
         return cls(
-            chosen,
+            select_channels(recording, channels),
             recording.tx_position_m,
             recording.rx_position_m,
             recording.cir_sample_period_s,
@@ -300,4 +301,4 @@ def _track_open(meta, source, cfg, stages, method, channels, seed, progress, chu
     )
 
 
-__all__ = ["Estimate", "Ranger", "Track", "TRACK_COLUMNS", "track"]
+__all__ = ["Estimate", "Ranger", "Track", "TRACK_COLUMNS", "select_channels", "track"]

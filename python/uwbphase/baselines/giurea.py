@@ -20,7 +20,6 @@ from scipy.signal import find_peaks
 
 from .. import signal
 from ..config import PipelineConfig
-from ..errors import InputError
 from ..geometry import distance_from_path_m, path_from_excess_delay_m
 
 
@@ -68,16 +67,10 @@ class GiureaDetector:
     def for_recording(
         cls, recording, config: PipelineConfig | None = None, channels: Sequence[int] | None = None
     ) -> GiureaDetector:
-        available = {int(c): float(f) for c, f in recording.channels.items()}
-        if channels is not None:
-            missing = [c for c in channels if int(c) not in available]
-            if missing:
-                raise InputError(
-                    f"channels {missing} not in the recording (it has {sorted(available)})"
-                )
-            available = {int(c): available[int(c)] for c in channels}
+        from ..pipeline import select_channels
+
         return cls(
-            available,
+            select_channels(recording, channels),
             recording.tx_position_m,
             recording.rx_position_m,
             recording.cir_sample_period_s,
