@@ -89,11 +89,14 @@ def test_capture(benchmark, rec, impl):
     cirs = np.ascontiguousarray(rec.cir, dtype=np.complex128)
     state = {"i": 0}
 
+    lap_s = float(rec.t_s[-1] - rec.t_s[0]) + 0.008
+
     def one():
-        i = state["i"] % rec.n_captures
+        # replay the recording in laps, time moving forward across laps
+        lap, i = divmod(state["i"], rec.n_captures)
         state["i"] += 1
         ranger.process(cirs[i], float(rec.fp_index[i]), int(rec.channel[i]),
-                       float(rec.t_s[i]) + 8.0 * (state["i"] // rec.n_captures))
+                       float(rec.t_s[i]) + lap * lap_s)
 
     benchmark(one)
     assert math.isfinite(float(rec.t_s[0]))

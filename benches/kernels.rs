@@ -62,6 +62,14 @@ fn bench_cfar(c: &mut Criterion) {
     });
 }
 
+fn bench_normals(c: &mut Criterion) {
+    let mut g = uwbphase_core::filter::normal::NormalStream::new(1);
+    let mut out = vec![0.0; 3000];
+    c.bench_function("3000 standard normals", |b| {
+        b.iter(|| g.fill(black_box(&mut out), 0.0, 1.0))
+    });
+}
+
 fn bench_filter(c: &mut Criterion) {
     let lambdas: Vec<f64> = FREQS_HZ
         .iter()
@@ -132,6 +140,7 @@ criterion_group!(
     benches,
     bench_upsample,
     bench_cfar,
+    bench_normals,
     bench_filter,
     bench_ranger
 );

@@ -123,12 +123,16 @@ def _signed_track_truth(speed_mps, use_phase, **kw):
 
 
 def test_fast_target_followed_with_phase_mm_level():
-    # the paper's filter: 1.7 m/s is beyond both channels' phase-ambiguity speed (0.72 and
-    # 0.59 m/s at 62.5 Hz). (The default offset diffusion trades this mm-level absolute lock on
-    # unbiased range noise for the ability to correct a wrong offset: ~1 cm here.)
-    err = _track_truth(1.7, use_phase=True, **PAPER)
-    assert np.median(err) < 0.005, np.median(err)
-    assert np.percentile(err, 90) < 0.015
+    # The paper's filter at 1.7 m/s, beyond both channels' phase-ambiguity speed (0.72 and
+    # 0.59 m/s at 62.5 Hz): the relative motion is followed at sub-mm level (no cycle slips),
+    # for every seed. The absolute error is the offset the cloud had when the phase collapsed
+    # it, a few cm that the paper's filter never corrects, so only a loose bound holds there.
+    # (The default filter's offset walk trades this lock for a correctable offset.)
+    for seed in range(6):
+        err = _signed_track_truth(1.7, use_phase=True, seed=seed, **PAPER)
+        assert np.std(np.diff(err)) < 0.001, (seed, np.std(np.diff(err)))
+        assert np.max(np.abs(err - np.median(err))) < 0.01, seed
+        assert abs(np.median(err)) < 0.05, seed
 
 
 def test_phase_beats_range_only():

@@ -256,26 +256,23 @@ def track(
     if method not in ("pipeline", "giurea"):
         raise InputError(f"method: expected 'pipeline' or 'giurea', got {method!r}")
     if isinstance(source, (Recording, RecordingReader)):
-        return _track_open(
-            source, source, cfg, stages, method, channels, seed, progress, chunk_size
-        )
+        return _track(source, cfg, stages, method, channels, seed, progress, chunk_size)
     with open_recording(Path(source)) as reader:
-        return _track_open(
-            reader, reader, cfg, stages, method, channels, seed, progress, chunk_size
-        )
+        return _track(reader, cfg, stages, method, channels, seed, progress, chunk_size)
 
 
-def _track_open(meta, source, cfg, stages, method, channels, seed, progress, chunk_size) -> Track:
+def _track(source, cfg, stages, method, channels, seed, progress, chunk_size) -> Track:
+    """track() on an open source: a Recording or a RecordingReader (metadata and chunks)."""
     if method == "giurea":
         from .baselines.giurea import GiureaDetector
 
-        engine = GiureaDetector.for_recording(meta, cfg, channels=channels)
+        engine = GiureaDetector.for_recording(source, cfg, channels=channels)
         used_stages, used_seed = "A", None
     else:
-        engine = Ranger.for_recording(meta, cfg, stages=stages, channels=channels, seed=seed)
+        engine = Ranger.for_recording(source, cfg, stages=stages, channels=channels, seed=seed)
         used_stages, used_seed = engine.stages, engine.seed
     selected = np.array(sorted(engine.channels), dtype=np.uint8)
-    total = int(meta.n_captures)
+    total = int(source.n_captures)
     done = 0
     parts: list[dict[str, np.ndarray]] = []
     for t, ch, cir, fp in _iter_chunks(source, chunk_size):

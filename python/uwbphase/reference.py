@@ -56,8 +56,12 @@ def spline_operator(m: int, factor: int) -> np.ndarray:
 def upsample(cir: np.ndarray, factor: int = 4) -> np.ndarray:
     """Natural cubic spline upsampling of one CIR (1-D) or of rows (2-D), complex128 out."""
     cir = np.asarray(cir)
-    w = spline_operator(cir.shape[-1], factor)
-    return (cir.astype(np.complex128) @ w.T).astype(np.complex128)
+    wt = spline_operator(cir.shape[-1], factor).T
+    # the operator is real: apply it to both parts (no complex copy of the operator per call)
+    out = np.empty(cir.shape[:-1] + (wt.shape[1],), dtype=np.complex128)
+    out.real = np.real(cir) @ wt
+    out.imag = np.imag(cir) @ wt
+    return out
 
 
 # --------------------------------------------------------------------------------------------

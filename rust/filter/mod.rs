@@ -8,10 +8,11 @@
 //! Reproducibility: the generator is Xoshiro256++ seeded with `seed_from_u64(seed)`; the same
 //! seed and the same call sequence give bit-identical particles on the same build (the normal
 //! draws come from `rand_distr::StandardNormal`, so a change of that crate's algorithm would
-//! change the stream).
+//! change the stream). [`normal::NormalStream`] is a faster bulk generator, not wired in yet.
 
 pub mod likelihood;
 pub mod motion;
+pub mod normal;
 pub mod resample;
 pub mod weights;
 
@@ -137,6 +138,8 @@ pub struct ParticleFilter {
     ess: f64,
     initialized: bool,
     rng: Xoshiro256PlusPlus,
+    /// bulk normals of the per-step prediction (vectorised Box-Muller, rust/filter/normal.rs)
+    normals: normal::NormalStream,
     // scratch, preallocated
     eps_d: Vec<f64>,
     eps_v: Vec<f64>,
@@ -193,6 +196,7 @@ impl ParticleFilter {
             ess: f64::NAN,
             initialized: false,
             rng: Xoshiro256PlusPlus::seed_from_u64(seed),
+            normals: normal::NormalStream::new(seed),
             eps_d: vec![0.0; n],
             eps_v: vec![0.0; n],
             eps_offset: if params.offset_std_m > 0.0 {
@@ -318,15 +322,15 @@ impl ParticleFilter {
     /// `d += v dt + e_d`, `v += e_v`, `e ~ N(0, (sigma sqrt(dt / ref_dt))^2)`; then, with
     /// `offset_std_m > 0`, the offset diffusion `d += delta`, `prev_d[c] += delta` for every
     /// slot, `delta ~ N(0, (offset_std_m sqrt(dt / ref_dt))^2)`.
-    /// Draws all `e_d` first, then all `e_v`, then all `delta`.
+    /// Draws all `e_d` first, then all `e_v`, then all `delta`, from the bulk normal stream.
     pub fn predict(&mut self, dt_s: f64) -> CoreResult<()> {
         self.check_initialized("predict")?;
         check_non_negative("dt_s", dt_s)?;
         let ref_dt = self.params.process_noise_ref_dt_s;
         let sd = motion::scaled_process_std(self.params.process_std_m, dt_s, ref_dt);
         let sv = motion::scaled_process_std(self.params.process_std_mps, dt_s, ref_dt);
-        Self::fill_normal(&mut self.rng, &mut self.eps_d, 0.0, sd);
-        Self::fill_normal(&mut self.rng, &mut self.eps_v, 0.0, sv);
+        self.normals.fill(&mut self.eps_d, 0.0, sd);
+        self.normals.fill(&mut self.eps_v, 0.0, sv);
         motion::predict(
             &mut self.d_m,
             &mut self.v_mps,
@@ -336,7 +340,7 @@ impl ParticleFilter {
         )?;
         if self.params.offset_std_m > 0.0 {
             let so = motion::scaled_process_std(self.params.offset_std_m, dt_s, ref_dt);
-            Self::fill_normal(&mut self.rng, &mut self.eps_offset, 0.0, so);
+            self.normals.fill(&mut self.eps_offset, 0.0, so);
             motion::diffuse_offset(&mut self.d_m, &mut self.prev_d_m, &self.eps_offset)?;
         }
         Ok(())
@@ -501,27 +505,51 @@ impl ParticleFilter {
     fn resample_with(&mut self, u0: f64) {
         let n = self.n;
         resample::systematic_unchecked(&self.w, u0, &mut self.idx);
-        // gather into the scratch buffers, then swap (no allocation)
+        // gather into the scratch buffers in one pass over the indices, then swap (no
+        // allocation); with the offset diffusion on, the cached L(prev_d) is never read (the
+        // update recomputes it), so it is not gathered
         let idx = &self.idx[..n];
-        gather(&self.d_m, idx, &mut self.d_tmp);
-        gather(&self.v_mps, idx, &mut self.v_tmp);
-        for c in 0..self.n_slots() {
-            let rows = c * n..(c + 1) * n;
-            gather(
-                &self.prev_d_m[rows.clone()],
-                idx,
-                &mut self.prev_d_tmp[rows.clone()],
-            );
-            gather(
-                &self.prev_path_m[rows.clone()],
-                idx,
-                &mut self.prev_path_tmp[rows],
-            );
+        let (d, v) = (&self.d_m[..n], &self.v_mps[..n]);
+        let (d_out, v_out) = (&mut self.d_tmp[..n], &mut self.v_tmp[..n]);
+        match self.wavelengths_m.len() {
+            2 => {
+                let (p0, p1) = self.prev_d_m.split_at(n);
+                let (q0, q1) = self.prev_d_tmp.split_at_mut(n);
+                let (p1, q1) = (&p1[..n], &mut q1[..n]);
+                for (j, &i) in idx.iter().enumerate() {
+                    d_out[j] = d[i];
+                    v_out[j] = v[i];
+                    q0[j] = p0[i];
+                    q1[j] = p1[i];
+                }
+            }
+            _ => {
+                gather(d, idx, d_out);
+                gather(v, idx, v_out);
+                for c in 0..self.n_slots() {
+                    let rows = c * n..(c + 1) * n;
+                    gather(
+                        &self.prev_d_m[rows.clone()],
+                        idx,
+                        &mut self.prev_d_tmp[rows],
+                    );
+                }
+            }
+        }
+        if self.params.offset_std_m <= 0.0 {
+            for c in 0..self.n_slots() {
+                let rows = c * n..(c + 1) * n;
+                gather(
+                    &self.prev_path_m[rows.clone()],
+                    idx,
+                    &mut self.prev_path_tmp[rows],
+                );
+            }
+            std::mem::swap(&mut self.prev_path_m, &mut self.prev_path_tmp);
         }
         std::mem::swap(&mut self.d_m, &mut self.d_tmp);
         std::mem::swap(&mut self.v_mps, &mut self.v_tmp);
         std::mem::swap(&mut self.prev_d_m, &mut self.prev_d_tmp);
-        std::mem::swap(&mut self.prev_path_m, &mut self.prev_path_tmp);
         self.reset_weights();
     }
 
@@ -632,7 +660,10 @@ impl Pass<'_> {
             // log w <- log w_prev + log p(z | x)
             log_w[i] += ll;
             prev_d[i] = d;
-            prev_path[i] = path;
+            if !FRESH {
+                // (FRESH never reads the cache)
+                prev_path[i] = path;
+            }
         }
         weights::max_ignoring_nan(log_w)
     }
