@@ -50,11 +50,19 @@ def _filter(impl: str, rec):
     if impl == "compiled":
         pf = uwbphase.ParticleFilter(freqs, rec.tx_position_m, rec.rx_position_m, cfg, seed=0)
     else:
-        kw = {k: getattr(cfg, k) for k in reference.ReferenceParticleFilter.__dataclass_fields__
-              if hasattr(cfg, k) and k != "n_particles"}
+        kw = {
+            k: getattr(cfg, k)
+            for k in reference.ReferenceParticleFilter.__dataclass_fields__
+            if hasattr(cfg, k) and k != "n_particles"
+        }
         pf = reference.ReferenceParticleFilter(
-            cfg.n_particles, [uwbphase.wavelength_m(f) for f in freqs], rec.tx_position_m,
-            rec.rx_position_m, seed=0, **kw)
+            cfg.n_particles,
+            [uwbphase.wavelength_m(f) for f in freqs],
+            rec.tx_position_m,
+            rec.rx_position_m,
+            seed=0,
+            **kw,
+        )
     pf.initialize(2.0)
     return pf
 
@@ -79,8 +87,14 @@ def test_filter_step(benchmark, rec, impl):
 @pytest.mark.parametrize("impl", ["compiled", "reference"])
 def test_capture(benchmark, rec, impl):
     numbers = sorted(rec.channels)
-    args = (numbers, [rec.channels[c] for c in numbers], rec.tx_position_m, rec.rx_position_m,
-            rec.cir_sample_period_s, "ABCD")
+    args = (
+        numbers,
+        [rec.channels[c] for c in numbers],
+        rec.tx_position_m,
+        rec.rx_position_m,
+        rec.cir_sample_period_s,
+        "ABCD",
+    )
     kwargs = PipelineConfig().core_kwargs(numbers)
     if impl == "compiled":
         ranger = uwbphase._core.Ranger(*args, seed=0, **kwargs)
@@ -95,8 +109,9 @@ def test_capture(benchmark, rec, impl):
         # replay the recording in laps, time moving forward across laps
         lap, i = divmod(state["i"], rec.n_captures)
         state["i"] += 1
-        ranger.process(cirs[i], float(rec.fp_index[i]), int(rec.channel[i]),
-                       float(rec.t_s[i]) + lap * lap_s)
+        ranger.process(
+            cirs[i], float(rec.fp_index[i]), int(rec.channel[i]), float(rec.t_s[i]) + lap * lap_s
+        )
 
     benchmark(one)
     assert math.isfinite(float(rec.t_s[0]))

@@ -74,8 +74,7 @@ def _machine() -> str:
     except OSError:
         pass
     return (
-        f"{model}, {os.cpu_count()} cores, {platform.system()}, "
-        f"Python {platform.python_version()}"
+        f"{model}, {os.cpu_count()} cores, {platform.system()}, Python {platform.python_version()}"
     )
 
 
