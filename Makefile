@@ -39,8 +39,8 @@ bench: install
 
 lint:
 	cargo fmt --check
-	cargo clippy --all-targets -- -D warnings
-	$(VENV)/bin/ruff check python tests
+	cargo clippy --all-targets --all-features -- -D warnings
+	$(VENV)/bin/ruff check python tests benches
 
 demo: install
 	$(VENV)/bin/uwbphase demo
