@@ -77,22 +77,9 @@ def test_seed_makes_runs_repeatable(rec):
 
 
 def test_stage_a_matches_numpy_reference(rec):
-    cfg = PipelineConfig()
     sub = rec.select(np.arange(200))
     trk = track(sub, stages="A")
-    ref = reference.ReferenceRanger(
-        list(sub.channels),
-        list(sub.channels.values()),
-        sub.tx_position_m,
-        sub.rx_position_m,
-        sub.cir_sample_period_s,
-        "A",
-        **cfg.core_kwargs(list(sub.channels)),
-    )
-    rows = [
-        ref.process(sub.cir[i], sub.fp_index[i], int(sub.channel[i]), sub.t_s[i])
-        for i in range(200)
-    ]
+    rows = reference.ReferenceRanger.for_recording(sub, "A").process_recording(sub)
     for name in (
         "los_position_bins",
         "target_position_bins",
@@ -110,24 +97,9 @@ def test_stage_a_matches_numpy_reference(rec):
 
 
 def test_numpy_reference_pipeline_also_tracks(rec):
-    cfg = PipelineConfig()
     sub = rec.select(np.arange(600))
-    ref = reference.ReferenceRanger(
-        list(sub.channels),
-        list(sub.channels.values()),
-        sub.tx_position_m,
-        sub.rx_position_m,
-        sub.cir_sample_period_s,
-        "ABCD",
-        seed=2,
-        **cfg.core_kwargs(list(sub.channels)),
-    )
-    est = np.array(
-        [
-            ref.process(sub.cir[i], sub.fp_index[i], int(sub.channel[i]), sub.t_s[i])["distance_m"]
-            for i in range(600)
-        ]
-    )
+    ref = reference.ReferenceRanger.for_recording(sub, "ABCD", seed=2)
+    est = np.array([row["distance_m"] for row in ref.process_recording(sub)])
     truth = sub.ground_truth.distance_at(sub.t_s)
     err = np.abs(est - truth)[sub.t_s > 1.0]
     assert np.median(err) < 0.01
@@ -193,22 +165,8 @@ def test_delayed_init_picks_the_densest_cluster():
             out = track(r, config=cfg, seed=1)
             dm = out.distance_m
         else:
-            ref = reference.ReferenceRanger(
-                list(r.channels),
-                list(r.channels.values()),
-                r.tx_position_m,
-                r.rx_position_m,
-                r.cir_sample_period_s,
-                "ABCD",
-                seed=1,
-                **cfg.core_kwargs(list(r.channels)),
-            )
-            dm = np.array(
-                [
-                    ref.process(r.cir[i], r.fp_index[i], int(r.channel[i]), r.t_s[i])["distance_m"]
-                    for i in range(r.n_captures)
-                ]
-            )
+            ref = reference.ReferenceRanger.for_recording(r, "ABCD", cfg, seed=1)
+            dm = np.array([row["distance_m"] for row in ref.process_recording(r)])
         first = int(np.flatnonzero(np.isfinite(dm))[0])
         assert r.t_s[first] == pytest.approx(0.5, abs=0.009), impl
         assert abs(dm[first] - 2.5) < 0.05, (impl, dm[first])

@@ -407,6 +407,30 @@ class ReferenceRanger:
     (``PipelineConfig.core_kwargs``).
     """
 
+    @classmethod
+    def for_recording(cls, rec, stages: str = "ABCD", config=None, seed: int = 0):
+        """The reference ranger for a Recording, as ``pipeline.Ranger.for_recording`` does."""
+        from .config import PipelineConfig
+
+        channels = sorted(int(c) for c in rec.channels)
+        return cls(
+            channels,
+            [rec.channels[c] for c in channels],
+            rec.tx_position_m,
+            rec.rx_position_m,
+            rec.cir_sample_period_s,
+            stages,
+            seed=seed,
+            **(config or PipelineConfig()).core_kwargs(channels),
+        )
+
+    def process_recording(self, rec) -> list[dict]:
+        """Every capture of ``rec`` through :meth:`process`, in order."""
+        return [
+            self.process(rec.cir[i], rec.fp_index[i], int(rec.channel[i]), rec.t_s[i])
+            for i in range(rec.n_captures)
+        ]
+
     def __init__(
         self,
         channels: list[int],

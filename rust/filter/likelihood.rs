@@ -175,6 +175,17 @@ pub(crate) enum RangeKind {
     StudentT,
 }
 
+/// `log sum_k exp(l_k - m)` with `m = max_k l_k` (finite): the log-sum-exp tail, so that
+/// `log sum_k exp(l_k) = m + log_sum_exp_shifted(l, m)`.
+#[inline(always)]
+fn log_sum_exp_shifted(l: &[f64], m: f64) -> f64 {
+    let mut s = 0.0;
+    for &lk in l {
+        s += super::weights::exp_non_positive(lk - m);
+    }
+    ln_positive(s)
+}
+
 /// Range likelihood over the `K` candidates of one capture:
 /// `log p(z | d) = log sum_k pi_k f(z_k - d; sigma)`, `pi_k = c_k / sum_j c_j`, `f` Student-t
 /// (`nu > 0`) or Gaussian (`nu = 0`).
@@ -288,11 +299,7 @@ impl RangeMixture {
             *lk = lp - r * r * self.noise.inv_scale;
             m = if *lk > m { *lk } else { m };
         }
-        let mut s = 0.0;
-        for &lk in &l[..self.k] {
-            s += super::weights::exp_non_positive(lk - m);
-        }
-        self.noise.log_norm + m + ln_positive(s)
+        self.noise.log_norm + m + log_sum_exp_shifted(&l[..self.k], m)
     }
 
     /// Student-t, nu = 3, one candidate (the default): `log p = log_norm - 2 log(1 + (z - d)^2 /
@@ -332,11 +339,7 @@ impl RangeMixture {
             *lk = lp - self.noise.half_dof_plus_one * (r * r * self.noise.inv_scale).ln_1p();
             m = if *lk > m { *lk } else { m };
         }
-        let mut s = 0.0;
-        for &lk in &l[..self.k] {
-            s += super::weights::exp_non_positive(lk - m);
-        }
-        self.noise.log_norm + m + ln_positive(s)
+        self.noise.log_norm + m + log_sum_exp_shifted(&l[..self.k], m)
     }
 
     /// `log p(z | d)` (0 without candidates).
