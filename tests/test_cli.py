@@ -125,3 +125,12 @@ def test_python_dash_m_entry_point():
         [sys.executable, "-m", "uwbphase", "--version"], capture_output=True, text=True
     )
     assert r.returncode == 0 and r.stdout.startswith("uwbphase")
+
+
+def test_usage_errors_are_one_line(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["track", "rec.h5", "-o", "t.csv", "--seed", "-1"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: uwbphase track: ") and err.count("\n") == 1
+    assert "seed" in err

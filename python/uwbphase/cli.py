@@ -257,8 +257,15 @@ def cmd_tune(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------------- parser
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line (``error: <what>``, exit 2), like every other bad input."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(EXIT_BAD_INPUT, f"error: {self.prog}: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="uwbphase",
         description="Phase-based tag-free ranging with a bistatic DW3000 UWB radar.",
     )
