@@ -13,7 +13,8 @@ use numpy::{
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
+use pyo3::IntoPyObjectExt;
 
 use crate::cfar::{self, CfarParams, Detections};
 use crate::filter::{likelihood, motion, resample, weights, FilterParams, ParticleFilter};
@@ -536,25 +537,49 @@ struct PyRanger {
     inner: Ranger,
 }
 
-fn capture_dict<'py>(py: Python<'py>, o: &CaptureOutput) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("t_s", o.t_s)?;
-    d.set_item("channel", o.channel)?;
-    d.set_item("los_position_bins", o.los_position_bins)?;
-    d.set_item("target_position_bins", o.target_position_bins)?;
-    d.set_item("detected", o.detected)?;
-    d.set_item("snr_db", o.snr_db)?;
-    d.set_item("coarse_distance_m", o.coarse_distance_m)?;
-    d.set_item("phase_rad", o.phase_rad)?;
-    d.set_item("dphi_rad", o.dphi_rad)?;
-    d.set_item("confidence", o.confidence)?;
-    d.set_item("phase_used", o.phase_used)?;
-    d.set_item("distance_m", o.distance_m)?;
-    d.set_item("velocity_mps", o.velocity_mps)?;
-    d.set_item("std_m", o.std_m)?;
-    d.set_item("ess", o.ess)?;
-    d.set_item("resampled", o.resampled)?;
-    Ok(d)
+/// Names of the values of one capture, in the order `Ranger.process` returns them (the keys of
+/// `Ranger.process_batch`'s dict are the same).
+const CAPTURE_FIELDS: [&str; 16] = [
+    "t_s",
+    "channel",
+    "los_position_bins",
+    "target_position_bins",
+    "detected",
+    "snr_db",
+    "coarse_distance_m",
+    "phase_rad",
+    "dphi_rad",
+    "confidence",
+    "phase_used",
+    "distance_m",
+    "velocity_mps",
+    "std_m",
+    "ess",
+    "resampled",
+];
+
+/// One capture's values as a tuple in [`CAPTURE_FIELDS`] order (a tuple, not a dict: the
+/// streaming call is made 125 times a second, and a tuple costs no key strings or hashing).
+fn capture_tuple<'py>(py: Python<'py>, o: &CaptureOutput) -> PyResult<Bound<'py, PyTuple>> {
+    let items = [
+        o.t_s.into_bound_py_any(py)?,
+        o.channel.into_bound_py_any(py)?,
+        o.los_position_bins.into_bound_py_any(py)?,
+        o.target_position_bins.into_bound_py_any(py)?,
+        o.detected.into_bound_py_any(py)?,
+        o.snr_db.into_bound_py_any(py)?,
+        o.coarse_distance_m.into_bound_py_any(py)?,
+        o.phase_rad.into_bound_py_any(py)?,
+        o.dphi_rad.into_bound_py_any(py)?,
+        o.confidence.into_bound_py_any(py)?,
+        o.phase_used.into_bound_py_any(py)?,
+        o.distance_m.into_bound_py_any(py)?,
+        o.velocity_mps.into_bound_py_any(py)?,
+        o.std_m.into_bound_py_any(py)?,
+        o.ess.into_bound_py_any(py)?,
+        o.resampled.into_bound_py_any(py)?,
+    ];
+    PyTuple::new(py, items)
 }
 
 fn batch_dict(py: Python<'_>, o: BatchOutput) -> PyResult<Bound<'_, PyDict>> {
@@ -698,7 +723,8 @@ impl PyRanger {
         Ok(Self { inner })
     }
 
-    /// Processes one capture (complex64 or complex128 CIR); returns a dict of scalars.
+    /// Processes one capture (complex64 or complex128 CIR); returns its values as a tuple in
+    /// `CAPTURE_FIELDS` order.
     fn process<'py>(
         &mut self,
         py: Python<'py>,
@@ -706,7 +732,7 @@ impl PyRanger {
         fp_index: f64,
         channel: i64,
         t_s: f64,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<Bound<'py, PyTuple>> {
         const EXPECTED: &str = "a 1-D complex64 or complex128 array";
         let channel = to_channel(channel)?;
         let ranger = &mut self.inner;
@@ -722,7 +748,7 @@ impl PyRanger {
             None => return Err(bad_cir(cir, "cir", EXPECTED)),
         }
         .map_err(value_error)?;
-        capture_dict(py, &out)
+        capture_tuple(py, &out)
     }
 
     /// Processes `n` captures in Rust with the GIL released; returns a dict of arrays.
@@ -749,6 +775,7 @@ impl PyRanger {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SPEED_OF_LIGHT_AIR_MPS", SPEED_OF_LIGHT_AIR_MPS)?;
+    m.add("CAPTURE_FIELDS", PyTuple::new(m.py(), CAPTURE_FIELDS)?)?;
     m.add_function(wrap_pyfunction!(upsample, m)?)?;
     m.add_function(wrap_pyfunction!(cfar_noise, m)?)?;
     m.add_function(wrap_pyfunction!(cfar_detect, m)?)?;

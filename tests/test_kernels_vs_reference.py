@@ -293,14 +293,16 @@ def test_systematic_resample_index_for_index(raw_w, u0):
     assume(raw_w.sum() > 1e-9)
     w = raw_w / raw_w.sum()
     got = _core.pf_systematic_resample(w, u0)
-    exp = reference.pf_systematic_resample(w, u0)
-    # pointers that fall within rounding of a cumulative-sum edge may go either way
-    cs = np.cumsum(w)
-    ptr = (u0 + np.arange(w.size)) / w.size
-    edge = np.min(np.abs(ptr[:, None] - cs[None, :]), axis=1) < 1e-12
-    np.testing.assert_array_equal(got[~edge], exp[~edge])
+    # the same rounding on both sides: equal everywhere, edges included
+    np.testing.assert_array_equal(got, reference.pf_systematic_resample(w, u0))
     assert got.min() >= 0 and got.max() < w.size
     assert np.all(np.diff(got) >= 0)
+    # and the textbook pointers (u0 + j) / N wherever no pointer sits on an edge
+    cs = np.cumsum(w)
+    ptr = (u0 + np.arange(w.size)) / w.size
+    textbook = np.minimum(np.searchsorted(cs, ptr, side="right"), w.size - 1)
+    edge = np.min(np.abs(ptr[:, None] - cs[None, :]), axis=1) < 1e-12
+    np.testing.assert_array_equal(got[~edge], textbook[~edge])
 
 
 @given(st.integers(1, 300), st.integers(0, 2**32 - 1), st.floats(0, 1, exclude_max=True))

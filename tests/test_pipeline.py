@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from synthetic import point_target_recording, smooth_motion
-from uwbphase import reference
+from uwbphase import _core, reference
 from uwbphase.config import FilterConfig, PhaseConfig, PipelineConfig
 from uwbphase.errors import InputError
 from uwbphase.io import write_recording
-from uwbphase.pipeline import Ranger, track
+from uwbphase.pipeline import Estimate, Ranger, track
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +66,13 @@ def test_streaming_equals_batch_for_the_same_seed(rec, tmp_path):
     np.testing.assert_array_equal([r.velocity_mps for r in rows], batch.velocity_mps)
     np.testing.assert_array_equal([r.phase_used for r in rows], batch.phase_used)
     assert rows[-1].contributed.startswith("A") and rows[-1].contributed.endswith("D")
+    # every streaming field is the batch's, name for name (the tuple order is the core's)
+    out = ranger._core.process_batch(
+        rec.cir[400:402], rec.fp_index[400:402], rec.channel[400:402], rec.t_s[400:402]
+    )
+    assert Estimate._fields[:-1] == _core.CAPTURE_FIELDS == tuple(out)
+    for name in ("t_s", "channel", "coarse_distance_m", "snr_db", "std_m", "dphi_rad"):
+        np.testing.assert_array_equal([getattr(r, name) for r in rows], getattr(batch, name))
 
 
 def test_seed_makes_runs_repeatable(rec):

@@ -37,25 +37,29 @@ class Particles(TypedDict):
     prev_d: F64  # shape (n, k), NaN where a slot has not been updated yet
     w: F64
 
-class CaptureResult(TypedDict):
-    """Output of ``Ranger.process``; NaN where a value does not exist."""
+#: names of the values ``Ranger.process`` returns, in order (the keys of ``BatchResult``)
+CAPTURE_FIELDS: tuple[str, ...]
 
-    t_s: float
-    channel: int
-    los_position_bins: float
-    target_position_bins: float
-    detected: bool
-    snr_db: float
-    coarse_distance_m: float
-    phase_rad: float
-    dphi_rad: float
-    confidence: float
-    phase_used: bool
-    distance_m: float
-    velocity_mps: float
-    std_m: float
-    ess: float
-    resampled: bool
+#: t_s, channel, los_position_bins, target_position_bins, detected, snr_db, coarse_distance_m,
+#: phase_rad, dphi_rad, confidence, phase_used, distance_m, velocity_mps, std_m, ess, resampled
+CaptureResult = tuple[
+    float,
+    int,
+    float,
+    float,
+    bool,
+    float,
+    float,
+    float,
+    float,
+    float,
+    bool,
+    float,
+    float,
+    float,
+    float,
+    bool,
+]
 
 class BatchResult(TypedDict):
     """Output of ``Ranger.process_batch``: one entry per capture."""
@@ -151,7 +155,10 @@ def pf_normalize(log_w: F64) -> tuple[F64, float]:
     """
 
 def pf_systematic_resample(w: F64, u0: float) -> I64:
-    """Index of pointer j = first i with cumsum(w)[i] > (u0 + j) / n (last if short)."""
+    """Index of pointer j = first i with n cumsum(w)[i] - u0 > j (last if short).
+
+    That is cumsum(w)[i] > (u0 + j) / n with the pointer scale moved onto the weights.
+    """
 
 class ParticleFilter:
     """Particle filter over (d, v) with per-channel-slot previous distance.
@@ -258,7 +265,8 @@ class Ranger:
         channel: int,
         t_s: float,
     ) -> CaptureResult:
-        """One capture (``fp_index`` NaN: search the LOS without it)."""
+        """One capture (``fp_index`` NaN: search the LOS without it); its values in
+        ``CAPTURE_FIELDS`` order."""
     def process_batch(
         self,
         cir: npt.NDArray[np.complex64] | npt.NDArray[np.complex128],

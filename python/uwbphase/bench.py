@@ -18,6 +18,7 @@ import numpy as np
 
 from . import _core
 from .config import PipelineConfig
+from .pipeline import Ranger
 from .reference import ReferenceRanger
 
 
@@ -25,6 +26,7 @@ from .reference import ReferenceRanger
 class BenchResult:
     rust_us_per_capture: float
     rust_batch_us_per_capture: float
+    public_us_per_capture: float
     reference_us_per_capture: float
     speedup: float
     pf_update_us: float
@@ -41,6 +43,7 @@ class BenchResult:
         rows = [
             ("compiled pipeline, streaming (Ranger.process)", self.rust_us_per_capture),
             ("compiled pipeline, batch (process_batch)", self.rust_batch_us_per_capture),
+            ("public API, streaming (uwbphase.Ranger.process)", self.public_us_per_capture),
             ("numpy reference pipeline", self.reference_us_per_capture),
             ("compiled filter step (predict+update+resample)", self.pf_update_us),
             ("numpy reference filter step", self.reference_pf_update_us),
@@ -118,6 +121,16 @@ def run_bench(
     batch.process_batch(cir64[warmup:n], fp[warmup:n], ch[warmup:n], t[warmup:n])
     batch_us = (time.perf_counter_ns() - t0) / 1e3 / max(n - warmup, 1)
 
+    public = Ranger(
+        rec.channels, rec.tx_position_m, rec.rx_position_m, rec.cir_sample_period_s, cfg, seed=seed
+    )
+    public_ns = []
+    for i in range(n):
+        t0 = time.perf_counter_ns()
+        public.process(cir64[i], fp[i], ch[i], t[i])
+        dt = time.perf_counter_ns() - t0
+        if i >= warmup:
+            public_ns.append(dt)
     ref = ReferenceRanger(*args, seed=seed, **kwargs)
     ref_ns = []
     for i in range(n):
@@ -134,6 +147,7 @@ def run_bench(
     return BenchResult(
         rust_us_per_capture=rust_us,
         rust_batch_us_per_capture=batch_us,
+        public_us_per_capture=_median_us(public_ns),
         reference_us_per_capture=ref_us,
         speedup=ref_us / rust_us if rust_us > 0 else math.inf,
         pf_update_us=pf_us,

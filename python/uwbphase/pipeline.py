@@ -14,6 +14,7 @@ import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -62,23 +63,27 @@ def select_channels(recording, channels: Sequence[int] | None) -> dict[int, floa
     return {int(c): available[int(c)] for c in channels}
 
 
-@dataclass(frozen=True)
-class Estimate:
-    """The pipeline's output for one capture."""
+class Estimate(NamedTuple):
+    """The pipeline's output for one capture; NaN where a value does not exist.
+
+    A named tuple (immutable, cheap to build at 125 captures/s), fields in the core's order
+    (``_core.CAPTURE_FIELDS``) and then ``stages``; ``est._asdict()`` gives a dict.
+    """
 
     t_s: float
     channel: int
+    los_position_bins: float
+    target_position_bins: float
+    detected: bool
+    snr_db: float
+    coarse_distance_m: float
+    phase_rad: float
+    dphi_rad: float
+    confidence: float
+    phase_used: bool
     distance_m: float
     velocity_mps: float
     std_m: float
-    coarse_distance_m: float
-    snr_db: float
-    confidence: float
-    detected: bool
-    phase_used: bool
-    dphi_rad: float
-    los_position_bins: float
-    target_position_bins: float
     ess: float
     resampled: bool
     stages: str
@@ -160,19 +165,21 @@ class Ranger:
         )
 
     def process(self, cir, fp_index: float, channel: int, t_s: float) -> Estimate:
-        """Run one capture through the pipeline and return the current estimate."""
-        arr = np.asarray(cir)
-        if arr.ndim != 1 or arr.size < 2:
-            raise InputError(f"cir: expected a 1-D array of >= 2 samples, got shape {arr.shape}")
-        if int(channel) not in self.channels:
+        """Run one capture through the pipeline and return the current estimate.
+
+        The core checks the CIR (1-D, >= 2 finite samples), the time and the channel; its
+        errors are raised as InputError.
+        """
+        channel = int(channel)
+        if channel not in self.channels:
             raise InputError(f"channel {channel} is not one of {sorted(self.channels)}")
-        arr = np.ascontiguousarray(
-            arr, dtype=np.complex64 if arr.dtype == np.complex64 else np.complex128
-        )
-        if not np.all(np.isfinite(arr)):
-            raise InputError("cir: holds non-finite values")
-        out = self._core.process(arr, float(fp_index), int(channel), float(t_s))
-        return Estimate(stages=self.stages, **{k: out[k] for k in _ESTIMATE_FIELDS})
+        try:
+            if not (type(cir) is np.ndarray and cir.dtype in _CIR_DTYPES):
+                cir = np.asarray(cir, dtype=np.complex128)
+            out = self._core.process(cir, float(fp_index), channel, float(t_s))
+        except (ValueError, TypeError) as e:
+            raise InputError(f"Ranger.process: {e}") from None
+        return Estimate(*out, self.stages)
 
     def process_batch(self, cir, fp_index, channel, t_s) -> dict[str, np.ndarray]:
         """Many captures in one call (GIL released); continues the streaming state."""
@@ -191,7 +198,7 @@ class Ranger:
         return self._core.process_batch(cir, fp, ch, t)
 
 
-_ESTIMATE_FIELDS = tuple(f for f in Estimate.__dataclass_fields__ if f != "stages")
+_CIR_DTYPES = (np.dtype(np.complex64), np.dtype(np.complex128))
 
 
 @dataclass(frozen=True)

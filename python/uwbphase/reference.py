@@ -274,11 +274,16 @@ def pf_normalize(log_w) -> tuple[np.ndarray, float]:
 
 
 def pf_systematic_resample(w, u0: float) -> np.ndarray:
-    """Index of pointer j = first i with cumsum(w)[i] > (u0 + j) / N (last if short)."""
+    """Index of pointer j = first i with N cumsum(w)[i] - u0 > j (last if short).
+
+    That is (u0 + j) / N < cumsum(w)[i] with the pointer scale moved onto the weights, the
+    rounding the compiled core uses (rust/filter/resample.rs).
+    """
     w = np.asarray(w, float)
     n = w.size
-    pointers = (u0 + np.arange(n)) / n
-    idx = np.searchsorted(np.cumsum(w), pointers, side="right")
+    # x_i = N C_i - u0 (np.cumsum is sequential, as in the core)
+    x = n * np.cumsum(w) - u0
+    idx = np.searchsorted(x, np.arange(n, dtype=float), side="right")
     return np.minimum(idx, n - 1).astype(np.int64)
 
 

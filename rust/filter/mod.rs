@@ -5,10 +5,15 @@
 //! [`resample`] (systematic resampling). All buffers are allocated in
 //! [`ParticleFilter::new`]; `initialize`, `predict`, `update` and `resample` do not allocate.
 //!
-//! Reproducibility: the generator is Xoshiro256++ seeded with `seed_from_u64(seed)`; the same
-//! seed and the same call sequence give bit-identical particles on the same build (the normal
-//! draws come from `rand_distr::StandardNormal`, so a change of that crate's algorithm would
-//! change the stream). [`normal::NormalStream`] is a faster bulk generator, not wired in yet.
+//! Reproducibility: the same seed and the same call sequence give bit-identical particles on
+//! the same build and machine. The initial cloud and the resampling uniforms come from a
+//! Xoshiro256++ seeded with `seed_from_u64(seed)` (the initial normals from
+//! `rand_distr::StandardNormal`, so a change of that crate's algorithm would change them); the
+//! prediction's normals from [`normal::NormalStream`], a vectorised bulk generator of its own.
+//!
+//! Speed: the hot loops are compiled three times (AVX-512F, AVX2, the baseline) and chosen at
+//! run time; they use the same operations in the same order (no fused multiply-add), so the
+//! variants give the same bits (what may differ between machines is the platform's libm).
 
 pub mod likelihood;
 pub mod motion;
@@ -141,10 +146,9 @@ pub struct ParticleFilter {
     /// bulk normals of the per-step prediction (vectorised Box-Muller, rust/filter/normal.rs)
     normals: normal::NormalStream,
     // scratch, preallocated
-    eps_d: Vec<f64>,
-    eps_v: Vec<f64>,
-    eps_offset: Vec<f64>,
-    idx: Vec<usize>,
+    idx: Vec<u32>,
+    /// resampling scratch, `n + 1` (rust/filter/resample.rs)
+    marks: Vec<u32>,
     d_tmp: Vec<f64>,
     v_tmp: Vec<f64>,
     prev_d_tmp: Vec<f64>,
@@ -160,10 +164,10 @@ impl ParticleFilter {
         params: FilterParams,
         seed: u64,
     ) -> CoreResult<Self> {
-        if n_particles < 1 {
+        if n_particles < 1 || n_particles > u32::MAX as usize {
             return Err(CoreError::invalid(
                 "n_particles",
-                "an integer >= 1",
+                "an integer in [1, 2^32)",
                 n_particles,
             ));
         }
@@ -197,14 +201,8 @@ impl ParticleFilter {
             initialized: false,
             rng: Xoshiro256PlusPlus::seed_from_u64(seed),
             normals: normal::NormalStream::new(seed),
-            eps_d: vec![0.0; n],
-            eps_v: vec![0.0; n],
-            eps_offset: if params.offset_std_m > 0.0 {
-                vec![0.0; n]
-            } else {
-                Vec::new()
-            },
             idx: vec![0; n],
+            marks: vec![0; n + 1],
             d_tmp: vec![0.0; n],
             v_tmp: vec![0.0; n],
             prev_d_tmp: vec![0.0; n * k],
@@ -321,29 +319,25 @@ impl ParticleFilter {
     /// Constant-velocity prediction over `dt_s >= 0`:
     /// `d += v dt + e_d`, `v += e_v`, `e ~ N(0, (sigma sqrt(dt / ref_dt))^2)`; then, with
     /// `offset_std_m > 0`, the offset diffusion `d += delta`, `prev_d[c] += delta` for every
-    /// slot, `delta ~ N(0, (offset_std_m sqrt(dt / ref_dt))^2)`.
-    /// Draws all `e_d` first, then all `e_v`, then all `delta`, from the bulk normal stream.
+    /// slot, `delta ~ N(0, (offset_std_m sqrt(dt / ref_dt))^2)`. The draws come from the bulk
+    /// normal stream block by block (see [`motion::predict_drawing`]).
     pub fn predict(&mut self, dt_s: f64) -> CoreResult<()> {
         self.check_initialized("predict")?;
         check_non_negative("dt_s", dt_s)?;
         let ref_dt = self.params.process_noise_ref_dt_s;
-        let sd = motion::scaled_process_std(self.params.process_std_m, dt_s, ref_dt);
-        let sv = motion::scaled_process_std(self.params.process_std_mps, dt_s, ref_dt);
-        self.normals.fill(&mut self.eps_d, 0.0, sd);
-        self.normals.fill(&mut self.eps_v, 0.0, sv);
-        motion::predict(
+        let noise = motion::StepNoise {
+            d_m: motion::scaled_process_std(self.params.process_std_m, dt_s, ref_dt),
+            v_mps: motion::scaled_process_std(self.params.process_std_mps, dt_s, ref_dt),
+            offset_m: motion::scaled_process_std(self.params.offset_std_m, dt_s, ref_dt),
+        };
+        motion::predict_drawing(
+            &mut self.normals,
             &mut self.d_m,
             &mut self.v_mps,
+            &mut self.prev_d_m,
             dt_s,
-            &self.eps_d,
-            &self.eps_v,
-        )?;
-        if self.params.offset_std_m > 0.0 {
-            let so = motion::scaled_process_std(self.params.offset_std_m, dt_s, ref_dt);
-            self.normals.fill(&mut self.eps_offset, 0.0, so);
-            motion::diffuse_offset(&mut self.d_m, &mut self.prev_d_m, &self.eps_offset)?;
-        }
-        Ok(())
+            noise,
+        )
     }
 
     /// Weighted mean distance `sum w d` (NaN before initialisation).
@@ -468,6 +462,11 @@ impl ParticleFilter {
             prev_path_m: &mut self.prev_path_m[slot * n..(slot + 1) * n],
         };
         #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the running CPU supports AVX-512F (checked just above).
+            return unsafe { pass.run_avx512::<RANGE, PHASE, FRESH>() };
+        }
+        #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the running CPU supports AVX2 (checked just above).
             return unsafe { pass.run_avx2::<RANGE, PHASE, FRESH>() };
@@ -504,47 +503,32 @@ impl ParticleFilter {
 
     fn resample_with(&mut self, u0: f64) {
         let n = self.n;
-        resample::systematic_unchecked(&self.w, u0, &mut self.idx);
-        // gather into the scratch buffers in one pass over the indices, then swap (no
-        // allocation); with the offset diffusion on, the cached L(prev_d) is never read (the
-        // update recomputes it), so it is not gathered
-        let idx = &self.idx[..n];
-        let (d, v) = (&self.d_m[..n], &self.v_mps[..n]);
-        let (d_out, v_out) = (&mut self.d_tmp[..n], &mut self.v_tmp[..n]);
-        match self.wavelengths_m.len() {
-            2 => {
-                let (p0, p1) = self.prev_d_m.split_at(n);
-                let (q0, q1) = self.prev_d_tmp.split_at_mut(n);
-                let (p1, q1) = (&p1[..n], &mut q1[..n]);
-                for (j, &i) in idx.iter().enumerate() {
-                    d_out[j] = d[i];
-                    v_out[j] = v[i];
-                    q0[j] = p0[i];
-                    q1[j] = p1[i];
-                }
-            }
-            _ => {
-                gather(d, idx, d_out);
-                gather(v, idx, v_out);
-                for c in 0..self.n_slots() {
-                    let rows = c * n..(c + 1) * n;
-                    gather(
-                        &self.prev_d_m[rows.clone()],
-                        idx,
-                        &mut self.prev_d_tmp[rows],
-                    );
-                }
-            }
+        // with the offset diffusion on, the cached L(prev_d) is never read (the update
+        // recomputes it), so it is not gathered
+        let with_paths = self.params.offset_std_m <= 0.0;
+        let mut arrays = Gathered {
+            w: &self.w[..n],
+            marks: &mut self.marks,
+            idx: &mut self.idx[..n],
+            d: (&self.d_m, &mut self.d_tmp),
+            v: (&self.v_mps, &mut self.v_tmp),
+            prev_d: (&self.prev_d_m, &mut self.prev_d_tmp),
+            prev_path: with_paths.then_some((&self.prev_path_m, &mut self.prev_path_tmp)),
+        };
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the running CPU supports AVX-512F (checked just above).
+            unsafe { arrays.run_avx512(u0) };
+        } else if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU supports AVX2 (checked just above).
+            unsafe { arrays.run_avx2(u0) };
+        } else {
+            arrays.run(u0);
         }
-        if self.params.offset_std_m <= 0.0 {
-            for c in 0..self.n_slots() {
-                let rows = c * n..(c + 1) * n;
-                gather(
-                    &self.prev_path_m[rows.clone()],
-                    idx,
-                    &mut self.prev_path_tmp[rows],
-                );
-            }
+        #[cfg(not(target_arch = "x86_64"))]
+        arrays.run(u0);
+        // the gathered copies become the particles (swaps, no allocation)
+        if with_paths {
             std::mem::swap(&mut self.prev_path_m, &mut self.prev_path_tmp);
         }
         std::mem::swap(&mut self.d_m, &mut self.d_tmp);
@@ -561,6 +545,11 @@ impl ParticleFilter {
         let n = self.n;
         let (w, d, v) = (&self.w[..n], &self.d_m[..n], &self.v_mps[..n]);
         #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the running CPU supports AVX-512F (checked just above).
+            return unsafe { weighted_moments_avx512(w, d, v) };
+        }
+        #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the running CPU supports AVX2 (checked just above).
             return unsafe { weighted_moments_avx2(w, d, v) };
@@ -569,30 +558,22 @@ impl ParticleFilter {
     }
 }
 
-/// `mean_d = sum w d`, `mean_v = sum w v`, `std_d = sqrt(sum w (d - mean_d)^2)` (four lanes).
+/// `mean_d = sum w d`, `mean_v = sum w v`, `std_d = sqrt(sum w (d - mean_d)^2)` (sums as in
+/// `weights::sum_pairs`).
 #[inline(always)]
 fn weighted_moments(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
-    let mean_d = weights::dot_lanes(w, d_m);
-    let mean_v = weights::dot_lanes(w, v_mps);
-    // var = sum w (d - mean)^2
-    let mut acc = [0.0; 4];
-    let (cw, cd) = (w.chunks_exact(4), d_m.chunks_exact(4));
-    let (rw, rd) = (cw.remainder(), cd.remainder());
-    // (weights < 1e-150 are left out: w r^2 could be subnormal, ~100x slower)
+    let n = w.len().min(d_m.len()).min(v_mps.len());
+    let (w, d, v) = (&w[..n], &d_m[..n], &v_mps[..n]);
+    let mean_d = weights::dot_lanes(w, d);
+    let mean_v = weights::dot_lanes(w, v);
+    // var = sum w (d - mean)^2 (weights < 1e-150 are left out: w r^2 could be subnormal,
+    // ~100x slower)
     let tiny = weights::TINY_WEIGHT;
-    for (a, b) in cw.zip(cd) {
-        for k in 0..4 {
-            let r = b[k] - mean_d;
-            let wk = if a[k] > tiny { a[k] } else { 0.0 };
-            acc[k] += wk * r * r;
-        }
-    }
-    let mut var = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (a, b) in rw.iter().zip(rd) {
-        let r = b - mean_d;
-        let wk = if *a > tiny { *a } else { 0.0 };
-        var += wk * r * r;
-    }
+    let var = weights::sum_pairs(w, d, |wi, di| {
+        let r = di - mean_d;
+        let wi = if wi > tiny { wi } else { 0.0 };
+        wi * r * r
+    });
     Estimate {
         mean_d_m: mean_d,
         mean_v_mps: mean_v,
@@ -604,6 +585,13 @@ fn weighted_moments(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn weighted_moments_avx2(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
+    weighted_moments(w, d_m, v_mps)
+}
+
+/// [`weighted_moments`] compiled for AVX-512F (bit-identical results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn weighted_moments_avx512(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
     weighted_moments(w, d_m, v_mps)
 }
 
@@ -674,13 +662,75 @@ impl Pass<'_> {
     unsafe fn run_avx2<const RANGE: u8, const PHASE: bool, const FRESH: bool>(self) -> f64 {
         self.run::<RANGE, PHASE, FRESH>()
     }
+
+    /// [`run`](Self::run) compiled for AVX-512F (same operations, so bit-identical results).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn run_avx512<const RANGE: u8, const PHASE: bool, const FRESH: bool>(self) -> f64 {
+        self.run::<RANGE, PHASE, FRESH>()
+    }
 }
 
-/// `out[j] = src[idx[j]]` (indices are < `src.len()` by construction).
-#[inline]
-fn gather(src: &[f64], idx: &[usize], out: &mut [f64]) {
+/// Operands of one resampling: weights, scratch, and `(particles, gathered copy)` per array
+/// (the per-slot arrays slot-major, `n` per slot).
+struct Gathered<'a> {
+    w: &'a [f64],
+    marks: &'a mut [u32],
+    idx: &'a mut [u32],
+    d: (&'a [f64], &'a mut [f64]),
+    v: (&'a [f64], &'a mut [f64]),
+    prev_d: (&'a [f64], &'a mut [f64]),
+    prev_path: Option<(&'a [f64], &'a mut [f64])>,
+}
+
+impl Gathered<'_> {
+    /// Systematic indices (rust/filter/resample.rs), then `copy[j] = particles[idx[j]]` for
+    /// every array.
+    #[inline(always)]
+    fn run(&mut self, u0: f64) {
+        resample::systematic_unchecked(self.w, u0, self.marks, self.idx);
+        let idx = &*self.idx;
+        gather(self.d.0, idx, self.d.1);
+        gather(self.v.0, idx, self.v.1);
+        let n = idx.len();
+        for (src, out) in self
+            .prev_d
+            .0
+            .chunks_exact(n)
+            .zip(self.prev_d.1.chunks_exact_mut(n))
+        {
+            gather(src, idx, out);
+        }
+        if let Some((paths, out)) = self.prev_path.as_mut() {
+            for (src, o) in paths.chunks_exact(n).zip(out.chunks_exact_mut(n)) {
+                gather(src, idx, o);
+            }
+        }
+    }
+
+    /// [`run`](Self::run) compiled for AVX2 (same operations: bit-identical).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&mut self, u0: f64) {
+        self.run(u0)
+    }
+
+    /// [`run`](Self::run) compiled for AVX-512F (same operations: bit-identical).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn run_avx512(&mut self, u0: f64) {
+        self.run(u0)
+    }
+}
+
+/// `out[j] = src[idx[j]]` for `j < idx.len()` (indices are below `idx.len()` by construction;
+/// the clamp lets the compiler drop the bounds checks and vectorise the gather).
+#[inline(always)]
+fn gather(src: &[f64], idx: &[u32], out: &mut [f64]) {
+    let n = idx.len();
+    let (src, out) = (&src[..n], &mut out[..n]);
     for (o, &i) in out.iter_mut().zip(idx) {
-        *o = src[i];
+        *o = src[(i as usize).min(n - 1)];
     }
 }
 

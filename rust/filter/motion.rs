@@ -1,5 +1,6 @@
 //! Constant-velocity motion model (prediction step).
 
+use super::normal::{NormalStream, BLOCK};
 use crate::{check_len, check_non_negative, CoreResult};
 
 /// Process-noise standard deviation over `dt_s`: `sigma sqrt(dt / ref_dt)` (the per-step
@@ -64,6 +65,126 @@ pub fn diffuse_offset(d: &mut [f64], prev_d: &mut [f64], delta: &[f64]) -> CoreR
     Ok(())
 }
 
+/// Process-noise standard deviations of one prediction, already scaled to its time step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepNoise {
+    /// Of the position, m.
+    pub d_m: f64,
+    /// Of the velocity, m/s.
+    pub v_mps: f64,
+    /// Of the absolute-offset diffusion, m (0: none).
+    pub offset_m: f64,
+}
+
+/// [`predict`] and then, with `noise.offset_m > 0`, [`diffuse_offset`], drawing the noise
+/// from `normals` block by block instead of reading it from arrays: for each block of
+/// [`BLOCK`] particles, one block of draws for `e_d`, one for `e_v`, then one for `delta`
+/// (`e = sigma z`). The arithmetic is that of the two array functions, so the result is
+/// bit-identical to them given the same draws; one pass, no noise arrays, no allocation.
+pub fn predict_drawing(
+    normals: &mut NormalStream,
+    d: &mut [f64],
+    v: &mut [f64],
+    prev_d: &mut [f64],
+    dt_s: f64,
+    noise: StepNoise,
+) -> CoreResult<()> {
+    check_len("v", d.len(), v.len())?;
+    check_non_negative("dt_s", dt_s)?;
+    let n = d.len();
+    if n == 0 || prev_d.len() % n != 0 {
+        return check_len("prev_d", n, prev_d.len());
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the running CPU supports AVX-512F (checked just above).
+        unsafe { predict_drawing_avx512(normals, d, v, prev_d, dt_s, noise) };
+        return Ok(());
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the running CPU supports AVX2 (checked just above).
+        unsafe { predict_drawing_avx2(normals, d, v, prev_d, dt_s, noise) };
+        return Ok(());
+    }
+    predict_drawing_body(normals, d, v, prev_d, dt_s, noise);
+    Ok(())
+}
+
+/// [`predict_drawing_body`] compiled for AVX-512F (same operations: bit-identical).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn predict_drawing_avx512(
+    normals: &mut NormalStream,
+    d: &mut [f64],
+    v: &mut [f64],
+    prev_d: &mut [f64],
+    dt_s: f64,
+    noise: StepNoise,
+) {
+    predict_drawing_body(normals, d, v, prev_d, dt_s, noise)
+}
+
+/// [`predict_drawing_body`] compiled for AVX2 (same operations: bit-identical).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn predict_drawing_avx2(
+    normals: &mut NormalStream,
+    d: &mut [f64],
+    v: &mut [f64],
+    prev_d: &mut [f64],
+    dt_s: f64,
+    noise: StepNoise,
+) {
+    predict_drawing_body(normals, d, v, prev_d, dt_s, noise)
+}
+
+/// The loop of [`predict_drawing`] (lengths checked by the caller).
+#[inline(always)]
+fn predict_drawing_body(
+    normals: &mut NormalStream,
+    d: &mut [f64],
+    v: &mut [f64],
+    prev_d: &mut [f64],
+    dt_s: f64,
+    noise: StepNoise,
+) {
+    let n = d.len();
+    let diffuse = noise.offset_m > 0.0;
+    // the generator state in a local, so it stays in registers
+    let mut g = normals.clone();
+    let (mut zd, mut zv, mut delta) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+    let mut start = 0;
+    while start < n {
+        let end = (start + BLOCK).min(n);
+        let (db, vb) = (&mut d[start..end], &mut v[start..end]);
+        g.standard_block(&mut zd);
+        g.standard_block(&mut zv);
+        for ((x, u), (a, b)) in db.iter_mut().zip(vb.iter_mut()).zip(zd.iter().zip(&zv)) {
+            // d_i = d_{i-1} + v_{i-1} dt + e_d ; v_i = v_{i-1} + e_v
+            *x += *u * dt_s + noise.d_m * a;
+            *u += noise.v_mps * b;
+        }
+        if diffuse {
+            g.standard_block(&mut delta);
+            for z in delta.iter_mut() {
+                *z *= noise.offset_m;
+            }
+            // d += delta; prev_d[c] += delta for every slot (NaN + delta = NaN)
+            for (x, z) in db.iter_mut().zip(&delta) {
+                *x += z;
+            }
+            for row in prev_d.chunks_exact_mut(n) {
+                for (x, z) in row[start..end].iter_mut().zip(&delta) {
+                    *x += z;
+                }
+            }
+        }
+        start = end;
+    }
+    *normals = g;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -79,6 +200,62 @@ mod tests {
         assert!(predict(&mut d, &mut v, -1.0, &[0.0; 2], &[0.0; 2]).is_err());
         assert!(predict(&mut d, &mut v, 0.1, &[0.0; 3], &[0.0; 2]).is_err());
         assert!((scaled_process_std(0.06, 0.032, 0.008) - 0.12).abs() < 1e-15);
+    }
+
+    #[test]
+    fn drawing_prediction_equals_the_array_functions() {
+        let n = 2 * BLOCK + 5;
+        let noise = StepNoise {
+            d_m: 0.0012,
+            v_mps: 0.06,
+            offset_m: 0.003,
+        };
+        for offset_m in [noise.offset_m, 0.0] {
+            let noise = StepNoise { offset_m, ..noise };
+            let d0: Vec<f64> = (0..n).map(|i| 1.0 + 0.01 * i as f64).collect();
+            let v0: Vec<f64> = (0..n).map(|i| 0.1 * (i as f64).sin()).collect();
+            let mut prev0: Vec<f64> = d0.iter().chain(&d0).map(|x| x - 0.002).collect();
+            prev0[3] = f64::NAN;
+            // the same draws, in the documented order, through the array functions
+            let mut g = NormalStream::new(5);
+            let (mut ed, mut ev, mut eo) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let mut z = [0.0; BLOCK];
+            for b in 0..n.div_ceil(BLOCK) {
+                let r = b * BLOCK..((b + 1) * BLOCK).min(n);
+                for (e, s) in [(&mut ed, noise.d_m), (&mut ev, noise.v_mps)] {
+                    g.standard_block(&mut z);
+                    for (x, zk) in e[r.clone()].iter_mut().zip(&z) {
+                        *x = s * zk;
+                    }
+                }
+                if offset_m > 0.0 {
+                    g.standard_block(&mut z);
+                    for (x, zk) in eo[r.clone()].iter_mut().zip(&z) {
+                        *x = offset_m * zk;
+                    }
+                }
+            }
+            let (mut d1, mut v1, mut p1) = (d0.clone(), v0.clone(), prev0.clone());
+            predict(&mut d1, &mut v1, 0.008, &ed, &ev).unwrap();
+            if offset_m > 0.0 {
+                diffuse_offset(&mut d1, &mut p1, &eo).unwrap();
+            }
+            let (mut d2, mut v2, mut p2) = (d0.clone(), v0.clone(), prev0.clone());
+            let mut h = NormalStream::new(5);
+            predict_drawing(&mut h, &mut d2, &mut v2, &mut p2, 0.008, noise).unwrap();
+            assert_eq!(d1, d2);
+            assert_eq!(v1, v2);
+            assert!(p1
+                .iter()
+                .zip(&p2)
+                .all(|(a, b)| a == b || (a.is_nan() && b.is_nan())));
+            assert_eq!(g, h, "same number of draws");
+        }
+        let mut g = NormalStream::new(1);
+        let (mut d, mut v, mut p) = (vec![0.0; 3], vec![0.0; 3], vec![0.0; 6]);
+        assert!(predict_drawing(&mut g, &mut d, &mut v[..2], &mut p, 0.01, noise).is_err());
+        assert!(predict_drawing(&mut g, &mut d, &mut v, &mut p[..5], 0.01, noise).is_err());
+        assert!(predict_drawing(&mut g, &mut d, &mut v, &mut p, -0.01, noise).is_err());
     }
 
     #[test]

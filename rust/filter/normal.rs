@@ -1,29 +1,38 @@
-//! Bulk standard-normal draws: Box-Muller over [`LANES`] interleaved Xoshiro256++ streams,
-//! with branch-free polynomial `ln`, `sin` and `cos` (vectorisable, no calls, no rejection).
+//! Bulk standard-normal draws: single-precision Box-Muller over [`LANES`] interleaved
+//! Xoshiro256++ streams, with branch-free polynomial `ln`, `sin` and `cos` (vectorisable, no
+//! calls, no rejection, no division).
 //!
-//! Per block of `2 LANES` outputs: two steps of every lane give `LANES` pairs of 64-bit words
-//! `(a, b)`; `u1 = 2 - (1 + (a >> 12) 2^-52)` in `(0, 1]`, `u2 = (b >> 12) 2^-52` in `[0, 1)`
-//! (both exact); `r = sqrt(-2 ln u1)`, `theta = 2 pi u2`; output `k` of the block is
-//! `r_k cos theta_k`, output `LANES + k` is `r_k sin theta_k`. `sin`/`cos` use an exact range
-//! reduction on `4 u2` (quadrant `q = round(4 u2)`, `a = (4 u2 - q) pi / 2` in `[-pi/4, pi/4]`)
-//! and fdlibm's minimax kernels; `ln` is [`ln_positive`]. The transform is within a few ulp
-//! (~1e-15 relative) of the exact Box-Muller map, so the draws are exactly normal up to the
-//! 52-bit resolution of the uniforms (`|z| <= sqrt(104 ln 2) ~ 8.49`). A request whose
-//! length is not a multiple of `2 LANES` discards the rest of its last block, so a fill of
-//! `n` values always consumes `ceil(n / (2 LANES))` blocks: deterministic for a seed.
+//! Why single precision: these are the filter's process-noise draws (millimetres), where a
+//! relative error of 1e-7 in a draw is far below anything the constant-velocity model can
+//! mean; `f32` halves the work per vector and each 64-bit word gives a whole pair.
+//!
+//! Per block of [`BLOCK`] outputs: two steps of every lane give [`PAIRS`] 64-bit words; word
+//! `k` gives the pair `k`: its low 32 bits `a` make `u1 = ((a >> 1) + 1/2) 2^-31` in
+//! `[2^-32, 1]`, its high 24 bits `b` make `u2 = b 2^-24` in `[0, 1)` (both exact before the
+//! `f32` rounding of `a >> 1`); `r = sqrt(-2 ln u1)`, `theta = 2 pi u2`; output `k` of the
+//! block is `r_k cos theta_k`, output `PAIRS + k` is `r_k sin theta_k`, widened to `f64`.
+//! `sin`/`cos` use an exact range reduction on `4 u2` (quadrant `q = round(4 u2)`,
+//! `x = (4 u2 - q) pi / 2` in `[-pi/4, pi/4]`) and Cephes' `sinf`/`cosf` kernels; `ln` is
+//! Cephes' `logf` polynomial. The transform is within ~1e-6 relative of the exact Box-Muller
+//! map of the same uniforms; the tails reach `|z| <= sqrt(64 ln 2) ~ 6.66` (the mass beyond
+//! is 3e-11). A request whose length is not a multiple of [`BLOCK`] discards the rest of its
+//! last block, so a fill of `n` values always consumes `ceil(n / BLOCK)` blocks:
+//! deterministic for a seed, and bit-identical on every instruction set (IEEE `f32`/`f64`
+//! operations only, no fused multiply-add).
 //!
 //! The lanes start from one Xoshiro256++ state (from `seed_from_u64(seed)`, jumped once so it
 //! does not overlap the filter's own generator) and are `2^128` steps apart (the generator's
 //! jump function), so the streams never overlap.
 
-use super::likelihood::ln_positive;
 use rand::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-/// Interleaved generator lanes (two AVX-512 or four AVX2 vectors of `u64`).
+/// Interleaved generator lanes (one AVX-512 or two AVX2 vectors of `u64`).
 pub const LANES: usize = 8;
+/// Box-Muller pairs per block (two steps of every lane; one AVX-512 vector of `f32`).
+pub const PAIRS: usize = 2 * LANES;
 /// Outputs per block.
-pub const BLOCK: usize = 2 * LANES;
+pub const BLOCK: usize = 2 * PAIRS;
 
 /// `LANES` Xoshiro256++ states, structure-of-arrays.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -106,16 +115,26 @@ impl NormalStream {
         out
     }
 
-    /// One block of `BLOCK` standard normals.
+    /// One block of [`BLOCK`] standard normals (inlined into the caller, so it is compiled
+    /// for the caller's instruction set).
     #[inline(always)]
-    fn block(&mut self, out: &mut [f64; BLOCK]) {
-        let a = self.next();
-        let b = self.next();
-        let (cos_part, sin_part) = out.split_at_mut(LANES);
-        for l in 0..LANES {
-            let (c, s) = box_muller(a[l], b[l]);
-            cos_part[l] = c;
-            sin_part[l] = s;
+    pub fn standard_block(&mut self, out: &mut [f64; BLOCK]) {
+        // split the words first, so the f32 work below runs over all PAIRS lanes at once
+        let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
+        for (half, words) in [self.next(), self.next()].iter().enumerate() {
+            for (l, &word) in words.iter().enumerate() {
+                lo[half * LANES + l] = word as u32;
+                hi[half * LANES + l] = (word >> 32) as u32;
+            }
+        }
+        let (mut c, mut s) = ([0f32; PAIRS], [0f32; PAIRS]);
+        for k in 0..PAIRS {
+            (c[k], s[k]) = box_muller(lo[k], hi[k]);
+        }
+        let (cos_part, sin_part) = out.split_at_mut(PAIRS);
+        for k in 0..PAIRS {
+            cos_part[k] = f64::from(c[k]);
+            sin_part[k] = f64::from(s[k]);
         }
     }
 
@@ -125,14 +144,14 @@ impl NormalStream {
         let mut chunks = out.chunks_exact_mut(BLOCK);
         let mut buf = [0.0; BLOCK];
         for c in &mut chunks {
-            local.block(&mut buf);
+            local.standard_block(&mut buf);
             for (o, z) in c.iter_mut().zip(&buf) {
                 *o = offset + scale * z;
             }
         }
         let rest = chunks.into_remainder();
         if !rest.is_empty() {
-            local.block(&mut buf);
+            local.standard_block(&mut buf);
             for (o, z) in rest.iter_mut().zip(&buf) {
                 *o = offset + scale * z;
             }
@@ -171,19 +190,29 @@ impl NormalStream {
     }
 }
 
-/// Box-Muller pair from two 64-bit words: `(r cos theta, r sin theta)`.
+/// The uniforms of one word (`lo`, `hi`: its low and high 32 bits): `u1` in `[2^-32, 1]`
+/// from `lo`, `4 u2` in `[0, 4)` (exact) from the top 24 bits of `hi`.
 #[inline(always)]
-fn box_muller(a: u64, b: u64) -> (f64, f64) {
-    const ONE: u64 = 0x3ff0_0000_0000_0000;
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: round to nearest
-                                                // u1 = 2 - [1, 2) in (0, 1], exact
-    let u1 = 2.0 - f64::from_bits((a >> 12) | ONE);
-    // t = 4 u2 in [0, 4), exact
-    let t = 4.0 * (f64::from_bits((b >> 12) | ONE) - 1.0);
-    let r = (-2.0 * ln_positive(u1)).sqrt();
-    // quadrant q = round(t) in {0, .., 4}, a = (t - q) pi / 2 in [-pi/4, pi/4]
+fn uniforms(lo: u32, hi: u32) -> (f32, f32) {
+    const TWO_M31: f32 = 1.0 / 2_147_483_648.0;
+    const TWO_M22: f32 = 1.0 / 4_194_304.0;
+    // u1 = ((lo >> 1) + 1/2) 2^-31 ((lo >> 1) < 2^31 fits an i32)
+    let u1 = ((lo >> 1) as i32 as f32 + 0.5) * TWO_M31;
+    // 4 u2 = b 2^-22, b = hi >> 8
+    let t = (hi >> 8) as i32 as f32 * TWO_M22;
+    (u1, t)
+}
+
+/// Box-Muller pair from one 64-bit word (`lo`, `hi`: its halves): `(r cos theta, r sin theta)`.
+#[inline(always)]
+fn box_muller(lo: u32, hi: u32) -> (f32, f32) {
+    const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: round to nearest
+    let (u1, t) = uniforms(lo, hi);
+    // r = sqrt(-2 ln u1)
+    let r = (-2.0 * ln_unit(u1)).sqrt();
+    // quadrant q = round(t) in {0, .., 4}, x = (t - q) pi / 2 in [-pi/4, pi/4] (t - q exact)
     let q = (t + MAGIC) - MAGIC;
-    let x = (t - q) * std::f64::consts::FRAC_PI_2;
+    let x = (t - q) * std::f32::consts::FRAC_PI_2;
     let (s, c) = sin_cos_kernel(x);
     // theta = q pi / 2 + x
     let odd = q == 1.0 || q == 3.0;
@@ -195,31 +224,51 @@ fn box_muller(a: u64, b: u64) -> (f64, f64) {
     (r * cos_t, r * sin_t)
 }
 
-/// `(sin x, cos x)` for `|x| <= pi/4` (fdlibm `__kernel_sin` / `__kernel_cos`, < 1 ulp).
+/// `ln x` for normal `x` in `(0, 1]` (Cephes `logf`, ~1 ulp; no division):
+/// `x = 2^e m`, `m` in `[sqrt(1/2), sqrt(2))`, `ln x = e ln 2 + ln(1 + f)`, `f = m - 1`,
+/// `ln(1 + f) = f - f^2/2 + f^3 P(f)`, `ln 2` split in two for accuracy.
 #[inline(always)]
-#[allow(clippy::excessive_precision)] // fdlibm's decimal literals, kept verbatim
-fn sin_cos_kernel(x: f64) -> (f64, f64) {
-    const S1: f64 = -1.666_666_666_666_663_243_48e-01;
-    const S2: f64 = 8.333_333_333_322_489_461_24e-03;
-    const S3: f64 = -1.984_126_982_985_794_931_34e-04;
-    const S4: f64 = 2.755_731_370_707_006_767_89e-06;
-    const S5: f64 = -2.505_076_025_340_686_341_95e-08;
-    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-    const C1: f64 = 4.166_666_666_666_660_190_37e-02;
-    const C2: f64 = -1.388_888_888_887_410_957_49e-03;
-    const C3: f64 = 2.480_158_728_947_672_941_78e-05;
-    const C4: f64 = -2.755_731_435_139_066_330_35e-07;
-    const C5: f64 = 2.087_572_321_298_174_827_90e-09;
-    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+#[allow(clippy::excessive_precision)] // Cephes' decimal literals, kept verbatim
+fn ln_unit(x: f32) -> f32 {
+    let bits = x.to_bits();
+    // mantissa in [1, 2) and the unbiased exponent
+    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    let mut e = ((bits >> 23) as i32 - 127) as f32;
+    // m in [sqrt(1/2), sqrt(2)): halve m and bump e when m >= sqrt(2)
+    let big = m >= std::f32::consts::SQRT_2;
+    m = if big { 0.5 * m } else { m };
+    e = if big { e + 1.0 } else { e };
+    let f = m - 1.0;
+    let z = f * f;
+    let mut p = 7.037_683_629_2e-2;
+    p = p * f - 1.151_461_031_0e-1;
+    p = p * f + 1.167_699_874_0e-1;
+    p = p * f - 1.242_014_084_6e-1;
+    p = p * f + 1.424_932_278_7e-1;
+    p = p * f - 1.666_805_766_5e-1;
+    p = p * f + 2.000_071_476_5e-1;
+    p = p * f - 2.499_999_399_3e-1;
+    p = p * f + 3.333_333_117_4e-1;
+    let mut y = f * z * p;
+    // ln 2 = 0.693359375 - 2.12194440e-4 (the first part exact in a few bits)
+    y += -2.121_944_4e-4 * e;
+    y += -0.5 * z;
+    (f + y) + 0.693_359_375 * e
+}
+
+/// `(sin x, cos x)` for `|x| <= pi/4` (Cephes `sinf` / `cosf` kernels, ~1 ulp).
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // Cephes' decimal literals, kept verbatim
+fn sin_cos_kernel(x: f32) -> (f32, f32) {
     let z = x * x;
-    // sin x = x + x^3 (S1 + z (S2 + ... ))
-    let rs = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
-    let sin = x + (z * x) * (S1 + z * rs);
-    // cos x = 1 - z/2 + z^2 (C1 + z (C2 + ...)), with fdlibm's compensation
-    let rc = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    let cos = w + (((1.0 - w) - hz) + z * rc);
+    // sin x = x + x z (S1 + z (S2 + z S3))
+    let sin =
+        x + x * z * (-1.666_665_461_1e-1 + z * (8.332_160_873_6e-3 + z * -1.951_529_589_1e-4));
+    // cos x = 1 - z/2 + z^2 (C1 + z (C2 + z C3))
+    let cos = 1.0 - 0.5 * z
+        + z * z
+            * (4.166_664_568_298_827e-2
+                + z * (-1.388_731_625_493_765e-3 + z * 2.443_315_711_809_948e-5));
     (sin, cos)
 }
 
@@ -227,8 +276,7 @@ fn sin_cos_kernel(x: f64) -> (f64, f64) {
 mod tests {
     use super::*;
 
-    /// Standard normal CDF via erfc (Abramowitz-Stegun 7.1.26 is too coarse; use a series /
-    /// continued fraction through libm-free numerics: Phi(x) = 0.5 erfc(-x / sqrt 2)).
+    /// Standard normal CDF, `Phi(x) = 0.5 erfc(-x / sqrt 2)`.
     fn phi(x: f64) -> f64 {
         0.5 * erfc(-x / std::f64::consts::SQRT_2)
     }
@@ -260,36 +308,45 @@ mod tests {
         let mut worst_sc: f64 = 0.0;
         for i in 0..=100_000 {
             let x = -std::f64::consts::FRAC_PI_4 + std::f64::consts::FRAC_PI_2 * i as f64 / 1e5;
-            let (s, c) = sin_cos_kernel(x);
-            worst_sc = worst_sc.max((s - x.sin()).abs()).max((c - x.cos()).abs());
+            let (s, c) = sin_cos_kernel(x as f32);
+            let xf = f64::from(x as f32);
+            worst_sc = worst_sc
+                .max((f64::from(s) - xf.sin()).abs())
+                .max((f64::from(c) - xf.cos()).abs());
         }
-        assert!(worst_sc < 4e-16, "sin/cos error {worst_sc}");
-        // the whole transform against the libm Box-Muller map
+        assert!(worst_sc < 2e-7, "sin/cos error {worst_sc}");
+        let mut worst_ln: f64 = 0.0;
+        for i in 1..=100_000 {
+            // log-spaced over [2^-32, 1]
+            let x = (2f64.powf(-32.0 * (i as f64 / 1e5))) as f32;
+            let exact = f64::from(x).ln();
+            let err = (f64::from(ln_unit(x)) - exact).abs() / exact.abs().max(1e-3);
+            worst_ln = worst_ln.max(err);
+        }
+        assert!(worst_ln < 4e-7, "ln error {worst_ln}");
+        // the whole transform against the f64 libm Box-Muller map of the same uniforms
         let mut g = Xoshiro256PlusPlus::seed_from_u64(3);
         let mut worst: f64 = 0.0;
         for _ in 0..100_000 {
-            let (a, b) = (g.next_u64(), g.next_u64());
-            let (c, s) = box_muller(a, b);
-            let u1 = 2.0 - f64::from_bits((a >> 12) | 0x3ff0_0000_0000_0000);
-            let u2 = f64::from_bits((b >> 12) | 0x3ff0_0000_0000_0000) - 1.0;
-            let r = (-2.0 * u1.ln()).sqrt();
-            let th = std::f64::consts::TAU * u2;
+            let word = g.next_u64();
+            let (lo, hi) = (word as u32, (word >> 32) as u32);
+            let (c, s) = box_muller(lo, hi);
+            let (u1, t) = uniforms(lo, hi);
+            let r = (-2.0 * f64::from(u1).ln()).sqrt();
+            let th = std::f64::consts::FRAC_PI_2 * f64::from(t);
             let (ec, es) = (r * th.cos(), r * th.sin());
-            worst = worst.max((c - ec).abs() / r.max(1e-300));
-            worst = worst.max((s - es).abs() / r.max(1e-300));
+            worst = worst.max((f64::from(c) - ec).abs() / r.max(1e-30));
+            worst = worst.max((f64::from(s) - es).abs() / r.max(1e-30));
         }
-        assert!(worst < 1e-13, "transform error {worst}");
+        assert!(worst < 2e-6, "transform error {worst}");
         // edge words: u1 = 1 (r = 0), smallest u1, quadrant boundaries
-        for &(a, b) in &[
-            (0u64, 0u64),
-            (u64::MAX, u64::MAX),
-            (u64::MAX, 1 << 62),
-            (7, 3 << 62),
-        ] {
-            let (c, s) = box_muller(a, b);
+        for &word in &[0u64, u64::MAX, 1 << 63, 3 << 62, 0xffff_ffff, 1 << 32] {
+            let (c, s) = box_muller(word as u32, (word >> 32) as u32);
             assert!(c.is_finite() && s.is_finite());
-            assert!(c.hypot(s) <= 8.5);
+            assert!(c.hypot(s) <= 6.67, "|z| {}", c.hypot(s));
         }
+        let (c, s) = box_muller(0, 0);
+        assert!((f64::from(c.hypot(s)) - (64.0 * 2f64.ln()).sqrt()).abs() < 1e-5);
     }
 
     #[test]
@@ -329,7 +386,7 @@ mod tests {
         // cos and sin halves are uncorrelated
         let corr = z
             .chunks_exact(BLOCK)
-            .map(|b| (0..LANES).map(|k| b[k] * b[LANES + k]).sum::<f64>())
+            .map(|b| (0..PAIRS).map(|k| b[k] * b[PAIRS + k]).sum::<f64>())
             .sum::<f64>()
             / (nf / 2.0);
         assert!(corr.abs() < 0.02, "cos/sin correlation {corr}");

@@ -3,31 +3,81 @@
 
 use crate::{check_len, CoreError, CoreResult};
 
-/// Systematic resampling without argument checks (`w` non-empty, `idx.len() == w.len()`).
+/// Systematic resampling without argument checks (`w` non-empty, `idx.len() == w.len()`,
+/// `marks.len() == w.len() + 1`, `w.len() < 2^32`; `marks` is scratch).
 ///
-/// Pointers `p_j = (u0 + j) / N`; index of pointer `j` = first `i` with `C_i > p_j`, `C` the
-/// sequential cumulative sum of `w` (the last index if rounding leaves the sum short).
-/// One merge pass over the weights and the pointers (both sorted): O(N), no allocation.
-pub(crate) fn systematic_unchecked(w: &[f64], u0: f64, idx: &mut [usize]) {
+/// Pointers `u0 + j` on the scale `[0, N)`, `j = 0..N`; the index of pointer `j` is the first
+/// `i` with `x_i > j`, `x_i = N C_i - u0` (`C` the sequential cumulative sum of `w`), the last
+/// index if rounding leaves the sum short. This is `(u0 + j) / N < C_i` with the pointer
+/// scale moved to the weights, so one product per particle and no division per pointer.
+///
+/// Branch-free in two passes, O(N), no allocation:
+/// 1. `K_i = ceil(clamp(x_i, 0, N))` = the number of pointers below `x_i` (`ceil(x) > j`
+///    iff `x > j` for an integer `j`); `K_{N-1} = N` (the last index takes what rounding
+///    leaves); `marks[K_i] = i + 1` (stores only: the last, largest, `i` of equal `K`
+///    wins; `K` never decreases).
+/// 2. `idx[j] = #{i : K_i <= j} = max_{k <= j} marks[k]`, a running maximum, taken over
+///    blocks of [`SCAN`] in `log2(SCAN)` vector steps ([`prefix_max`]). Every index is
+///    below `N` (the last particle marks nothing below `N`).
+///
+/// The data-dependent merge loop this replaces mispredicted about once per particle; a
+/// scalar running maximum is turned back into a branch by the compiler.
+#[inline(always)]
+pub(crate) fn systematic_unchecked(w: &[f64], u0: f64, marks: &mut [u32], idx: &mut [u32]) {
     let n = w.len();
-    let last = n - 1;
     let n_f = n as f64;
-    let mut i = 0;
-    // C_0 = w_0
-    let mut cum = w[0];
-    for (j, out) in idx.iter_mut().enumerate() {
-        // p_j = (u0 + j) / N
-        let ptr = (u0 + j as f64) / n_f;
-        // advance to the first i with C_i > p_j (C_i = C_{i-1} + w_i)
-        while cum <= ptr && i < last {
-            i += 1;
-            cum += w[i];
-        }
-        *out = i;
+    let marks = &mut marks[..=n];
+    marks.fill(0);
+    let mut cum = 0.0;
+    for (i, &wi) in w[..n - 1].iter().enumerate() {
+        // C_i = C_{i-1} + w_i; x_i = clamp(N C_i - u0, 0, N)
+        cum += wi;
+        let x = (n_f * cum - u0).max(0.0).min(n_f);
+        // K_i = ceil(x_i): truncate, add one where that fell short of x
+        // SAFETY: x is finite and in [0, N] (clamped just above; the weights are finite)
+        let t: u32 = unsafe { x.to_int_unchecked() };
+        let k = (t + u32::from(f64::from(t) < x)) as usize;
+        marks[k.min(n)] = (i + 1) as u32;
+    }
+    // (the last particle has K_{N-1} = N: it marks no pointer below N)
+    let (idx, marks) = (&mut idx[..n], &marks[..n]);
+    let mut running = 0;
+    let mut outs = idx.chunks_exact_mut(SCAN);
+    let mut ins = marks.chunks_exact(SCAN);
+    for (out, m) in (&mut outs).zip(&mut ins) {
+        let block: &mut [u32; SCAN] = out.try_into().expect("a block of SCAN");
+        block.copy_from_slice(m);
+        running = prefix_max(block, running);
+    }
+    for (o, &m) in outs.into_remainder().iter_mut().zip(ins.remainder()) {
+        running = running.max(m);
+        *o = running;
     }
 }
 
-/// Brute-force definition (tests only): first `i` with `cumsum(w)[i] > p_j`, else the last.
+/// Block length of the running maximum.
+const SCAN: usize = 16;
+
+/// In place `b[j] = max(carry, b[0], .., b[j])` (Hillis-Steele: shifts by 1, 2, 4, 8, no
+/// branches, vectorisable); returns the new carry `b[SCAN - 1]`.
+#[inline(always)]
+fn prefix_max(b: &mut [u32; SCAN], carry: u32) -> u32 {
+    let mut shift = 1;
+    while shift < SCAN {
+        let prev = *b;
+        for j in shift..SCAN {
+            b[j] = b[j].max(prev[j - shift]);
+        }
+        shift *= 2;
+    }
+    for x in b.iter_mut() {
+        *x = (*x).max(carry);
+    }
+    b[SCAN - 1]
+}
+
+/// Brute-force definition (tests only): first `i` with `N cumsum(w)[i] - u0 > j`, else the
+/// last.
 #[cfg(test)]
 fn systematic_brute_force(w: &[f64], u0: f64) -> Vec<usize> {
     let n = w.len();
@@ -40,14 +90,16 @@ fn systematic_brute_force(w: &[f64], u0: f64) -> Vec<usize> {
         .collect();
     (0..n)
         .map(|j| {
-            let ptr = (u0 + j as f64) / n as f64;
-            cumsum.iter().position(|&c| c > ptr).unwrap_or(n - 1)
+            cumsum
+                .iter()
+                .position(|&c| n as f64 * c - u0 > j as f64)
+                .unwrap_or(n - 1)
         })
         .collect()
 }
 
 /// Systematic resampling of normalised weights `w` with the uniform `u0` in [0, 1); indices
-/// into `idx` (same length as `w`).
+/// into `idx` (same length as `w`). Allocates its scratch; the filter keeps its own.
 pub fn systematic_resample_into(w: &[f64], u0: f64, idx: &mut [usize]) -> CoreResult<()> {
     if w.is_empty() {
         return Err(CoreError::invalid("w", "at least 1 weight", 0));
@@ -63,7 +115,15 @@ pub fn systematic_resample_into(w: &[f64], u0: f64, idx: &mut [usize]) -> CoreRe
             format!("{} at index {i}", w[i]),
         ));
     }
-    systematic_unchecked(w, u0, idx);
+    if w.len() > u32::MAX as usize {
+        return Err(CoreError::invalid("w", "fewer than 2^32 weights", w.len()));
+    }
+    let mut marks = vec![0; w.len() + 1];
+    let mut idx32 = vec![0; w.len()];
+    systematic_unchecked(w, u0, &mut marks, &mut idx32);
+    for (o, &i) in idx.iter_mut().zip(&idx32) {
+        *o = i as usize;
+    }
     Ok(())
 }
 
@@ -141,6 +201,33 @@ mod tests {
                     systematic_resample(&w, u0).unwrap(),
                     systematic_brute_force(&w, u0)
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn agrees_with_the_pointer_form_away_from_rounding_edges() {
+        // (u0 + j) / N < C_i, the textbook form, wherever no pointer is within 1e-12 of an edge
+        let n = 997;
+        let raw: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.37).sin().powi(6)).collect();
+        let total: f64 = raw.iter().sum();
+        let w: Vec<f64> = raw.iter().map(|x| x / total).collect();
+        let cumsum: Vec<f64> = w
+            .iter()
+            .scan(0.0, |c, &x| {
+                *c += x;
+                Some(*c)
+            })
+            .collect();
+        for &u0 in &[0.0, 0.123, 0.5, 0.987] {
+            let idx = systematic_resample(&w, u0).unwrap();
+            for (j, &i) in idx.iter().enumerate() {
+                let ptr = (u0 + j as f64) / n as f64;
+                if cumsum.iter().any(|c| (c - ptr).abs() < 1e-12) {
+                    continue;
+                }
+                let textbook = cumsum.iter().position(|&c| c > ptr).unwrap_or(n - 1);
+                assert_eq!(i, textbook, "pointer {j}");
             }
         }
     }

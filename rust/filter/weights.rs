@@ -57,43 +57,55 @@ pub fn exp_non_positive(x: f64) -> f64 {
     }
 }
 
-/// Sum with four independent lanes (vectorisable, deterministic order).
+/// Independent accumulators of the vectorised sums (four AVX-512 vectors: enough independent
+/// chains to hide the latency of the adds, and too many for the compiler to turn them into
+/// in-order scalar reductions); the summation order is fixed, so results are the same on
+/// every instruction set. A power of two.
+pub(crate) const LANES: usize = 32;
+
+/// Pairwise sum of the lane accumulators: `acc[k] = acc[2k] + acc[2k+1]` until one is left.
 #[inline(always)]
-pub(crate) fn sum_lanes(x: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let chunks = x.chunks_exact(4);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for k in 0..4 {
-            acc[k] += c[k];
+fn reduce(mut acc: [f64; LANES]) -> f64 {
+    let mut width = LANES;
+    while width > 1 {
+        width /= 2;
+        for k in 0..width {
+            acc[k] = acc[2 * k] + acc[2 * k + 1];
         }
     }
-    let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for &v in rest {
-        total += v;
+    acc[0]
+}
+
+/// `sum_i f(x_i, y_i)` over the common length: [`LANES`] partial sums over the full blocks,
+/// reduced pairwise, then the remainder in order.
+#[inline(always)]
+pub(crate) fn sum_pairs(x: &[f64], y: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
+    let n = x.len().min(y.len());
+    let (cx, cy) = (x[..n].chunks_exact(LANES), y[..n].chunks_exact(LANES));
+    let (rx, ry) = (cx.remainder(), cy.remainder());
+    let mut acc = [0.0; LANES];
+    for (a, b) in cx.zip(cy) {
+        for k in 0..LANES {
+            acc[k] += f(a[k], b[k]);
+        }
+    }
+    let mut total = reduce(acc);
+    for (a, b) in rx.iter().zip(ry) {
+        total += f(*a, *b);
     }
     total
 }
 
-/// `sum x_i y_i` with four independent lanes.
+/// `sum x_i` (see [`sum_pairs`]).
+#[inline(always)]
+pub(crate) fn sum_lanes(x: &[f64]) -> f64 {
+    sum_pairs(x, x, |a, _| a)
+}
+
+/// `sum x_i y_i` (see [`sum_pairs`]).
 #[inline(always)]
 pub(crate) fn dot_lanes(x: &[f64], y: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let n = x.len().min(y.len());
-    let (x, y) = (&x[..n], &y[..n]);
-    let cx = x.chunks_exact(4);
-    let cy = y.chunks_exact(4);
-    let (rx, ry) = (cx.remainder(), cy.remainder());
-    for (a, b) in cx.zip(cy) {
-        for k in 0..4 {
-            acc[k] += a[k] * b[k];
-        }
-    }
-    let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (a, b) in rx.iter().zip(ry) {
-        total += a * b;
-    }
-    total
+    sum_pairs(x, y, |a, b| a * b)
 }
 
 /// Maximum of a slice, NaN ignored (-inf if empty or all NaN); four independent chains.
@@ -120,10 +132,22 @@ pub(crate) fn max_ignoring_nan(x: &[f64]) -> f64 {
 /// +inf, or all -inf).
 pub(crate) fn normalize_with_max(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
     #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the running CPU supports AVX-512F (checked just above).
+        return unsafe { normalize_avx512(log_w, w, max) };
+    }
+    #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the running CPU supports AVX2 (checked just above).
         return unsafe { normalize_avx2(log_w, w, max) };
     }
+    normalize_body(log_w, w, max)
+}
+
+/// [`normalize_body`] compiled for AVX-512F (same operations: bit-identical results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn normalize_avx512(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
     normalize_body(log_w, w, max)
 }
 
@@ -159,20 +183,10 @@ fn normalize_body(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64>
         *lw -= lse;
     }
     // ESS = 1 / sum(w^2) (squares of weights < 1e-150 would be subnormal: left out)
-    let mut acc = [0.0; 4];
-    let chunks = w.chunks_exact(4);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for k in 0..4 {
-            let x = if c[k] > TINY_WEIGHT { c[k] } else { 0.0 };
-            acc[k] += x * x;
-        }
-    }
-    let mut sum_sq = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for &x in rest {
+    let sum_sq = sum_pairs(w, w, |x, _| {
         let x = if x > TINY_WEIGHT { x } else { 0.0 };
-        sum_sq += x * x;
-    }
+        x * x
+    });
     Ok((1.0 / sum_sq).clamp(1.0, n as f64))
 }
 
