@@ -273,17 +273,26 @@ def pf_normalize(log_w) -> tuple[np.ndarray, float]:
     return w, float(1.0 / np.sum(w * w))
 
 
-def pf_systematic_resample(w, u0: float) -> np.ndarray:
-    """Index of pointer j = first i with N cumsum(w)[i] - u0 > j (last if short).
+def pf_fixed_point_bits(n: int) -> int:
+    """Fraction bits S of the resampling's fixed-point weights: min(51, 62 - bits(n))."""
+    return min(51, 62 - min(int(n).bit_length(), 32))
 
-    That is (u0 + j) / N < cumsum(w)[i] with the pointer scale moved onto the weights, the
-    rounding the compiled core uses (rust/filter/resample.rs).
+
+def pf_systematic_resample(w, u0: float) -> np.ndarray:
+    """Index of pointer j = first i with N C_i > j 2^S + U0 (last if short).
+
+    In the fixed point of the core (rust/filter/resample.rs): W_i = round(w_i 2^S) (ties to
+    even), C = cumsum(W) (exact integers), U0 = floor(u0 2^S); the textbook pointers
+    (u0 + j) / N < cumsum(w)[i] with the weights rounded to 2^-S.
     """
     w = np.asarray(w, float)
     n = w.size
-    # x_i = N C_i - u0 (np.cumsum is sequential, as in the core)
-    x = n * np.cumsum(w) - u0
-    idx = np.searchsorted(x, np.arange(n, dtype=float), side="right")
+    bits = pf_fixed_point_bits(n)
+    scale = float(2**bits)
+    cum = np.cumsum(np.rint(w * scale).astype(np.uint64), dtype=np.uint64)
+    u0_fixed = np.uint64(np.floor(u0 * scale))
+    pointers = (np.arange(n, dtype=np.uint64) << np.uint64(bits)) + u0_fixed
+    idx = np.searchsorted(np.uint64(n) * cum, pointers, side="right")
     return np.minimum(idx, n - 1).astype(np.int64)
 
 

@@ -3,41 +3,59 @@
 
 use crate::{check_len, CoreError, CoreResult};
 
-/// Systematic resampling without argument checks (`w` non-empty, `idx.len() == w.len()`,
-/// `marks.len() == w.len() + 1`, `w.len() < 2^32`; `marks` is scratch).
+/// Fraction bits `S` of the fixed-point weights for `n` particles: `min(51, 62 - bits(n))`,
+/// so a weight below 2 scaled by `2^S` is below `2^52` (rounded exactly by the `2^52` trick)
+/// and `n C_i` stays below `2^63`. `S >= 30` for `n < 2^32`.
+pub fn fixed_point_bits(n: usize) -> u32 {
+    let bits = usize::BITS - n.leading_zeros();
+    (62 - bits.min(32)).min(51)
+}
+
+/// Systematic resampling without argument checks (`w` non-empty, finite, `>= 0`, summing to
+/// about 1; `idx.len() == w.len()`, `marks.len() == w.len() + 1`, `w.len() < 2^32`; `marks`
+/// is scratch).
 ///
-/// Pointers `u0 + j` on the scale `[0, N)`, `j = 0..N`; the index of pointer `j` is the first
-/// `i` with `x_i > j`, `x_i = N C_i - u0` (`C` the sequential cumulative sum of `w`), the last
-/// index if rounding leaves the sum short. This is `(u0 + j) / N < C_i` with the pointer
-/// scale moved to the weights, so one product per particle and no division per pointer.
+/// In fixed point with `S = fixed_point_bits(N)` fraction bits, so every sum is exact and the
+/// result depends on no summation order: `W_i = round(w_i 2^S)` (ties to even),
+/// `C_i = W_0 + .. + W_i` (integers), `U0 = floor(u0 2^S)`. Pointer `j` sits at
+/// `j 2^S + U0`; its index is the first `i` with `N C_i > j 2^S + U0`, the last index if
+/// rounding leaves the sum short. This is the textbook `(u0 + j) / N < C_i` with the weights
+/// rounded to `2^-S` (`< 1e-15` each: a particle that light has no expected copy).
 ///
 /// Branch-free in two passes, O(N), no allocation:
-/// 1. `K_i = ceil(clamp(x_i, 0, N))` = the number of pointers below `x_i` (`ceil(x) > j`
-///    iff `x > j` for an integer `j`); `K_{N-1} = N` (the last index takes what rounding
-///    leaves); `marks[K_i] = i + 1` (stores only: the last, largest, `i` of equal `K`
-///    wins; `K` never decreases).
+/// 1. `K_i = min(ceil(max(N C_i - U0, 0) / 2^S), N)` = the number of pointers below
+///    particle `i`'s edge; `K_{N-1} = N` (the last index takes what rounding leaves);
+///    `marks[K_i] = i + 1` (stores only: the last, largest, `i` of equal `K` wins; `K` never
+///    decreases). One integer add per particle on the loop-carried chain.
 /// 2. `idx[j] = #{i : K_i <= j} = max_{k <= j} marks[k]`, a running maximum, taken over
 ///    blocks of [`SCAN`] in `log2(SCAN)` vector steps ([`prefix_max`]). Every index is
 ///    below `N` (the last particle marks nothing below `N`).
 ///
 /// The data-dependent merge loop this replaces mispredicted about once per particle; a
-/// scalar running maximum is turned back into a branch by the compiler.
+/// scalar running maximum is turned back into a branch by the compiler, and a floating-point
+/// cumulative sum is a chain of 4-cycle adds.
 #[inline(always)]
 pub(crate) fn systematic_unchecked(w: &[f64], u0: f64, marks: &mut [u32], idx: &mut [u32]) {
+    const TWO52: f64 = 4_503_599_627_370_496.0;
     let n = w.len();
-    let n_f = n as f64;
+    let bits = fixed_point_bits(n);
+    let scale = (1u64 << bits) as f64;
+    // U0 = floor(u0 2^S) (u0 2^S is exact: a power-of-two scaling)
+    let u0_fixed = (u0 * scale) as u64;
+    let round_up = (1u64 << bits) - 1;
+    let n_u = n as u64;
     let marks = &mut marks[..=n];
     marks.fill(0);
-    let mut cum = 0.0;
+    let mut cum: u64 = 0;
     for (i, &wi) in w[..n - 1].iter().enumerate() {
-        // C_i = C_{i-1} + w_i; x_i = clamp(N C_i - u0, 0, N)
-        cum += wi;
-        let x = (n_f * cum - u0).max(0.0).min(n_f);
-        // K_i = ceil(x_i): truncate, add one where that fell short of x
-        // SAFETY: x is finite and in [0, N] (clamped just above; the weights are finite)
-        let t: u32 = unsafe { x.to_int_unchecked() };
-        let k = (t + u32::from(f64::from(t) < x)) as usize;
-        marks[k.min(n)] = (i + 1) as u32;
+        // W_i = round(w_i 2^S): w_i 2^S < 2^52, so adding 2^52 rounds it to an integer
+        // (ties to even) held in the low mantissa bits
+        let wf = (wi * scale + TWO52).to_bits() - TWO52.to_bits();
+        // C_i = C_{i-1} + W_i; K_i = min(ceil(max(N C_i - U0, 0) / 2^S), N)
+        cum += wf;
+        let above = (n_u * cum).saturating_sub(u0_fixed);
+        let k = ((above + round_up) >> bits).min(n_u) as usize;
+        marks[k] = (i + 1) as u32;
     }
     // (the last particle has K_{N-1} = N: it marks no pointer below N)
     let (idx, marks) = (&mut idx[..n], &marks[..n]);
@@ -76,23 +94,27 @@ fn prefix_max(b: &mut [u32; SCAN], carry: u32) -> u32 {
     b[SCAN - 1]
 }
 
-/// Brute-force definition (tests only): first `i` with `N cumsum(w)[i] - u0 > j`, else the
-/// last.
+/// Brute-force definition (tests only): first `i` with `N C_i > j 2^S + U0` in the fixed
+/// point of [`systematic_unchecked`] (u128, rounding by `f64::round_ties_even`), else the last.
 #[cfg(test)]
 fn systematic_brute_force(w: &[f64], u0: f64) -> Vec<usize> {
     let n = w.len();
-    let cumsum: Vec<f64> = w
+    let bits = fixed_point_bits(n);
+    let scale = 2f64.powi(bits as i32);
+    let u0_fixed = (u0 * scale).floor() as u128;
+    let cumsum: Vec<u128> = w
         .iter()
-        .scan(0.0, |c, &x| {
-            *c += x;
+        .scan(0u128, |c, &x| {
+            *c += (x * scale).round_ties_even() as u128;
             Some(*c)
         })
         .collect();
     (0..n)
         .map(|j| {
+            let ptr = ((j as u128) << bits) + u0_fixed;
             cumsum
                 .iter()
-                .position(|&c| n as f64 * c - u0 > j as f64)
+                .position(|&c| n as u128 * c > ptr)
                 .unwrap_or(n - 1)
         })
         .collect()
@@ -113,6 +135,15 @@ pub fn systematic_resample_into(w: &[f64], u0: f64, idx: &mut [usize]) -> CoreRe
             "w",
             "finite weights >= 0",
             format!("{} at index {i}", w[i]),
+        ));
+    }
+    // the fixed point needs sum(w) < 4 (N C_i < 2^64); normalised weights sum to ~1
+    let total: f64 = w.iter().sum();
+    if total > 2.0 {
+        return Err(CoreError::invalid(
+            "w",
+            "normalised weights (sum <= 2)",
+            format!("a sum of {total}"),
         ));
     }
     if w.len() > u32::MAX as usize {
