@@ -70,6 +70,22 @@ fn bench_normals(c: &mut Criterion) {
     });
 }
 
+fn bench_resample(c: &mut Criterion) {
+    // indices and the gathers of d, v and both slots' prev_d (branch-free: the cost does not
+    // depend on the weights, so the uniform weights a resampling leaves behind are as good
+    // as any)
+    let lambdas: Vec<f64> = FREQS_HZ
+        .iter()
+        .map(|f| SPEED_OF_LIGHT_AIR_MPS / f)
+        .collect();
+    let g = Geometry::new(TX_M, RX_M).unwrap();
+    let mut pf = ParticleFilter::new(1000, &lambdas, g, FilterParams::default(), 1).unwrap();
+    pf.initialize(2.0, 0.0).unwrap();
+    c.bench_function("systematic resampling, 1000 particles 2 channels", |b| {
+        b.iter(|| pf.resample(black_box(0.37)).unwrap())
+    });
+}
+
 fn bench_filter(c: &mut Criterion) {
     let lambdas: Vec<f64> = FREQS_HZ
         .iter()
@@ -141,6 +157,7 @@ criterion_group!(
     bench_upsample,
     bench_cfar,
     bench_normals,
+    bench_resample,
     bench_filter,
     bench_ranger
 );

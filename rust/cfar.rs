@@ -81,13 +81,13 @@ pub fn magnitude_into(upsampled: &[Complex64], out: &mut Vec<f64>) {
 
 /// Prefix sums `P[0] = 0`, `P[i+1] = P[i] + a[i]`.
 fn prefix_into(a: &[f64], prefix: &mut Vec<f64>) {
-    prefix.clear();
-    prefix.reserve(a.len() + 1);
+    // sized once, then written in place (a push per cell stores the length every time)
+    prefix.resize(a.len() + 1, 0.0);
+    prefix[0] = 0.0;
     let mut acc = 0.0;
-    prefix.push(acc);
-    for &x in a {
+    for (p, &x) in prefix[1..].iter_mut().zip(a) {
         acc += x;
-        prefix.push(acc);
+        *p = acc;
     }
 }
 
@@ -117,32 +117,26 @@ pub fn noise_into(
 ) {
     let n = a.len();
     prefix_into(a, prefix);
-    out.clear();
+    out.resize(n, 0.0);
+    let prefix = &prefix[..=n];
     let (g, r) = (guard_cells, reference_cells);
-    out.extend((0..n).map(|k| {
-        let mut sum = 0.0;
-        let mut count = 0usize;
-        // lagging window [k-G-R, k-G-1]
-        if k > g && r > 0 {
-            let hi = k - g - 1;
-            let lo = k.saturating_sub(g.saturating_add(r));
-            sum += prefix[hi + 1] - prefix[lo];
-            count += hi + 1 - lo;
-        }
-        // leading window [k+G+1, k+G+R]
-        let lo = k.saturating_add(g).saturating_add(1);
-        if lo < n && r > 0 {
-            let hi = k.saturating_add(g).saturating_add(r).min(n - 1);
-            sum += prefix[hi + 1] - prefix[lo];
-            count += hi + 1 - lo;
-        }
-        if count == 0 {
-            f64::INFINITY
-        } else {
-            // n[k] = sum / count (clamped at 0 against prefix-sum rounding)
-            (sum / count as f64).max(0.0)
-        }
-    }));
+    // branch-free: empty windows have equal ends (sum 0, count 0)
+    for (k, o) in out.iter_mut().enumerate() {
+        // lagging window [k-G-R, k-G-1] and leading [k+G+1, k+G+R], as half-open index
+        // ranges clipped to [0, M)
+        let (lag_lo, lag_end) = (k.saturating_sub(g.saturating_add(r)), k.saturating_sub(g));
+        let lead_lo = k.saturating_add(g).saturating_add(1).min(n);
+        let lead_end = k
+            .saturating_add(g)
+            .saturating_add(r)
+            .saturating_add(1)
+            .min(n);
+        let sum = (prefix[lag_end] - prefix[lag_lo]) + (prefix[lead_end] - prefix[lead_lo]);
+        let count = (lag_end - lag_lo) + (lead_end - lead_lo);
+        // n[k] = sum / count (clamped at 0 against prefix-sum rounding); +inf without cells
+        let mean = (sum / count as f64).max(0.0);
+        *o = if count == 0 { f64::INFINITY } else { mean };
+    }
 }
 
 /// CA-CFAR noise level of a magnitude (allocating wrapper of [`noise_into`]).
