@@ -23,7 +23,13 @@ def test_bench_reports_all_fields():
     assert d["n_particles"] == 200 and d["n_captures"] == 60
     assert all(
         math.isfinite(d[k]) and d[k] > 0
-        for k in ("rust_us_per_capture", "reference_us_per_capture", "pf_update_us")
+        for k in (
+            "rust_us_per_capture",
+            "rust_batch_us_per_capture",
+            "public_us_per_capture",
+            "reference_us_per_capture",
+            "pf_update_us",
+        )
     )
     assert "speedup" in r.table()
 
