@@ -70,10 +70,8 @@ fn bench_normals(c: &mut Criterion) {
     });
 }
 
-fn bench_resample(c: &mut Criterion) {
-    // indices and the gathers of d, v and both slots' prev_d (branch-free: the cost does not
-    // depend on the weights, so the uniform weights a resampling leaves behind are as good
-    // as any)
+/// 1000 particles, both channels, default parameters, initialised at 2 m.
+fn filter_1000() -> ParticleFilter {
     let lambdas: Vec<f64> = FREQS_HZ
         .iter()
         .map(|f| SPEED_OF_LIGHT_AIR_MPS / f)
@@ -81,19 +79,21 @@ fn bench_resample(c: &mut Criterion) {
     let g = Geometry::new(TX_M, RX_M).unwrap();
     let mut pf = ParticleFilter::new(1000, &lambdas, g, FilterParams::default(), 1).unwrap();
     pf.initialize(2.0, 0.0).unwrap();
+    pf
+}
+
+fn bench_resample(c: &mut Criterion) {
+    // indices and the gathers of d, v and both slots' prev_d (branch-free: the cost does not
+    // depend on the weights, so the uniform weights a resampling leaves behind are as good
+    // as any)
+    let mut pf = filter_1000();
     c.bench_function("systematic resampling, 1000 particles 2 channels", |b| {
         b.iter(|| pf.resample(black_box(0.37)).unwrap())
     });
 }
 
 fn bench_filter(c: &mut Criterion) {
-    let lambdas: Vec<f64> = FREQS_HZ
-        .iter()
-        .map(|f| SPEED_OF_LIGHT_AIR_MPS / f)
-        .collect();
-    let g = Geometry::new(TX_M, RX_M).unwrap();
-    let mut pf = ParticleFilter::new(1000, &lambdas, g, FilterParams::default(), 1).unwrap();
-    pf.initialize(2.0, 0.0).unwrap();
+    let mut pf = filter_1000();
     pf.update(0, f64::NAN, f64::NAN).unwrap();
     pf.update(1, f64::NAN, f64::NAN).unwrap();
     let mut step = 0usize;

@@ -42,24 +42,7 @@ CAPTURE_FIELDS: tuple[str, ...]
 
 #: t_s, channel, los_position_bins, target_position_bins, detected, snr_db, coarse_distance_m,
 #: phase_rad, dphi_rad, confidence, phase_used, distance_m, velocity_mps, std_m, ess, resampled
-CaptureResult = tuple[
-    float,
-    int,
-    float,
-    float,
-    bool,
-    float,
-    float,
-    float,
-    float,
-    float,
-    bool,
-    float,
-    float,
-    float,
-    float,
-    bool,
-]
+CaptureResult = tuple[float | bool, ...]
 
 class BatchResult(TypedDict):
     """Output of ``Ranger.process_batch``: one entry per capture."""

@@ -95,94 +95,94 @@ pub fn predict_drawing(
     if n == 0 || prev_d.len() % n != 0 {
         return check_len("prev_d", n, prev_d.len());
     }
+    let mut step = Drawing {
+        normals,
+        d,
+        v,
+        prev_d,
+        dt_s,
+        noise,
+    };
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx512f") {
         // SAFETY: the running CPU supports AVX-512F (checked just above).
-        unsafe { predict_drawing_avx512(normals, d, v, prev_d, dt_s, noise) };
+        unsafe { step.run_avx512() };
         return Ok(());
     }
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the running CPU supports AVX2 (checked just above).
-        unsafe { predict_drawing_avx2(normals, d, v, prev_d, dt_s, noise) };
+        unsafe { step.run_avx2() };
         return Ok(());
     }
-    predict_drawing_body(normals, d, v, prev_d, dt_s, noise);
+    step.run();
     Ok(())
 }
 
-/// [`predict_drawing_body`] compiled for AVX-512F (same operations: bit-identical).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn predict_drawing_avx512(
-    normals: &mut NormalStream,
-    d: &mut [f64],
-    v: &mut [f64],
-    prev_d: &mut [f64],
+/// Operands of one [`predict_drawing`] (lengths checked).
+struct Drawing<'a> {
+    normals: &'a mut NormalStream,
+    d: &'a mut [f64],
+    v: &'a mut [f64],
+    prev_d: &'a mut [f64],
     dt_s: f64,
     noise: StepNoise,
-) {
-    predict_drawing_body(normals, d, v, prev_d, dt_s, noise)
 }
 
-/// [`predict_drawing_body`] compiled for AVX2 (same operations: bit-identical).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn predict_drawing_avx2(
-    normals: &mut NormalStream,
-    d: &mut [f64],
-    v: &mut [f64],
-    prev_d: &mut [f64],
-    dt_s: f64,
-    noise: StepNoise,
-) {
-    predict_drawing_body(normals, d, v, prev_d, dt_s, noise)
-}
+impl Drawing<'_> {
+    /// [`run`](Self::run) compiled for AVX-512F (same operations: bit-identical).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn run_avx512(&mut self) {
+        self.run()
+    }
 
-/// The loop of [`predict_drawing`] (lengths checked by the caller).
-#[inline(always)]
-fn predict_drawing_body(
-    normals: &mut NormalStream,
-    d: &mut [f64],
-    v: &mut [f64],
-    prev_d: &mut [f64],
-    dt_s: f64,
-    noise: StepNoise,
-) {
-    let n = d.len();
-    let diffuse = noise.offset_m > 0.0;
-    // the generator state in a local, so it stays in registers
-    let mut g = normals.clone();
-    let (mut zd, mut zv, mut delta) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
-    let mut start = 0;
-    while start < n {
-        let end = (start + BLOCK).min(n);
-        let (db, vb) = (&mut d[start..end], &mut v[start..end]);
-        g.standard_block(&mut zd);
-        g.standard_block(&mut zv);
-        for ((x, u), (a, b)) in db.iter_mut().zip(vb.iter_mut()).zip(zd.iter().zip(&zv)) {
-            // d_i = d_{i-1} + v_{i-1} dt + e_d ; v_i = v_{i-1} + e_v
-            *x += *u * dt_s + noise.d_m * a;
-            *u += noise.v_mps * b;
-        }
-        if diffuse {
-            g.standard_block(&mut delta);
-            for z in delta.iter_mut() {
-                *z *= noise.offset_m;
+    /// [`run`](Self::run) compiled for AVX2 (same operations: bit-identical).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&mut self) {
+        self.run()
+    }
+
+    /// The loop of [`predict_drawing`].
+    #[inline(always)]
+    fn run(&mut self) {
+        let (d, v, noise, dt_s) = (&mut *self.d, &mut *self.v, self.noise, self.dt_s);
+        let n = d.len();
+        let diffuse = noise.offset_m > 0.0;
+        // the generator state in a local, so it stays in registers
+        let mut g = self.normals.clone();
+        let (mut zd, mut zv, mut delta) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+        let mut start = 0;
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let (db, vb) = (&mut d[start..end], &mut v[start..end]);
+            g.standard_block(&mut zd);
+            g.standard_block(&mut zv);
+            for ((x, u), (a, b)) in db.iter_mut().zip(vb.iter_mut()).zip(zd.iter().zip(&zv)) {
+                // d_i = d_{i-1} + v_{i-1} dt + e_d ; v_i = v_{i-1} + e_v
+                *x += *u * dt_s + noise.d_m * a;
+                *u += noise.v_mps * b;
             }
-            // d += delta; prev_d[c] += delta for every slot (NaN + delta = NaN)
-            for (x, z) in db.iter_mut().zip(&delta) {
-                *x += z;
-            }
-            for row in prev_d.chunks_exact_mut(n) {
-                for (x, z) in row[start..end].iter_mut().zip(&delta) {
+            if diffuse {
+                g.standard_block(&mut delta);
+                for z in delta.iter_mut() {
+                    *z *= noise.offset_m;
+                }
+                // d += delta; prev_d[c] += delta for every slot (NaN + delta = NaN)
+                for (x, z) in db.iter_mut().zip(&delta) {
                     *x += z;
                 }
+                for row in self.prev_d.chunks_exact_mut(n) {
+                    for (x, z) in row[start..end].iter_mut().zip(&delta) {
+                        *x += z;
+                    }
+                }
             }
+            start = end;
         }
-        start = end;
+        *self.normals = g;
     }
-    *normals = g;
 }
 
 #[cfg(test)]
