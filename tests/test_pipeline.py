@@ -127,6 +127,17 @@ def test_channel_subset_and_errors(rec):
         ranger.process(sub.cir[0][:1], 0.0, 5, 0.0)
     with pytest.raises(InputError, match="channel 3"):
         ranger.process(sub.cir[0], 0.0, 3, 0.0)
+    bad = sub.cir[0].copy()
+    bad[7] = np.nan
+    with pytest.raises(InputError, match="finite"):
+        ranger.process(bad, 0.0, 5, 0.0)
+    with pytest.raises(InputError, match="1-D"):
+        ranger.process(sub.cir[:2], 0.0, 5, 0.0)
+    # anything array-like is taken (as complex128), and gives what the complex64 array gives
+    twin = Ranger.for_recording(sub)
+    a = ranger.process(sub.cir[0].tolist(), sub.fp_index[0], 5, sub.t_s[0])
+    b = twin.process(sub.cir[0], sub.fp_index[0], 5, sub.t_s[0])
+    assert a.coarse_distance_m == pytest.approx(b.coarse_distance_m, abs=1e-6)
 
 
 def test_nan_fp_index_still_finds_los(rec):

@@ -5,7 +5,8 @@ use crate::{check_len, CoreError, CoreResult};
 
 /// Fraction bits `S` of the fixed-point weights for `n` particles: `min(51, 62 - bits(n))`,
 /// so a weight below 2 scaled by `2^S` is below `2^52` (rounded exactly by the `2^52` trick)
-/// and `n C_i` stays below `2^63`. `S >= 30` for `n < 2^32`.
+/// and `n C_i < 2^(bits(n) + S + 2) <= 2^64` for weights summing to less than 4 (normalised
+/// weights sum to 1 within rounding). `S >= 30` for `n < 2^32`.
 pub fn fixed_point_bits(n: usize) -> u32 {
     let bits = usize::BITS - n.leading_zeros();
     (62 - bits.min(32)).min(51)
