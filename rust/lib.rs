@@ -14,6 +14,7 @@
 
 pub mod cfar;
 pub mod filter;
+pub mod float_text;
 pub mod geometry;
 pub mod peak;
 pub mod pipeline;

@@ -22,7 +22,7 @@ use crate::geometry::{self, Geometry};
 use crate::peak::{self, LosParams};
 use crate::pipeline::{BatchOutput, CaptureOutput, Ranger, RangerParams, Stages};
 use crate::spline::{upsampled_len, Upsampler};
-use crate::{reliability, CirSample, CoreError, SPEED_OF_LIGHT_AIR_MPS};
+use crate::{float_text, reliability, CirSample, CoreError, SPEED_OF_LIGHT_AIR_MPS};
 
 fn value_error(e: CoreError) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -281,6 +281,13 @@ fn distance_from_path_m<'py>(
     let l = data(&path_m);
     let out = py.detach(|| geometry::distance_from_path_m(&l, &g));
     Ok(PyArray1::from_vec(py, out))
+}
+
+/// Python's `repr` of every value (shortest round-trip text; rust/float_text.rs).
+#[pyfunction]
+fn float_repr(py: Python<'_>, values: PyReadonlyArray1<'_, f64>) -> Vec<String> {
+    let v = data(&values);
+    py.detach(|| v.iter().map(|&x| float_text::repr(x)).collect())
 }
 
 /// Sigmoid confidence of SNRs.
@@ -777,6 +784,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SPEED_OF_LIGHT_AIR_MPS", SPEED_OF_LIGHT_AIR_MPS)?;
     m.add("CAPTURE_FIELDS", PyTuple::new(m.py(), CAPTURE_FIELDS)?)?;
     m.add_function(wrap_pyfunction!(upsample, m)?)?;
+    m.add_function(wrap_pyfunction!(float_repr, m)?)?;
     m.add_function(wrap_pyfunction!(cfar_noise, m)?)?;
     m.add_function(wrap_pyfunction!(cfar_detect, m)?)?;
     m.add_function(wrap_pyfunction!(find_los, m)?)?;

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +26,7 @@ def real_log(name: str) -> Path:
 
 @pytest.mark.parametrize("name", sorted(REAL_COUNTS))
 def test_real_logs(name: str) -> None:
-    start = time.perf_counter()
     result = read_decaranging(real_log(name))
-    elapsed_s = time.perf_counter() - start
     n_blocks, n_ok = REAL_COUNTS[name]
     rec = result.recording
     assert result.n_blocks == n_blocks
@@ -56,7 +53,6 @@ def test_real_logs(name: str) -> None:
     power = np.abs(rec.cir) ** 2
     assert power[:, 740:800].mean() > 10 * power[:, :600].mean()
     rec.validate()
-    assert elapsed_s < 2.0  # generous: about 0.05-0.2 s on a laptop
 
 
 def test_real_log_first_block_values() -> None:

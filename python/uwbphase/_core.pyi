@@ -64,6 +64,9 @@ class BatchResult(TypedDict):
     ess: F64
     resampled: npt.NDArray[np.bool_]
 
+def float_repr(values: F64) -> list[str]:
+    """``[repr(float(x)) for x in values]``, in Rust (the track CSV's float cells)."""
+
 def upsample(cir: npt.NDArray[np.complex128] | npt.NDArray[np.complex64], factor: int) -> C128:
     """Natural cubic spline through the samples at 0..m-1, evaluated at k / factor.
 

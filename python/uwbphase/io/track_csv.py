@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _core
 from ..errors import InputError
 
 __all__ = ["REQUIRED_TRACK_COLUMNS", "write_track_csv", "read_track_csv"]
@@ -35,7 +36,8 @@ def _format_column(name: str, values: np.ndarray) -> list[str]:
         if values.dtype == np.float32 or values.dtype == np.float16:
             return [f"{v:.9g}" for v in values.tolist()]
         # repr(float) is the shortest round-trip text; it spells NaN "nan" and inf "inf".
-        return [repr(v) for v in values.astype(np.float64).tolist()]
+        # The core writes exactly that, ~8x faster (tests/test_io_track_csv.py checks it).
+        return _core.float_repr(np.ascontiguousarray(values, dtype=np.float64))
     raise InputError(
         f"track column {name!r} has dtype {values.dtype}, expected bool, integer or float"
     )
