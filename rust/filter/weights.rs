@@ -62,6 +62,7 @@ pub fn exp_non_positive(x: f64) -> f64 {
 /// in-order scalar reductions); the summation order is fixed, so results are the same on
 /// every instruction set. A power of two.
 pub(crate) const LANES: usize = 32;
+const _: () = assert!(LANES.is_power_of_two(), "reduce halves the lanes");
 
 /// Pairwise sum of the lane accumulators: `acc[k] = acc[2k] + acc[2k+1]` until one is left.
 #[inline(always)]
