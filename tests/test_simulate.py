@@ -207,3 +207,16 @@ def test_simulate_plate_validates_inputs():
         simulate_plate(np.ones(3), np.zeros(2), np.full(3, 5), RadarModel(), 0)
     with pytest.raises(ValueError, match="not in radar.channels"):
         simulate_plate(np.ones(2), np.zeros(2), np.full(2, 2), RadarModel(), 0)
+
+
+def test_top_level_simulate_stays_callable():
+    # the subpackage and the function share the name: importing the subpackage (as the CLI
+    # and the demo do) must not turn uwbphase.simulate into something that cannot be called
+    import uwbphase
+    import uwbphase.simulate as subpackage
+
+    first = uwbphase.simulate("traj1-approach", 0, duration_s=0.1)
+    again = uwbphase.simulate("traj1-approach", 0, duration_s=0.1)
+    assert uwbphase.simulate is subpackage and callable(uwbphase.simulate)
+    np.testing.assert_array_equal(first.cir, again.cir)
+    assert first.n_captures == subpackage.simulate("traj1-approach", 0, duration_s=0.1).n_captures

@@ -97,6 +97,9 @@ if TYPE_CHECKING:
 
 
 def __getattr__(name: str):
+    if name == "simulate":
+        # the subpackage, which is callable: uwbphase.simulate(scene, seed) simulates a scene
+        return importlib.import_module(".simulate", __name__)
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'uwbphase' has no attribute {name!r}")
@@ -113,13 +116,6 @@ try:
     __version__ = version("uwbphase")
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+unknown"
-
-
-def simulate(scene: str, seed: int | None = None, **kwargs):
-    """Simulate one built-in scene (see ``uwbphase.simulate.SCENES``); returns a Recording."""
-    from .simulate import simulate as _simulate
-
-    return _simulate(scene, seed, **kwargs)
 
 
 __all__ = [

@@ -8,6 +8,9 @@ plate, clutter and diffuse paths by the image method), :mod:`.trajectories` (smo
 
 from __future__ import annotations
 
+import sys
+import types
+
 from .environment import Environment, PathSet, Plate, hall, propagation_paths
 from .pulse import pulse
 from .radar import RadarModel, antenna_gain, capture_schedule, simulate_plate
@@ -35,3 +38,15 @@ __all__ = [
     "simulate",
     "simulate_plate",
 ]
+
+
+class _CallableModule(types.ModuleType):
+    """``uwbphase.simulate(scene, seed)`` calls :func:`simulate`: the package and the function
+    share the name ``uwbphase.simulate``, and importing the package binds that name to the
+    package, so the package is what answers the call."""
+
+    def __call__(self, scene: str, seed: int | None = None, **kwargs):
+        return simulate(scene, seed, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
