@@ -71,6 +71,21 @@ def test_streaming_equals_batch_for_the_same_seed(rec, tmp_path):
         rec.cir[400:402], rec.fp_index[400:402], rec.channel[400:402], rec.t_s[400:402]
     )
     assert Estimate._fields[:-1] == _core.CAPTURE_FIELDS == tuple(out)
+    # the public batch call keeps complex128 as process does, and rejects, not wraps, channels
+    pair = slice(400, 402)
+    twin = Ranger.for_recording(rec, stages="ABCD", seed=7)
+    wide = twin.process_batch(
+        rec.cir[pair].astype(np.complex128), rec.fp_index[pair], rec.channel[pair], rec.t_s[pair]
+    )
+    singles = [
+        Ranger.for_recording(rec, stages="ABCD", seed=7).process(
+            rec.cir[i].astype(np.complex128), rec.fp_index[i], int(rec.channel[i]), rec.t_s[i]
+        )
+        for i in (400,)
+    ]
+    assert wide["phase_rad"][0] == singles[0].phase_rad
+    with pytest.raises(InputError, match="261"):
+        twin.process_batch(rec.cir[pair], rec.fp_index[pair], np.array([5, 261]), rec.t_s[pair])
     for name in ("t_s", "channel", "coarse_distance_m", "snr_db", "std_m", "dphi_rad"):
         np.testing.assert_array_equal([getattr(r, name) for r in rows], getattr(batch, name))
 

@@ -182,12 +182,22 @@ class Ranger:
         return Estimate(*out, self.stages)
 
     def process_batch(self, cir, fp_index, channel, t_s) -> dict[str, np.ndarray]:
-        """Many captures in one call (GIL released); continues the streaming state."""
-        cir = np.ascontiguousarray(cir, dtype=np.complex64)
+        """Many captures in one call (GIL released); continues the streaming state.
+
+        The CIRs keep their precision (complex64 or complex128, as ``process`` takes them).
+        """
+        cir = np.asarray(cir)
+        if cir.dtype not in _CIR_DTYPES:
+            cir = cir.astype(np.complex128)
         n = cir.shape[0] if cir.ndim == 2 else -1
         if cir.ndim != 2 or cir.shape[1] < 2:
             raise InputError(f"cir: expected shape (n, m >= 2), got {cir.shape}")
         fp = np.ascontiguousarray(fp_index, dtype=np.float64)
+        channel = np.asarray(channel)
+        unknown = sorted(set(np.unique(channel).tolist()) - set(self.channels))
+        if unknown:
+            # (before the uint8 cast, which would wrap 261 onto channel 5)
+            raise InputError(f"channels {unknown} are not among {sorted(self.channels)}")
         ch = np.ascontiguousarray(channel, dtype=np.uint8)
         t = np.ascontiguousarray(t_s, dtype=np.float64)
         if fp.shape != (n,) or ch.shape != (n,) or t.shape != (n,):
