@@ -12,6 +12,7 @@ and recordings given by path need a file system the workers share.
 from __future__ import annotations
 
 import os
+import uuid
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
@@ -22,14 +23,13 @@ from .errors import InputError
 ProgressFn = Callable[[int, int], None]
 
 
-def _call_with_setup(packed: tuple) -> Any:
-    """Run ``initializer(*initargs)`` once per Dask worker process, then ``fn(item)``."""
-    initializer, initargs, fn, item = packed
-    if initializer is not None:
-        key = (id(initializer), repr(initargs)[:2000])
-        if _WORKER_SETUP.get("key") != key:
-            initializer(*initargs)
-            _WORKER_SETUP["key"] = key
+def _call_with_setup(item: Any, fn: Callable[[Any], Any], setup: tuple | None, token: str) -> Any:
+    """Run the ``(initializer, initargs)`` of ``setup`` once per Dask worker process and
+    ``map_jobs`` call (``token``), then ``fn(item)``."""
+    if setup is not None and _WORKER_SETUP.get("token") != token:
+        initializer, initargs = setup
+        initializer(*initargs)
+        _WORKER_SETUP["token"] = token
     return fn(item)
 
 
@@ -51,8 +51,14 @@ def _map_dask(fn, items, scheduler: str, progress, initializer, initargs) -> lis
     total = len(items)
     out: list[Any] = [None] * total
     with client:
+        # the setup travels once to every worker, not once per job
+        setup = (
+            client.scatter((initializer, initargs), broadcast=True)
+            if initializer is not None
+            else None
+        )
         futures = client.map(
-            _call_with_setup, [(initializer, initargs, fn, it) for it in items], pure=False
+            _call_with_setup, items, fn=fn, setup=setup, token=uuid.uuid4().hex, pure=False
         )
         index = {f.key: k for k, f in enumerate(futures)}
         for done, fut in enumerate(dask_completed(futures), start=1):
