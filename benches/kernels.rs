@@ -7,7 +7,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use uwbphase_core::cfar::CfarWorkspace;
-use uwbphase_core::filter::{FilterParams, ParticleFilter};
+use uwbphase_core::filter::{motion, FilterParams, ParticleFilter};
 use uwbphase_core::geometry::Geometry;
 use uwbphase_core::pipeline::{Ranger, RangerParams, Stages};
 use uwbphase_core::spline::Upsampler;
@@ -62,12 +62,31 @@ fn bench_cfar(c: &mut Criterion) {
     });
 }
 
-fn bench_normals(c: &mut Criterion) {
+fn bench_prediction(c: &mut Criterion) {
+    // the filter's own path: 1000 particles, two slots, 3000 draws (e_d, e_v, delta)
     let mut g = uwbphase_core::filter::normal::NormalStream::new(1);
-    let mut out = vec![0.0; 3000];
-    c.bench_function("3000 standard normals", |b| {
-        b.iter(|| g.fill(black_box(&mut out), 0.0, 1.0))
-    });
+    let (mut d, mut v, mut prev_d) = (vec![2.0; 1000], vec![0.0; 1000], vec![2.0; 2000]);
+    let noise = motion::StepNoise {
+        d_m: 0.0012,
+        v_mps: 0.06,
+        offset_m: 0.003,
+    };
+    c.bench_function(
+        "prediction with its 3000 normal draws, 1000 particles",
+        |b| {
+            b.iter(|| {
+                motion::predict_drawing(
+                    &mut g,
+                    &mut d,
+                    &mut v,
+                    &mut prev_d,
+                    black_box(0.008),
+                    noise,
+                )
+                .unwrap()
+            })
+        },
+    );
 }
 
 /// 1000 particles, both channels, default parameters, initialised at 2 m.
@@ -156,7 +175,7 @@ criterion_group!(
     benches,
     bench_upsample,
     bench_cfar,
-    bench_normals,
+    bench_prediction,
     bench_resample,
     bench_filter,
     bench_ranger

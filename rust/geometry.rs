@@ -8,8 +8,6 @@ use crate::{check_finite, CoreResult};
 /// Transmitter/receiver pair with the precomputed constants of `L(d)` and its inverse.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geometry {
-    tx_m: [f64; 3],
-    rx_m: [f64; 3],
     /// `tx_x + rx_x`.
     sum_x_m: f64,
     /// `b^2 = (tx_y - rx_y)^2 + (tx_z - rx_z)^2`.
@@ -31,23 +29,11 @@ impl Geometry {
         let [rx, ry, rz] = rx_position_m;
         let b2 = (ty - ry).powi(2) + (tz - rz).powi(2);
         Ok(Self {
-            tx_m: tx_position_m,
-            rx_m: rx_position_m,
             sum_x_m: tx + rx,
             b2_m2: b2,
             // |tx - rx|
             direct_m: ((tx - rx).powi(2) + b2).sqrt(),
         })
-    }
-
-    /// Transmitter position, m.
-    pub fn tx_position_m(&self) -> [f64; 3] {
-        self.tx_m
-    }
-
-    /// Receiver position, m.
-    pub fn rx_position_m(&self) -> [f64; 3] {
-        self.rx_m
     }
 
     /// Direct (LOS) path `|tx - rx|`, m.

@@ -148,6 +148,16 @@ pub(crate) fn check_len(name: &'static str, expected: usize, actual: usize) -> C
     }
 }
 
+/// `1.5 * 2^52`: `(x + ROUND_MAGIC) - ROUND_MAGIC` rounds `x` to the nearest integer (half to
+/// even) for `|x| < 2^51`, and the integer sits in the low mantissa bits of `x + ROUND_MAGIC`.
+pub(crate) const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// fdlibm's split `ln 2 = LN2_HI + LN2_LO`, `LN2_HI` with 32 trailing zero bits (so `k LN2_HI`
+/// is exact for the exponents of an `f64`).
+pub(crate) const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+/// See [`LN2_HI`].
+pub(crate) const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+
 /// Wraps an angle to (-pi, pi]: `wrap(x) = x - 2 pi round(x / 2 pi)`, then the edge -pi -> pi.
 ///
 /// Branch-free (selects only) and vectorisable with plain SSE2: the rounding uses the
@@ -155,9 +165,8 @@ pub(crate) fn check_len(name: &'static str, expected: usize, actual: usize) -> C
 #[inline(always)]
 pub fn wrap_rad(x: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
-                                                // k = round(x / 2 pi)
-    let k = (x * (1.0 / TAU) + MAGIC) - MAGIC;
+    // k = round(x / 2 pi)
+    let k = (x * (1.0 / TAU) + ROUND_MAGIC) - ROUND_MAGIC;
     // r = x - 2 pi k, in [-pi, pi] up to rounding
     let r = x - TAU * k;
     let r = if r > PI { r - TAU } else { r };

@@ -2,7 +2,8 @@
 //!
 //! Per channel slot the [`Ranger`] keeps the previous LOS-referenced phase and the previous
 //! excess delay; it owns its [`Upsampler`], CFAR workspace and the upsampled buffer, so
-//! [`Ranger::process`] does not allocate after the first capture of a given CIR length.
+//! [`Ranger::process`] does not allocate once its buffers have grown: after the first capture
+//! of a given CIR length and the filter's start-up window (rust/tests/hot_loop_allocations.rs).
 
 use crate::cfar::{CfarParams, CfarWorkspace};
 use crate::filter::likelihood::MAX_RANGE_CANDIDATES;
@@ -296,7 +297,6 @@ pub struct Ranger {
     geometry: Geometry,
     cir_sample_period_s: f64,
     channels: Vec<u8>,
-    wavelengths_m: Vec<f64>,
     /// Per slot: LOS-referenced phase of the last capture that produced one (NaN: none).
     prev_phase_rad: Vec<f64>,
     /// Per slot: `target_pos - los_pos` of the last capture with a phase target, bins (NaN:
@@ -445,7 +445,6 @@ impl Ranger {
             geometry,
             cir_sample_period_s,
             channels: channels.to_vec(),
-            wavelengths_m,
             prev_phase_rad: vec![f64::NAN; k],
             prev_excess_bins: vec![f64::NAN; k],
             qualifying: Vec::with_capacity(64),
@@ -471,11 +470,6 @@ impl Ranger {
     /// Channel numbers, in slot order.
     pub fn channels(&self) -> &[u8] {
         &self.channels
-    }
-
-    /// Carrier wavelengths per slot, m.
-    pub fn wavelengths_m(&self) -> &[f64] {
-        &self.wavelengths_m
     }
 
     /// Parameters.
@@ -559,13 +553,30 @@ impl Ranger {
             }
             self.qualifying.push((i, d));
         }
-        // stage-A target: the highest-SNR qualifying candidate (first on ties)
-        let mut best: Option<(usize, f64)> = None;
+        // range candidates: the K >= 1 highest-SNR qualifying candidates (ties: earlier first)
+        let k_max = self.params.range_candidates;
+        let mut n_cand = 0usize;
         for &(i, d) in &self.qualifying {
-            if best.is_none_or(|(b, _)| det.snr_db[i] > det.snr_db[b]) {
-                best = Some((i, d));
+            let snr = det.snr_db[i];
+            // insertion position: after every kept candidate with SNR >= this one
+            let mut j = n_cand;
+            while j > 0 && det.snr_db[self.cand_idx[j - 1]] < snr {
+                j -= 1;
             }
+            if j >= k_max {
+                continue;
+            }
+            let end = n_cand.min(k_max - 1);
+            for m in (j..end).rev() {
+                self.cand_idx[m + 1] = self.cand_idx[m];
+                self.cand_z_m[m + 1] = self.cand_z_m[m];
+            }
+            self.cand_idx[j] = i;
+            self.cand_z_m[j] = d;
+            n_cand = (n_cand + 1).min(k_max);
         }
+        // stage-A target: the first of them, the highest-SNR qualifying candidate
+        let best = (n_cand > 0).then(|| (self.cand_idx[0], self.cand_z_m[0]));
         let (slope, midpoint) = (
             self.params.confidence_slope_per_db[slot],
             self.params.confidence_midpoint_db[slot],
@@ -600,29 +611,8 @@ impl Ranger {
         let detected = best.is_some();
         let coarse_m = stage_a.coarse_m;
 
-        // range candidates: the K highest-SNR qualifying candidates (ties: earlier first),
-        // weights c_k = sigmoid confidence of their SNR; none: the fallback target, weight 1
-        let k_max = self.params.range_candidates;
-        let mut n_cand = 0usize;
-        for &(i, d) in &self.qualifying {
-            let snr = det.snr_db[i];
-            // insertion position: after every kept candidate with SNR >= this one
-            let mut j = n_cand;
-            while j > 0 && det.snr_db[self.cand_idx[j - 1]] < snr {
-                j -= 1;
-            }
-            if j >= k_max {
-                continue;
-            }
-            let end = n_cand.min(k_max - 1);
-            for m in (j..end).rev() {
-                self.cand_idx[m + 1] = self.cand_idx[m];
-                self.cand_z_m[m + 1] = self.cand_z_m[m];
-            }
-            self.cand_idx[j] = i;
-            self.cand_z_m[j] = d;
-            n_cand = (n_cand + 1).min(k_max);
-        }
+        // range-candidate weights c_k = sigmoid confidence of their SNR; none: the fallback
+        // target, weight 1
         for j in 0..n_cand {
             // c_k = 1 / (1 + exp(-slope (snr_k - midpoint)))
             self.cand_w[j] = confidence_scalar(det.snr_db[self.cand_idx[j]], slope, midpoint);
@@ -635,15 +625,18 @@ impl Ranger {
 
         // --- D (predict first: the phase association needs the predicted mean) ---
         let initialized = self.filter_initialized();
+        let gate = self.params.phase_association_gate_m;
         let mut predicted_mean_m = f64::NAN;
         if let (true, Some(pf)) = (initialized, self.filter.as_mut()) {
             pf.predict(t_s - self.last_t_s)?;
-            predicted_mean_m = pf.mean_d_m();
+            if gate > 0.0 {
+                // (a pass over the particles: only the association gate reads it)
+                predicted_mean_m = pf.mean_d_m();
+            }
         }
 
         // phase target: the qualifying candidate nearest the predicted mean, if within the
         // gate; otherwise the stage-A target
-        let gate = self.params.phase_association_gate_m;
         let mut target = stage_a;
         if gate > 0.0 && predicted_mean_m.is_finite() {
             let mut nearest: Option<(usize, f64)> = None; // (index, |d - mean|)
@@ -756,7 +749,6 @@ impl Ranger {
             pf.initialize(start_m, 0.0)?;
             out.ess = pf.update(slot, f64::NAN, f64::NAN)?;
             self.init_z_m.clear();
-            self.init_scratch.clear();
         }
         self.last_t_s = t_s;
         let est = pf.estimate();
@@ -1023,17 +1015,5 @@ mod tests {
             ..RangerParams::defaults(2)
         };
         assert!(Ranger::new(&[5, 9], &FREQS, TX, RX, TS, Stages::ABCD, bad, 0).is_err());
-    }
-
-    #[test]
-    fn process_does_not_reallocate_after_the_first_capture() {
-        let mut r = ranger(Stages::ABCD);
-        let cir = synthetic_cir(2.0, 0, 0.0, 10.0, 50);
-        r.process(&cir, 10.0, 5, 0.0).unwrap();
-        let ptr = r.upsampled.as_ptr();
-        for step in 1..50 {
-            r.process(&cir, 10.0, 5, step as f64 * 0.008).unwrap();
-        }
-        assert_eq!(ptr, r.upsampled.as_ptr());
     }
 }

@@ -34,7 +34,6 @@ mod tests {
         // the paper's gate 0.7 sits at 5 + ln(0.7/0.3)/0.3 ~ 7.82 dB
         let snr_gate = 5.0 + (0.7f64 / 0.3).ln() / 0.3;
         assert!((confidence_scalar(snr_gate, 0.3, 5.0) - 0.7).abs() < 1e-12);
-        assert!((snr_gate - 7.824).abs() < 1e-3);
         assert!(confidence(&[1.0], f64::NAN, 5.0).is_err());
     }
 }

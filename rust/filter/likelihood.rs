@@ -2,7 +2,9 @@
 //! Student-t or Gaussian terms) and the wrapped-Gaussian phase change.
 
 use crate::geometry::Geometry;
-use crate::{check_finite, check_len, check_positive, wrap_rad, CoreError, CoreResult};
+use crate::{
+    check_finite, check_len, check_positive, wrap_rad, CoreError, CoreResult, LN2_HI, LN2_LO,
+};
 use std::f64::consts::{PI, TAU};
 
 /// Most range candidates one update can carry (`range_candidates` is validated against it).
@@ -16,8 +18,6 @@ pub const MAX_RANGE_CANDIDATES: usize = 16;
 /// by 2^54 first; `ln 0 = -inf`, `ln(+inf) = +inf`, negative or NaN: NaN.
 #[inline(always)]
 pub fn ln_positive(x: f64) -> f64 {
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
     const TWO54: f64 = 18_014_398_509_481_984.0;
     const EXP_MAGIC: f64 = 4_503_599_627_370_496.0; // 2^52
     let sub = x < f64::MIN_POSITIVE;
@@ -288,6 +288,13 @@ impl RangeMixture {
     /// `log p = log_norm + m + log sum_k exp(l_k - m)`, `m = max_k l_k`.
     #[inline(always)]
     pub fn log_gaussian_mixture(&self, d_m: f64) -> f64 {
+        self.log_mixture(d_m, |r2s| -r2s)
+    }
+
+    /// `log_norm + log sum_k exp(log pi_k + term((z_k - d)^2 / scale))` by log-sum-exp:
+    /// `l_k = log pi_k + term(..)`, `m = max_k l_k`, `log p = log_norm + m + log sum exp(l_k - m)`.
+    #[inline(always)]
+    fn log_mixture(&self, d_m: f64, term: impl Fn(f64) -> f64) -> f64 {
         let mut l = [0.0; MAX_RANGE_CANDIDATES];
         let mut m = f64::NEG_INFINITY;
         for (lk, (&z, &lp)) in l
@@ -296,7 +303,7 @@ impl RangeMixture {
             .take(self.k)
         {
             let r = d_m - z;
-            *lk = lp - r * r * self.noise.inv_scale;
+            *lk = lp + term(r * r * self.noise.inv_scale);
             m = if *lk > m { *lk } else { m };
         }
         self.noise.log_norm + m + log_sum_exp_shifted(&l[..self.k], m)
@@ -328,18 +335,8 @@ impl RangeMixture {
     /// `log p = log_norm + m + log sum_k exp(l_k - m)`.
     #[inline(always)]
     pub fn log_t(&self, d_m: f64) -> f64 {
-        let mut l = [0.0; MAX_RANGE_CANDIDATES];
-        let mut m = f64::NEG_INFINITY;
-        for (lk, (&z, &lp)) in l
-            .iter_mut()
-            .zip(self.z_m.iter().zip(&self.log_pi))
-            .take(self.k)
-        {
-            let r = d_m - z;
-            *lk = lp - self.noise.half_dof_plus_one * (r * r * self.noise.inv_scale).ln_1p();
-            m = if *lk > m { *lk } else { m };
-        }
-        self.noise.log_norm + m + log_sum_exp_shifted(&l[..self.k], m)
+        let half_dof_plus_one = self.noise.half_dof_plus_one;
+        self.log_mixture(d_m, |r2s| -(half_dof_plus_one * r2s.ln_1p()))
     }
 
     /// `log p(z | d)` (0 without candidates).

@@ -405,7 +405,7 @@ impl ParticleFilter {
             )?)
         };
         // the offset diffusion moved prev_d: L(prev_d) is recomputed instead of cached
-        let fresh = self.params.offset_std_m > 0.0;
+        let fresh = !self.caches_paths();
         // dispatch once to a monomorphised loop without per-particle branches on the options
         let max = match (phase.is_some(), fresh) {
             (false, false) => self.dispatch_range::<false, false>(slot, range, phase),
@@ -501,11 +501,16 @@ impl ParticleFilter {
         Ok(())
     }
 
+    /// True if the update reads the cached `L(prev_d)`: only without the offset diffusion,
+    /// which moves `prev_d` every prediction (then the update recomputes `L(prev_d)`).
+    fn caches_paths(&self) -> bool {
+        self.params.offset_std_m <= 0.0
+    }
+
     fn resample_with(&mut self, u0: f64) {
         let n = self.n;
-        // with the offset diffusion on, the cached L(prev_d) is never read (the update
-        // recomputes it), so it is not gathered
-        let with_paths = self.params.offset_std_m <= 0.0;
+        // with the offset diffusion on, the cached L(prev_d) is never read, so not gathered
+        let with_paths = self.caches_paths();
         let mut arrays = Gathered {
             w: &self.w[..n],
             marks: &mut self.marks,

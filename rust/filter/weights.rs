@@ -1,6 +1,6 @@
 //! Log-weight normalisation by log-sum-exp and the effective sample size.
 
-use crate::{check_len, CoreError, CoreResult};
+use crate::{check_len, CoreError, CoreResult, LN2_HI, LN2_LO, ROUND_MAGIC};
 
 /// Relative log weight below which a particle's weight is exactly 0.
 pub const EXP_CUTOFF: f64 = -700.0;
@@ -19,15 +19,11 @@ pub(crate) const TINY_WEIGHT: f64 = 1e-150;
 /// arithmetic); NaN propagates.
 #[inline(always)]
 pub fn exp_non_positive(x: f64) -> f64 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: round to nearest
-                                                // fdlibm's split ln 2 = LN2_HI + LN2_LO, LN2_HI with 32 trailing zero bits (k LN2_HI exact)
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
     const LOG2_E: f64 = std::f64::consts::LOG2_E;
     let xc = if x < EXP_CUTOFF { EXP_CUTOFF } else { x };
-    // k = round(x / ln 2), as a float and in the low mantissa bits of kf + MAGIC
-    let shifted = xc * LOG2_E + MAGIC;
-    let kf = shifted - MAGIC;
+    // k = round(x / ln 2), as a float and in the low mantissa bits of kf + ROUND_MAGIC
+    let shifted = xc * LOG2_E + ROUND_MAGIC;
+    let kf = shifted - ROUND_MAGIC;
     // r = x - k ln 2
     let r = (xc - kf * LN2_HI) - kf * LN2_LO;
     // exp(r) = sum_{i<=13} r^i / i!  (Horner)
@@ -46,7 +42,7 @@ pub fn exp_non_positive(x: f64) -> f64 {
     p = p * r + 1.0;
     p = p * r + 1.0;
     // 2^k from the exponent bits: (k + 1023) << 52, k in [-1022, 0]
-    let k = (shifted.to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64);
+    let k = (shifted.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
     let scale = f64::from_bits((k.wrapping_add(1023) as u64) << 52);
     let e = p * scale;
     // below the cutoff: 0 (a select; NaN propagates through xc)
