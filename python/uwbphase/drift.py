@@ -18,7 +18,7 @@ import numpy as np
 from . import _core
 from .config import PipelineConfig
 from .errors import InputError
-from .phase import wrap_rad
+from .phase import los_referenced_phase_rad, phase_change_rad
 
 
 @dataclass(frozen=True)
@@ -141,13 +141,13 @@ def analyze_drift(
         target = u[rows, cell]
         raw = np.angle(target)
         # phi = angle(h_target conj(h_LOS)): the oscillator terms common to both taps cancel
-        corrected = np.angle(target * np.conj(u[rows, los_cell]))
+        corrected = los_referenced_phase_rad(target, u[rows, los_cell])
         result[ch] = ChannelDrift(
             channel=ch,
             target_offset_bins=offset_cells / f,
             t_s=np.asarray(recording.t_s[idx][1:], dtype=np.float64),
-            raw_dphi_rad=wrap_rad(np.diff(raw)),
-            corrected_dphi_rad=wrap_rad(np.diff(corrected)),
+            raw_dphi_rad=phase_change_rad(raw),
+            corrected_dphi_rad=phase_change_rad(corrected),
         )
     return DriftResult(result)
 

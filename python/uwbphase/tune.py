@@ -127,7 +127,7 @@ def run_tune(
     runs: int = 2,
 ) -> list[Trial]:
     """The CLI command: tune, print the best trials, write the best configuration as TOML."""
-    from .evaluate.report import atomic_write_text
+    from .io.atomic import atomic_write_text
     from .progress import ProgressBar
 
     bar = ProgressBar("tune", enabled=progress)

@@ -45,6 +45,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..constants import CHANNEL_CENTER_FREQUENCY_HZ, wavelength_m
+from ..io.recording import GroundTruth
 
 #: Per-channel capture rate of the paper's recordings (125 Hz interleaved over two channels).
 PAPER_PER_CHANNEL_RATE_HZ = 62.5
@@ -94,36 +95,13 @@ class ErrorStats:
 
 def truth_at(t_s: np.ndarray, truth_t_s: np.ndarray, truth_m: np.ndarray) -> np.ndarray:
     """Linear interpolation of the truth at ``t_s``; NaN outside the truth's span and wherever
-    an interpolation neighbour is NaN. ``truth_t_s`` must be non-decreasing."""
-    t = np.asarray(t_s, dtype=np.float64)
+    an interpolation neighbour is NaN (``GroundTruth.distance_at``). ``truth_t_s`` must be
+    non-decreasing."""
     gt_t = np.asarray(truth_t_s, dtype=np.float64).ravel()
     gt_d = np.asarray(truth_m, dtype=np.float64).ravel()
     if gt_t.shape != gt_d.shape:
         raise ValueError(f"truth_t_s and truth_m differ in length: {gt_t.size} vs {gt_d.size}")
-    out = np.full(t.shape, np.nan)
-    if gt_t.size == 0:
-        return out
-    if gt_t.size == 1:
-        hit = t == gt_t[0]
-        out[hit] = gt_d[0]
-        return out
-    # right neighbour index j: gt_t[j-1] <= t <= gt_t[j]
-    j = np.searchsorted(gt_t, t, side="left")
-    inside = (t >= gt_t[0]) & (t <= gt_t[-1]) & np.isfinite(t)
-    j = np.clip(j, 1, gt_t.size - 1)
-    t0, t1 = gt_t[j - 1], gt_t[j]
-    d0, d1 = gt_d[j - 1], gt_d[j]
-    span = t1 - t0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        frac = np.where(span > 0, (t - t0) / np.where(span > 0, span, 1.0), 0.0)
-    val = d0 + frac * (d1 - d0)
-    # exactly on a knot: that knot's value alone (a NaN neighbour does not matter)
-    on_right = t == t1
-    val = np.where(on_right, d1, val)
-    on_left = (t == t0) & ~on_right
-    val = np.where(on_left, d0, val)
-    out[inside] = val[inside]
-    return out
+    return GroundTruth(gt_t, gt_d).distance_at(t_s)
 
 
 def motion_onset_s(truth_t_s: np.ndarray, truth_m: np.ndarray, threshold_m: float = 0.01) -> float:

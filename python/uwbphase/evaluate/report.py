@@ -9,11 +9,11 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..io.atomic import atomic_write_text
 from .experiments import (
     CHANNEL_CONFIGURATIONS,
     MAIN_CONFIGURATIONS,
@@ -39,28 +39,6 @@ STD_DEFINITION = (
     "matches the signed reading (Std ~ 1.25 MAE) and not std(|e|) (~ 0.76 MAE). "
     "metrics.json also holds std_abs_cm, rmse_cm and bias_cm."
 )
-
-
-# ---------------------------------------------------------------------------------------------
-# atomic files
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file in the same directory and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
 
 
 # ---------------------------------------------------------------------------------------------

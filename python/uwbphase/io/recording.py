@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ import h5py
 import numpy as np
 
 from ..errors import RecordingFormatError
+from .atomic import atomic_path
 
 __all__ = [
     "FORMAT_NAME",
@@ -383,19 +383,8 @@ def write_recording(
     for key in extras:
         if not isinstance(key, str) or not key or key.startswith("/") or "//" in key:
             raise ValueError(f"extra dataset name {key!r} must be a non-empty relative name")
-    directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            _write_contents(f, rec, compression, extras)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        _write_contents(f, rec, compression, extras)
 
 
 def _write_contents(

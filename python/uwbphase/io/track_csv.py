@@ -10,15 +10,14 @@ as 0/1 int64) and float64 otherwise.
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .. import _core
 from ..errors import InputError
+from .atomic import atomic_path
 
 __all__ = ["REQUIRED_TRACK_COLUMNS", "write_track_csv", "read_track_csv"]
 
@@ -37,6 +36,8 @@ def _format_column(name: str, values: np.ndarray) -> list[str]:
             return [f"{v:.9g}" for v in values.tolist()]
         # repr(float) is the shortest round-trip text; it spells NaN "nan" and inf "inf".
         # The core writes exactly that, ~8x faster (tests/test_io_track_csv.py checks it).
+        from .. import _core  # (here: importing uwbphase.io loads nothing compiled)
+
         return _core.float_repr(np.ascontiguousarray(values, dtype=np.float64))
     raise InputError(
         f"track column {name!r} has dtype {values.dtype}, expected bool, integer or float"
@@ -76,18 +77,8 @@ def write_track_csv(path: str | os.PathLike[str], columns: Mapping[str, Any]) ->
     body = "\n".join(map(",".join, zip(*cells, strict=True)))
     text = ",".join(names) + "\n" + (body + "\n" if body else "")
 
-    directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8", newline="\n")
 
 
 def read_track_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
