@@ -40,9 +40,9 @@ def test_quick_demo_smoke(tmp_path, capsys):
 
 
 def test_evaluate_refuses_recording_without_truth(tmp_path):
-    io = pytest.importorskip("uwbphase.io")
     import numpy as np
 
+    import uwbphase.io as io
     from uwbphase.errors import UwbPhaseError
     from uwbphase.evaluate.demo import run_evaluate
 

@@ -4,7 +4,6 @@ the real pipeline when the compiled core and the simulator are available)."""
 from __future__ import annotations
 
 import json
-import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -267,15 +266,11 @@ def test_configuration_list():
     assert [c.stages for c in MAIN_CONFIGURATIONS[5:]] == ["AD", "ABD", "ABCD"]
     assert all(c.stages == "ABCD" for c in CHANNEL_CONFIGURATIONS)
     assert Configuration("x", stages="A").deterministic
-    assert not math.isnan(len(ALL))
 
 
 def test_real_pipeline_serial_equals_parallel():
-    pytest.importorskip("uwbphase._core", reason="compiled core not built")
-    pipeline = pytest.importorskip("uwbphase.pipeline")
-    simulate_mod = pytest.importorskip("uwbphase.simulate")
-    if not hasattr(simulate_mod, "simulate") or not hasattr(pipeline, "track"):
-        pytest.skip("simulator or pipeline not available yet")
+    import uwbphase.simulate as simulate_mod
+
     name = next(n for n in simulate_mod.SCENES if n != "static")
     rec = simulate_mod.simulate(name, duration_s=3.0)
     cfgs = (MAIN_CONFIGURATIONS[1], MAIN_CONFIGURATIONS[4])

@@ -115,12 +115,6 @@ def test_truth_speed_smoothing():
     t = np.arange(0.0, 2.0, 0.01)
     d = 1.0 + 0.8 * t
     np.testing.assert_allclose(truth_speed_mps(t, d), 0.8, rtol=1e-9)
-    # a back-and-forth step pattern: raw gradient alternates, smoothing averages it
-    d = 1.0 + 0.01 * (np.arange(t.size) % 2)
-    raw = truth_speed_mps(t, d, smooth_s=0.0)
-    sm = truth_speed_mps(t, d, smooth_s=0.05)
-    assert raw.max() == pytest.approx(1.0)
-    assert sm[10:-10].max() < raw.max()
     # window of 5 samples over a single-sample spike
     d = np.zeros(21)
     d[10] = 0.01

@@ -7,11 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import REAL_LOGS as DATA
 from uwbphase.constants import DW_CIR_SAMPLE_PERIOD_S
 from uwbphase.errors import ImportFormatError
 from uwbphase.io import DW1000_TIMER_PERIOD_S, read_decaranging, read_recording, write_recording
-
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "uwb-cirs-2018"
 
 # file -> ("Accum Len" blocks, imported "RX OK" blocks)
 REAL_COUNTS = {"1.log": (253, 252), "3.log": (280, 278), "6.log": (133, 108)}
