@@ -9,6 +9,7 @@ when all of it succeeded (``report.md`` last), so a failure leaves no half-writt
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import sys
@@ -137,7 +138,7 @@ def run_demo(
     """Simulate the benchmark scenes, run every configuration, write the report.
 
     ``runs``: particle-filter runs per configuration and trajectory (default 20, ``quick``: 2).
-    ``duration_s``: override every scene's duration (``quick``: 10 s). ``scenes``: the
+    ``duration_s``: cut every scene to at most this long (``quick``: 10 s). ``scenes``: the
     trajectories to use (default: every scene but the static one); the static trial is always
     simulated for the drift analysis. ``workers``: processes (default ``os.cpu_count()``).
     ``echo``: print the main table to stdout.
@@ -211,7 +212,7 @@ def run_demo(
             "scenes": {
                 n: {
                     "seed": SCENES[n].default_seed,
-                    "duration_s": duration_s if duration_s is not None else SCENES[n].duration_s,
+                    "duration_s": min(duration_s or math.inf, SCENES[n].duration_s),
                     "description": SCENES[n].description,
                 }
                 for n in all_scenes

@@ -23,7 +23,7 @@ model from the departure / arrival direction cosines returned alongside).
   that image crosses the two planes in one order, which is the one real path (for the rover,
   tx above rx, it is ``tx -> plate -> floor -> rx``). Amplitude ``Gamma_p Gamma_f / L``,
   ``L - L_plate ~ ((2H + tx_z + rx_z)^2 - (tx_z - rx_z)^2) / (4 d)``: a few cm, inside one bin,
-  with the distance- and wavelength-dependent phase ``2 pi dL / lambda`` (Fresnel-zone fading:
+  with the distance- and wavelength-dependent phase ``-2 pi dL / lambda`` (Fresnel-zone fading:
   with ``Gamma_f < 0`` deep fades where ``dL = k lambda``, at different ``d`` on ch 5 and 9).
   The floor-plate-floor path would have its plate hit below the floor and does not exist.
 * target-attached point scatterers (plate edges, the plate's foot on the floor, stand feet),
@@ -154,8 +154,9 @@ def hall(
 
     Calibration: ``diffuse_cap = 1.4`` was chosen (among 1.0, 1.4, 2.0) as the level at which the
     CFAR baseline's pooled error over the 8 benchmark trajectories is of the order the paper
-    reports for its hall (measured: AE90 28 cm, MAE 20 cm vs the paper's 27 and 16 cm); 1.0
-    makes CFAR right 95 % of the time (AE90 7 cm), 2.0 only 85 % (AE90 78 cm). Only the
+    reports for its hall (the demo's CFAR row: AE90 28 cm, MAE 20 cm vs the paper's 27 and
+    16 cm); in the calibration runs (the demo with the cap changed) 1.0 made CFAR right 95 % of
+    the time (AE90 7 cm), 2.0 only 85 % (AE90 78 cm). Only the
     simulator was calibrated, against the paper's baseline row; no pipeline parameter was.
     """
     plate = plate or Plate()
