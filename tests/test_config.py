@@ -91,6 +91,8 @@ def test_toml_round_trip(tmp_path):
         ({"cfar": {"threshold": True}}, "threshold"),
         ({"reliability": {"threshold": 1.5}}, "threshold"),
         ({"reliability": {"channel": {"x": {}}}}, "channel"),
+        ({"reliability": {"channel": {"9": {"slope_per_db": -0.3}}}}, "slope_per_db"),
+        ({"reliability": {"channel": {"9": {"midpoint_db": math.nan}}}}, "midpoint_db"),
         ({"filter": {"range_candidates": 0}}, "range_candidates"),
         ({"filter": {"range_dof": -1}}, "range_dof"),
         ({"filter": {"offset_std_m": -0.1}}, "offset_std_m"),

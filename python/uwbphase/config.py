@@ -133,10 +133,21 @@ class LosConfig:
 
 @dataclass(frozen=True)
 class ChannelSigmoid:
-    """Per-channel override of the SNR-to-confidence sigmoid."""
+    """Per-channel override of the SNR-to-confidence sigmoid (None: the shared value)."""
 
     slope_per_db: float | None = None
     midpoint_db: float | None = None
+
+    def __post_init__(self) -> None:
+        # the shared sigmoid's rules (ReliabilityConfig)
+        if self.slope_per_db is not None:
+            _positive(self, "slope_per_db")
+        if self.midpoint_db is not None:
+            _check(
+                isinstance(self.midpoint_db, (int, float)) and math.isfinite(self.midpoint_db),
+                "ChannelSigmoid.midpoint_db",
+                f"expected a finite number, got {self.midpoint_db!r}",
+            )
 
 
 @dataclass(frozen=True)
