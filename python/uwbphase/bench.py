@@ -164,20 +164,7 @@ def _filter_step_us(n_particles, freqs, rec, cfg, seed, compiled: bool, steps: i
     from .constants import wavelength_m
     from .reference import ReferenceParticleFilter
 
-    f = cfg.filter
-    params = dict(
-        range_std_m=f.range_std_m,
-        phase_std_rad=f.phase_std_rad,
-        process_std_m=f.process_std_m,
-        process_std_mps=f.process_std_mps,
-        init_std_m=f.init_std_m,
-        init_std_mps=f.init_std_mps,
-        ess_threshold=f.ess_threshold,
-        process_noise_ref_dt_s=f.process_noise_ref_dt_s,
-        range_dof=f.range_dof,
-        offset_std_m=f.offset_std_m,
-        seed=seed,
-    )
+    params = {**cfg.filter.particle_filter_kwargs(), "seed": seed}
     lams = [wavelength_m(x) for x in freqs]
     if compiled:
         pf = _core.ParticleFilter(n_particles, lams, rec.tx_position_m, rec.rx_position_m, **params)

@@ -181,6 +181,22 @@ class ReliabilityConfig:
         return float(slope), float(mid)
 
 
+#: the scalar parameters of ``_core.ParticleFilter`` (and of the numpy reference's filter),
+#: named as in FilterConfig and in the flattened ``_core.Ranger`` keyword arguments
+PARTICLE_FILTER_PARAMS = (
+    "range_std_m",
+    "phase_std_rad",
+    "process_std_m",
+    "process_std_mps",
+    "init_std_m",
+    "init_std_mps",
+    "ess_threshold",
+    "process_noise_ref_dt_s",
+    "range_dof",
+    "offset_std_m",
+)
+
+
 @dataclass(frozen=True)
 class FilterConfig:
     """Stage D: the particle filter (paper Table II; process noise per 8 ms step)."""
@@ -242,6 +258,10 @@ class FilterConfig:
             "filter.ess_threshold",
             f"expected a fraction in [0, 1], got {self.ess_threshold!r}",
         )
+
+    def particle_filter_kwargs(self) -> dict[str, float]:
+        """Keyword arguments of ``_core.ParticleFilter`` (:data:`PARTICLE_FILTER_PARAMS`)."""
+        return {name: float(getattr(self, name)) for name in PARTICLE_FILTER_PARAMS}
 
 
 @dataclass(frozen=True)
@@ -332,17 +352,8 @@ class PipelineConfig:
             "confidence_midpoint_db": [m for _, m in sigmoids],
             "confidence_threshold": float(self.reliability.threshold),
             "n_particles": f.n_particles,
-            "range_std_m": float(f.range_std_m),
-            "phase_std_rad": float(f.phase_std_rad),
-            "process_std_m": float(f.process_std_m),
-            "process_std_mps": float(f.process_std_mps),
-            "init_std_m": float(f.init_std_m),
-            "init_std_mps": float(f.init_std_mps),
-            "ess_threshold": float(f.ess_threshold),
-            "process_noise_ref_dt_s": float(f.process_noise_ref_dt_s),
-            "range_dof": float(f.range_dof),
+            **f.particle_filter_kwargs(),
             "range_candidates": f.range_candidates,
-            "offset_std_m": float(f.offset_std_m),
             "init_window_s": float(f.init_window_s),
             "phase_association_gate_m": float(self.phase.association_gate_m),
             "phase_continuity_bins": float(self.phase.continuity_bins),

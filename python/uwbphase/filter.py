@@ -36,16 +36,7 @@ class ParticleFilter:
             self.wavelengths_m,
             np.asarray(tx_position_m, dtype=np.float64),
             np.asarray(rx_position_m, dtype=np.float64),
-            range_std_m=cfg.range_std_m,
-            phase_std_rad=cfg.phase_std_rad,
-            process_std_m=cfg.process_std_m,
-            process_std_mps=cfg.process_std_mps,
-            init_std_m=cfg.init_std_m,
-            init_std_mps=cfg.init_std_mps,
-            ess_threshold=cfg.ess_threshold,
-            process_noise_ref_dt_s=cfg.process_noise_ref_dt_s,
-            range_dof=cfg.range_dof,
-            offset_std_m=cfg.offset_std_m,
+            **cfg.particle_filter_kwargs(),
             seed=int(seed),
         )
 

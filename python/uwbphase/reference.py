@@ -14,6 +14,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .config import PARTICLE_FILTER_PARAMS
 from .constants import SPEED_OF_LIGHT_AIR_MPS
 from .geometry import bistatic_path_m, distance_from_path_m
 from .phase import wrap_rad as wrap
@@ -474,16 +475,7 @@ class ReferenceRanger:
             wavelengths_m=self.wavelengths_m,
             tx_position_m=self.tx,
             rx_position_m=self.rx,
-            range_std_m=params["range_std_m"],
-            phase_std_rad=params["phase_std_rad"],
-            process_std_m=params["process_std_m"],
-            process_std_mps=params["process_std_mps"],
-            init_std_m=params["init_std_m"],
-            init_std_mps=params["init_std_mps"],
-            ess_threshold=params["ess_threshold"],
-            process_noise_ref_dt_s=params["process_noise_ref_dt_s"],
-            range_dof=params["range_dof"],
-            offset_std_m=params["offset_std_m"],
+            **{name: params[name] for name in PARTICLE_FILTER_PARAMS},
             seed=seed,
         )
 
