@@ -142,6 +142,8 @@ def test_channel_subset_and_errors(rec):
         ranger.process(sub.cir[0][:1], 0.0, 5, 0.0)
     with pytest.raises(InputError, match="channel 3"):
         ranger.process(sub.cir[0], 0.0, 3, 0.0)
+    with pytest.raises(InputError, match="cir_sample_period_s"):
+        Ranger(sub.channels, sub.tx_position_m, sub.rx_position_m, -1.0)
     bad = sub.cir[0].copy()
     bad[7] = np.nan
     with pytest.raises(InputError, match="finite"):

@@ -132,16 +132,20 @@ class Ranger:
         rx = np.ascontiguousarray(rx_position_m, dtype=np.float64)
         if tx.shape != (3,) or rx.shape != (3,):
             raise InputError(f"tx/rx positions: expected shape (3,), got {tx.shape}, {rx.shape}")
-        self._core = _core.Ranger(
-            numbers,
-            [self.channels[c] for c in numbers],
-            tx,
-            rx,
-            float(cir_sample_period_s),
-            self.stages,
-            seed=self.seed,
-            **self.config.core_kwargs(numbers),
-        )
+        try:
+            self._core = _core.Ranger(
+                numbers,
+                [self.channels[c] for c in numbers],
+                tx,
+                rx,
+                float(cir_sample_period_s),
+                self.stages,
+                seed=self.seed,
+                **self.config.core_kwargs(numbers),
+            )
+        except ValueError as e:
+            # the core's checks (frequencies, sample period, finite positions) as InputError
+            raise InputError(f"Ranger: {e}") from None
 
     @classmethod
     def for_recording(
