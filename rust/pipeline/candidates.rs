@@ -1,0 +1,258 @@
+//! Stage A's per-capture choices: which CFAR candidates qualify as targets, the K strongest
+//! of them (the range term), the stage-A target and its fallback when nothing qualifies.
+
+use crate::cfar::{CfarWorkspace, Detections};
+use crate::filter::likelihood::MAX_RANGE_CANDIDATES;
+use crate::geometry::Geometry;
+use crate::peak::{clip_cell, round_to_i64};
+use crate::reliability::confidence_scalar;
+use crate::{Complex64, SPEED_OF_LIGHT_AIR_MPS};
+
+/// Converts excess delays (bins after the LOS) into coarse distances.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RangeScale {
+    pub geometry: Geometry,
+    pub sample_period_s: f64,
+}
+
+impl RangeScale {
+    /// `L = |tx - rx| + c_air excess Ts`, then the distance `d(L)`.
+    #[inline]
+    pub fn coarse_distance_m(&self, excess_bins: f64) -> f64 {
+        let path_m = self.geometry.direct_path_m()
+            + SPEED_OF_LIGHT_AIR_MPS * excess_bins * self.sample_period_s;
+        self.geometry.distance_m(path_m)
+    }
+}
+
+/// A target peak of one capture (NaN fields: none).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Target {
+    pub pos: f64,
+    pub value: Complex64,
+    pub snr_db: f64,
+    pub coarse_m: f64,
+}
+
+impl Target {
+    pub const NONE: Target = Target {
+        pos: f64::NAN,
+        value: Complex64::new(f64::NAN, f64::NAN),
+        snr_db: f64::NAN,
+        coarse_m: f64::NAN,
+    };
+
+    /// Detection `i` with its coarse distance.
+    pub fn of_detection(det: &Detections, i: usize, coarse_m: f64) -> Self {
+        Target {
+            pos: det.position_bins[i],
+            value: det.value[i],
+            snr_db: det.snr_db[i],
+            coarse_m,
+        }
+    }
+}
+
+/// The qualifying candidates of one capture and the range candidates drawn from them; the
+/// buffers are kept between captures (no allocation once grown).
+#[derive(Debug, Clone)]
+pub(crate) struct Candidates {
+    /// Qualifying CFAR candidates: (detection index, coarse distance m).
+    pub qualifying: Vec<(usize, f64)>,
+    /// Range candidates: detection index, coarse distance, weight (first `n`).
+    idx: [usize; MAX_RANGE_CANDIDATES],
+    z_m: [f64; MAX_RANGE_CANDIDATES],
+    w: [f64; MAX_RANGE_CANDIDATES],
+    n: usize,
+}
+
+impl Candidates {
+    pub fn new() -> Self {
+        Self {
+            qualifying: Vec::with_capacity(64),
+            idx: [0; MAX_RANGE_CANDIDATES],
+            z_m: [f64::NAN; MAX_RANGE_CANDIDATES],
+            w: [0.0; MAX_RANGE_CANDIDATES],
+            n: 0,
+        }
+    }
+
+    /// Qualifying candidates: at `pos >= los_pos + exclusion_bins` and `d <= max_distance_m`
+    /// (NaN: no limit).
+    pub fn qualify(
+        &mut self,
+        det: &Detections,
+        los_pos: f64,
+        exclusion_bins: f64,
+        max_distance_m: f64,
+        scale: &RangeScale,
+    ) {
+        let min_pos = los_pos + exclusion_bins;
+        self.qualifying.clear();
+        for i in 0..det.len() {
+            let pos = det.position_bins[i];
+            if pos < min_pos {
+                continue;
+            }
+            let d = scale.coarse_distance_m(pos - los_pos);
+            if d > max_distance_m {
+                continue; // false for NaN (no limit)
+            }
+            self.qualifying.push((i, d));
+        }
+    }
+
+    /// Range candidates: the `k_max >= 1` highest-SNR qualifying candidates, in decreasing
+    /// SNR (ties: earlier first).
+    pub fn rank(&mut self, det: &Detections, k_max: usize) {
+        let mut n = 0usize;
+        for &(i, d) in &self.qualifying {
+            let snr = det.snr_db[i];
+            // insertion position: after every kept candidate with SNR >= this one
+            let mut j = n;
+            while j > 0 && det.snr_db[self.idx[j - 1]] < snr {
+                j -= 1;
+            }
+            if j >= k_max {
+                continue;
+            }
+            for m in (j..n.min(k_max - 1)).rev() {
+                self.idx[m + 1] = self.idx[m];
+                self.z_m[m + 1] = self.z_m[m];
+            }
+            self.idx[j] = i;
+            self.z_m[j] = d;
+            n = (n + 1).min(k_max);
+        }
+        self.n = n;
+    }
+
+    /// The highest-SNR qualifying candidate: (detection index, coarse distance).
+    pub fn best(&self) -> Option<(usize, f64)> {
+        (self.n > 0).then(|| (self.idx[0], self.z_m[0]))
+    }
+
+    /// Weights `c_k = 1 / (1 + exp(-slope (snr_k - midpoint)))`; with no candidate, the
+    /// fallback coarse distance (if finite) becomes the one candidate with weight 1.
+    pub fn weigh(&mut self, det: &Detections, slope: f64, midpoint: f64, fallback_m: f64) {
+        for j in 0..self.n {
+            self.w[j] = confidence_scalar(det.snr_db[self.idx[j]], slope, midpoint);
+        }
+        if self.n == 0 && fallback_m.is_finite() {
+            self.z_m[0] = fallback_m;
+            self.w[0] = 1.0;
+            self.n = 1;
+        }
+    }
+
+    /// Range candidates' distances, m.
+    pub fn ranges_m(&self) -> &[f64] {
+        &self.z_m[..self.n]
+    }
+
+    /// Range candidates' weights.
+    pub fn weights(&self) -> &[f64] {
+        &self.w[..self.n]
+    }
+
+    /// The qualifying candidate nearest `to_m`: (detection index, |d - to_m|).
+    pub fn nearest(&self, to_m: f64) -> Option<(usize, f64)> {
+        let mut nearest: Option<(usize, f64)> = None;
+        for &(i, d) in &self.qualifying {
+            let e = (d - to_m).abs();
+            if nearest.is_none_or(|(_, b)| e < b) {
+                nearest = Some((i, e));
+            }
+        }
+        nearest
+    }
+}
+
+/// With no qualifying candidate: the peak at the channel's previous excess delay
+/// (`prev_excess` NaN: none), read off the grid at `cell = round((los_pos + excess) f)`.
+pub(crate) fn fallback_target(
+    prev_excess_bins: f64,
+    los_pos: f64,
+    factor: usize,
+    cfar: &CfarWorkspace,
+    upsampled: &[Complex64],
+    scale: &RangeScale,
+) -> Target {
+    if prev_excess_bins.is_nan() {
+        return Target::NONE;
+    }
+    let pos = los_pos + prev_excess_bins;
+    let cell = clip_cell(round_to_i64(pos * factor as f64), upsampled.len());
+    let (a, noise) = (cfar.amplitude()[cell], cfar.noise()[cell]);
+    Target {
+        pos,
+        value: upsampled[cell],
+        // SNR = 20 log10(a / n)
+        snr_db: 20.0 * (a / noise).log10(),
+        coarse_m: scale.coarse_distance_m(prev_excess_bins),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn detections(pos: &[f64], snr: &[f64]) -> Detections {
+        Detections {
+            index: (0..pos.len()).collect(),
+            position_bins: pos.to_vec(),
+            value: vec![Complex64::new(1.0, 0.0); pos.len()],
+            amplitude: vec![1.0; pos.len()],
+            noise: vec![1.0; pos.len()],
+            snr_db: snr.to_vec(),
+        }
+    }
+
+    fn scale() -> RangeScale {
+        RangeScale {
+            geometry: Geometry::new([0.186, 0.0, 0.181], [0.0; 3]).unwrap(),
+            sample_period_s: 1.0016e-9,
+        }
+    }
+
+    #[test]
+    fn qualification_excludes_the_los_region_and_far_candidates() {
+        let det = detections(&[10.5, 12.0, 20.0, 45.0], &[20.0, 10.0, 12.0, 30.0]);
+        let mut c = Candidates::new();
+        c.qualify(&det, 10.0, 1.5, f64::NAN, &scale());
+        let kept: Vec<usize> = c.qualifying.iter().map(|q| q.0).collect();
+        assert_eq!(kept, [1, 2, 3]);
+        let far = c.qualifying[2].1;
+        c.qualify(&det, 10.0, 1.5, far - 0.01, &scale());
+        assert_eq!(c.qualifying.len(), 2);
+    }
+
+    #[test]
+    fn ranking_keeps_the_strongest_in_order_with_stable_ties() {
+        let det = detections(&[12.0, 14.0, 16.0, 18.0], &[10.0, 30.0, 10.0, 20.0]);
+        let mut c = Candidates::new();
+        c.qualify(&det, 10.0, 1.5, f64::NAN, &scale());
+        c.rank(&det, 3);
+        let order: Vec<usize> = c.idx[..c.n].to_vec();
+        assert_eq!(order, [1, 3, 0]);
+        c.rank(&det, 1);
+        assert_eq!(c.best().unwrap().0, 1);
+        c.weigh(&det, 0.3, 5.0, f64::NAN);
+        assert_eq!(c.ranges_m().len(), 1);
+        assert!(c.weights()[0] > 0.99);
+    }
+
+    #[test]
+    fn no_candidate_falls_back_to_the_given_distance() {
+        let det = detections(&[], &[]);
+        let mut c = Candidates::new();
+        c.qualify(&det, 10.0, 1.5, f64::NAN, &scale());
+        c.rank(&det, 4);
+        assert!(c.best().is_none());
+        c.weigh(&det, 0.3, 5.0, 2.5);
+        assert_eq!((c.ranges_m(), c.weights()), (&[2.5][..], &[1.0][..]));
+        c.rank(&det, 4);
+        c.weigh(&det, 0.3, 5.0, f64::NAN);
+        assert!(c.ranges_m().is_empty());
+    }
+}

@@ -1,0 +1,189 @@
+//! The scalar parameters of a [`Ranger`](super::Ranger) (the flattened `config.py`), their
+//! defaults and their domains.
+
+use crate::cfar::CfarParams;
+use crate::filter::likelihood::MAX_RANGE_CANDIDATES;
+use crate::filter::FilterParams;
+use crate::peak::LosParams;
+use crate::{check_finite, check_len, check_non_negative, CoreError, CoreResult};
+
+/// Scalar parameters of a [`Ranger`](super::Ranger).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RangerParams {
+    pub upsample_factor: usize,
+    pub cfar: CfarParams,
+    pub los: LosParams,
+    /// Targets start this many bins after the LOS peak.
+    pub los_exclusion_bins: f64,
+    /// Largest accepted coarse distance, m (NaN: no limit).
+    pub max_distance_m: f64,
+    /// Per channel (same order as the channels).
+    pub confidence_slope_per_db: Vec<f64>,
+    /// Per channel (same order as the channels).
+    pub confidence_midpoint_db: Vec<f64>,
+    pub confidence_threshold: f64,
+    pub n_particles: usize,
+    pub filter: FilterParams,
+    /// `K`: the range term is a mixture over the K highest-SNR qualifying candidates
+    /// (1: the selected target only, the paper); at most [`MAX_RANGE_CANDIDATES`].
+    pub range_candidates: usize,
+    /// Delayed initialisation window, s (0: start on the first coarse range, the paper).
+    pub init_window_s: f64,
+    /// With a running filter the phase target is the qualifying candidate nearest the
+    /// predicted distance within this gate, m (0: always the highest-SNR target, the paper).
+    pub phase_association_gate_m: f64,
+    /// With stage C the phase term also needs the phase target's excess delay to have moved
+    /// by at most this many bins since the channel's previous phase target (inf: off).
+    pub phase_continuity_bins: f64,
+}
+
+impl RangerParams {
+    /// The defaults of `config.py` (the paper's values plus the extensions of
+    /// docs/architecture.md) for `n_channels` channels.
+    pub fn defaults(n_channels: usize) -> Self {
+        Self {
+            filter: FilterParams::default(),
+            range_candidates: 1,
+            init_window_s: 0.5,
+            phase_association_gate_m: 0.15,
+            phase_continuity_bins: 0.25,
+            ..Self::paper_defaults(n_channels)
+        }
+    }
+
+    /// The paper's values (Table II, no extensions) for `n_channels` channels.
+    pub fn paper_defaults(n_channels: usize) -> Self {
+        Self {
+            upsample_factor: 4,
+            cfar: CfarParams {
+                guard_bins: 1,
+                reference_bins: 6,
+                threshold: 1.7,
+                smoothing: 1,
+            },
+            los: LosParams::default(),
+            los_exclusion_bins: 1.5,
+            max_distance_m: f64::NAN,
+            confidence_slope_per_db: vec![0.3; n_channels],
+            confidence_midpoint_db: vec![5.0; n_channels],
+            confidence_threshold: 0.7,
+            n_particles: 1000,
+            filter: FilterParams::paper(),
+            range_candidates: 1,
+            init_window_s: 0.0,
+            phase_association_gate_m: 0.0,
+            phase_continuity_bins: f64::INFINITY,
+        }
+    }
+
+    /// Checks every parameter's domain for `n_channels` channels (the filter's own parameters
+    /// included).
+    pub fn validate(&self, n_channels: usize) -> CoreResult<()> {
+        check_len(
+            "confidence_slope_per_db",
+            n_channels,
+            self.confidence_slope_per_db.len(),
+        )?;
+        check_len(
+            "confidence_midpoint_db",
+            n_channels,
+            self.confidence_midpoint_db.len(),
+        )?;
+        for &s in &self.confidence_slope_per_db {
+            check_finite("confidence_slope_per_db", s)?;
+        }
+        for &m in &self.confidence_midpoint_db {
+            check_finite("confidence_midpoint_db", m)?;
+        }
+        self.validate_stage_a()?;
+        check_finite("confidence_threshold", self.confidence_threshold)?;
+        if self.n_particles < 1 {
+            return Err(CoreError::invalid(
+                "n_particles",
+                "an integer >= 1",
+                self.n_particles,
+            ));
+        }
+        self.filter.validate()?;
+        if !(1..=MAX_RANGE_CANDIDATES).contains(&self.range_candidates) {
+            return Err(CoreError::invalid(
+                "range_candidates",
+                format!("an integer in [1, {MAX_RANGE_CANDIDATES}]"),
+                self.range_candidates,
+            ));
+        }
+        check_non_negative("init_window_s", self.init_window_s)?;
+        check_non_negative("phase_association_gate_m", self.phase_association_gate_m)?;
+        if self.phase_continuity_bins.is_nan() || self.phase_continuity_bins < 0.0 {
+            return Err(CoreError::invalid(
+                "phase_continuity_bins",
+                "a number >= 0 or inf (off)",
+                self.phase_continuity_bins,
+            ));
+        }
+        Ok(())
+    }
+
+    /// Upsampling, CFAR, LOS and candidate qualification.
+    fn validate_stage_a(&self) -> CoreResult<()> {
+        if self.upsample_factor < 1 {
+            return Err(CoreError::invalid(
+                "upsample_factor",
+                "an integer >= 1",
+                self.upsample_factor,
+            ));
+        }
+        self.cfar.validate()?;
+        self.cfar
+            .guard_bins
+            .checked_add(self.cfar.reference_bins)
+            .and_then(|x| x.checked_mul(self.upsample_factor))
+            .ok_or_else(|| {
+                CoreError::invalid(
+                    "cfar_reference_bins",
+                    "(guard + reference) * factor to fit",
+                    self.cfar.reference_bins,
+                )
+            })?;
+        self.los.validate()?;
+        check_finite("los_exclusion_bins", self.los_exclusion_bins)?;
+        if self.max_distance_m.is_infinite() {
+            return Err(CoreError::invalid(
+                "max_distance_m",
+                "a finite number or NaN (no limit)",
+                self.max_distance_m,
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_bad_values_are_named() {
+        RangerParams::defaults(2).validate(2).unwrap();
+        RangerParams::paper_defaults(1).validate(1).unwrap();
+        assert!(RangerParams::defaults(2).validate(3).is_err());
+        let bad = RangerParams {
+            range_candidates: 17,
+            ..RangerParams::defaults(2)
+        };
+        assert!(bad
+            .validate(2)
+            .unwrap_err()
+            .to_string()
+            .contains("range_candidates"));
+        let bad = RangerParams {
+            max_distance_m: f64::INFINITY,
+            ..RangerParams::defaults(2)
+        };
+        assert!(bad
+            .validate(2)
+            .unwrap_err()
+            .to_string()
+            .contains("max_distance_m"));
+    }
+}
