@@ -97,7 +97,7 @@ def test_capture(benchmark, rec, impl):
     )
     kwargs = PipelineConfig().core_kwargs(numbers)
     if impl == "compiled":
-        ranger = uwbphase._core.Ranger(*args, seed=0, **kwargs)
+        ranger = uwbphase._core.Ranger(*args, kwargs, seed=0)
     else:
         ranger = reference.ReferenceRanger(*args, seed=0, **kwargs)
     cirs = np.ascontiguousarray(rec.cir, dtype=np.complex128)

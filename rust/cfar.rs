@@ -161,6 +161,8 @@ pub struct CfarWorkspace {
     noise: Vec<f64>,
     prefix: Vec<f64>,
     smoothing: usize,
+    guard_cells: usize,
+    reference_cells: usize,
     /// Detections of the last [`run`](Self::run).
     pub detections: Detections,
 }
@@ -193,6 +195,18 @@ impl CfarWorkspace {
     /// Runs CFAR on an upsampled CIR; results in [`detections`](Self::detections) and the
     /// accessors. Does not allocate once the buffers have grown to the input length.
     pub fn run(
+        &mut self,
+        upsampled: &[Complex64],
+        factor: usize,
+        params: &CfarParams,
+    ) -> CoreResult<()> {
+        self.prepare(upsampled, factor, params)?;
+        self.detect(upsampled, factor, params.threshold);
+        Ok(())
+    }
+
+    /// The first half of [`run`](Self::run): magnitude, smoothing and the CA noise level.
+    pub fn prepare(
         &mut self,
         upsampled: &[Complex64],
         factor: usize,
@@ -232,6 +246,56 @@ impl CfarWorkspace {
             &self.magnitude
         };
         noise_into(a, guard, reference, &mut self.prefix, &mut self.noise);
+        self.guard_cells = guard;
+        self.reference_cells = reference;
+        Ok(())
+    }
+
+    /// Masking: where one reference window's mean exceeds `ratio` times the other's (a strong
+    /// echo, or the LOS, on that side), the noise level is the other window's mean alone, the
+    /// side without the interferer; elsewhere it stays the cell average. This is the
+    /// mean-ratio test of variability-index CFAR (Smith and Varshney): in homogeneous noise
+    /// it is CA-CFAR (the ratio of two 24-cell means rarely exceeds 4), and a target a few
+    /// bins from a stronger one, the LOS included, is no longer measured against it. Call
+    /// between [`prepare`](Self::prepare) and [`detect`](Self::detect); `ratio <= 1` or NaN
+    /// changes nothing.
+    pub fn choose_sides(&mut self, ratio: f64) {
+        // (NaN compares false: off)
+        if ratio.is_nan() || ratio <= 1.0 {
+            return;
+        }
+        let n = self.noise.len();
+        let (g, r) = (self.guard_cells, self.reference_cells);
+        let p = &self.prefix;
+        for (k, noise) in self.noise.iter_mut().enumerate() {
+            // lagging [k-G-R, k-G) and leading [k+G+1, k+G+R] windows, clipped to [0, M)
+            let (lag_lo, lag_end) = (k.saturating_sub(g.saturating_add(r)), k.saturating_sub(g));
+            let lead_lo = k.saturating_add(g).saturating_add(1).min(n);
+            let lead_end = k
+                .saturating_add(g)
+                .saturating_add(r)
+                .saturating_add(1)
+                .min(n);
+            if lag_end == lag_lo || lead_end == lead_lo {
+                continue; // one side only: CA already is that side
+            }
+            let lag = ((p[lag_end] - p[lag_lo]) / (lag_end - lag_lo) as f64).max(0.0);
+            let lead = ((p[lead_end] - p[lead_lo]) / (lead_end - lead_lo) as f64).max(0.0);
+            let (lo, hi) = if lag < lead { (lag, lead) } else { (lead, lag) };
+            if hi > ratio * lo {
+                *noise = lo;
+            }
+        }
+    }
+
+    /// The second half of [`run`](Self::run): candidates are local maxima above
+    /// `threshold * noise`, refined by a parabola.
+    pub fn detect(&mut self, upsampled: &[Complex64], factor: usize, threshold: f64) {
+        let a: &[f64] = if self.smoothing > 1 {
+            &self.smoothed
+        } else {
+            &self.magnitude
+        };
         let det = &mut self.detections;
         det.clear();
         let n = a.len();
@@ -239,7 +303,7 @@ impl CfarWorkspace {
         for k in 1..n.saturating_sub(1) {
             let (left, centre, right) = (a[k - 1], a[k], a[k + 1]);
             // candidate: a[k] >= a[k-1], a[k] > a[k+1], a[k] > threshold * n[k]
-            if centre >= left && centre > right && centre > params.threshold * self.noise[k] {
+            if centre >= left && centre > right && centre > threshold * self.noise[k] {
                 det.index.push(k);
                 // position = (k + delta) / f
                 det.position_bins
@@ -251,7 +315,6 @@ impl CfarWorkspace {
                 det.snr_db.push(20.0 * (centre / self.noise[k]).log10());
             }
         }
-        Ok(())
     }
 }
 
@@ -286,6 +349,46 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    #[test]
+    fn the_side_without_a_strong_echo_sets_the_noise() {
+        let mut a: Vec<f64> = (0..200)
+            .map(|k| 1.0 + 0.1 * ((k * 37 % 11) as f64))
+            .collect();
+        a[40] = 500.0; // the LOS
+        let u: Vec<Complex64> = a.iter().map(|&x| Complex64::new(x, 0.0)).collect();
+        let params = CfarParams {
+            guard_bins: 1,
+            reference_bins: 6,
+            threshold: 1.7,
+            smoothing: 1,
+        };
+        let mut ws = CfarWorkspace::new();
+        ws.prepare(&u, 4, &params).unwrap();
+        let ca = ws.noise().to_vec();
+        ws.choose_sides(4.0);
+        let (g, r): (usize, usize) = (4, 24);
+        let mean = |lo: usize, hi: usize| a[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
+        for (k, &ca_k) in ca.iter().enumerate() {
+            let (lag_lo, lag_hi) = (k.saturating_sub(g + r), k.saturating_sub(g));
+            let (lead_lo, lead_hi) = ((k + g + 1).min(200), (k + g + r + 1).min(200));
+            let expect = if lag_hi > lag_lo && lead_hi > lead_lo {
+                let (x, y) = (mean(lag_lo, lag_hi), mean(lead_lo, lead_hi));
+                if x.max(y) > 4.0 * x.min(y) {
+                    x.min(y)
+                } else {
+                    ca_k
+                }
+            } else {
+                ca_k
+            };
+            assert!((ws.noise()[k] - expect).abs() < 1e-9, "cell {k}");
+        }
+        // the LOS no longer raises the noise a few bins after (or before) it
+        assert!(ws.noise()[52] < 0.2 * ca[52] && ws.noise()[28] < 0.2 * ca[28]);
+        // homogeneous noise: unchanged
+        assert_eq!(ws.noise()[150], ca[150]);
     }
 
     #[test]

@@ -20,9 +20,11 @@ use crate::cfar::{self, CfarParams, Detections};
 use crate::filter::{likelihood, motion, resample, weights, FilterParams, ParticleFilter};
 use crate::geometry::{self, Geometry};
 use crate::peak::{self, LosParams};
-use crate::pipeline::{BatchOutput, CaptureOutput, Ranger, RangerParams, Stages};
+use crate::pipeline::{BatchOutput, CaptureOutput, Column, Ranger, Stages, Value, CAPTURE_FIELDS};
 use crate::spline::{upsampled_len, Upsampler};
 use crate::{float_text, reliability, CirSample, CoreError, SPEED_OF_LIGHT_AIR_MPS};
+
+mod ranger_params;
 
 fn value_error(e: CoreError) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -544,72 +546,29 @@ struct PyRanger {
     inner: Ranger,
 }
 
-/// Names of the values of one capture, in the order `Ranger.process` returns them (the keys of
-/// `Ranger.process_batch`'s dict are the same).
-const CAPTURE_FIELDS: [&str; 16] = [
-    "t_s",
-    "channel",
-    "los_position_bins",
-    "target_position_bins",
-    "detected",
-    "snr_db",
-    "coarse_distance_m",
-    "phase_rad",
-    "dphi_rad",
-    "confidence",
-    "phase_used",
-    "distance_m",
-    "velocity_mps",
-    "std_m",
-    "ess",
-    "resampled",
-];
-
-/// One capture's values as a tuple in [`CAPTURE_FIELDS`] order (a tuple, not a dict: the
+/// One capture's values as a tuple in `CAPTURE_FIELDS` order (a tuple, not a dict: the
 /// streaming call is made 125 times a second, and a tuple costs no key strings or hashing).
 fn capture_tuple<'py>(py: Python<'py>, o: &CaptureOutput) -> PyResult<Bound<'py, PyTuple>> {
-    let items = [
-        o.t_s.into_bound_py_any(py)?,
-        o.channel.into_bound_py_any(py)?,
-        o.los_position_bins.into_bound_py_any(py)?,
-        o.target_position_bins.into_bound_py_any(py)?,
-        o.detected.into_bound_py_any(py)?,
-        o.snr_db.into_bound_py_any(py)?,
-        o.coarse_distance_m.into_bound_py_any(py)?,
-        o.phase_rad.into_bound_py_any(py)?,
-        o.dphi_rad.into_bound_py_any(py)?,
-        o.confidence.into_bound_py_any(py)?,
-        o.phase_used.into_bound_py_any(py)?,
-        o.distance_m.into_bound_py_any(py)?,
-        o.velocity_mps.into_bound_py_any(py)?,
-        o.std_m.into_bound_py_any(py)?,
-        o.ess.into_bound_py_any(py)?,
-        o.resampled.into_bound_py_any(py)?,
-    ];
+    let items = o
+        .values()
+        .map(|v| match v {
+            Value::F64(x) => x.into_bound_py_any(py),
+            Value::U8(x) => x.into_bound_py_any(py),
+            Value::Bool(x) => x.into_bound_py_any(py),
+        })
+        .collect::<PyResult<Vec<_>>>()?;
     PyTuple::new(py, items)
 }
 
 fn batch_dict(py: Python<'_>, o: BatchOutput) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("t_s", o.t_s.into_pyarray(py))?;
-    d.set_item("channel", o.channel.into_pyarray(py))?;
-    d.set_item("los_position_bins", o.los_position_bins.into_pyarray(py))?;
-    d.set_item(
-        "target_position_bins",
-        o.target_position_bins.into_pyarray(py),
-    )?;
-    d.set_item("detected", o.detected.into_pyarray(py))?;
-    d.set_item("snr_db", o.snr_db.into_pyarray(py))?;
-    d.set_item("coarse_distance_m", o.coarse_distance_m.into_pyarray(py))?;
-    d.set_item("phase_rad", o.phase_rad.into_pyarray(py))?;
-    d.set_item("dphi_rad", o.dphi_rad.into_pyarray(py))?;
-    d.set_item("confidence", o.confidence.into_pyarray(py))?;
-    d.set_item("phase_used", o.phase_used.into_pyarray(py))?;
-    d.set_item("distance_m", o.distance_m.into_pyarray(py))?;
-    d.set_item("velocity_mps", o.velocity_mps.into_pyarray(py))?;
-    d.set_item("std_m", o.std_m.into_pyarray(py))?;
-    d.set_item("ess", o.ess.into_pyarray(py))?;
-    d.set_item("resampled", o.resampled.into_pyarray(py))?;
+    for (name, column) in CAPTURE_FIELDS.iter().zip(o.columns()) {
+        match column {
+            Column::F64(x) => d.set_item(name, PyArray1::from_slice(py, x))?,
+            Column::U8(x) => d.set_item(name, PyArray1::from_slice(py, x))?,
+            Column::Bool(x) => d.set_item(name, PyArray1::from_slice(py, x))?,
+        }
+    }
     Ok(d)
 }
 
@@ -631,13 +590,7 @@ fn run_batch<T: CirSample + Element>(
 impl PyRanger {
     #[new]
     #[pyo3(signature = (channels, center_frequencies_hz, tx_position_m, rx_position_m,
-        cir_sample_period_s, stages, *, upsample_factor, cfar_guard_bins, cfar_reference_bins,
-        cfar_threshold, cfar_smoothing, los_before_bins, los_after_bins, los_relative_threshold,
-        los_exclusion_bins, max_distance_m, confidence_slope_per_db, confidence_midpoint_db,
-        confidence_threshold, n_particles, range_std_m, phase_std_rad, process_std_m,
-        process_std_mps, init_std_m, init_std_mps, ess_threshold, process_noise_ref_dt_s,
-        range_dof, range_candidates, offset_std_m, init_window_s, phase_association_gate_m,
-        phase_continuity_bins, seed))]
+        cir_sample_period_s, stages, params, *, seed))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         channels: Vec<i64>,
@@ -646,76 +599,14 @@ impl PyRanger {
         rx_position_m: Vec<f64>,
         cir_sample_period_s: f64,
         stages: &str,
-        upsample_factor: i64,
-        cfar_guard_bins: i64,
-        cfar_reference_bins: i64,
-        cfar_threshold: f64,
-        cfar_smoothing: i64,
-        los_before_bins: f64,
-        los_after_bins: f64,
-        los_relative_threshold: f64,
-        los_exclusion_bins: f64,
-        max_distance_m: f64,
-        confidence_slope_per_db: Vec<f64>,
-        confidence_midpoint_db: Vec<f64>,
-        confidence_threshold: f64,
-        n_particles: i64,
-        range_std_m: f64,
-        phase_std_rad: f64,
-        process_std_m: f64,
-        process_std_mps: f64,
-        init_std_m: f64,
-        init_std_mps: f64,
-        ess_threshold: f64,
-        process_noise_ref_dt_s: f64,
-        range_dof: f64,
-        range_candidates: i64,
-        offset_std_m: f64,
-        init_window_s: f64,
-        phase_association_gate_m: f64,
-        phase_continuity_bins: f64,
+        params: &Bound<'_, PyDict>,
         seed: i128,
     ) -> PyResult<Self> {
         let channels = channels
             .into_iter()
             .map(to_channel)
             .collect::<PyResult<Vec<u8>>>()?;
-        let params = RangerParams {
-            upsample_factor: to_count("upsample_factor", upsample_factor)?,
-            cfar: CfarParams {
-                guard_bins: to_usize("cfar_guard_bins", cfar_guard_bins)?,
-                reference_bins: to_usize("cfar_reference_bins", cfar_reference_bins)?,
-                threshold: cfar_threshold,
-                smoothing: to_count("cfar_smoothing", cfar_smoothing)?,
-            },
-            los: LosParams {
-                before_bins: los_before_bins,
-                after_bins: los_after_bins,
-                relative_threshold: los_relative_threshold,
-            },
-            los_exclusion_bins,
-            max_distance_m,
-            confidence_slope_per_db,
-            confidence_midpoint_db,
-            confidence_threshold,
-            n_particles: to_count("n_particles", n_particles)?,
-            filter: FilterParams {
-                range_std_m,
-                phase_std_rad,
-                process_std_m,
-                process_std_mps,
-                init_std_m,
-                init_std_mps,
-                ess_threshold,
-                process_noise_ref_dt_s,
-                range_dof,
-                offset_std_m,
-            },
-            range_candidates: to_count("range_candidates", range_candidates)?,
-            init_window_s,
-            phase_association_gate_m,
-            phase_continuity_bins,
-        };
+        let params = ranger_params::from_dict(params, channels.len())?;
         let inner = Ranger::new(
             &channels,
             &center_frequencies_hz,
@@ -783,6 +674,10 @@ impl PyRanger {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SPEED_OF_LIGHT_AIR_MPS", SPEED_OF_LIGHT_AIR_MPS)?;
     m.add("CAPTURE_FIELDS", PyTuple::new(m.py(), CAPTURE_FIELDS)?)?;
+    m.add(
+        "RANGER_PARAMS",
+        PyTuple::new(m.py(), ranger_params::RANGER_PARAMS)?,
+    )?;
     m.add_function(wrap_pyfunction!(upsample, m)?)?;
     m.add_function(wrap_pyfunction!(float_repr, m)?)?;
     m.add_function(wrap_pyfunction!(cfar_noise, m)?)?;

@@ -106,7 +106,7 @@ def run_bench(
     ch = rec.channel[:n]
     t = rec.t_s[:n]
 
-    rust = _core.Ranger(*args, seed=seed, **kwargs)
+    rust = _core.Ranger(*args, kwargs, seed=seed)
     rust_ns = []
     for i in range(n):
         t0 = time.perf_counter_ns()
@@ -115,7 +115,7 @@ def run_bench(
         if i >= warmup:
             rust_ns.append(dt)
 
-    batch = _core.Ranger(*args, seed=seed, **kwargs)
+    batch = _core.Ranger(*args, kwargs, seed=seed)
     batch.process_batch(cir64[:warmup], fp[:warmup], ch[:warmup], t[:warmup])
     t0 = time.perf_counter_ns()
     batch.process_batch(cir64[warmup:n], fp[warmup:n], ch[warmup:n], t[warmup:n])

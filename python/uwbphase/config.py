@@ -51,6 +51,20 @@ def _check(cond: bool, where: str, what: str) -> None:
         raise ConfigError(f"{where}: {what}")
 
 
+def _flag(obj: Any, where: str) -> None:
+    value = getattr(obj, where.split(".")[-1])
+    _check(isinstance(value, bool), where, f"expected true or false, got {value!r}")
+
+
+def _fraction(obj: Any, where: str) -> None:
+    value = getattr(obj, where.split(".")[-1])
+    _check(
+        isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value < 1,
+        where,
+        f"expected a fraction in [0, 1), got {value!r}",
+    )
+
+
 def _positive(obj: Any, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
@@ -84,8 +98,18 @@ class CfarConfig:
     threshold: float = 1.7
     #: moving-average length over upsampled cells before detection; 1 = none (the paper's 1)
     smoothing: int = 1
+    #: masking: where one reference window's mean exceeds this many times the other's, the
+    #: noise is the quieter side's (variability-index CFAR's mean-ratio test; 0: off, the paper)
+    side_ratio: float = 4.0
 
     def __post_init__(self) -> None:
+        _check(
+            isinstance(self.side_ratio, (int, float))
+            and not isinstance(self.side_ratio, bool)
+            and (self.side_ratio == 0 or 1 < self.side_ratio < math.inf),
+            "cfar.side_ratio",
+            f"expected 0 (off) or a finite ratio > 1, got {self.side_ratio!r}",
+        )
         _check(
             isinstance(self.guard_bins, int) and self.guard_bins >= 0,
             "cfar.guard_bins",
@@ -215,13 +239,17 @@ class FilterConfig:
     #: Student-t degrees of freedom of the range likelihood; 0 = Gaussian (the paper)
     range_dof: float = 3.0
     #: the range term is a mixture over this many highest-SNR CFAR candidates (1: the paper)
-    range_candidates: int = 1
+    range_candidates: int = 4
     #: absolute-offset random walk per reference step, added to d and every prev_d (0: paper)
     offset_std_m: float = 0.003
-    #: delayed initialisation: start at the densest coarse range of this window, s (0: paper)
+    #: acquisition: start from a fit of distance and velocity to this window's candidates, s
+    #: (0: start on the first coarse range, the paper)
     init_window_s: float = 0.5
+    #: weight of the uniform outlier term of the range likelihood (0: none, the paper)
+    range_outlier_weight: float = 0.05
 
     def __post_init__(self) -> None:
+        _fraction(self, "filter.range_outlier_weight")
         _check(
             isinstance(self.n_particles, int) and 1 <= self.n_particles <= 10_000_000,
             "filter.n_particles",
@@ -274,8 +302,15 @@ class PhaseConfig:
     #: with stage C the phase term also needs the phase target's excess delay to have moved by
     #: <= this many bins since the channel's previous phase target (math.inf: off, the paper)
     continuity_bins: float = 0.25
+    #: soft gating: the phase term is a mixture whose inlier probability is the phase target's
+    #: confidence, next to stage C's hard gate (false: the paper)
+    soft_gating: bool = True
+    #: weight of the uniform outlier term of the phase likelihood (0: none, the paper)
+    outlier_weight: float = 0.05
 
     def __post_init__(self) -> None:
+        _flag(self, "phase.soft_gating")
+        _fraction(self, "phase.outlier_weight")
         _check(
             isinstance(self.association_gate_m, (int, float))
             and math.isfinite(self.association_gate_m)
@@ -293,6 +328,36 @@ class PhaseConfig:
 
 
 @dataclass(frozen=True)
+class TrackingConfig:
+    """Track health and recovery (docs/robustness.md)."""
+
+    #: the target's largest speed, m/s: the acquisition's fit and the particles' bound
+    #: (inf: none, the paper)
+    max_speed_mps: float = 3.0
+    #: declare a track lost and re-acquire it; keep the state observable (false: the paper)
+    recovery: bool = True
+    #: no associated candidate for this long loses the track, s
+    lost_after_s: float = 0.5
+    #: a gap between captures longer than this (or time going backwards) re-acquires, s
+    max_gap_s: float = 0.5
+    #: the acquisition's fit needs an inlier in this fraction of the window's captures; a
+    #: track is lost below 3/4 of it on every channel
+    min_support: float = 0.6
+
+    def __post_init__(self) -> None:
+        _flag(self, "tracking.recovery")
+        _fraction(self, "tracking.min_support")
+        _positive(self, "lost_after_s", "max_gap_s")
+        _check(
+            isinstance(self.max_speed_mps, (int, float))
+            and not isinstance(self.max_speed_mps, bool)
+            and self.max_speed_mps > 0,
+            "tracking.max_speed_mps",
+            f"expected a speed > 0 or inf, got {self.max_speed_mps!r}",
+        )
+
+
+@dataclass(frozen=True)
 class PipelineConfig:
     """The whole ranging pipeline."""
 
@@ -303,6 +368,7 @@ class PipelineConfig:
     reliability: ReliabilityConfig = field(default_factory=ReliabilityConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     phase: PhaseConfig = field(default_factory=PhaseConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
     #: targets beyond this coarse distance are ignored (None: no limit)
     max_distance_m: float | None = None
 
@@ -321,10 +387,21 @@ class PipelineConfig:
         only, no offset diffusion, initialisation on the first coarse range, phase always at
         the highest-SNR target, no continuity check."""
         return cls(
+            cfar=CfarConfig(side_ratio=0.0),
             filter=FilterConfig(
-                range_dof=0.0, range_candidates=1, offset_std_m=0.0, init_window_s=0.0
+                range_dof=0.0,
+                range_candidates=1,
+                offset_std_m=0.0,
+                init_window_s=0.0,
+                range_outlier_weight=0.0,
             ),
-            phase=PhaseConfig(association_gate_m=0.0, continuity_bins=math.inf),
+            phase=PhaseConfig(
+                association_gate_m=0.0,
+                continuity_bins=math.inf,
+                soft_gating=False,
+                outlier_weight=0.0,
+            ),
+            tracking=TrackingConfig(max_speed_mps=math.inf, recovery=False),
         )
 
     def replace(self, **changes: Any) -> PipelineConfig:
@@ -332,7 +409,7 @@ class PipelineConfig:
         return dataclasses.replace(self, **changes)
 
     def core_kwargs(self, channels: list[int]) -> dict[str, Any]:
-        """The flattened keyword arguments of ``_core.Ranger`` (docs/architecture.md)."""
+        """The ``params`` dict of ``_core.Ranger`` (its keys: ``_core.RANGER_PARAMS``)."""
         f = self.filter
         sigmoids = [self.reliability.sigmoid(c) for c in channels]
         return {
@@ -341,6 +418,7 @@ class PipelineConfig:
             "cfar_reference_bins": self.cfar.reference_bins,
             "cfar_threshold": float(self.cfar.threshold),
             "cfar_smoothing": self.cfar.smoothing,
+            "cfar_side_ratio": float(self.cfar.side_ratio),
             "los_before_bins": float(self.los.before_bins),
             "los_after_bins": float(self.los.after_bins),
             "los_relative_threshold": float(self.los.relative_threshold),
@@ -357,6 +435,14 @@ class PipelineConfig:
             "init_window_s": float(f.init_window_s),
             "phase_association_gate_m": float(self.phase.association_gate_m),
             "phase_continuity_bins": float(self.phase.continuity_bins),
+            "range_outlier_weight": float(f.range_outlier_weight),
+            "phase_soft_gating": self.phase.soft_gating,
+            "phase_outlier_weight": float(self.phase.outlier_weight),
+            "max_speed_mps": float(self.tracking.max_speed_mps),
+            "track_recovery": self.tracking.recovery,
+            "lost_after_s": float(self.tracking.lost_after_s),
+            "max_gap_s": float(self.tracking.max_gap_s),
+            "acquisition_min_support": float(self.tracking.min_support),
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -413,6 +499,7 @@ _SECTIONS = {
     "reliability": ReliabilityConfig,
     "filter": FilterConfig,
     "phase": PhaseConfig,
+    "tracking": TrackingConfig,
 }
 _SECTION_NAMES = tuple(_SECTIONS)
 
@@ -420,6 +507,10 @@ _SECTION_NAMES = tuple(_SECTIONS)
 def _coerce(cls: type, name: str, where: str, value: Any) -> Any:
     """TOML ints are fine where floats are expected; floats are not fine where ints are."""
     ftype = {f.name: f.type for f in dataclasses.fields(cls)}[name]
+    if ftype == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
     if isinstance(value, bool):
         raise ConfigError(f"{where}: expected a number, got {value!r}")
     if ftype == "float" and isinstance(value, int):

@@ -13,6 +13,7 @@ import math
 import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from enum import IntEnum
 from pathlib import Path
 from typing import NamedTuple
 
@@ -38,7 +39,17 @@ TRACK_COLUMNS = (
     "dphi_rad",
     "los_position_bins",
     "target_position_bins",
+    "state",
 )
+
+
+class TrackState(IntEnum):
+    """Health of the track after a capture (the ``state`` field and column)."""
+
+    ACQUIRING = 0  #: no estimate yet: collecting captures for the first fit
+    TRACKING = 1  #: following a reflection that keeps being detected
+    COASTING = 2  #: no usable measurement for a moment: the estimate is a prediction
+    LOST = 3  #: the reflection was lost (or time jumped): no estimate until re-acquired
 
 ProgressCallback = Callable[[int, int], None]
 
@@ -86,6 +97,8 @@ class Estimate(NamedTuple):
     std_m: float
     ess: float
     resampled: bool
+    #: track state: 0 acquiring, 1 tracking, 2 coasting, 3 lost (:class:`TrackState`)
+    state: int
     stages: str
 
     @property
@@ -140,8 +153,8 @@ class Ranger:
                 rx,
                 float(cir_sample_period_s),
                 self.stages,
+                self.config.core_kwargs(numbers),
                 seed=self.seed,
-                **self.config.core_kwargs(numbers),
             )
         except ValueError as e:
             # the core's checks (frequencies, sample period, finite positions) as InputError
@@ -232,6 +245,7 @@ class Track:
     dphi_rad: np.ndarray
     los_position_bins: np.ndarray
     target_position_bins: np.ndarray
+    state: np.ndarray
     stages: str
     method: str = "pipeline"
     seed: int | None = None
@@ -310,6 +324,7 @@ def _track(source, cfg, stages, method, channels, seed, progress, chunk_size) ->
     cols["channel"] = cols["channel"].astype(np.uint8)
     cols["detected"] = cols["detected"].astype(bool)
     cols["phase_used"] = cols["phase_used"].astype(bool)
+    cols["state"] = cols["state"].astype(np.uint8)
     return Track(
         **cols,
         stages=used_stages,
@@ -319,4 +334,12 @@ def _track(source, cfg, stages, method, channels, seed, progress, chunk_size) ->
     )
 
 
-__all__ = ["Estimate", "Ranger", "Track", "TRACK_COLUMNS", "select_channels", "track"]
+__all__ = [
+    "Estimate",
+    "Ranger",
+    "Track",
+    "TrackState",
+    "TRACK_COLUMNS",
+    "select_channels",
+    "track",
+]

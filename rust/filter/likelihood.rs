@@ -198,6 +198,10 @@ pub struct RangeMixture {
     pi: [f64; MAX_RANGE_CANDIDATES],
     /// `log pi_k`.
     log_pi: [f64; MAX_RANGE_CANDIDATES],
+    /// Outlier mixture: `log(1 - eps)` on the candidates' term, and the floor
+    /// `log(eps u)` of the uniform outlier density `u` (0 and -inf: none, the paper).
+    log_inlier: f64,
+    log_floor: f64,
 }
 
 impl RangeMixture {
@@ -214,7 +218,42 @@ impl RangeMixture {
         z_m: [0.0; MAX_RANGE_CANDIDATES],
         pi: [0.0; MAX_RANGE_CANDIDATES],
         log_pi: [0.0; MAX_RANGE_CANDIDATES],
+        log_inlier: 0.0,
+        log_floor: f64::NEG_INFINITY,
     };
+
+    /// With an outlier component: `p(z | d) = (1 - eps) sum_k pi_k f(z_k - d) + eps u`, a
+    /// uniform density `u` (1/m) over the distances the window can show. Evaluated as the
+    /// max-mixture `log p ~ max(log(1 - eps) + log sum_k .., log(eps u))` (Olson and Agarwal's
+    /// max-mixtures: within ln 2 of the sum, where the two terms cross, and no exp or log
+    /// more per particle). A candidate metres away then costs a particle `log(eps u)`, not
+    /// the tail of f: one bad measurement cannot dominate. `eps` in [0, 1): 0 is none.
+    pub fn with_outliers(mut self, eps: f64, density_per_m: f64) -> CoreResult<Self> {
+        if !(0.0..1.0).contains(&eps) {
+            return Err(CoreError::invalid(
+                "range_outlier_weight",
+                "a fraction in [0, 1)",
+                eps,
+            ));
+        }
+        if eps > 0.0 {
+            check_positive("outlier density", density_per_m)?;
+            self.log_inlier = (1.0 - eps).ln();
+            self.log_floor = (eps * density_per_m).ln();
+        }
+        Ok(self)
+    }
+
+    /// The outlier max-mixture on an inlier log-density `x` (NaN stays NaN).
+    #[inline(always)]
+    fn floored(&self, x: f64) -> f64 {
+        let y = self.log_inlier + x;
+        if y < self.log_floor {
+            self.log_floor
+        } else {
+            y
+        }
+    }
 
     /// `z_m` finite (at most [`MAX_RANGE_CANDIDATES`]), `weights` finite, >= 0, with a
     /// positive sum, same length. An empty `z_m` is no range term.
@@ -281,7 +320,7 @@ impl RangeMixture {
     #[inline(always)]
     pub fn log_gaussian_single(&self, d_m: f64) -> f64 {
         let r = d_m - self.z_m[0];
-        self.noise.log_norm - r * r * self.noise.inv_scale
+        self.floored(self.noise.log_norm - r * r * self.noise.inv_scale)
     }
 
     /// Gaussian mixture by log-sum-exp: `l_k = log pi_k - (z_k - d)^2 / (2 sigma^2)`,
@@ -306,7 +345,7 @@ impl RangeMixture {
             *lk = lp + term(r * r * self.noise.inv_scale);
             m = if *lk > m { *lk } else { m };
         }
-        self.noise.log_norm + m + log_sum_exp_shifted(&l[..self.k], m)
+        self.floored(self.noise.log_norm + m + log_sum_exp_shifted(&l[..self.k], m))
     }
 
     /// Student-t, nu = 3, one candidate (the default): `log p = log_norm - 2 log(1 + (z - d)^2 /
@@ -314,7 +353,7 @@ impl RangeMixture {
     #[inline(always)]
     pub fn log_t3_single(&self, d_m: f64) -> f64 {
         let r = d_m - self.z_m[0];
-        self.noise.log_norm - 2.0 * ln_positive(1.0 + r * r * self.noise.inv_scale)
+        self.floored(self.noise.log_norm - 2.0 * ln_positive(1.0 + r * r * self.noise.inv_scale))
     }
 
     /// Student-t, nu = 3 (power -2, no log or pow per term):
@@ -327,7 +366,7 @@ impl RangeMixture {
             let q = 1.0 + r * r * self.noise.inv_scale;
             s += self.pi[k] / (q * q);
         }
-        self.noise.log_norm + ln_positive(s)
+        self.floored(self.noise.log_norm + ln_positive(s))
     }
 
     /// Student-t, any nu > 0, by log-sum-exp:
@@ -363,6 +402,10 @@ pub struct PhaseLikelihood {
     wavenumber_rad_per_m: f64,
     inv_sigma: f64,
     log_norm: f64,
+    /// Outlier mixture: `log p_in` on the Gaussian and the floor `log((1 - p_in) / (2 pi))`
+    /// (0 and -inf: none, the paper).
+    log_inlier: f64,
+    log_floor: f64,
 }
 
 impl PhaseLikelihood {
@@ -372,7 +415,28 @@ impl PhaseLikelihood {
         wavenumber_rad_per_m: 0.0,
         inv_sigma: 0.0,
         log_norm: 0.0,
+        log_inlier: 0.0,
+        log_floor: f64::NEG_INFINITY,
     };
+
+    /// Soft gating: `p(dphi | d, d') = p_in N_w(dphi; dphi_pred, sigma) + (1 - p_in) / (2 pi)`,
+    /// `p_in` the probability that the phase belongs to the tracked reflection (a uniform
+    /// phase otherwise), as the max-mixture `max(log p_in + log N_w, log((1 - p_in) / 2 pi))`.
+    /// `p_in` in (0, 1]; 1 is the plain wrapped Gaussian.
+    pub fn with_inlier_probability(mut self, p_in: f64) -> CoreResult<Self> {
+        if !(p_in > 0.0 && p_in <= 1.0) {
+            return Err(CoreError::invalid(
+                "phase inlier probability",
+                "a number in (0, 1]",
+                p_in,
+            ));
+        }
+        if p_in < 1.0 {
+            self.log_inlier = p_in.ln();
+            self.log_floor = ((1.0 - p_in) / TAU).ln();
+        }
+        Ok(self)
+    }
 
     /// `dphi_rad` finite, `wavelength_m > 0`, `phase_std_rad > 0`.
     pub fn new(dphi_rad: f64, wavelength_m: f64, phase_std_rad: f64) -> CoreResult<Self> {
@@ -384,6 +448,7 @@ impl PhaseLikelihood {
             wavenumber_rad_per_m: 2.0 * PI / wavelength_m,
             inv_sigma: 1.0 / phase_std_rad,
             log_norm: -(phase_std_rad * TAU.sqrt()).ln(),
+            ..Self::NONE
         })
     }
 
@@ -393,7 +458,12 @@ impl PhaseLikelihood {
         // dphi - dphi_pred = dphi + 2 pi (L(d) - L(d')) / lambda
         let r = wrap_rad(self.dphi_rad + self.wavenumber_rad_per_m * (path_m - prev_path_m))
             * self.inv_sigma;
-        self.log_norm - 0.5 * r * r
+        let x = self.log_norm + self.log_inlier - 0.5 * r * r;
+        if x < self.log_floor {
+            self.log_floor
+        } else {
+            x
+        }
     }
 }
 

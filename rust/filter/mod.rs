@@ -104,6 +104,26 @@ impl FilterParams {
     }
 }
 
+/// Outlier components of one update (see [`ParticleFilter::update_robust`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outliers {
+    /// `eps`: weight of the uniform range outlier term, in [0, 1).
+    pub range_weight: f64,
+    /// `u`: its density, 1/m (one over the span of observable distances).
+    pub range_density_per_m: f64,
+    /// `p_in`: probability that the phase belongs to the tracked reflection, in (0, 1].
+    pub phase_inlier_probability: f64,
+}
+
+impl Outliers {
+    /// No outlier components (the paper).
+    pub const NONE: Outliers = Outliers {
+        range_weight: 0.0,
+        range_density_per_m: 1.0,
+        phase_inlier_probability: 1.0,
+    };
+}
+
 /// Weighted posterior summary.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
@@ -298,6 +318,47 @@ impl ParticleFilter {
         Ok(())
     }
 
+    /// [`initialize`](Self::initialize) with spreads of its own: `d ~ N(d0, sd^2)`,
+    /// `v ~ N(v0, sv^2)` (a start from a fitted line and its standard errors).
+    pub fn initialize_with_spread(
+        &mut self,
+        distance_m: f64,
+        velocity_mps: f64,
+        sd_m: f64,
+        sv_mps: f64,
+    ) -> CoreResult<()> {
+        check_finite("distance_m", distance_m)?;
+        check_finite("velocity_mps", velocity_mps)?;
+        check_non_negative("sd_m", sd_m)?;
+        check_non_negative("sv_mps", sv_mps)?;
+        Self::fill_normal(&mut self.rng, &mut self.d_m, distance_m, sd_m);
+        Self::fill_normal(&mut self.rng, &mut self.v_mps, velocity_mps, sv_mps);
+        self.prev_d_m.fill(f64::NAN);
+        self.prev_path_m.fill(f64::NAN);
+        self.reset_weights();
+        self.initialized = true;
+        Ok(())
+    }
+
+    /// Forgets the state (a time jump or a lost track): [`is_initialized`](Self::is_initialized)
+    /// is false until the next initialisation.
+    pub fn reset(&mut self) {
+        self.initialized = false;
+        self.ess = f64::NAN;
+    }
+
+    /// Keeps every particle inside the observable state: `d` in `[d_min, d_max]`, `|v| <=
+    /// v_max` (clamps: a particle pushed past a bound waits there for the measurements).
+    pub fn constrain(&mut self, d_min_m: f64, d_max_m: f64, v_max_mps: f64) {
+        // max/min, not clamp: no panic on NaN or crossed bounds
+        for d in &mut self.d_m {
+            *d = d.max(d_min_m).min(d_max_m.max(d_min_m));
+        }
+        for v in &mut self.v_mps {
+            *v = v.max(-v_max_mps).min(v_max_mps);
+        }
+    }
+
     fn reset_weights(&mut self) {
         // w = 1 / N
         self.log_w.fill(-(self.n as f64).ln());
@@ -379,6 +440,20 @@ impl ParticleFilter {
         range_weights: &[f64],
         dphi_rad: f64,
     ) -> CoreResult<f64> {
+        self.update_robust(slot, ranges_m, range_weights, dphi_rad, Outliers::NONE)
+    }
+
+    /// [`update_candidates`](Self::update_candidates) with the outlier components of
+    /// [`Outliers`]: the range term `(1 - eps) sum_k pi_k f(z_k - d) + eps u` and the phase
+    /// term `p_in N_w + (1 - p_in) / (2 pi)` (max-mixtures, rust/filter/likelihood.rs).
+    pub fn update_robust(
+        &mut self,
+        slot: usize,
+        ranges_m: &[f64],
+        range_weights: &[f64],
+        dphi_rad: f64,
+        outliers: Outliers,
+    ) -> CoreResult<f64> {
         self.check_initialized("update")?;
         if slot >= self.n_slots() {
             return Err(CoreError::invalid(
@@ -394,15 +469,19 @@ impl ParticleFilter {
                 dphi_rad,
             ));
         }
-        let range = RangeMixture::new(self.range_noise, ranges_m, range_weights)?;
+        let range = RangeMixture::new(self.range_noise, ranges_m, range_weights)?
+            .with_outliers(outliers.range_weight, outliers.range_density_per_m)?;
         let phase = if dphi_rad.is_nan() {
             None
         } else {
-            Some(PhaseLikelihood::new(
-                dphi_rad,
-                self.wavelengths_m[slot],
-                self.params.phase_std_rad,
-            )?)
+            Some(
+                PhaseLikelihood::new(
+                    dphi_rad,
+                    self.wavelengths_m[slot],
+                    self.params.phase_std_rad,
+                )?
+                .with_inlier_probability(outliers.phase_inlier_probability)?,
+            )
         };
         // the offset diffusion moved prev_d: L(prev_d) is recomputed instead of cached
         let fresh = !self.caches_paths();

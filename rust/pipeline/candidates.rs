@@ -59,11 +59,17 @@ impl Target {
 pub(crate) struct Candidates {
     /// Qualifying CFAR candidates: (detection index, coarse distance m).
     pub qualifying: Vec<(usize, f64)>,
-    /// Range candidates: detection index, coarse distance, weight (first `n`).
+    /// Ranked candidates: detection index, coarse distance, weight, SNR (first `n`); the
+    /// range term takes the first `k_range` of them.
     idx: [usize; MAX_RANGE_CANDIDATES],
     z_m: [f64; MAX_RANGE_CANDIDATES],
     w: [f64; MAX_RANGE_CANDIDATES],
+    snr_db: [f64; MAX_RANGE_CANDIDATES],
+    excess_bins: [f64; MAX_RANGE_CANDIDATES],
     n: usize,
+    k_range: usize,
+    /// The one range candidate is the fallback target (no detection).
+    fallback: bool,
 }
 
 impl Candidates {
@@ -73,7 +79,11 @@ impl Candidates {
             idx: [0; MAX_RANGE_CANDIDATES],
             z_m: [f64::NAN; MAX_RANGE_CANDIDATES],
             w: [0.0; MAX_RANGE_CANDIDATES],
+            snr_db: [f64::NAN; MAX_RANGE_CANDIDATES],
+            excess_bins: [f64::NAN; MAX_RANGE_CANDIDATES],
             n: 0,
+            k_range: 1,
+            fallback: false,
         }
     }
 
@@ -102,9 +112,10 @@ impl Candidates {
         }
     }
 
-    /// Range candidates: the `k_max >= 1` highest-SNR qualifying candidates, in decreasing
-    /// SNR (ties: earlier first).
-    pub fn rank(&mut self, det: &Detections, k_max: usize) {
+    /// Ranked candidates: the `k_max >= k_range >= 1` highest-SNR qualifying candidates, in
+    /// decreasing SNR (ties: earlier first); the range term takes the first `k_range`.
+    pub fn rank(&mut self, det: &Detections, k_max: usize, k_range: usize) {
+        self.k_range = k_range.min(k_max);
         let mut n = 0usize;
         for &(i, d) in &self.qualifying {
             let snr = det.snr_db[i];
@@ -133,29 +144,59 @@ impl Candidates {
     }
 
     /// Weights `c_k = 1 / (1 + exp(-slope (snr_k - midpoint)))`; with no candidate, the
-    /// fallback coarse distance (if finite) becomes the one candidate with weight 1.
-    pub fn weigh(&mut self, det: &Detections, slope: f64, midpoint: f64, fallback_m: f64) {
+    /// fallback coarse distance (if finite) becomes the one range candidate with weight 1
+    /// (it is no detection: [`ranked`](Self::ranked) stays empty).
+    pub fn weigh(
+        &mut self,
+        det: &Detections,
+        los_pos: f64,
+        slope: f64,
+        midpoint: f64,
+        fallback_m: f64,
+    ) {
         for j in 0..self.n {
-            self.w[j] = confidence_scalar(det.snr_db[self.idx[j]], slope, midpoint);
+            self.snr_db[j] = det.snr_db[self.idx[j]];
+            self.excess_bins[j] = det.position_bins[self.idx[j]] - los_pos;
+            self.w[j] = confidence_scalar(self.snr_db[j], slope, midpoint);
         }
-        if self.n == 0 && fallback_m.is_finite() {
+        self.fallback = self.n == 0 && fallback_m.is_finite();
+        if self.fallback {
             self.z_m[0] = fallback_m;
             self.w[0] = 1.0;
-            self.n = 1;
+        }
+    }
+
+    fn n_range(&self) -> usize {
+        if self.fallback {
+            1
+        } else {
+            self.n.min(self.k_range)
         }
     }
 
     /// Range candidates' distances, m.
     pub fn ranges_m(&self) -> &[f64] {
-        &self.z_m[..self.n]
+        &self.z_m[..self.n_range()]
     }
 
     /// Range candidates' weights.
     pub fn weights(&self) -> &[f64] {
-        &self.w[..self.n]
+        &self.w[..self.n_range()]
     }
 
-    /// The qualifying candidate nearest `to_m`: (detection index, |d - to_m|).
+    /// Every ranked detection: distances (m), weights, SNRs (dB) and excess delays (bins).
+    pub fn ranked(&self) -> (&[f64], &[f64], &[f64], &[f64]) {
+        let n = if self.fallback { 0 } else { self.n };
+        (
+            &self.z_m[..n],
+            &self.w[..n],
+            &self.snr_db[..n],
+            &self.excess_bins[..n],
+        )
+    }
+
+    /// The qualifying candidate nearest `to_m`: (detection index, |d - to_m|); the
+    /// association of the phase target and of the track's health.
     pub fn nearest(&self, to_m: f64) -> Option<(usize, f64)> {
         let mut nearest: Option<(usize, f64)> = None;
         for &(i, d) in &self.qualifying {
@@ -232,12 +273,12 @@ mod tests {
         let det = detections(&[12.0, 14.0, 16.0, 18.0], &[10.0, 30.0, 10.0, 20.0]);
         let mut c = Candidates::new();
         c.qualify(&det, 10.0, 1.5, f64::NAN, &scale());
-        c.rank(&det, 3);
+        c.rank(&det, 3, 3);
         let order: Vec<usize> = c.idx[..c.n].to_vec();
         assert_eq!(order, [1, 3, 0]);
-        c.rank(&det, 1);
+        c.rank(&det, 1, 1);
         assert_eq!(c.best().unwrap().0, 1);
-        c.weigh(&det, 0.3, 5.0, f64::NAN);
+        c.weigh(&det, 10.0, 0.3, 5.0, f64::NAN);
         assert_eq!(c.ranges_m().len(), 1);
         assert!(c.weights()[0] > 0.99);
     }
@@ -247,12 +288,13 @@ mod tests {
         let det = detections(&[], &[]);
         let mut c = Candidates::new();
         c.qualify(&det, 10.0, 1.5, f64::NAN, &scale());
-        c.rank(&det, 4);
+        c.rank(&det, 4, 4);
         assert!(c.best().is_none());
-        c.weigh(&det, 0.3, 5.0, 2.5);
+        c.weigh(&det, 10.0, 0.3, 5.0, 2.5);
         assert_eq!((c.ranges_m(), c.weights()), (&[2.5][..], &[1.0][..]));
-        c.rank(&det, 4);
-        c.weigh(&det, 0.3, 5.0, f64::NAN);
+        assert!(c.ranked().0.is_empty());
+        c.rank(&det, 4, 4);
+        c.weigh(&det, 10.0, 0.3, 5.0, f64::NAN);
         assert!(c.ranges_m().is_empty());
     }
 }

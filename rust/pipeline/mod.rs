@@ -6,6 +6,10 @@
 //! association, stage B's phase and stage C's gate ([`Ranger::phase_and_gate`]), and stage D's
 //! update or acquisition ([`Ranger::update_filter`], [`acquisition`]).
 //!
+//! Robustness (docs/robustness.md): the [`acquisition`] fits distance and velocity to the
+//! recent captures' candidates, [`health`] watches the associations and declares a track lost,
+//! and the filter's likelihoods carry outlier components.
+//!
 //! Per channel slot the [`Ranger`] keeps the previous LOS-referenced phase and the previous
 //! excess delay; it owns its [`Upsampler`], CFAR workspace and the upsampled buffer, so
 //! [`Ranger::process`] does not allocate once its buffers have grown: after the first capture
@@ -13,17 +17,22 @@
 
 pub mod acquisition;
 mod candidates;
+pub mod fixed_echoes;
+pub mod health;
 pub mod output;
 pub mod params;
 pub mod stages;
 
-pub use acquisition::densest_value;
+pub use acquisition::{Acquisition, AcquisitionParams, Fit};
+pub use fixed_echoes::FixedEchoes;
+pub use health::{Health, TrackState};
 pub use output::{BatchOutput, CaptureOutput, Column, Value, CAPTURE_FIELDS};
 pub use params::RangerParams;
 pub use stages::Stages;
 
 use crate::cfar::CfarWorkspace;
-use crate::filter::ParticleFilter;
+use crate::filter::likelihood::MAX_RANGE_CANDIDATES;
+use crate::filter::{Outliers, ParticleFilter};
 use crate::geometry::Geometry;
 use crate::peak::find_los;
 use crate::reliability::confidence_scalar;
@@ -44,6 +53,48 @@ struct PhaseOutcome {
     dphi_used: f64,
 }
 
+/// How the filter starts.
+#[derive(Debug, Clone, Copy)]
+enum Start {
+    /// At a distance with velocity 0 and the configured spreads (the paper).
+    Fixed(f64),
+    /// At the acquisition's fitted line.
+    Fitted(Fit),
+}
+
+/// Candidates per capture the acquisition keeps (more than the range term's K = 1: the target
+/// is not the strongest echo in every capture).
+const ACQUISITION_CANDIDATES: usize = 4;
+/// A running track is kept while this fraction of the acquisition's support is met (hysteresis:
+/// harder to acquire than to keep).
+const KEEP_SUPPORT: f64 = 0.75;
+/// The acquisition window when `init_window_s = 0` (re-acquisition only), s.
+const DEFAULT_ACQUISITION_WINDOW_S: f64 = 0.5;
+/// The fit starts once the window spans this fraction of its length.
+const FULL_WINDOW: f64 = 0.9;
+/// The fit's velocity grid covers at most this speed, m/s.
+const MAX_FIT_SPEED_MPS: f64 = 10.0;
+/// The fit's inlier tolerance is at least this, m.
+const MIN_FIT_TOL_M: f64 = 0.05;
+/// Start spreads of the velocity from a fit, m/s: wide enough for the fit's error, narrow
+/// enough to stay inside one phase-alias interval (lambda / (2 dt) = 1.17 m/s on channel 9
+/// at 62.5 captures/s per channel).
+const MIN_START_SPEED_STD_MPS: f64 = 0.1;
+const MAX_START_SPEED_STD_MPS: f64 = 0.4;
+/// The uniform range outlier term spans at least this, m.
+const MIN_GATE_SPAN_M: f64 = 1.0;
+/// Soft gating keeps at least this inlier probability (the hard gate has passed).
+const MIN_PHASE_INLIER: f64 = 0.05;
+
+/// The acquisition window: `init_window_s`, or [`DEFAULT_ACQUISITION_WINDOW_S`] when 0.
+fn acquisition_window_s(p: &RangerParams) -> f64 {
+    if p.init_window_s > 0.0 {
+        p.init_window_s
+    } else {
+        DEFAULT_ACQUISITION_WINDOW_S
+    }
+}
+
 /// Streaming ranger: stages A-D over captures of several channels.
 #[derive(Debug, Clone)]
 pub struct Ranger {
@@ -57,13 +108,19 @@ pub struct Ranger {
     /// none).
     prev_excess_bins: Vec<f64>,
     candidates: Candidates,
-    /// Delayed initialisation: coarse distances collected so far, time of the first.
-    init_z_m: Vec<f64>,
-    init_t0_s: f64,
-    init_scratch: Vec<f64>,
     filter: Option<ParticleFilter>,
     /// Time of the last capture processed by the filter (NaN: none).
     last_t_s: f64,
+    /// Recent captures' ranked candidates, for the (re-)acquisition's fit.
+    acquisition: Acquisition,
+    health: Health,
+    fixed_echoes: FixedEchoes,
+    /// Last posterior (mean d, mean v, std d) of the filter: the health's prediction.
+    last_estimate: (f64, f64, f64),
+    /// Observable distances: the geometry's least, and the window's far end (the latest
+    /// capture's), m.
+    d_min_m: f64,
+    d_max_m: f64,
     upsampler: Upsampler,
     upsampled: Vec<Complex64>,
     cfar: CfarWorkspace,
@@ -110,7 +167,6 @@ impl Ranger {
         };
         Ok(Self {
             stages,
-            params,
             scale: RangeScale {
                 geometry,
                 sample_period_s: cir_sample_period_s,
@@ -119,14 +175,27 @@ impl Ranger {
             prev_phase_rad: vec![f64::NAN; k],
             prev_excess_bins: vec![f64::NAN; k],
             candidates: Candidates::new(),
-            init_z_m: Vec::new(),
-            init_t0_s: f64::NAN,
-            init_scratch: Vec::new(),
             filter,
             last_t_s: f64::NAN,
+            acquisition: Acquisition::new(AcquisitionParams {
+                window_s: acquisition_window_s(&params),
+                max_speed_mps: params.max_speed_mps.min(MAX_FIT_SPEED_MPS),
+                tol_m: params.filter.range_std_m.max(MIN_FIT_TOL_M),
+                min_support: params.acquisition_min_support,
+            }),
+            health: Health::new(
+                params.lost_after_s,
+                KEEP_SUPPORT * params.acquisition_min_support,
+            ),
+            last_estimate: (f64::NAN, f64::NAN, f64::NAN),
+            fixed_echoes: FixedEchoes::new(),
+            // the plate cannot be nearer than the antennas: d(L) at L = |tx - rx|
+            d_min_m: geometry.distance_m(geometry.direct_path_m()),
+            d_max_m: f64::INFINITY,
             upsampler: Upsampler::new(),
             upsampled: Vec::new(),
             cfar: CfarWorkspace::new(),
+            params,
         })
     }
 
@@ -168,8 +237,9 @@ impl Ranger {
         self.filter.as_ref().is_some_and(|f| f.is_initialized())
     }
 
-    /// Processes one capture. Errors (unknown channel, non-finite CIR or time, time going
-    /// backwards for the filter, fewer than 2 CIR samples) leave the state unchanged.
+    /// Processes one capture. Errors (unknown channel, non-finite CIR or time, fewer than 2
+    /// CIR samples; time going backwards for the filter without track recovery) leave the
+    /// state unchanged. With track recovery, time going backwards or jumping re-acquires.
     pub fn process<T: CirSample>(
         &mut self,
         cir: &[T],
@@ -182,8 +252,12 @@ impl Ranger {
         // --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
         let (los_cell, los_pos) = self.stage_a(cir, fp_index)?;
         let los_value = self.upsampled[los_cell];
+        self.d_max_m = self.window_end_m(cir.len(), los_pos);
         let (stage_a, detected) = self.choose_candidates(slot, los_pos);
+        self.watch_time(t_s);
+        self.remember(t_s);
         // --- D's prediction first: the phase association needs the predicted mean ---
+        let hit_snr_db = self.health_association(t_s);
         let predicted_m = self.predict(t_s)?;
         let target = self.associate(stage_a, predicted_m);
         // --- B and C: LOS-referenced phase of the phase target, its gate ---
@@ -196,11 +270,16 @@ impl Ranger {
         out.phase_rad = phase.phase_rad;
         out.dphi_rad = phase.dphi_rad;
         out.confidence = phase.confidence;
-        // --- D: update (or delayed initialisation) ---
+        // --- D: update (or acquisition), then the track's health ---
         if self.filter.is_some() {
-            self.update_filter(slot, t_s, phase.dphi_used, &mut out)?;
+            self.update_filter(slot, t_s, &phase, hit_snr_db, &mut out)?;
         } else {
             out.distance_m = stage_a.coarse_m;
+            out.state = if detected {
+                TrackState::Tracking
+            } else {
+                TrackState::Coasting
+            } as u8;
         }
         Ok(out)
     }
@@ -216,7 +295,7 @@ impl Ranger {
                 fp_index,
             ));
         }
-        if self.filter_initialized() && t_s < self.last_t_s {
+        if !self.params.track_recovery && self.filter_initialized() && t_s < self.last_t_s {
             return Err(CoreError::invalid(
                 "t_s",
                 format!("a time >= the previous capture's {} s", self.last_t_s),
@@ -226,8 +305,38 @@ impl Ranger {
         Ok(slot)
     }
 
-    /// Stage A's signal processing: upsampling, CFAR and the LOS peak; returns the LOS cell
-    /// and its position in bins.
+    /// With track recovery: time going backwards, or a gap over `max_gap_s` since the last
+    /// capture the filter saw, loses the track (a prediction over a gap is a guess, and the
+    /// window's old captures say nothing of now).
+    fn watch_time(&mut self, t_s: f64) {
+        let gap = t_s - self.last_t_s;
+        if self.params.track_recovery && (gap < 0.0 || gap > self.params.max_gap_s) {
+            self.acquisition.clear();
+            self.lose_track(t_s);
+        }
+    }
+
+    fn lose_track(&mut self, t_s: f64) {
+        self.health.lose(t_s);
+        if let Some(pf) = self.filter.as_mut() {
+            pf.reset();
+        }
+        self.last_t_s = f64::NAN;
+    }
+
+    /// The far end of the window as a distance: the coarse distance of the last CIR sample,
+    /// capped by `max_distance_m`.
+    fn window_end_m(&self, m: usize, los_pos: f64) -> f64 {
+        let end = self.scale.coarse_distance_m(m as f64 - 1.0 - los_pos);
+        if self.params.max_distance_m < end {
+            self.params.max_distance_m
+        } else {
+            end // also for NaN max_distance_m (no limit)
+        }
+    }
+
+    /// Stage A's signal processing: upsampling, the LOS peak and CFAR (with the side test of
+    /// `cfar_side_ratio` against masking); returns the LOS cell and its position.
     fn stage_a<T: CirSample>(&mut self, cir: &[T], fp_index: f64) -> CoreResult<(usize, f64)> {
         let f = self.params.upsample_factor;
         let n_up = upsampled_len(cir.len(), f)?;
@@ -235,11 +344,15 @@ impl Ranger {
             self.upsampled.resize(n_up, Complex64::new(0.0, 0.0));
         }
         self.upsampler.upsample_into(cir, f, &mut self.upsampled)?;
-        self.cfar.run(&self.upsampled, f, &self.params.cfar)?;
-        find_los(self.cfar.magnitude(), f, fp_index, &self.params.los)
+        self.cfar.prepare(&self.upsampled, f, &self.params.cfar)?;
+        let (los_cell, los_pos) = find_los(self.cfar.magnitude(), f, fp_index, &self.params.los)?;
+        self.cfar.choose_sides(self.params.cfar_side_ratio);
+        self.cfar
+            .detect(&self.upsampled, f, self.params.cfar.threshold);
+        Ok((los_cell, los_pos))
     }
 
-    /// Qualifying candidates, the range candidates and their weights; returns the stage-A
+    /// Qualifying candidates, the ranked candidates and their weights; returns the stage-A
     /// target (the highest-SNR qualifying candidate, or the fallback at the channel's previous
     /// excess delay) and whether a candidate qualified.
     fn choose_candidates(&mut self, slot: usize, los_pos: f64) -> (Target, bool) {
@@ -253,7 +366,8 @@ impl Ranger {
             p.max_distance_m,
             &self.scale,
         );
-        cands.rank(det, p.range_candidates);
+        let k_ranked = p.range_candidates.max(ACQUISITION_CANDIDATES);
+        cands.rank(det, k_ranked, p.range_candidates);
         let stage_a = match cands.best() {
             Some((i, d)) => Target::of_detection(det, i, d),
             None => fallback_target(
@@ -270,18 +384,62 @@ impl Ranger {
             p.confidence_slope_per_db[slot],
             p.confidence_midpoint_db[slot],
         );
-        cands.weigh(det, slope, midpoint, stage_a.coarse_m);
+        cands.weigh(det, los_pos, slope, midpoint, stage_a.coarse_m);
         (stage_a, detected)
     }
 
-    /// Stage D's prediction to `t_s` when the filter runs; returns the predicted mean when the
-    /// phase association reads it (NaN otherwise).
+    /// The ranked candidates into the acquisition's window, less those on fixed echoes, and
+    /// into the fixed-echo map while the track moves.
+    fn remember(&mut self, t_s: f64) {
+        let (z, w, snr, excess) = self.candidates.ranked();
+        let speed = if self.health.state() == TrackState::Tracking {
+            self.last_estimate.1
+        } else {
+            f64::NAN
+        };
+        self.fixed_echoes.learn(excess, speed);
+        let mut keep = [(0.0, 0.0, 0.0); MAX_RANGE_CANDIDATES];
+        let mut n = 0;
+        for k in 0..z.len() {
+            if !self.fixed_echoes.is_fixed(excess[k]) {
+                keep[n] = (z[k], w[k], snr[k]);
+                n += 1;
+            }
+        }
+        self.acquisition.push(t_s, &keep[..n]);
+    }
+
+    /// The health's association: the SNR of the qualifying candidate nearest the track's
+    /// prediction `d + v dt` if within the innovation gate (NaN: no hit, or no track).
+    fn health_association(&self, t_s: f64) -> f64 {
+        let (d, v, std) = self.last_estimate;
+        if !self.filter_initialized() || !d.is_finite() {
+            return f64::NAN;
+        }
+        let dt = t_s - self.last_t_s;
+        // d_pred = d + v dt; spread grows by the velocity's uncertainty (~ process noise)
+        let predicted = d + v * dt;
+        let gate = Health::gate_m(self.params.filter.range_std_m, std);
+        match self.candidates.nearest(predicted) {
+            Some((i, e)) if e <= gate => self.cfar.detections.snr_db[i],
+            _ => f64::NAN,
+        }
+    }
+
+    /// Stage D's prediction to `t_s` when the filter runs (with track recovery the particles
+    /// are then kept in the observable state); returns the predicted mean when the phase
+    /// association reads it (NaN otherwise).
     fn predict(&mut self, t_s: f64) -> CoreResult<f64> {
         let gate = self.params.phase_association_gate_m;
         let last_t_s = self.last_t_s;
+        let bounds = (self.d_min_m, self.d_max_m, self.params.max_speed_mps);
+        let recovery = self.params.track_recovery;
         match self.filter.as_mut() {
             Some(pf) if pf.is_initialized() => {
                 pf.predict(t_s - last_t_s)?;
+                if recovery {
+                    pf.constrain(bounds.0, bounds.1, bounds.2);
+                }
                 // (a pass over the particles: only the association gate reads it)
                 Ok(if gate > 0.0 { pf.mean_d_m() } else { f64::NAN })
             }
@@ -289,8 +447,10 @@ impl Ranger {
         }
     }
 
-    /// The phase target: the qualifying candidate nearest the predicted mean if within the
-    /// association gate, otherwise the stage-A target.
+    /// The phase target: with the association gate and a running filter, the qualifying
+    /// candidate nearest the predicted mean if within the gate, and none otherwise (a phase
+    /// read off another reflection would steer the filter with that reflection's motion);
+    /// without the gate (the paper), the stage-A target.
     fn associate(&self, stage_a: Target, predicted_m: f64) -> Target {
         let gate = self.params.phase_association_gate_m;
         if !(gate > 0.0 && predicted_m.is_finite()) {
@@ -299,7 +459,7 @@ impl Ranger {
         match self.candidates.nearest(predicted_m) {
             // coarse_m not used: coarse_distance_m is stage A's
             Some((i, e)) if e <= gate => Target::of_detection(&self.cfar.detections, i, f64::NAN),
-            _ => stage_a,
+            _ => Target::NONE,
         }
     }
 
@@ -326,6 +486,9 @@ impl Ranger {
             self.prev_phase_rad[slot] = phi;
             (phi, wrap_rad(phi - prev))
         } else {
+            // no phase target: the next dphi of this channel would span two intervals while
+            // the filter's prev_d spans one, so the phase restarts
+            self.prev_phase_rad[slot] = f64::NAN;
             (f64::NAN, f64::NAN)
         };
         // confidence = 1 / (1 + exp(-slope (snr - midpoint)))
@@ -345,72 +508,114 @@ impl Ranger {
         }
     }
 
-    /// Stage D: the measurement update of a running filter, or the (delayed) initialisation;
-    /// fills the filter's outputs.
+    /// Stage D: the measurement update of a running filter, or the acquisition; fills the
+    /// filter's outputs and the track state.
     fn update_filter(
         &mut self,
         slot: usize,
         t_s: f64,
-        dphi_used: f64,
+        phase: &PhaseOutcome,
+        hit_snr_db: f64,
         out: &mut CaptureOutput,
     ) -> CoreResult<()> {
         let running = self.filter_initialized();
-        if !running && !self.start_filter(slot, t_s, out)? {
+        if running {
+            let state = self
+                .health
+                .observe(t_s, slot, hit_snr_db, self.params.track_recovery);
+            if state == TrackState::Lost {
+                self.lose_track(t_s);
+                out.state = state as u8;
+                return Ok(());
+            }
+        } else if !self.start_filter(slot, t_s, out)? {
+            out.state = self.health.state() as u8;
             return Ok(()); // nothing to start the filter from yet
         }
+        let outliers = self.outliers(phase.confidence);
         let Some(pf) = self.filter.as_mut() else {
             return Ok(());
         };
         if running {
             let c = &self.candidates;
-            out.ess = pf.update_candidates(slot, c.ranges_m(), c.weights(), dphi_used)?;
-            out.phase_used = dphi_used.is_finite();
+            let (z, w) = (c.ranges_m(), c.weights());
+            out.ess = pf.update_robust(slot, z, w, phase.dphi_used, outliers)?;
+            out.phase_used = phase.dphi_used.is_finite();
         }
         self.last_t_s = t_s;
         let est = pf.estimate();
+        self.last_estimate = (est.mean_d_m, est.mean_v_mps, est.std_d_m);
         out.distance_m = est.mean_d_m;
         out.velocity_mps = est.mean_v_mps;
         out.std_m = est.std_d_m;
         out.resampled = pf.resample_if_needed();
+        out.state = self.health.state() as u8;
         Ok(())
     }
 
-    /// Starts the filter when the acquisition has a start value; returns whether it started.
-    /// The initialising capture applies no weight (its range already placed the cloud) but
+    /// The outlier components of this capture's update: the uniform range term over the
+    /// observable distances, and the phase's inlier probability (soft gating: the phase
+    /// target's confidence).
+    fn outliers(&self, confidence: f64) -> Outliers {
+        let p = &self.params;
+        let span_m = (self.d_max_m - self.d_min_m).max(MIN_GATE_SPAN_M);
+        let mut p_in = 1.0 - p.phase_outlier_weight;
+        if p.phase_soft_gating && confidence.is_finite() {
+            p_in *= confidence.max(MIN_PHASE_INLIER);
+        }
+        Outliers {
+            range_weight: p.range_outlier_weight,
+            range_density_per_m: 1.0 / span_m,
+            phase_inlier_probability: p_in,
+        }
+    }
+
+    /// Starts the filter when the acquisition has a start; returns whether it started. The
+    /// initialising capture applies no weight (its range already placed the cloud) but
     /// stores `prev_d[slot] = d`, so the next capture of the channel has a phase reference.
     fn start_filter(&mut self, slot: usize, t_s: f64, out: &mut CaptureOutput) -> CoreResult<bool> {
-        let start_m = self.start_value(t_s, out.detected, out.coarse_distance_m);
+        let Some(start) = self.start_value(t_s, out.coarse_distance_m) else {
+            return Ok(false);
+        };
         let Some(pf) = self.filter.as_mut() else {
             return Ok(false);
         };
-        if !start_m.is_finite() {
-            return Ok(false);
+        match start {
+            Start::Fixed(d) => pf.initialize(d, 0.0)?,
+            Start::Fitted(fit) => {
+                let fp = pf.params();
+                // the fit's standard errors, widened: the filter refines what the fit gives
+                let sd = (2.0 * fit.d_std_m).clamp(0.25 * fp.range_std_m, fp.init_std_m);
+                let sv =
+                    (2.0 * fit.v_std_mps).clamp(MIN_START_SPEED_STD_MPS, MAX_START_SPEED_STD_MPS);
+                pf.initialize_with_spread(fit.d_m, fit.v_mps, sd, sv)?;
+            }
         }
-        pf.initialize(start_m, 0.0)?;
         out.ess = pf.update(slot, f64::NAN, f64::NAN)?;
-        self.init_z_m.clear();
+        let snr = match start {
+            Start::Fitted(fit) => fit.snr_db,
+            Start::Fixed(_) => out.snr_db,
+        };
+        self.health.started(t_s, snr);
         Ok(true)
     }
 
-    /// The start value: with `init_window_s > 0` the densest stage-A coarse distance of the
-    /// detected captures once `t - t_first >= window` (NaN before); otherwise (the paper) the
-    /// capture's own coarse distance.
-    fn start_value(&mut self, t_s: f64, detected: bool, coarse_m: f64) -> f64 {
-        let window_s = self.params.init_window_s;
-        if window_s <= 0.0 {
-            return coarse_m;
+    /// The start: at the first capture (the paper, `init_window_s = 0`) its own coarse
+    /// distance; otherwise the acquisition's fit of distance and velocity once its window is
+    /// full, for a lost track only a fit as strong as the lost reflection
+    /// ([`Health::accepts`]).
+    fn start_value(&mut self, t_s: f64, coarse_m: f64) -> Option<Start> {
+        let first = self.health.state() == TrackState::Acquiring;
+        if first && self.params.init_window_s <= 0.0 {
+            return coarse_m.is_finite().then_some(Start::Fixed(coarse_m));
         }
-        if detected {
-            if self.init_z_m.is_empty() {
-                self.init_t0_s = t_s;
-            }
-            self.init_z_m.push(coarse_m);
+        if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(&self.params) {
+            return None;
         }
-        if self.init_z_m.is_empty() || t_s - self.init_t0_s < window_s {
-            return f64::NAN;
-        }
-        let radius = self.params.filter.range_std_m;
-        densest_value(&self.init_z_m, radius, &mut self.init_scratch)
+        let fit = self.acquisition.fit(t_s, self.d_min_m, self.d_max_m)?;
+        self.health
+            .accepts(t_s, fit.snr_db)
+            .then_some(Start::Fitted(fit))
     }
 
     /// Processes `n` captures: `cir` row-major `[n, m]`, `fp_index`, `channel`, `t_s` of length

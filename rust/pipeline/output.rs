@@ -118,6 +118,9 @@ capture_record! {
     std_m: f64,
     ess: f64,
     resampled: bool,
+    /// Track state after this capture ([`TrackState`](super::TrackState) as a number:
+    /// 0 acquiring, 1 tracking, 2 coasting, 3 lost).
+    state: u8,
 }
 
 impl CaptureOutput {
@@ -140,6 +143,7 @@ impl CaptureOutput {
             std_m: f64::NAN,
             ess: f64::NAN,
             resampled: false,
+            state: 0,
         }
     }
 }

@@ -5,7 +5,7 @@ use crate::cfar::CfarParams;
 use crate::filter::likelihood::MAX_RANGE_CANDIDATES;
 use crate::filter::FilterParams;
 use crate::peak::LosParams;
-use crate::{check_finite, check_len, check_non_negative, CoreError, CoreResult};
+use crate::{check_finite, check_len, check_non_negative, check_positive, CoreError, CoreResult};
 
 /// Scalar parameters of a [`Ranger`](super::Ranger).
 #[derive(Debug, Clone, PartialEq)]
@@ -35,6 +35,29 @@ pub struct RangerParams {
     /// With stage C the phase term also needs the phase target's excess delay to have moved
     /// by at most this many bins since the channel's previous phase target (inf: off).
     pub phase_continuity_bins: f64,
+    /// CFAR masking: where one reference window's mean exceeds this many times the other's,
+    /// the noise is the quieter side's (docs/robustness.md; 0: cell averaging, the paper).
+    pub cfar_side_ratio: f64,
+    /// Largest speed of the target, m/s: bounds the acquisition's fit and the particles'
+    /// velocities (inf: none, the paper).
+    pub max_speed_mps: f64,
+    /// Track health acts: a track with no hit for `lost_after_s`, or a time jump of more than
+    /// `max_gap_s`, is declared lost and re-acquired; the particles stay in the observable
+    /// interval (false: the paper, the state is reported but nothing is done).
+    pub track_recovery: bool,
+    /// No associated candidate for this long declares the track lost, s.
+    pub lost_after_s: f64,
+    /// A gap between captures longer than this (or time going backwards) re-acquires, s.
+    pub max_gap_s: f64,
+    /// The acquisition's fit needs an inlier in this fraction of the window's captures.
+    pub acquisition_min_support: f64,
+    /// Weight `eps` of the uniform outlier term of the range likelihood (0: none).
+    pub range_outlier_weight: f64,
+    /// Weight of the uniform outlier term of the phase likelihood (0: none).
+    pub phase_outlier_weight: f64,
+    /// Soft gating: the phase term's inlier probability is the phase target's confidence
+    /// (times `1 - phase_outlier_weight`), next to stage C's hard gate.
+    pub phase_soft_gating: bool,
 }
 
 impl RangerParams {
@@ -43,10 +66,17 @@ impl RangerParams {
     pub fn defaults(n_channels: usize) -> Self {
         Self {
             filter: FilterParams::default(),
-            range_candidates: 1,
+            range_candidates: 4,
             init_window_s: 0.5,
             phase_association_gate_m: 0.15,
             phase_continuity_bins: 0.25,
+            cfar_side_ratio: 4.0,
+            max_speed_mps: 3.0,
+            track_recovery: true,
+            acquisition_min_support: 0.6,
+            range_outlier_weight: 0.05,
+            phase_outlier_weight: 0.05,
+            phase_soft_gating: true,
             ..Self::paper_defaults(n_channels)
         }
     }
@@ -73,6 +103,15 @@ impl RangerParams {
             init_window_s: 0.0,
             phase_association_gate_m: 0.0,
             phase_continuity_bins: f64::INFINITY,
+            cfar_side_ratio: 0.0,
+            max_speed_mps: f64::INFINITY,
+            track_recovery: false,
+            lost_after_s: 0.5,
+            max_gap_s: 0.5,
+            acquisition_min_support: 0.4,
+            range_outlier_weight: 0.0,
+            phase_outlier_weight: 0.0,
+            phase_soft_gating: false,
         }
     }
 
@@ -121,6 +160,36 @@ impl RangerParams {
                 self.phase_continuity_bins,
             ));
         }
+        self.validate_health()
+    }
+
+    /// Speed bound, recovery and outlier terms.
+    fn validate_health(&self) -> CoreResult<()> {
+        if self.max_speed_mps.is_nan() || self.max_speed_mps <= 0.0 {
+            return Err(CoreError::invalid(
+                "max_speed_mps",
+                "a speed > 0 (inf: none)",
+                self.max_speed_mps,
+            ));
+        }
+        if self.init_window_s > 0.0 && !self.max_speed_mps.is_finite() {
+            return Err(CoreError::invalid(
+                "max_speed_mps",
+                "a finite speed when init_window_s > 0 (the acquisition fits velocities up to it)",
+                self.max_speed_mps,
+            ));
+        }
+        check_positive("lost_after_s", self.lost_after_s)?;
+        check_positive("max_gap_s", self.max_gap_s)?;
+        for (name, x) in [
+            ("acquisition_min_support", self.acquisition_min_support),
+            ("range_outlier_weight", self.range_outlier_weight),
+            ("phase_outlier_weight", self.phase_outlier_weight),
+        ] {
+            if !(0.0..1.0).contains(&x) {
+                return Err(CoreError::invalid(name, "a fraction in [0, 1)", x));
+            }
+        }
         Ok(())
     }
 
@@ -147,6 +216,15 @@ impl RangerParams {
             })?;
         self.los.validate()?;
         check_finite("los_exclusion_bins", self.los_exclusion_bins)?;
+        if !(self.cfar_side_ratio == 0.0 || self.cfar_side_ratio > 1.0)
+            || self.cfar_side_ratio.is_infinite()
+        {
+            return Err(CoreError::invalid(
+                "cfar_side_ratio",
+                "0 (off) or a finite ratio > 1",
+                self.cfar_side_ratio,
+            ));
+        }
         if self.max_distance_m.is_infinite() {
             return Err(CoreError::invalid(
                 "max_distance_m",

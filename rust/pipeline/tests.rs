@@ -181,7 +181,16 @@ fn extended_defaults_wait_for_the_init_window_and_track() {
                 t,
             )
             .unwrap();
-        assert_eq!(o.distance_m.is_finite(), t >= 0.5 - 1e-9, "t {t}");
+        // nothing before the acquisition window (0.5 s) is nearly full, an estimate after
+        if t < 0.44 {
+            assert!(
+                o.distance_m.is_nan() && o.state == TrackState::Acquiring as u8,
+                "t {t}"
+            );
+        } else if t >= 0.5 {
+            assert!(o.distance_m.is_finite(), "t {t}");
+            assert_eq!(o.state, TrackState::Tracking as u8, "t {t}");
+        }
         last = Some(o);
     }
     let o = last.unwrap();

@@ -105,6 +105,7 @@ class GiureaDetector:
         out["channel"] = np.asarray(channel, dtype=np.uint8).copy()
         out["detected"] = np.zeros(n, dtype=bool)
         out["phase_used"] = np.zeros(n, dtype=bool)
+        out["state"] = np.zeros(n, dtype=np.uint8)  # set per capture below
         noise_cells = max(1, (b.noise_samples - 1) * f + 1)
         for i in range(n):
             a = np.abs(up[i])
@@ -141,6 +142,9 @@ class GiureaDetector:
                     out["detected"][i] = True
                     out["snr_db"][i] = snr[best]
             excess = self._prev_excess_bins.get(ch, math.nan)
+            # no filter, so no health: tracking when this capture detected, coasting on the
+            # previous excess delay, acquiring before any detection
+            out["state"][i] = 1 if out["detected"][i] else (2 if math.isfinite(excess) else 0)
             if math.isfinite(excess):
                 out["target_position_bins"][i] = los_pos + excess
                 out["coarse_distance_m"][i] = out["distance_m"][i] = self._coarse_m(excess)

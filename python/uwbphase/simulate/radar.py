@@ -38,7 +38,7 @@ from ..constants import (
     SPEED_OF_LIGHT_AIR_MPS,
 )
 from ..io import GroundTruth, Recording
-from .environment import PATH_LOS, Environment, hall, propagation_paths
+from .environment import PATH_LOS, Environment, PathSet, hall, propagation_paths
 from .pulse import noise_colouring_kernel, pulse
 
 __all__ = ["RadarModel", "antenna_gain", "capture_schedule", "simulate_plate"]
@@ -168,8 +168,13 @@ def simulate_plate(
     ground_truth: GroundTruth | None = None,
     source: str = "",
     progress: Callable[[int, int], None] | None = None,
+    path_gain: Callable[[np.ndarray, PathSet], np.ndarray] | None = None,
 ) -> Recording:
     """Simulate captures with the plate at ``distance_m[i]`` at time ``t_s[i]`` on ``channels[i]``.
+
+    ``path_gain(t_s, paths)``, if given, returns a real ``(c, K)`` factor on each path's
+    amplitude for a block of ``c`` captures at times ``t_s``: time-varying scenes (a target
+    hidden for a while, a reflector that comes and goes).
 
     ``environment`` defaults to :func:`.environment.hall` (the benchmark hall); the robot sits at
     world ``x = plate.x_m - d``. Randomness comes only from ``seed`` (numpy PCG64 streams spawned
@@ -250,6 +255,8 @@ def simulate_plate(
         cycles = paths.length_m * ((fc[sl] + cfo_hz[sl]) / c_air)[:, None]
         carrier = np.exp(-2j * np.pi * (cycles - np.round(cycles)))
         w = (g_ant * paths.amplitude * carrier) * common[sl, None]  # (c, K) complex weights
+        if path_gain is not None:
+            w = w * path_gain(t[sl], paths)
         # pulse position x_ik = n_los,i + (L_k - L_los) / (c_air Ts), then h[n] = sum_k w p(n - x)
         x = n_los[sl, None] + (paths.length_m - los_length_m) / (c_air * ts)
         p = pulse(

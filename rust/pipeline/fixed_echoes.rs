@@ -1,0 +1,114 @@
+//! Echoes fixed to the robot: the direct path's floor bounce, the mount, the antenna
+//! coupling. They sit at a constant excess delay after the LOS whatever the robot does, so
+//! once the LOS-side CFAR looks close to the LOS they are detected in most captures and look
+//! like a static target at ~0.5 m. While the tracked target moves (relative to the radar),
+//! an excess-delay cell that stays occupied cannot be the target: it is marked as a fixed echo
+//! and the acquisition ignores candidates there (the track itself still uses them, so a target
+//! passing through such a cell is followed).
+//!
+//! Occupancy per cell of [`CELL_BINS`] is an exponential average over the captures taken while
+//! the track moves (`|v| >= MOVING_MPS`): `o <- (1 - a) o + a hit`, `a = 1 / MEMORY_CAPTURES`.
+//! A detection counts for its cell and the two beside it. A cell is fixed once `o >= 0.4` and
+//! free again below `0.2` (hysteresis).
+
+/// Cell width, CIR bins.
+pub const CELL_BINS: f64 = 0.25;
+/// Cells after the LOS that are watched (fixed echoes are close to the LOS: 8 bins, 1.2 m).
+const N_CELLS: usize = 32;
+/// The track must move at least this fast for a capture to count, m/s.
+pub const MOVING_MPS: f64 = 0.2;
+/// Captures the average remembers (2 s at 125 captures/s).
+const MEMORY_CAPTURES: f64 = 250.0;
+const MARK: f64 = 0.4;
+const UNMARK: f64 = 0.2;
+
+/// The fixed-echo map of one ranger.
+#[derive(Debug, Clone)]
+pub struct FixedEchoes {
+    occupancy: [f64; N_CELLS],
+    fixed: [bool; N_CELLS],
+}
+
+impl Default for FixedEchoes {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl FixedEchoes {
+    pub fn new() -> Self {
+        Self {
+            occupancy: [0.0; N_CELLS],
+            fixed: [false; N_CELLS],
+        }
+    }
+
+    fn cell(excess_bins: f64) -> Option<usize> {
+        let c = excess_bins / CELL_BINS;
+        (c >= 0.0 && c < N_CELLS as f64).then_some(c as usize)
+    }
+
+    /// One capture's candidates (excess delays, bins), counted only while the track moves.
+    pub fn learn(&mut self, excess_bins: &[f64], track_speed_mps: f64) {
+        // (NaN speed: no track, nothing learnt)
+        if track_speed_mps.is_nan() || track_speed_mps.abs() < MOVING_MPS {
+            return;
+        }
+        // a detection counts for its cell and the two beside it (its position jitters by a
+        // fraction of a bin)
+        let mut hit = [false; N_CELLS];
+        for &e in excess_bins {
+            if let Some(c) = Self::cell(e) {
+                hit[c.saturating_sub(1)..(c + 2).min(N_CELLS)].fill(true);
+            }
+        }
+        let a = 1.0 / MEMORY_CAPTURES;
+        for ((o, fixed), &h) in self.occupancy.iter_mut().zip(&mut self.fixed).zip(&hit) {
+            // o <- (1 - a) o + a hit
+            *o = (1.0 - a) * *o + if h { a } else { 0.0 };
+            if *o >= MARK {
+                *fixed = true;
+            } else if *o < UNMARK {
+                *fixed = false;
+            }
+        }
+    }
+
+    /// Whether an excess delay (bins) falls on a fixed echo.
+    pub fn is_fixed(&self, excess_bins: f64) -> bool {
+        Self::cell(excess_bins).is_some_and(|c| self.fixed[c])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_echo_that_stays_while_the_target_moves_is_fixed() {
+        let mut f = FixedEchoes::new();
+        for i in 0..600 {
+            // the floor bounce at 2.2 bins in 3 captures of 4, the moving target elsewhere
+            let target = 10.0 + 0.01 * i as f64;
+            let cands: &[f64] = if i % 4 == 0 {
+                &[target]
+            } else {
+                &[2.2, target]
+            };
+            f.learn(cands, 0.8);
+        }
+        assert!(f.is_fixed(2.2) && f.is_fixed(2.3));
+        assert!(!f.is_fixed(4.0) && !f.is_fixed(14.0) && !f.is_fixed(-1.0));
+        // a static track teaches nothing: the echo is kept, nothing new is marked
+        let mut g = FixedEchoes::new();
+        for _ in 0..600 {
+            g.learn(&[3.0], 0.0);
+        }
+        assert!(!g.is_fixed(3.0));
+        // the echo gone (while moving), the cell is freed
+        for _ in 0..600 {
+            f.learn(&[], -1.0);
+        }
+        assert!(!f.is_fixed(2.2));
+    }
+}

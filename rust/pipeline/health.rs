@@ -1,0 +1,267 @@
+//! Track health: is the filter still on its reflection?
+//!
+//! Each capture the filter runs on, the qualifying candidate nearest the predicted distance is
+//! the association; it is a hit when `|z - d_pred| <= gate`, `gate = GATE_SIGMAS sqrt(
+//! range_std^2 + std_pred^2)` (at least [`MIN_GATE_M`]): the normalised coarse-range
+//! innovation test. A track with a recent hit is tracking; without one it is coasting (no
+//! usable measurement: the prediction goes on). It is lost, and the acquisition starts again
+//! from the recent captures, after a time jump, with no hit for `lost_after_s`, or when over
+//! the last `lost_after_s` fewer than `min_support` of the captures of every channel were
+//! hits: in a cluttered room some candidate falls inside the gate of a wrong track now and
+//! then (with 8 candidates over 7 m, about every other capture, on every channel alike), but
+//! the tracked plate is detected in most captures of at least one channel (a floor-bounce
+//! fade can hide it on one channel for seconds), so the best channel's hit rate, not a single
+//! hit, tells the two apart.
+//!
+//! The tracked reflection's strength is remembered (an average of its SNR over hits), so that
+//! a re-acquisition prefers a reflection as strong as the one that was lost: during an
+//! occlusion the clutter that remains is weaker than the target, and the tracker waits for
+//! the target instead of settling on clutter. After [`FORGET_STRENGTH_S`] lost, any
+//! reflection with enough support is taken (the scene may have changed).
+
+/// The state a capture leaves the track in (the `state` column).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum TrackState {
+    /// No estimate yet: collecting captures for the first fit.
+    Acquiring = 0,
+    /// The filter follows a reflection that keeps being detected.
+    Tracking = 1,
+    /// No usable measurement for a short while: the estimate is a prediction.
+    Coasting = 2,
+    /// The reflection was lost (or time jumped): no estimate until re-acquired.
+    Lost = 3,
+}
+
+/// Innovation gate in standard deviations.
+pub const GATE_SIGMAS: f64 = 3.0;
+/// Smallest gate, m (half a CIR bin of distance: a coarse range is no finer).
+pub const MIN_GATE_M: f64 = 0.15;
+/// Weight of the newest hit in the strength average (about 50 captures).
+const STRENGTH_ALPHA: f64 = 0.02;
+/// A re-acquired reflection may be this much weaker than the lost one, dB.
+pub const STRENGTH_MARGIN_DB: f64 = 6.0;
+/// Lost this long, the remembered strength is forgotten, s.
+pub const FORGET_STRENGTH_S: f64 = 3.0;
+/// The support test waits until the window spans this fraction of `lost_after_s`.
+const FULL: f64 = 0.9;
+/// Most captures the support window keeps.
+const RECENT_CAPACITY: usize = 1024;
+/// Channel slots told apart by the support test (more share the last count).
+const MAX_SLOTS: usize = 8;
+
+use std::collections::VecDeque;
+
+/// Health bookkeeping of one track.
+#[derive(Debug, Clone)]
+pub struct Health {
+    state: TrackState,
+    lost_after_s: f64,
+    min_support: f64,
+    /// `(time, channel slot, hit)` of the running track's captures over the last
+    /// `lost_after_s`.
+    recent: VecDeque<(f64, usize, bool)>,
+    last_hit_s: f64,
+    lost_since_s: f64,
+    /// Average SNR of the tracked reflection's hits, dB (NaN: none yet).
+    strength_db: f64,
+}
+
+impl Health {
+    pub fn new(lost_after_s: f64, min_support: f64) -> Self {
+        Self {
+            state: TrackState::Acquiring,
+            lost_after_s,
+            min_support,
+            recent: VecDeque::with_capacity(RECENT_CAPACITY),
+            last_hit_s: f64::NAN,
+            lost_since_s: f64::NAN,
+            strength_db: f64::NAN,
+        }
+    }
+
+    pub fn state(&self) -> TrackState {
+        self.state
+    }
+
+    /// The innovation gate for a predicted spread `std_pred_m`.
+    pub fn gate_m(range_std_m: f64, std_pred_m: f64) -> f64 {
+        let s = (range_std_m * range_std_m + std_pred_m * std_pred_m).sqrt();
+        (GATE_SIGMAS * s).max(MIN_GATE_M)
+    }
+
+    /// The filter (re)started at `t_s` on a reflection of strength `snr_db`.
+    pub fn started(&mut self, t_s: f64, snr_db: f64) {
+        self.state = TrackState::Tracking;
+        self.recent.clear();
+        self.last_hit_s = t_s;
+        self.lost_since_s = f64::NAN;
+        if snr_db.is_finite() && !self.strength_db.is_finite() {
+            self.strength_db = snr_db;
+        }
+    }
+
+    /// One capture of a running track: `hit_snr_db` is the SNR of the associated candidate
+    /// (NaN: no hit). Returns the new state; `Lost` when no hit came for `lost_after_s`.
+    pub fn observe(
+        &mut self,
+        t_s: f64,
+        slot: usize,
+        hit_snr_db: f64,
+        recovery: bool,
+    ) -> TrackState {
+        let hit = hit_snr_db.is_finite();
+        while self
+            .recent
+            .front()
+            .is_some_and(|r| r.0 < t_s - self.lost_after_s)
+            || self.recent.len() >= RECENT_CAPACITY
+        {
+            self.recent.pop_front();
+        }
+        self.recent.push_back((t_s, slot, hit));
+        if recovery && self.support_too_low(t_s) {
+            self.lose(t_s);
+            return self.state;
+        }
+        if hit {
+            self.last_hit_s = t_s;
+            // strength <- (1 - alpha) strength + alpha snr
+            self.strength_db = if self.strength_db.is_finite() {
+                (1.0 - STRENGTH_ALPHA) * self.strength_db + STRENGTH_ALPHA * hit_snr_db
+            } else {
+                hit_snr_db
+            };
+            self.state = TrackState::Tracking;
+        } else if recovery && t_s - self.last_hit_s > self.lost_after_s {
+            self.lose(t_s);
+        } else {
+            self.state = TrackState::Coasting;
+        }
+        self.state
+    }
+
+    /// Over a full window (the track is at least `lost_after_s` old), fewer than
+    /// `min_support` of the captures of every channel were hits.
+    fn support_too_low(&self, t_s: f64) -> bool {
+        let full = self
+            .recent
+            .front()
+            .is_some_and(|r| t_s - r.0 >= FULL * self.lost_after_s);
+        if !full {
+            return false;
+        }
+        let mut counts = [(0usize, 0usize); MAX_SLOTS]; // (captures, hits) per slot
+        for &(_, slot, hit) in &self.recent {
+            let c = &mut counts[slot.min(MAX_SLOTS - 1)];
+            c.0 += 1;
+            c.1 += usize::from(hit);
+        }
+        !counts
+            .iter()
+            .any(|&(n, h)| n > 0 && h as f64 >= self.min_support * n as f64)
+    }
+
+    /// Declares the track lost at `t_s`.
+    pub fn lose(&mut self, t_s: f64) {
+        if self.state != TrackState::Lost {
+            self.lost_since_s = t_s;
+        }
+        self.state = match self.state {
+            TrackState::Acquiring => TrackState::Acquiring,
+            _ => TrackState::Lost,
+        };
+    }
+
+    /// Whether a re-acquisition on a reflection of strength `snr_db` is taken at `t_s`.
+    pub fn accepts(&self, t_s: f64, snr_db: f64) -> bool {
+        let remembered = self.strength_db.is_finite()
+            && self.state == TrackState::Lost
+            && t_s - self.lost_since_s < FORGET_STRENGTH_S;
+        !remembered || snr_db >= self.strength_db - STRENGTH_MARGIN_DB
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hits_track_misses_coast_then_lose() {
+        let mut h = Health::new(0.5, 0.3);
+        assert_eq!(h.state(), TrackState::Acquiring);
+        h.started(0.0, 20.0);
+        assert_eq!(h.observe(0.1, 0, 21.0, true), TrackState::Tracking);
+        assert_eq!(h.observe(0.4, 0, f64::NAN, true), TrackState::Coasting);
+        assert_eq!(h.observe(0.45, 0, 21.0, true), TrackState::Tracking);
+        assert_eq!(h.observe(0.5, 0, f64::NAN, true), TrackState::Coasting);
+        // 1 hit in the last 4 captures of a full window: under 30 %
+        assert_eq!(h.observe(0.9, 0, f64::NAN, true), TrackState::Lost);
+        // without recovery (the paper) it coasts for ever
+        let mut p = Health::new(0.5, 0.3);
+        p.started(0.0, 20.0);
+        assert_eq!(p.observe(10.0, 0, f64::NAN, false), TrackState::Coasting);
+    }
+
+    #[test]
+    fn occasional_hits_of_clutter_do_not_keep_a_wrong_track_alive() {
+        let mut h = Health::new(0.5, 0.3);
+        h.started(0.0, 20.0);
+        let mut state = TrackState::Tracking;
+        // one hit in four captures (junk falling into the gate) for a second
+        for i in 0..125 {
+            let snr = if i % 4 == 0 { 12.0 } else { f64::NAN };
+            state = h.observe(0.008 * i as f64, 0, snr, true);
+            if state == TrackState::Lost {
+                assert!(
+                    0.008 * i as f64 >= 0.45,
+                    "lost only once the window is full"
+                );
+                break;
+            }
+        }
+        assert_eq!(state, TrackState::Lost);
+        // a detected target (3 hits in 4) stays tracked
+        let mut h = Health::new(0.5, 0.3);
+        h.started(0.0, 20.0);
+        for i in 0..250 {
+            let snr = if i % 4 != 0 { 20.0 } else { f64::NAN };
+            assert_ne!(h.observe(0.008 * i as f64, 0, snr, true), TrackState::Lost);
+        }
+    }
+
+    #[test]
+    fn one_channel_in_a_fade_keeps_the_track() {
+        // channel 0 detects the target in every capture, channel 1 never (a fade)
+        let mut h = Health::new(0.5, 0.45);
+        h.started(0.0, 20.0);
+        for i in 0..250 {
+            let (slot, snr) = if i % 2 == 0 { (0, 20.0) } else { (1, f64::NAN) };
+            assert_ne!(
+                h.observe(0.008 * i as f64, slot, snr, true),
+                TrackState::Lost
+            );
+        }
+        // junk on both channels at 40 %: lost
+        let mut h = Health::new(0.5, 0.45);
+        h.started(0.0, 20.0);
+        let lost = (0..250).any(|i| {
+            let snr = if i % 5 < 2 { 12.0 } else { f64::NAN };
+            h.observe(0.008 * i as f64, i % 2, snr, true) == TrackState::Lost
+        });
+        assert!(lost);
+    }
+
+    #[test]
+    fn a_lost_track_waits_for_a_reflection_as_strong_as_before_then_forgets() {
+        let mut h = Health::new(0.5, 0.3);
+        h.started(0.0, 20.0);
+        h.observe(0.1, 0, 20.0, true);
+        h.lose(1.0);
+        assert!(!h.accepts(1.2, 10.0)); // 10 dB weaker: clutter
+        assert!(h.accepts(1.2, 16.0));
+        assert!(h.accepts(1.0 + FORGET_STRENGTH_S + 0.1, 10.0));
+        assert!((Health::gate_m(0.07, 0.0) - 0.21).abs() < 1e-12);
+        assert_eq!(Health::gate_m(0.01, 0.0), MIN_GATE_M);
+    }
+}
