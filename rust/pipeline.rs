@@ -97,6 +97,9 @@ pub struct RangerParams {
     /// With stage C the phase term also needs the phase target's excess delay to have moved
     /// by at most this many bins since the channel's previous phase target (inf: off).
     pub phase_continuity_bins: f64,
+    /// The target plane's normal in the radar frame (any length, normalised by
+    /// [`Geometry::with_normal`]); `[1, 0, 0]`: the plane perpendicular to x.
+    pub target_normal: [f64; 3],
 }
 
 impl RangerParams {
@@ -135,6 +138,7 @@ impl RangerParams {
             init_window_s: 0.0,
             phase_association_gate_m: 0.0,
             phase_continuity_bins: f64::INFINITY,
+            target_normal: [1.0, 0.0, 0.0],
         }
     }
 }
@@ -414,7 +418,7 @@ impl Ranger {
                 params.phase_continuity_bins,
             ));
         }
-        let geometry = Geometry::new(tx_position_m, rx_position_m)?;
+        let geometry = Geometry::with_normal(tx_position_m, rx_position_m, params.target_normal)?;
         // lambda = c_air / f_c
         let wavelengths_m: Vec<f64> = center_frequencies_hz
             .iter()

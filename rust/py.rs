@@ -78,6 +78,20 @@ fn geometry_of(tx: &[f64], rx: &[f64]) -> PyResult<Geometry> {
     .map_err(value_error)
 }
 
+/// The geometry with the target plane's normal (None: +x, the plane perpendicular to x).
+fn geometry_with(tx: &[f64], rx: &[f64], normal: Option<Vec<f64>>) -> PyResult<Geometry> {
+    let n = match normal {
+        Some(n) => position("target_normal", &n)?,
+        None => [1.0, 0.0, 0.0],
+    };
+    Geometry::with_normal(
+        position("tx_position_m", tx)?,
+        position("rx_position_m", rx)?,
+        n,
+    )
+    .map_err(value_error)
+}
+
 /// The array's data in logical (row-major) order: borrowed if contiguous, copied otherwise.
 fn data<'a, T: Element + Copy, D: Dimension>(a: &'a PyReadonlyArray<'_, T, D>) -> Cow<'a, [T]> {
     match a.as_slice() {
@@ -255,29 +269,35 @@ fn find_los(
     Ok((cell as i64, pos))
 }
 
-/// Mirror-image bistatic path `L(d)`, m.
+/// Mirror-image bistatic path `L(d)`, m, for the plane `n . p = d` (default `n = +x`).
 #[pyfunction]
+#[pyo3(signature = (distance_m, tx_position_m, rx_position_m, target_normal=None))]
 fn bistatic_path_m<'py>(
     py: Python<'py>,
     distance_m: PyReadonlyArray1<'py, f64>,
     tx_position_m: Vec<f64>,
     rx_position_m: Vec<f64>,
+    target_normal: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let g = geometry_of(&tx_position_m, &rx_position_m)?;
+    let g = geometry_with(&tx_position_m, &rx_position_m, target_normal)?;
     let d = data(&distance_m);
-    let out = py.detach(|| geometry::bistatic_path_m(&d, &g));
+    let out = py
+        .detach(|| geometry::bistatic_path_m(&d, &g))
+        .map_err(value_error)?;
     Ok(PyArray1::from_vec(py, out))
 }
 
 /// Inverse of [`bistatic_path_m`]: distance `d(L)`, m.
 #[pyfunction]
+#[pyo3(signature = (path_m, tx_position_m, rx_position_m, target_normal=None))]
 fn distance_from_path_m<'py>(
     py: Python<'py>,
     path_m: PyReadonlyArray1<'py, f64>,
     tx_position_m: Vec<f64>,
     rx_position_m: Vec<f64>,
+    target_normal: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let g = geometry_of(&tx_position_m, &rx_position_m)?;
+    let g = geometry_with(&tx_position_m, &rx_position_m, target_normal)?;
     let l = data(&path_m);
     let out = py.detach(|| geometry::distance_from_path_m(&l, &g));
     Ok(PyArray1::from_vec(py, out))
@@ -637,7 +657,7 @@ impl PyRanger {
         confidence_threshold, n_particles, range_std_m, phase_std_rad, process_std_m,
         process_std_mps, init_std_m, init_std_mps, ess_threshold, process_noise_ref_dt_s,
         range_dof, range_candidates, offset_std_m, init_window_s, phase_association_gate_m,
-        phase_continuity_bins, seed))]
+        phase_continuity_bins, seed, target_normal=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         channels: Vec<i64>,
@@ -675,6 +695,7 @@ impl PyRanger {
         phase_association_gate_m: f64,
         phase_continuity_bins: f64,
         seed: i128,
+        target_normal: Option<Vec<f64>>,
     ) -> PyResult<Self> {
         let channels = channels
             .into_iter()
@@ -715,6 +736,10 @@ impl PyRanger {
             init_window_s,
             phase_association_gate_m,
             phase_continuity_bins,
+            target_normal: match target_normal {
+                Some(n) => position("target_normal", &n)?,
+                None => [1.0, 0.0, 0.0],
+            },
         };
         let inner = Ranger::new(
             &channels,

@@ -258,7 +258,7 @@ def test_pf_phase_likelihood_matches_reference(n, dphi, lam, sigma, seed):
     pred = (
         -2
         * np.pi
-        * (bistatic_path_m(d, tx, rx) - bistatic_path_m(np.nan_to_num(prev, nan=0), tx, rx))
+        * (bistatic_path_m(d, tx, rx) - bistatic_path_m(np.where(np.isnan(prev), d, prev), tx, rx))
         / lam
     )
     seam = np.abs(np.abs(wrap_rad(dphi - pred)) - np.pi) < 1e-9

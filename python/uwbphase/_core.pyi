@@ -98,14 +98,24 @@ def find_los(
     """(cell, position_bins) of the LOS peak; ``fp_index`` NaN: first strong local maximum."""
 
 def bistatic_path_m(
-    distance_m: F64, tx_position_m: npt.ArrayLike, rx_position_m: npt.ArrayLike
+    distance_m: F64,
+    tx_position_m: npt.ArrayLike,
+    rx_position_m: npt.ArrayLike,
+    target_normal: npt.ArrayLike | None = None,
 ) -> F64:
-    """Mirror-image path L(d) = sqrt((2d - tx_x - rx_x)^2 + b^2); positions of length 3."""
+    """Mirror-image path for the plane n . p = d: L(d) = sqrt((2d - n . (tx + rx))^2 + b^2),
+    b^2 = |a - (n . a) n|^2, a = tx - rx; positions and normal of length 3 (normal: finite,
+    non-zero, normalised; None: +x). Every finite d must be >= max(n . tx, n . rx) (both
+    antennas on the radar side); NaN gives NaN."""
 
 def distance_from_path_m(
-    path_m: F64, tx_position_m: npt.ArrayLike, rx_position_m: npt.ArrayLike
+    path_m: F64,
+    tx_position_m: npt.ArrayLike,
+    rx_position_m: npt.ArrayLike,
+    target_normal: npt.ArrayLike | None = None,
 ) -> F64:
-    """Inverse d(L) = (tx_x + rx_x + sqrt(max(L^2 - b^2, 0))) / 2."""
+    """Inverse d(L) = (n . (tx + rx) + sqrt(max(L^2 - b^2, 0))) / 2 (the root with the plane
+    beyond the antennas; None: +x)."""
 
 def confidence(snr_db: F64, slope_per_db: float, midpoint_db: float) -> F64:
     """1 / (1 + exp(-slope (snr - midpoint))); NaN SNR gives NaN."""
@@ -241,9 +251,11 @@ class Ranger:
         phase_association_gate_m: float,
         phase_continuity_bins: float,
         seed: int,
+        target_normal: list[float] | None = None,
     ) -> None:
         """``stages`` one of "A", "AD", "ABD", "ABCD"; ``max_distance_m`` NaN: no limit;
-        ``range_candidates`` in [1, 16]; ``phase_continuity_bins`` inf: off."""
+        ``range_candidates`` in [1, 16]; ``phase_continuity_bins`` inf: off;
+        ``target_normal`` the target plane's normal (radar frame, finite, non-zero; None: +x)."""
     def process(
         self,
         cir: npt.NDArray[np.complex64] | npt.NDArray[np.complex128],

@@ -81,16 +81,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .io import write_recording
-    from .simulate import SCENES, simulate
+    from .simulate import EXTRA_SCENES, SCENES, simulate
 
+    scenes = {**SCENES, **EXTRA_SCENES}  # the benchmark scenes, then the extra ones
     if args.list:
-        for spec in SCENES.values():
+        for spec in scenes.values():
             print(f"{spec.name:<20} {spec.duration_s:5.1f} s  {spec.description}")
         return 0
     if not args.scene or not args.output:
         raise CliError("simulate: give a SCENE and -o REC.h5 (or --list)")
-    if args.scene not in SCENES:
-        raise CliError(f"{args.scene}: unknown scene (known: {', '.join(SCENES)})")
+    if args.scene not in scenes:
+        raise CliError(f"{args.scene}: unknown scene (known: {', '.join(scenes)})")
     rec = simulate(args.scene, args.seed, progress=_progress("simulate", args.quiet))
     write_recording(args.output, rec)
     print(f"wrote {args.output}: {rec.n_captures} captures, {rec.duration_s:.1f} s")
@@ -310,7 +311,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("recording", help="input recording (.h5)")
     p.add_argument("-o", "--output", required=True, help="output track (.csv)")
-    p.add_argument("--config", help="pipeline configuration (.toml)")
+    p.add_argument(
+        "--config",
+        help="pipeline configuration (.toml); its [radar] target_normal = [nx, ny, nz], if set, "
+        "overrides the recording's target plane normal (default: the recording's, else +x)",
+    )
     p.add_argument(
         "--stages",
         choices=["A", "AD", "ABD", "ABCD"],

@@ -22,6 +22,10 @@ A configuration is data. It loads from TOML with one table per stage::
     association_gate_m = 0.15
     continuity_bins = inf        # inf: off (the paper)
 
+    [radar]
+    target_normal = [0.966, 0.259, 0.0]   # the target plane's normal (default: the
+                                          # recording's, else +x)
+
 The defaults are the paper's values plus the robustness extensions of docs/architecture.md
 (Student-t range mixture over CFAR candidates, offset diffusion, delayed initialisation, phase
 target association and continuity); ``PipelineConfig.paper()`` is the paper's exact Table II.
@@ -292,6 +296,61 @@ class PhaseConfig:
         )
 
 
+# --- [radar] target_normal: the target plane's normal (self-contained block) ----------------
+
+
+@dataclass(frozen=True)
+class RadarConfig:
+    """The radar's view of the target: ``target_normal``, the target plane's normal in the radar
+    frame (x forward, y left, z up; any length, it is normalised; pointing from the radar to the
+    plane). None: not named here, so the recording's ``target_normal`` attribute is used, and
+    +x (the plane perpendicular to x, the paper's geometry) without one."""
+
+    target_normal: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        n = self.target_normal
+        if n is None:
+            return
+        ok = (
+            isinstance(n, (list, tuple))
+            and len(n) == 3
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in n)
+            and all(math.isfinite(x) for x in n)
+        )
+        _check(ok, "radar.target_normal", f"expected three finite numbers, got {n!r}")
+        _check(
+            any(x != 0 for x in n), "radar.target_normal", f"expected a non-zero vector, got {n!r}"
+        )
+        object.__setattr__(self, "target_normal", tuple(float(x) for x in n))
+
+    def target_normal_for(self, recorded: Any = None) -> tuple[float, float, float]:
+        """The normal to use: this config's when it names one, else ``recorded`` (a recording's
+        attribute, None if it has none), else +x."""
+        if self.target_normal is not None:
+            return self.target_normal
+        if recorded is not None:
+            return tuple(float(x) for x in recorded)  # type: ignore[return-value]
+        return (1.0, 0.0, 0.0)
+
+
+def _radar_from_toml(value: Any, source: str) -> RadarConfig:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{source}: [radar] must be a table")
+    unknown = set(value) - {"target_normal"}
+    if unknown:
+        raise ConfigError(
+            f"{source}: unknown key radar.{sorted(unknown)[0]} (known: target_normal)"
+        )
+    try:
+        return RadarConfig(**value)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+# ---------------------------------------------------------------------------------------------
+
+
 @dataclass(frozen=True)
 class PipelineConfig:
     """The whole ranging pipeline."""
@@ -303,6 +362,7 @@ class PipelineConfig:
     reliability: ReliabilityConfig = field(default_factory=ReliabilityConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     phase: PhaseConfig = field(default_factory=PhaseConfig)
+    radar: RadarConfig = field(default_factory=RadarConfig)
     #: targets beyond this coarse distance are ignored (None: no limit)
     max_distance_m: float | None = None
 
@@ -357,6 +417,7 @@ class PipelineConfig:
             "init_window_s": float(f.init_window_s),
             "phase_association_gate_m": float(self.phase.association_gate_m),
             "phase_continuity_bins": float(self.phase.continuity_bins),
+            "target_normal": list(self.radar.target_normal_for(None)),
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -374,6 +435,8 @@ class PipelineConfig:
                 if not section["channel"]:
                     del section["channel"]
             out[name] = section
+        if self.radar.target_normal is not None:
+            out["radar"] = {"target_normal": list(self.radar.target_normal)}
         return out
 
     def to_toml(self) -> str:
@@ -392,6 +455,9 @@ class PipelineConfig:
                 lines.append("")
                 lines.append(f"[{name}.channel.{ch}]")
                 lines.extend(f"{k} = {_toml_value(v)}" for k, v in values.items())
+        if "radar" in data:
+            normal = ", ".join(_toml_value(x) for x in data["radar"]["target_normal"])
+            lines += ["", "[radar]", f"target_normal = [{normal}]"]
         return "\n".join(lines) + "\n"
 
 
@@ -434,11 +500,14 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> Pipel
         if key in ("stages", "max_distance_m"):
             kwargs[key] = float(value) if key == "max_distance_m" else value
             continue
+        if key == "radar":
+            kwargs[key] = _radar_from_toml(value, source)
+            continue
         cls = _SECTIONS.get(key)
         if cls is None:
             raise ConfigError(
                 f"{source}: unknown key {key!r} (known: stages, max_distance_m, "
-                f"{', '.join(_SECTIONS)})"
+                f"{', '.join(_SECTIONS)}, radar)"
             )
         if not isinstance(value, Mapping):
             raise ConfigError(f"{source}: [{key}] must be a table")
@@ -510,6 +579,7 @@ __all__ = [
     "ReliabilityConfig",
     "FilterConfig",
     "PhaseConfig",
+    "RadarConfig",
     "PipelineConfig",
     "config_from_dict",
     "load_config",

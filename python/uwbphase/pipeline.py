@@ -118,6 +118,7 @@ class Ranger:
         *,
         stages: str | None = None,
         seed: int | None = 0,
+        target_normal=None,
     ) -> None:
         self.config = config or PipelineConfig()
         self.stages = stages or self.config.stages
@@ -132,6 +133,21 @@ class Ranger:
         rx = np.ascontiguousarray(rx_position_m, dtype=np.float64)
         if tx.shape != (3,) or rx.shape != (3,):
             raise InputError(f"tx/rx positions: expected shape (3,), got {tx.shape}, {rx.shape}")
+        # the target plane's normal: the config's [radar] target_normal when it names one (the
+        # user's statement for this run wins), else ``target_normal`` (a recording's attribute),
+        # else +x (the core checks that it is finite and non-zero)
+        if target_normal is not None:
+            try:
+                target_normal = np.asarray(target_normal, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise InputError(
+                    f"target_normal: expected 3 numbers, got {target_normal!r}"
+                ) from None
+            if target_normal.shape != (3,):
+                raise InputError(f"target_normal: expected shape (3,), got {target_normal.shape}")
+        self.target_normal = self.config.radar.target_normal_for(target_normal)
+        kwargs = self.config.core_kwargs(numbers)
+        kwargs["target_normal"] = list(self.target_normal)
         try:
             self._core = _core.Ranger(
                 numbers,
@@ -141,7 +157,7 @@ class Ranger:
                 float(cir_sample_period_s),
                 self.stages,
                 seed=self.seed,
-                **self.config.core_kwargs(numbers),
+                **kwargs,
             )
         except ValueError as e:
             # the core's checks (frequencies, sample period, finite positions) as InputError
@@ -157,7 +173,9 @@ class Ranger:
         channels: Sequence[int] | None = None,
         seed: int | None = 0,
     ) -> Ranger:
-        """A Ranger set up with a recording's (or RecordingReader's) radar geometry."""
+        """A Ranger set up with a recording's (or RecordingReader's) radar geometry: antenna
+        positions and, unless the config's ``[radar] target_normal`` names one, the recording's
+        ``target_normal`` (+x without either)."""
         return cls(
             select_channels(recording, channels),
             recording.tx_position_m,
@@ -166,6 +184,7 @@ class Ranger:
             config,
             stages=stages,
             seed=seed,
+            target_normal=getattr(recording, "target_normal", None),
         )
 
     def process(self, cir, fp_index: float, channel: int, t_s: float) -> Estimate:

@@ -16,7 +16,7 @@ import numpy as np
 
 from .config import PARTICLE_FILTER_PARAMS
 from .constants import SPEED_OF_LIGHT_AIR_MPS
-from .geometry import bistatic_path_m, distance_from_path_m
+from .geometry import distance_from_path_m, path_of_plane_m, plane_geometry
 from .phase import wrap_rad as wrap
 
 TWO_PI = 2.0 * math.pi
@@ -247,17 +247,26 @@ def pf_log_likelihood_range(d, z_m, weights, range_std_m: float, dof: float) -> 
 
 
 def pf_log_likelihood_phase(
-    d, prev_d, dphi_rad: float, wavelength_m: float, phase_std_rad: float, tx, rx
+    d,
+    prev_d,
+    dphi_rad: float,
+    wavelength_m: float,
+    phase_std_rad: float,
+    tx,
+    rx,
+    target_normal=None,
 ) -> np.ndarray:
     """-0.5 (wrap(dphi - dphi_pred)/sigma)^2 - log(sigma sqrt(2 pi)), dphi_pred = -2 pi dL / lambda.
 
-    Particles whose prev_d is NaN get 0 (no phase term).
+    ``L`` is the mirror-image path for the plane with ``target_normal`` (None: +x), unchecked
+    like the core's per-particle ``path_m``. Particles whose prev_d is NaN get 0 (no phase term).
     """
     d, prev_d = np.asarray(d, float), np.asarray(prev_d, float)
     valid = np.isfinite(prev_d)
+    plane = plane_geometry(tx, rx, target_normal)
     pred = (
         -TWO_PI
-        * (bistatic_path_m(d, tx, rx) - bistatic_path_m(np.where(valid, prev_d, d), tx, rx))
+        * (path_of_plane_m(d, plane) - path_of_plane_m(np.where(valid, prev_d, d), plane))
         / wavelength_m
     )
     r = wrap(dphi_rad - pred)
@@ -316,6 +325,8 @@ class ReferenceParticleFilter:
     range_dof: float = 3.0
     offset_std_m: float = 0.003
     seed: int = 0
+    #: the target plane's normal (None: +x)
+    target_normal: tuple[float, float, float] | None = None
     initialized: bool = field(default=False, init=False)
 
     def __post_init__(self) -> None:
@@ -374,6 +385,7 @@ class ReferenceParticleFilter:
                 self.phase_std_rad,
                 self.tx_position_m,
                 self.rx_position_m,
+                self.target_normal,
             )
         self.prev_d[:, slot] = self.d
         w, self.ess = pf_normalize(self.log_w + ll)
@@ -427,7 +439,13 @@ class ReferenceRanger:
         """The reference ranger for a Recording, as ``pipeline.Ranger.for_recording`` does."""
         from .config import PipelineConfig
 
+        config = config or PipelineConfig()
         channels = sorted(int(c) for c in rec.channels)
+        params = config.core_kwargs(channels)
+        # the config's [radar] target_normal, else the recording's, else +x (as pipeline.Ranger)
+        params["target_normal"] = list(
+            config.radar.target_normal_for(getattr(rec, "target_normal", None))
+        )
         return cls(
             channels,
             [rec.channels[c] for c in channels],
@@ -436,7 +454,7 @@ class ReferenceRanger:
             rec.cir_sample_period_s,
             stages,
             seed=seed,
-            **(config or PipelineConfig()).core_kwargs(channels),
+            **params,
         )
 
     def process_recording(self, rec) -> list[dict]:
@@ -465,6 +483,7 @@ class ReferenceRanger:
         self.ts = float(cir_sample_period_s)
         self.stages = stages
         self.p = params
+        self.target_normal = params.get("target_normal")
         self.prev_phase = [math.nan] * len(channels)
         self.prev_excess_bins = [math.nan] * len(channels)
         self.t_last = math.nan
@@ -477,12 +496,13 @@ class ReferenceRanger:
             rx_position_m=self.rx,
             **{name: params[name] for name in PARTICLE_FILTER_PARAMS},
             seed=seed,
+            target_normal=self.target_normal,
         )
 
     def coarse_distance_m(self, target_pos_bins: float, los_pos_bins: float) -> float:
         # L = |tx - rx| + c (tau_peak - tau_LOS); d = d(L)
         path = self.baseline_m + SPEED_OF_LIGHT_AIR_MPS * (target_pos_bins - los_pos_bins) * self.ts
-        return float(distance_from_path_m(path, self.tx, self.rx))
+        return float(distance_from_path_m(path, self.tx, self.rx, self.target_normal))
 
     def process(self, cir: np.ndarray, fp_index: float, channel: int, t_s: float) -> dict:
         p = self.p

@@ -125,6 +125,9 @@ class Recording:
     rx_position_m: np.ndarray  # float64[3], radar frame
     source: str = ""
     ground_truth: GroundTruth | None = None
+    #: optional: the target plane's normal in the radar frame, float64[3] (None: not recorded;
+    #: the pipeline then uses +x unless the config names one)
+    target_normal: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -137,6 +140,8 @@ class Recording:
         set_(self, "channels", {int(k): float(v) for k, v in dict(self.channels).items()})
         set_(self, "cir_sample_period_s", float(self.cir_sample_period_s))
         set_(self, "source", str(self.source))
+        if self.target_normal is not None:
+            set_(self, "target_normal", _as_real(self.target_normal))
 
     @property
     def n_captures(self) -> int:
@@ -177,6 +182,7 @@ class Recording:
             rx_position_m=self.rx_position_m.copy(),
             source=self.source,
             ground_truth=self.ground_truth,
+            target_normal=self.target_normal,
         )
 
     def validate(self, name: str = "<recording>") -> None:
@@ -187,6 +193,7 @@ class Recording:
         if numbers.size and (numbers.min() < 0 or numbers.max() > 255):
             raise RecordingFormatError(f"{name}: channel numbers must be in 0..255")
         _check_header(name, self.cir_sample_period_s, self.tx_position_m, self.rx_position_m)
+        _check_target_normal(name, self.target_normal)
         _check_channels(name, numbers.astype(np.uint8), freqs)
         _check_captures(
             name,
@@ -233,6 +240,16 @@ def _check_header(name: str, period_s: Any, tx: np.ndarray, rx: np.ndarray) -> N
             raise _fail(name, f"{label} has shape {pos.shape}, expected (3,)")
         if pos.dtype.kind != "f" or not np.all(np.isfinite(pos)):
             raise _fail(name, f"{label} must hold 3 finite numbers, got {pos.tolist()!r}")
+
+
+def _check_target_normal(name: str, normal: np.ndarray | None) -> None:
+    """The optional ``target_normal`` attribute: 3 finite numbers, not all zero."""
+    if normal is None:
+        return
+    if normal.shape != (3,) or normal.dtype.kind != "f" or not np.all(np.isfinite(normal)):
+        raise _fail(name, f"target_normal must hold 3 finite numbers, got {normal.tolist()!r}")
+    if not np.any(normal != 0.0):
+        raise _fail(name, "target_normal must be a non-zero vector, got [0, 0, 0]")
 
 
 def _check_dtype(name: str, label: str, dtype: np.dtype, expected: str) -> None:
@@ -396,6 +413,8 @@ def _write_contents(
     f.attrs["tx_position_m"] = rec.tx_position_m.astype(np.float64)
     f.attrs["rx_position_m"] = rec.rx_position_m.astype(np.float64)
     f.attrs["source"] = rec.source
+    if rec.target_normal is not None:
+        f.attrs["target_normal"] = rec.target_normal.astype(np.float64)
     cap = f.create_group("captures")
     cap.create_dataset("t_s", data=rec.t_s)
     cap.create_dataset("channel", data=rec.channel)
@@ -511,6 +530,11 @@ class RecordingReader:
         self.tx_position_m = tx
         self.rx_position_m = rx
         self.source = _as_str(f.attrs["source"]) if "source" in f.attrs else ""
+        self.target_normal: np.ndarray | None = None
+        if "target_normal" in f.attrs:
+            normal = _as_real(f.attrs["target_normal"])
+            _check_target_normal(name, normal)
+            self.target_normal = normal
 
         numbers = _load(f, name, "/channels/number")
         freqs = _load(f, name, "/channels/center_frequency_hz")
@@ -584,6 +608,7 @@ class RecordingReader:
             rx_position_m=self.rx_position_m.copy(),
             source=self.source,
             ground_truth=self.ground_truth,
+            target_normal=None if self.target_normal is None else self.target_normal.copy(),
         )
 
     def close(self) -> None:

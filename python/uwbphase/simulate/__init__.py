@@ -14,11 +14,23 @@ import types
 from .environment import Environment, PathSet, Plate, hall, propagation_paths
 from .pulse import pulse
 from .radar import RadarModel, antenna_gain, capture_schedule, simulate_plate
-from .scenes import SCENES, SIMULATOR_VERSION, SceneSpec, list_scenes, simulate
+from .scenes import (
+    EXTRA_SCENES,
+    SCENES,
+    SIMULATOR_VERSION,
+    WALL_PANEL,
+    SceneSpec,
+    list_scenes,
+    simulate,
+    tilted,
+)
 from .trajectories import Hold, Move, Trajectory, fine_motion
 
 __all__ = [
+    "EXTRA_SCENES",
     "SCENES",
+    "WALL_PANEL",
+    "tilted",
     "SIMULATOR_VERSION",
     "Environment",
     "Hold",

@@ -3,12 +3,16 @@
 Frames. The *world* frame has the floor at ``z = 0``; the robot drives along world ``x`` without
 turning, carrying the radar frame (x forward, y left, z up) whose origin is at world
 ``(x_robot, 0, mount_height_m)``. So a world point ``s`` sits at ``s - (x_robot, 0, H)`` in the
-radar frame and the floor is the plane ``z = -H`` there. The plate's reflecting face is the
-world plane ``x = plate_x_m``, i.e. the radar-frame plane ``x = d`` with the true distance
-``d = plate_x_m - x_robot``.
+radar frame and the floor is the plane ``z = -H`` there. The plate's reflecting face is vertical,
+turned by ``tilt_deg`` about the vertical axis: unit normal ``n = (cos t, sin t, 0)`` (the same
+in both frames, the robot does not turn), through the world point ``(plate_x_m, 0, 0)``. In the
+radar frame it is the plane ``n . p = d`` with the true distance along the normal
+``d = cos(t) (plate_x_m - x_robot)`` (tilt 0: the plane ``x = d``, ``d = plate_x_m - x_robot``).
 
-Paths (radar frame; ``tx``, ``rx`` the antennas; mirror in the plate ``M_p(x, y, z) =
-(2d - x, y, z)``, mirror in the floor ``M_f(x, y, z) = (x, y, -2H - z)``). An image path of
+Paths (radar frame; ``tx``, ``rx`` the antennas; mirror in the plate ``M_p(p) = p - 2 (n . p -
+d) n`` (tilt 0: ``(2d - x, y, z)``), mirror in the floor ``M_f(x, y, z) = (x, y, -2H - z)``).
+The face is treated as an infinite mirror; the specular point lies ``d tan(t)`` beside the
+plate's centre line, so a tilted plate must be wide enough to hold it. An image path of
 length ``L = |tx_image - rx|`` has spreading ``1/L``; a point scatterer ``s`` has
 ``L = |s - tx| + |s - rx|`` and spreading ``rho / (|s - tx| |s - rx|)`` (``rho = sqrt(RCS /
 4 pi)``, metres). The amplitude returned here excludes the antenna gains (applied by the radar
@@ -16,18 +20,20 @@ model from the departure / arrival direction cosines returned alongside).
 
 * LOS ``tx -> rx``: ``L = |tx - rx|``, amplitude ``1/L``.
 * LOS floor bounce: image ``M_f(tx)``, amplitude ``Gamma_f / L``.
-* plate (specular): image ``M_p(tx)``, ``L(d) = sqrt((2d - tx_x - rx_x)^2 + (tx_y - rx_y)^2 +
-  (tx_z - rx_z)^2)``, amplitude ``Gamma_p / L``.
+* plate (specular): image ``M_p(tx)``, ``L(d) = |M_p(tx) - rx|`` (uwbphase.geometry; tilt 0:
+  ``sqrt((2d - tx_x - rx_x)^2 + (tx_y - rx_y)^2 + (tx_z - rx_z)^2)``), amplitude
+  ``Gamma_p / L``.
 * plate + floor: ``tx -> floor -> plate -> rx`` and ``tx -> plate -> floor -> rx`` share the
-  image ``M_p(M_f(tx))`` (the two mirrors commute); the unfolded straight ray from ``rx`` to
-  that image crosses the two planes in one order, which is the one real path (for the rover,
-  tx above rx, it is ``tx -> plate -> floor -> rx``). Amplitude ``Gamma_p Gamma_f / L``,
+  image ``M_p(M_f(tx))`` (the two mirrors commute: the face is vertical); the unfolded
+  straight ray from ``rx`` to that image crosses the two planes in one order, which is the one
+  real path (for the rover, tx above rx, it is ``tx -> plate -> floor -> rx``). Amplitude
+  ``Gamma_p Gamma_f / L``,
   ``L - L_plate ~ ((2H + tx_z + rx_z)^2 - (tx_z - rx_z)^2) / (4 d)``: a few cm, inside one bin,
   with the distance- and wavelength-dependent phase ``-2 pi dL / lambda`` (Fresnel-zone fading:
   with ``Gamma_f < 0`` deep fades where ``dL = k lambda``, at different ``d`` on ch 5 and 9).
   The floor-plate-floor path would have its plate hit below the floor and does not exist.
 * target-attached point scatterers (plate edges, the plate's foot on the floor, stand feet),
-  moving with the plate;
+  moving with the plate and turned with it (offsets along its normal and along its face);
 * static clutter (racks, pillar, machines, the wall behind the robot) and diffuse multipath,
   world-fixed point scatterers whose bistatic ranges change only through the robot's motion.
 """
@@ -64,11 +70,18 @@ PATH_DIFFUSE = 6
 
 @dataclass(frozen=True)
 class Plate:
-    """A flat steel plate facing the robot (its face is the world plane ``x = x_m``).
+    """A flat steel plate facing the robot: its face is the vertical world plane through
+    ``(x_m, 0, 0)`` with normal ``(cos t, sin t, 0)``, ``t = tilt_deg`` (0: the plane
+    ``x = x_m``).
 
     ``attached_m``: point scatterers fixed to the plate, offsets ``(dx, y, z_world)`` from the
-    face (dx < 0: in front of it), with amplitudes ``attached_rho_m`` and scattering phases
-    ``attached_phase_rad``.
+    face's centre line (dx along the normal, < 0: in front of it; y along the face, to the left
+    seen from the robot), with amplitudes ``attached_rho_m`` and scattering phases
+    ``attached_phase_rad``. ``attached_on_edge_line`` marks the points that stand for a
+    horizontal edge (the top edge, the foot on the floor): a line scatterer returns mostly from
+    its stationary-phase point, which moves along the face with the specular point, so their
+    ``y`` is added to the specular point's position along the face (clamped to the plate's
+    width; 0 for an untilted plate and antennas in the x-z plane).
     """
 
     x_m: float = 7.0
@@ -88,6 +101,25 @@ class Plate:
     )
     attached_rho_m: tuple[float, ...] = (0.10, 0.10, 0.08, 0.12, 0.06, 0.06)
     attached_phase_rad: tuple[float, ...] = (0.4, -2.1, 1.3, 2.8, -0.7, 0.9)
+    attached_on_edge_line: tuple[bool, ...] = (False, False, True, True, False, False)
+    #: rotation of the face about the vertical axis, degrees (positive: the normal turns
+    #: towards +y); |tilt| < 90
+    tilt_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.tilt_deg) and abs(self.tilt_deg) < 90.0):
+            raise ValueError(f"Plate.tilt_deg must be finite and in (-90, 90), got {self.tilt_deg}")
+
+    @property
+    def normal(self) -> np.ndarray:
+        """Unit normal of the face, ``(cos t, sin t, 0)`` (world and radar frame)."""
+        t = np.deg2rad(self.tilt_deg)
+        return np.array([np.cos(t), np.sin(t), 0.0])
+
+    def robot_x_m(self, distance_m: np.ndarray) -> np.ndarray:
+        """World x of the radar origin with the face at ``distance_m`` along the normal:
+        ``d = cos(t) (x_m - x_robot)``, so ``x_robot = x_m - d / cos(t)``."""
+        return self.x_m - np.asarray(distance_m, dtype=np.float64) / self.normal[0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,7 +266,8 @@ def propagation_paths(
 ) -> PathSet:
     """All paths for captures with true plate distances ``distance_m`` (n,).
 
-    The robot's world position is ``x_robot = plate.x_m - d`` (the plate is fixed in the world).
+    The robot's world position is ``x_robot = plate.x_m - d / cos(tilt)`` (the plate is fixed in
+    the world).
     """
     d = np.asarray(distance_m, dtype=np.float64).reshape(-1)
     n = d.shape[0]
@@ -249,10 +282,13 @@ def propagation_paths(
         q[..., 2] = -2.0 * h - q[..., 2]
         return q
 
-    def plate(p):  # M_p: x -> 2d - x, broadcast over captures
-        q = np.broadcast_to(np.asarray(p, dtype=np.float64), (n, 3)).copy()
-        q[:, 0] = 2.0 * d - q[:, 0]
-        return q
+    normal = env.plate.normal
+
+    def plate(p):  # M_p(p) = (p - 2 (n . p) n) + 2d n, broadcast over captures
+        # (in this order: for n = +x it is 2d - x exactly, the untilted arithmetic)
+        q = np.broadcast_to(np.asarray(p, dtype=np.float64), (n, 3))
+        along = q[:, 0] * normal[0] + q[:, 1] * normal[1] + q[:, 2] * normal[2]
+        return (q - 2.0 * along[:, None] * normal) + 2.0 * d[:, None] * normal
 
     lengths, amps, cdep, carr, kinds = [], [], [], [], []
 
@@ -295,12 +331,24 @@ def propagation_paths(
             c_arr[:, None],
             PATH_PLATE_FLOOR,
         )
-    origin = np.stack([env.plate.x_m - d, np.zeros(n), np.full(n, h)], axis=1)  # (n, 3) world
+    # (n, 3) world
+    origin = np.stack([env.plate.robot_x_m(d), np.zeros(n), np.full(n, h)], axis=1)
     if target_scatterers and len(env.plate.attached_m):
         off = np.asarray(env.plate.attached_m, dtype=np.float64)  # (dx, y, z_world)
+        c, s = normal[0], normal[1]
+        # edge-line points slide with the specular point: p_s = rx + t (M_p(tx) - rx) on the
+        # face (n . p_s = d), at (p_s + origin - (x_m, 0, 0)) . (-sin, cos, 0) along it
+        image = plate(tx)
+        t_s = (d - rx @ normal) / ((image - rx) @ normal)
+        p_s = rx + t_s[:, None] * (image - rx) + origin
+        half_width = 0.5 * env.plate.width_m
+        along_s = np.clip((env.plate.x_m - p_s[:, 0]) * s + p_s[:, 1] * c, -half_width, half_width)
+        slide = np.asarray(env.plate.attached_on_edge_line, dtype=bool)
+        y = off[None, :, 1] + np.where(slide[None, :], along_s[:, None], 0.0)
+        # (x_m, 0, z) + dx n + y t with t = (-sin, cos, 0) along the face (tilt 0: (x_m + dx, y))
         world = np.empty((n, off.shape[0], 3))
-        world[:, :, 0] = env.plate.x_m + off[None, :, 0]
-        world[:, :, 1] = off[None, :, 1]
+        world[:, :, 0] = env.plate.x_m + (off[None, :, 0] * c - y * s)
+        world[:, :, 1] = off[None, :, 0] * s + y * c
         world[:, :, 2] = off[None, :, 2]
         length, spread, c_dep, c_arr = _point_paths(world - origin[:, None, :], tx, rx)
         coef = np.asarray(env.plate.attached_rho_m) * np.exp(

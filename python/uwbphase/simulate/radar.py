@@ -171,9 +171,11 @@ def simulate_plate(
 ) -> Recording:
     """Simulate captures with the plate at ``distance_m[i]`` at time ``t_s[i]`` on ``channels[i]``.
 
-    ``environment`` defaults to :func:`.environment.hall` (the benchmark hall); the robot sits at
-    world ``x = plate.x_m - d``. Randomness comes only from ``seed`` (numpy PCG64 streams spawned
-    from ``np.random.SeedSequence(seed)``): same inputs and seed give identical arrays.
+    ``environment`` defaults to :func:`.environment.hall` (the benchmark hall); the robot sits
+    at world ``x = plate.x_m - d / cos(plate.tilt_deg)`` (``d`` along the plate's normal, which
+    the recording carries as ``target_normal``). Randomness comes only from ``seed`` (numpy
+    PCG64 streams spawned from ``np.random.SeedSequence(seed)``): same inputs and seed give
+    identical arrays.
     """
     radar = radar or RadarModel()
     env = environment or hall()
@@ -285,4 +287,6 @@ def simulate_plate(
         rx_position_m=rx,
         source=source or "uwbphase simulator 0.1, simulate_plate",
         ground_truth=ground_truth,
+        # the plate's face is the plane n . p = d of the ground truth's distances
+        target_normal=env.plate.normal,
     )

@@ -8,6 +8,7 @@ random state (capture jitter, oscillator phases, AGC, noise, MOCAP noise) depend
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,11 +16,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..io import GroundTruth, Recording
-from .environment import Environment, hall
+from .environment import Environment, Plate, hall
 from .radar import RadarModel, capture_schedule, simulate_plate
 from .trajectories import Hold, Move, Trajectory, fine_motion
 
-__all__ = ["SIMULATOR_VERSION", "SceneSpec", "SCENES", "list_scenes", "simulate"]
+__all__ = [
+    "SIMULATOR_VERSION",
+    "SceneSpec",
+    "SCENES",
+    "EXTRA_SCENES",
+    "WALL_PANEL",
+    "list_scenes",
+    "tilted",
+    "simulate",
+]
 
 SIMULATOR_VERSION = "0.1"
 
@@ -182,13 +192,51 @@ def list_scenes() -> list[SceneSpec]:
     return list(SCENES.values())
 
 
+#: A wall panel (4 m wide steel sheet): wide enough that, turned by 15 degrees, the specular
+#: point (``d tan 15 deg`` beside its centre line: 1.5 m at 5.65 m) and its first Fresnel zone
+#: (radius ``sqrt(lambda d / 2)``, 0.36 m at 5.65 m on channel 5) stay on its face over the
+#: benchmark's distances. Its edge scatterers sit at +-2 m; the rest as the benchmark plate.
+WALL_PANEL = Plate(
+    width_m=4.0,
+    attached_m=((0.0, 2.0, 0.34), (0.0, -2.0, 0.34)) + Plate().attached_m[2:],
+)
+
+
+def tilted(spec: SceneSpec, tilt_deg: float, plate: Plate | None = None) -> SceneSpec:
+    """``spec`` with its plate (default: :data:`WALL_PANEL`) turned by ``tilt_deg`` about the
+    vertical axis, in the same hall; the trajectory is the distance along the plate's normal."""
+    panel = dataclasses.replace(plate or WALL_PANEL, tilt_deg=float(tilt_deg))
+    return dataclasses.replace(
+        spec,
+        name=f"{spec.name}-tilt{tilt_deg:g}deg",
+        description=f"{spec.description} Plate turned {tilt_deg:g} deg about the vertical.",
+        environment=hall(2025, plate=panel),
+    )
+
+
+def _build_extra() -> dict[str, SceneSpec]:
+    wall = dataclasses.replace(
+        tilted(SCENES["traj1-approach"], 15.0),
+        name="tilted-wall",
+        description="A 4 m wall panel turned 15 deg about the vertical (its normal 15 deg off the "
+        "radar's x axis), approached as in traj1-approach (5.6 -> 1.35 m along the normal at "
+        "0.5 m/s).",
+    )
+    return {wall.name: wall}
+
+
+#: Scenes beyond the paper's benchmark (not in :data:`SCENES`, so not in the demo).
+EXTRA_SCENES: dict[str, SceneSpec] = _build_extra()
+
+
 def _resolve(scene: str | SceneSpec) -> SceneSpec:
     if isinstance(scene, SceneSpec):
         return scene
     try:
-        return SCENES[scene]
+        return {**SCENES, **EXTRA_SCENES}[scene]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown scene {scene!r}; known scenes: {', '.join(SCENES)}") from None
+        known = ", ".join([*SCENES, *EXTRA_SCENES])
+        raise ValueError(f"unknown scene {scene!r}; known scenes: {known}") from None
 
 
 def simulate(
