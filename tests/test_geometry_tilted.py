@@ -312,3 +312,26 @@ def test_ranger_refuses_bad_normals_with_input_error(bad):
 
     with pytest.raises(InputError, match="target_normal"):
         Ranger({5: 6489.6e6}, ROVER_TX, ROVER_RX, 1.0016e-9, target_normal=bad)
+
+
+def test_cli_track_takes_the_normal_from_the_config(tmp_path, capsys):
+    from uwbphase.cli import main
+    from uwbphase.io import read_track_csv
+
+    main(["simulate", "--list"])
+    assert "tilted-wall" in capsys.readouterr().out
+    rec = dataclasses.replace(simulate("tilted-wall", duration_s=1.5), target_normal=None)
+    write_recording(tmp_path / "r.h5", rec)
+    n = (math.cos(math.radians(15)), math.sin(math.radians(15)), 0.0)
+    (tmp_path / "c.toml").write_text(f"[radar]\ntarget_normal = [{n[0]!r}, {n[1]!r}, 0]\n")
+    out = tmp_path / "t.csv"
+    args = ["track", str(tmp_path / "r.h5"), "-o", str(out), "--config", str(tmp_path / "c.toml")]
+    assert main([*args, "-q"]) == 0
+    expect = track(rec, PipelineConfig(radar=RadarConfig(n)), seed=0).distance_m
+    np.testing.assert_array_equal(read_track_csv(out)["distance_m"], expect)
+    (tmp_path / "bad.toml").write_text("[radar]\ntarget_normal = [0, 0, 0]\n")
+    assert main([*args[:-1], str(tmp_path / "bad.toml"), "-q"]) == 2
+    assert "bad.toml: radar.target_normal: expected a non-zero vector" in capsys.readouterr().err
+    write_recording(tmp_path / "n.h5", dataclasses.replace(rec, target_normal=np.array(n)))
+    assert main(["info", str(tmp_path / "n.h5")]) == 0
+    assert "target normal   [0.9659, 0.2588, 0.0]" in capsys.readouterr().out

@@ -202,6 +202,8 @@ def cmd_info(args: argparse.Namespace) -> int:
             f"tx / rx (m)     {np.round(r.tx_position_m, 4).tolist()} / "
             f"{np.round(r.rx_position_m, 4).tolist()}"
         )
+        if r.target_normal is not None:
+            print(f"target normal   {np.round(r.target_normal, 4).tolist()} (radar frame)")
         for ch, fc in sorted(r.channels.items()):
             t = r.t_s[r.channel == ch]
             rate = (t.size - 1) / (t[-1] - t[0]) if t.size > 1 and t[-1] > t[0] else math.nan

@@ -54,6 +54,7 @@ class GiureaDetector:
         cir_sample_period_s: float,
         config: PipelineConfig | None = None,
         baseline: GiureaConfig | None = None,
+        target_normal=None,
     ) -> None:
         self.config = config or PipelineConfig()
         self.baseline = baseline or GiureaConfig()
@@ -61,6 +62,8 @@ class GiureaDetector:
         self.tx = np.asarray(tx_position_m, dtype=np.float64)
         self.rx = np.asarray(rx_position_m, dtype=np.float64)
         self.ts = float(cir_sample_period_s)
+        # the target plane's normal, as the Ranger takes it (config, else recording, else +x)
+        self.target_normal = self.config.radar.target_normal_for(target_normal)
         self._prev_excess_bins: dict[int, float] = {}
 
     @classmethod
@@ -75,12 +78,13 @@ class GiureaDetector:
             recording.rx_position_m,
             recording.cir_sample_period_s,
             config,
+            target_normal=getattr(recording, "target_normal", None),
         )
 
     def _coarse_m(self, excess_bins: float) -> float:
         # L = |tx - rx| + c (tau_peak - tau_LOS); d = d(L)
         path = path_from_excess_delay_m(excess_bins * self.ts, self.tx, self.rx)
-        return float(distance_from_path_m(path, self.tx, self.rx))
+        return float(distance_from_path_m(path, self.tx, self.rx, self.target_normal))
 
     def process_batch(self, cir, fp_index, channel, t_s) -> dict[str, np.ndarray]:
         cfg, b = self.config, self.baseline
