@@ -109,6 +109,14 @@ class Plate:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.tilt_deg) and abs(self.tilt_deg) < 90.0):
             raise ValueError(f"Plate.tilt_deg must be finite and in (-90, 90), got {self.tilt_deg}")
+        k = len(self.attached_m)
+        lengths = (len(self.attached_rho_m), len(self.attached_phase_rad))
+        if lengths != (k, k) or len(self.attached_on_edge_line) != k:
+            raise ValueError(
+                f"Plate: attached_m has {k} scatterers; attached_rho_m, attached_phase_rad and "
+                f"attached_on_edge_line must have as many, got {lengths} and "
+                f"{len(self.attached_on_edge_line)}"
+            )
 
     @property
     def normal(self) -> np.ndarray:
