@@ -148,7 +148,7 @@ impl Ranger {
         }
         check_positive("cir_sample_period_s", cir_sample_period_s)?;
         params.validate(k)?;
-        let geometry = Geometry::new(tx_position_m, rx_position_m)?;
+        let geometry = Geometry::with_normal(tx_position_m, rx_position_m, params.target_normal)?;
         // lambda = c_air / f_c
         let wavelengths_m: Vec<f64> = center_frequencies_hz
             .iter()

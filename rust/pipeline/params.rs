@@ -58,6 +58,10 @@ pub struct RangerParams {
     /// Soft gating: the phase term's inlier probability is the phase target's confidence
     /// (times `1 - phase_outlier_weight`), next to stage C's hard gate.
     pub phase_soft_gating: bool,
+    /// The target plane's normal in the radar frame (any length, normalised by
+    /// [`Geometry::with_normal`](crate::geometry::Geometry::with_normal)); `[1, 0, 0]`: the
+    /// plane perpendicular to x.
+    pub target_normal: [f64; 3],
 }
 
 impl RangerParams {
@@ -112,6 +116,7 @@ impl RangerParams {
             range_outlier_weight: 0.0,
             phase_outlier_weight: 0.0,
             phase_soft_gating: false,
+            target_normal: [1.0, 0.0, 0.0],
         }
     }
 

@@ -42,6 +42,11 @@ fn flag(name: &str, v: &Bound<'_, PyAny>) -> PyResult<bool> {
     v.extract::<bool>()
 }
 
+fn vector3(name: &str, v: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
+    v.extract::<[f64; 3]>()
+        .map_err(|_| bad(name, "three numbers [x, y, z]", v))
+}
+
 fn floats(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     v.extract::<Vec<f64>>()
         .map_err(|_| bad(name, "a list of numbers (one per channel)", v))
@@ -101,6 +106,7 @@ ranger_params! {
     "lost_after_s" => lost_after_s: float,
     "max_gap_s" => max_gap_s: float,
     "acquisition_min_support" => acquisition_min_support: float,
+    "target_normal" => target_normal: vector3,
 }
 
 /// The parameters from a dict holding exactly the keys of [`RANGER_PARAMS`] (the core then

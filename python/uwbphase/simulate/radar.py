@@ -176,9 +176,11 @@ def simulate_plate(
     amplitude for a block of ``c`` captures at times ``t_s``: time-varying scenes (a target
     hidden for a while, a reflector that comes and goes).
 
-    ``environment`` defaults to :func:`.environment.hall` (the benchmark hall); the robot sits at
-    world ``x = plate.x_m - d``. Randomness comes only from ``seed`` (numpy PCG64 streams spawned
-    from ``np.random.SeedSequence(seed)``): same inputs and seed give identical arrays.
+    ``environment`` defaults to :func:`.environment.hall` (the benchmark hall); the robot sits
+    at world ``x = plate.x_m - d / cos(plate.tilt_deg)`` (``d`` along the plate's normal, which
+    the recording carries as ``target_normal``). Randomness comes only from ``seed`` (numpy
+    PCG64 streams spawned from ``np.random.SeedSequence(seed)``): same inputs and seed give
+    identical arrays.
     """
     radar = radar or RadarModel()
     env = environment or hall()
@@ -292,4 +294,6 @@ def simulate_plate(
         rx_position_m=rx,
         source=source or "uwbphase simulator 0.1, simulate_plate",
         ground_truth=ground_truth,
+        # the plate's face is the plane n . p = d of the ground truth's distances
+        target_normal=env.plate.normal,
     )
