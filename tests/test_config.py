@@ -17,7 +17,7 @@ def test_paper_preset_and_extension_defaults():
     assert p.phase.association_gate_m == 0.0 and math.isinf(p.phase.continuity_bins)
     assert f.n_particles == 1000 and f.range_std_m == 0.07 and p.stages == "ABCD"
     d = PipelineConfig()
-    assert (d.filter.range_dof, d.filter.range_candidates) == (3.0, 1)
+    assert (d.filter.range_dof, d.filter.range_candidates) == (3.0, 4)
     assert (d.filter.offset_std_m, d.filter.init_window_s) == (0.003, 0.5)
     assert (d.phase.association_gate_m, d.phase.continuity_bins) == (0.15, 0.25)
     kw = p.core_kwargs([5])
