@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from uwbphase import _core
+from uwbphase._core import _testing
 from uwbphase.constants import SPEED_OF_LIGHT_AIR_MPS, wavelength_m
 from uwbphase.geometry import (
     bistatic_path_m,
@@ -37,9 +37,9 @@ def test_paper_distance_formula():
         alpha = np.arcsin(0.181 / path)
         paper = (0.186 + 0.181 / np.tan(alpha)) / 2
         assert distance_from_path_m(path, ROVER_TX, ROVER_RX) == pytest.approx(paper, rel=1e-12)
-        assert _core.distance_from_path_m(np.array([path]), ROVER_TX, ROVER_RX)[0] == pytest.approx(
-            paper, rel=1e-12
-        )
+        assert _testing.distance_from_path_m(np.array([path]), ROVER_TX, ROVER_RX)[
+            0
+        ] == pytest.approx(paper, rel=1e-12)
 
 
 @given(st.floats(0.3, 30.0))

@@ -13,6 +13,7 @@ from scipy import stats
 from scipy.interpolate import CubicSpline
 
 from uwbphase import _core, reference
+from uwbphase._core import _testing
 from uwbphase.geometry import bistatic_path_m, distance_from_path_m
 from uwbphase.phase import wrap_rad
 
@@ -90,7 +91,7 @@ def test_upsample_rejects_bad_factor():
     st.integers(1, 30),
 )
 def test_cfar_noise_matches_reference(mag, guard, ref):
-    got = _core.cfar_noise(mag, guard, ref)
+    got = _testing.cfar_noise(mag, guard, ref)
     expected = reference.cfar_noise(mag, guard, ref)
     fin = np.isfinite(expected)
     assert np.array_equal(np.isfinite(got), fin)
@@ -152,11 +153,11 @@ positions = arrays(np.float64, 3, elements=st.floats(-0.5, 0.5))
 @given(arrays(np.float64, st.integers(1, 50), elements=st.floats(0.6, 20.0)), positions, positions)
 def test_geometry_matches_numpy(d, tx, rx):
     np.testing.assert_allclose(
-        _core.bistatic_path_m(d, tx, rx), bistatic_path_m(d, tx, rx), rtol=1e-12
+        _testing.bistatic_path_m(d, tx, rx), bistatic_path_m(d, tx, rx), rtol=1e-12
     )
     path = bistatic_path_m(d, tx, rx)
     np.testing.assert_allclose(
-        _core.distance_from_path_m(path, tx, rx), distance_from_path_m(path, tx, rx), rtol=1e-12
+        _testing.distance_from_path_m(path, tx, rx), distance_from_path_m(path, tx, rx), rtol=1e-12
     )
 
 
@@ -186,7 +187,7 @@ def test_pf_predict_matches_reference(n, dt, seed):
         rng.normal(0, 0.01, n),
         rng.normal(0, 0.1, n),
     )
-    gd, gv = _core.pf_predict(d, v, dt, ed, ev)
+    gd, gv = _testing.pf_predict(d, v, dt, ed, ev)
     rd, rv = reference.pf_predict(d, v, dt, ed, ev)
     np.testing.assert_allclose(gd, rd, rtol=1e-14)
     np.testing.assert_allclose(gv, rv, rtol=1e-14)
@@ -204,7 +205,7 @@ def test_pf_range_mixture_matches_reference(n, k, sigma, dof, seed):
     d = rng.uniform(0.5, 8, n)
     z = rng.uniform(0.5, 8, k)
     w = rng.uniform(0.01, 1.0, k)
-    got = _core.pf_log_likelihood_range(d, z, w, sigma, dof)
+    got = _testing.pf_log_likelihood_range(d, z, w, sigma, dof)
     np.testing.assert_allclose(
         got, reference.pf_log_likelihood_range(d, z, w, sigma, dof), rtol=1e-10, atol=1e-9
     )
@@ -217,14 +218,14 @@ def test_pf_range_mixture_matches_reference(n, k, sigma, dof, seed):
         np.testing.assert_allclose(got, exp, rtol=1e-10, atol=1e-9)
     # weights only matter relative to each other
     np.testing.assert_allclose(
-        _core.pf_log_likelihood_range(d, z, 7.0 * w, sigma, dof), got, rtol=1e-12, atol=1e-12
+        _testing.pf_log_likelihood_range(d, z, 7.0 * w, sigma, dof), got, rtol=1e-12, atol=1e-12
     )
 
 
 def test_pf_range_mixture_edges():
     d = np.linspace(1.0, 3.0, 7)
     empty = np.zeros(0)
-    np.testing.assert_array_equal(_core.pf_log_likelihood_range(d, empty, empty, 0.07, 3.0), 0.0)
+    np.testing.assert_array_equal(_testing.pf_log_likelihood_range(d, empty, empty, 0.07, 3.0), 0.0)
     for z, w in [
         ([1.0], [0.0]),
         ([1.0], [-1.0]),
@@ -233,9 +234,11 @@ def test_pf_range_mixture_edges():
         (np.ones(17), np.ones(17)),
     ]:
         with pytest.raises(ValueError):
-            _core.pf_log_likelihood_range(d, np.asarray(z, float), np.asarray(w, float), 0.07, 3.0)
+            _testing.pf_log_likelihood_range(
+                d, np.asarray(z, float), np.asarray(w, float), 0.07, 3.0
+            )
     with pytest.raises(ValueError):
-        _core.pf_log_likelihood_range(d, np.ones(1), np.ones(1), 0.07, -1.0)
+        _testing.pf_log_likelihood_range(d, np.ones(1), np.ones(1), 0.07, -1.0)
 
 
 @given(
@@ -251,7 +254,7 @@ def test_pf_phase_likelihood_matches_reference(n, dphi, lam, sigma, seed):
     prev = d + rng.normal(0, 0.02, n)
     prev[rng.random(n) < 0.1] = np.nan
     tx, rx = np.array([0.186, 0, 0.181]), np.zeros(3)
-    got = _core.pf_log_likelihood_phase(d, prev, dphi, lam, sigma, tx, rx)
+    got = _testing.pf_log_likelihood_phase(d, prev, dphi, lam, sigma, tx, rx)
     exp = reference.pf_log_likelihood_phase(d, prev, dphi, lam, sigma, tx, rx)
     # the wrapped residual is compared modulo 2 pi through the likelihood: both must agree
     # except where the residual sits on the +-pi seam (tie of two equal values)
@@ -267,7 +270,7 @@ def test_pf_phase_likelihood_matches_reference(n, dphi, lam, sigma, seed):
 
 @given(arrays(np.float64, st.integers(1, 500), elements=st.floats(-1e6, 50)))
 def test_pf_normalize_matches_reference_and_invariants(log_w):
-    w, ess = _core.pf_normalize(log_w)
+    w, ess = _testing.pf_normalize(log_w)
     rw, ress = reference.pf_normalize(log_w)
     assert np.all(np.isfinite(w))
     assert w.sum() == pytest.approx(1.0, abs=1e-12)
@@ -279,8 +282,8 @@ def test_pf_normalize_matches_reference_and_invariants(log_w):
 def test_pf_normalize_survives_a_far_outlier():
     # one wrong CFAR peak 3 m away must not turn every weight into 0/0
     d = np.linspace(1.9, 2.1, 1000)
-    ll = _core.pf_log_likelihood_range(d, np.array([5.0]), np.array([1.0]), 0.07, 0.0)
-    w, ess = _core.pf_normalize(ll)
+    ll = _testing.pf_log_likelihood_range(d, np.array([5.0]), np.array([1.0]), 0.07, 0.0)
+    w, ess = _testing.pf_normalize(ll)
     assert np.all(np.isfinite(w)) and w.sum() == pytest.approx(1.0)
     assert ess >= 1.0
 
@@ -292,7 +295,7 @@ def test_pf_normalize_survives_a_far_outlier():
 def test_systematic_resample_index_for_index(raw_w, u0):
     assume(raw_w.sum() > 1e-9)
     w = raw_w / raw_w.sum()
-    got = _core.pf_systematic_resample(w, u0)
+    got = _testing.pf_systematic_resample(w, u0)
     # the same rounding on both sides: equal everywhere, edges included
     np.testing.assert_array_equal(got, reference.pf_systematic_resample(w, u0))
     assert got.min() >= 0 and got.max() < w.size
@@ -308,7 +311,7 @@ def test_systematic_resample_index_for_index(raw_w, u0):
 @given(st.integers(1, 300), st.integers(0, 2**32 - 1), st.floats(0, 1, exclude_max=True))
 def test_systematic_resample_counts_within_one_of_expectation(n, seed, u0):
     w = np.random.default_rng(seed).dirichlet(np.ones(n))
-    counts = np.bincount(_core.pf_systematic_resample(w, u0), minlength=n)
+    counts = np.bincount(_testing.pf_systematic_resample(w, u0), minlength=n)
     assert counts.sum() == n
     assert np.all(np.abs(counts - n * w) < 1.0 + 1e-9)
 

@@ -314,6 +314,14 @@ class PipelineConfig:
         )
         if self.max_distance_m is not None:
             _positive(self, "max_distance_m")
+        for f in dataclasses.fields(self):
+            if isinstance(f.default_factory, type):  # a section: upsample, cfar, ...
+                section = getattr(self, f.name)
+                _check(
+                    isinstance(section, f.default_factory),
+                    f.name,
+                    f"expected a {f.default_factory.__name__}, got {section!r:.60}",
+                )
 
     @classmethod
     def paper(cls) -> PipelineConfig:
@@ -329,6 +337,8 @@ class PipelineConfig:
 
     def replace(self, **changes: Any) -> PipelineConfig:
         """A copy with top-level fields changed (``config.replace(stages="AD")``)."""
+        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
+        _check(not unknown, "replace", f"no such field(s) {', '.join(unknown)}")
         return dataclasses.replace(self, **changes)
 
     def core_kwargs(self, channels: list[int]) -> dict[str, Any]:

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import math
+
+from .arguments import as_float
+from .errors import InputError
+
 #: Speed of light in vacuum, m/s.
 SPEED_OF_LIGHT_VACUUM_MPS = 299_792_458.0
 #: Speed of light in air (refractive index 1.0003), m/s: the propagation speed used everywhere.
@@ -24,4 +29,7 @@ CHANNEL_CENTER_FREQUENCY_HZ: dict[int, float] = {
 
 def wavelength_m(center_frequency_hz: float) -> float:
     """Carrier wavelength in air: lambda = c_air / f_c (ch 5: 46.18 mm, ch 9: 37.52 mm)."""
-    return SPEED_OF_LIGHT_AIR_MPS / center_frequency_hz
+    f_hz = as_float("center_frequency_hz", center_frequency_hz)
+    if not (math.isfinite(f_hz) and f_hz > 0):
+        raise InputError(f"center_frequency_hz: expected a finite number > 0, got {f_hz!r}")
+    return SPEED_OF_LIGHT_AIR_MPS / f_hz

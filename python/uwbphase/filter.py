@@ -7,8 +7,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import _core
+from .arguments import as_float, as_float_array, as_int
 from .config import FilterConfig
 from .constants import wavelength_m
+from .errors import ConfigError
 
 
 class ParticleFilter:
@@ -29,15 +31,17 @@ class ParticleFilter:
         seed: int = 0,
     ) -> None:
         cfg = config or FilterConfig()
+        if not isinstance(cfg, FilterConfig):
+            raise ConfigError(f"config: expected a FilterConfig, got {cfg!r:.60}")
         self.config = cfg
         self.wavelengths_m = [wavelength_m(f) for f in center_frequencies_hz]
         self._pf = _core.ParticleFilter(
             cfg.n_particles,
             self.wavelengths_m,
-            np.asarray(tx_position_m, dtype=np.float64),
-            np.asarray(rx_position_m, dtype=np.float64),
+            as_float_array("tx_position_m", tx_position_m),
+            as_float_array("rx_position_m", rx_position_m),
             **cfg.particle_filter_kwargs(),
-            seed=int(seed),
+            seed=as_int("seed", seed),
         )
 
     @property
@@ -49,10 +53,12 @@ class ParticleFilter:
         return self._pf.ess
 
     def initialize(self, distance_m: float, velocity_mps: float = 0.0) -> None:
-        self._pf.initialize(float(distance_m), float(velocity_mps))
+        self._pf.initialize(
+            as_float("distance_m", distance_m), as_float("velocity_mps", velocity_mps)
+        )
 
     def predict(self, dt_s: float) -> None:
-        self._pf.predict(float(dt_s))
+        self._pf.predict(as_float("dt_s", dt_s))
 
     def update(
         self,
@@ -66,16 +72,19 @@ class ParticleFilter:
         ``range_m``: one coarse range (NaN: no range term) or an array of candidates (empty:
         none), mixed with ``range_weights`` (None: equal weights; normalised to sum 1).
         """
+        if range_weights is not None:
+            range_weights = np.ascontiguousarray(
+                np.atleast_1d(as_float_array("range_weights", range_weights))
+            )
         if np.ndim(range_m) == 0:
-            ranges = float(range_m)
+            ranges = as_float("range_m", range_m)
             if range_weights is not None:
-                range_weights = np.atleast_1d(np.asarray(range_weights, dtype=np.float64))
                 ranges = np.atleast_1d(np.asarray(ranges, dtype=np.float64))
         else:
-            ranges = np.ascontiguousarray(range_m, dtype=np.float64)
-            if range_weights is not None:
-                range_weights = np.ascontiguousarray(range_weights, dtype=np.float64)
-        return self._pf.update(int(slot), ranges, float(dphi_rad), range_weights)
+            ranges = np.ascontiguousarray(as_float_array("range_m", range_m))
+        return self._pf.update(
+            as_int("slot", slot), ranges, as_float("dphi_rad", dphi_rad), range_weights
+        )
 
     def resample_if_needed(self) -> bool:
         return self._pf.resample_if_needed()

@@ -9,14 +9,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arguments import as_float_array
 from .constants import SPEED_OF_LIGHT_AIR_MPS
+from .errors import InputError
 
 
 def _positions(tx_position_m, rx_position_m) -> tuple[np.ndarray, np.ndarray]:
-    tx = np.asarray(tx_position_m, dtype=np.float64)
-    rx = np.asarray(rx_position_m, dtype=np.float64)
+    tx = as_float_array("tx_position_m", tx_position_m)
+    rx = as_float_array("rx_position_m", rx_position_m)
     if tx.shape != (3,) or rx.shape != (3,):
-        raise ValueError(f"tx/rx positions must have shape (3,), got {tx.shape} and {rx.shape}")
+        raise InputError(f"tx/rx positions: expected shape (3,), got {tx.shape} and {rx.shape}")
     return tx, rx
 
 
@@ -24,7 +26,7 @@ def bistatic_path_m(distance_m, tx_position_m, rx_position_m) -> np.ndarray:
     """L(d) = sqrt((2d - tx_x - rx_x)^2 + (tx_y - rx_y)^2 + (tx_z - rx_z)^2)."""
     tx, rx = _positions(tx_position_m, rx_position_m)
     b2 = (tx[1] - rx[1]) ** 2 + (tx[2] - rx[2]) ** 2
-    return np.sqrt((2.0 * np.asarray(distance_m, dtype=np.float64) - tx[0] - rx[0]) ** 2 + b2)
+    return np.sqrt((2.0 * as_float_array("distance_m", distance_m) - tx[0] - rx[0]) ** 2 + b2)
 
 
 def distance_from_path_m(path_m, tx_position_m, rx_position_m) -> np.ndarray:
@@ -35,7 +37,7 @@ def distance_from_path_m(path_m, tx_position_m, rx_position_m) -> np.ndarray:
     """
     tx, rx = _positions(tx_position_m, rx_position_m)
     b2 = (tx[1] - rx[1]) ** 2 + (tx[2] - rx[2]) ** 2
-    path = np.asarray(path_m, dtype=np.float64)
+    path = as_float_array("path_m", path_m)
     return 0.5 * (tx[0] + rx[0] + np.sqrt(np.maximum(path**2 - b2, 0.0)))
 
 

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _core
+from .arguments import as_int
 from .config import STAGES, PipelineConfig
 from .errors import InputError
 from .io import Recording, RecordingReader, open_recording
@@ -54,6 +55,8 @@ def _resolve_seed(seed: int | None) -> int:
 
 def select_channels(recording, channels: Sequence[int] | None) -> dict[int, float]:
     """Channel number -> centre frequency of the recording's channels to use (all by default)."""
+    if not isinstance(getattr(recording, "channels", None), Mapping):
+        raise InputError(f"expected a Recording or RecordingReader, got {recording!r:.60}")
     available = {int(c): float(f) for c, f in recording.channels.items()}
     if channels is None:
         return {c: available[c] for c in sorted(available)}
@@ -192,6 +195,8 @@ class Ranger:
         """
         cir = np.asarray(cir)
         if cir.dtype not in _CIR_DTYPES:
+            if cir.dtype.kind not in "biufc":
+                raise InputError(f"cir: expected a complex array, got dtype {cir.dtype}")
             cir = cir.astype(np.complex128)
         n = cir.shape[0] if cir.ndim == 2 else -1
         if cir.ndim != 2 or cir.shape[1] < 2:
@@ -274,6 +279,8 @@ def track(
     ``progress(done, total)`` is called after each chunk.
     """
     cfg = config or PipelineConfig()
+    if as_int("chunk_size", chunk_size) < 1:
+        raise InputError(f"chunk_size: expected an integer >= 1, got {chunk_size!r}")
     if method not in ("pipeline", "giurea"):
         raise InputError(f"method: expected 'pipeline' or 'giurea', got {method!r}")
     if isinstance(source, (Recording, RecordingReader)):

@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from . import _core
+from .arguments import as_float, as_int
 from .errors import InputError
 from .reference import Detections
 
@@ -41,7 +42,7 @@ def upsample(cir, factor: int = 4) -> np.ndarray:
         raise InputError(f"cir: expected at least 2 samples, got {arr.shape[-1]}")
     if not isinstance(factor, (int, np.integer)) or factor < 1:
         raise InputError(f"factor: expected an integer >= 1, got {factor!r}")
-    return _core.upsample(arr, int(factor))
+    return _core.upsample(arr, as_int("factor", factor))
 
 
 def cfar_detect(
@@ -55,7 +56,12 @@ def cfar_detect(
     """Every CA-CFAR candidate of one upsampled CIR (docs/architecture.md, "A. CA-CFAR")."""
     arr = _complex_array(upsampled, "upsampled", (1,))
     out = _core.cfar_detect(
-        arr, int(factor), int(guard_bins), int(reference_bins), float(threshold), int(smoothing)
+        arr,
+        as_int("factor", factor),
+        as_int("guard_bins", guard_bins),
+        as_int("reference_bins", reference_bins),
+        as_float("threshold", threshold),
+        as_int("smoothing", smoothing),
     )
     return Detections(**out)
 
@@ -72,11 +78,11 @@ def find_los(
     arr = _complex_array(upsampled, "upsampled", (1,))
     return _core.find_los(
         arr,
-        int(factor),
-        float(fp_index),
-        float(before_bins),
-        float(after_bins),
-        float(relative_threshold),
+        as_int("factor", factor),
+        as_float("fp_index", fp_index),
+        as_float("before_bins", before_bins),
+        as_float("after_bins", after_bins),
+        as_float("relative_threshold", relative_threshold),
     )
 
 

@@ -18,7 +18,8 @@ from typing import Any
 import h5py
 import numpy as np
 
-from ..errors import RecordingFormatError
+from ..arguments import as_float, as_float_array
+from ..errors import InputError, RecordingFormatError
 from .atomic import atomic_path
 
 __all__ = [
@@ -91,7 +92,7 @@ class GroundTruth:
         NaN outside ``[t_s[0], t_s[-1]]`` and where an interpolation neighbour is NaN (a time
         that falls exactly on a sample uses that sample alone).
         """
-        t = np.asarray(t_s, dtype=np.float64)
+        t = as_float_array("t_s", t_s)
         out = np.full(t.shape, np.nan)
         g = self.t_s.shape[0]
         if g == 0:
@@ -134,8 +135,14 @@ class Recording:
         set_(self, "fp_index", _as_real(self.fp_index))
         set_(self, "tx_position_m", _as_real(self.tx_position_m))
         set_(self, "rx_position_m", _as_real(self.rx_position_m))
-        set_(self, "channels", {int(k): float(v) for k, v in dict(self.channels).items()})
-        set_(self, "cir_sample_period_s", float(self.cir_sample_period_s))
+        try:
+            set_(self, "channels", {int(k): float(v) for k, v in dict(self.channels).items()})
+        except (TypeError, ValueError):
+            raise InputError(
+                f"channels: expected a mapping channel number -> centre frequency (Hz), "
+                f"got {self.channels!r:.60}"
+            ) from None
+        set_(self, "cir_sample_period_s", as_float("cir_sample_period_s", self.cir_sample_period_s))
         set_(self, "source", str(self.source))
 
     @property
@@ -159,13 +166,18 @@ class Recording:
         sel = np.asarray(mask_or_indices)
         if sel.dtype == bool:
             if sel.shape != (self.n_captures,):
-                raise ValueError(
+                raise InputError(
                     f"boolean mask has shape {sel.shape}, expected ({self.n_captures},)"
                 )
             sel = np.flatnonzero(sel)
         elif sel.dtype.kind not in "iu" and sel.size > 0:
-            raise ValueError(f"select() takes a boolean mask or integer indices, got {sel.dtype}")
+            raise InputError(f"select() takes a boolean mask or integer indices, got {sel.dtype}")
         sel = sel.astype(np.intp).reshape(-1)
+        n = self.n_captures
+        if sel.size and (sel.min() < -n or sel.max() >= n):
+            raise InputError(
+                f"select(): indices must be in [-{n}, {n}), got {sel.min()}..{sel.max()}"
+            )
         return Recording(
             t_s=self.t_s[sel],
             channel=self.channel[sel],
@@ -376,13 +388,15 @@ def write_recording(
     ignore them).
     """
     path = Path(path)
+    if not isinstance(rec, Recording):
+        raise InputError(f"{path}: expected a Recording to write, got {rec!r:.60}")
     rec.validate(str(path))
     if compression not in (None, "gzip", "lzf"):
-        raise ValueError(f"compression must be None, 'gzip' or 'lzf', got {compression!r}")
+        raise InputError(f"compression must be None, 'gzip' or 'lzf', got {compression!r}")
     extras = dict(extra_datasets or {})
     for key in extras:
         if not isinstance(key, str) or not key or key.startswith("/") or "//" in key:
-            raise ValueError(f"extra dataset name {key!r} must be a non-empty relative name")
+            raise InputError(f"extra dataset name {key!r} must be a non-empty relative name")
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         _write_contents(f, rec, compression, extras)
 

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..arguments import as_float, as_int
+from ..errors import InputError
 from ..io import GroundTruth, Recording
 from .environment import Environment, hall
 from .radar import RadarModel, capture_schedule, simulate_plate
@@ -188,7 +190,7 @@ def _resolve(scene: str | SceneSpec) -> SceneSpec:
     try:
         return SCENES[scene]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown scene {scene!r}; known scenes: {', '.join(SCENES)}") from None
+        raise InputError(f"unknown scene {scene!r}; known scenes: {', '.join(SCENES)}") from None
 
 
 def simulate(
@@ -208,12 +210,15 @@ def simulate(
     """
     spec = _resolve(scene)
     radar = radar or RadarModel()
-    seed = spec.default_seed if seed is None else int(seed)
+    seed = spec.default_seed if seed is None else as_int("seed", seed)
+    if seed < 0:
+        raise InputError(f"seed: expected an integer >= 0, got {seed}")
     duration = spec.duration_s
     if duration_s is not None:
+        duration_s = as_float("duration_s", duration_s)
         if not duration_s > 0:
-            raise ValueError(f"duration_s must be > 0, got {duration_s}")
-        duration = min(float(duration_s), spec.duration_s)
+            raise InputError(f"duration_s: expected a number > 0, got {duration_s}")
+        duration = min(duration_s, spec.duration_s)
     s_schedule, s_radar, s_mocap = np.random.SeedSequence(seed).spawn(3)
     t, ch = capture_schedule(duration, radar, np.random.default_rng(s_schedule))
     d = spec.trajectory.distance_m(t)
