@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 export HYPOTHESIS_PROFILE ?= ci
 
-.PHONY: install dev test test-rust test-python bench lint demo clean
+.PHONY: install dev test test-rust test-python bench lint check demo clean
 
 $(VENV)/.created:
 	$(PYTHON) -m venv $(VENV)
@@ -28,7 +28,7 @@ test-python:
 	@$(PY) -m pytest -q -p no:cacheprovider; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: failing"; exit 1; fi; exit $$rc
 
-test: install test-rust test-python
+test: install check test-rust test-python
 
 bench: install
 	$(PY) -m pip install -q ".[bench]"
@@ -41,6 +41,12 @@ lint:
 	cargo fmt --check
 	cargo clippy --all-targets --all-features -- -D warnings
 	$(VENV)/bin/ruff check python tests benches
+	$(VENV)/bin/ruff format --check python tests benches
+
+## The gate of `make test`: lint, and the stub python/uwbphase/_core.pyi against the built
+## module (allowlist: .ci/stubtest-allowlist.txt, only what a stub cannot express).
+check: install lint
+	$(PY) -m mypy.stubtest uwbphase._core --allowlist .ci/stubtest-allowlist.txt
 
 demo: install
 	$(VENV)/bin/uwbphase demo

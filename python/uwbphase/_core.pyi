@@ -2,93 +2,106 @@
 
 Contract: docs/architecture.md. Arrays are numpy and 1-D unless said; the functions borrow
 contiguous inputs without copying (non-contiguous ones are copied) and release the GIL while
-they work. Every invalid argument raises ``ValueError`` ("<name>: expected ..., got ...");
-a wrong dtype or number of dimensions raises ``TypeError`` (or ``ValueError`` for the CIR
-arguments, which accept two dtypes).
+they work. Every invalid argument raises ``uwbphase.errors.InputError`` (a ValueError;
+"<name>: expected ..., got ..."); a wrong dtype or number of dimensions of an array argument
+raises ``TypeError`` (or InputError for the CIR arguments, which accept two dtypes).
+
+Checked against the binary by ``python -m mypy.stubtest uwbphase._core`` (``make check``).
+The kernels exported only for the tests live in the private ``uwbphase._core._testing``.
+The names with a leading underscore exist only here, for typing.
 """
 
-from typing import Final, TypedDict
+from typing import Final, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
 
-F64 = npt.NDArray[np.float64]
-C128 = npt.NDArray[np.complex128]
-I64 = npt.NDArray[np.int64]
+_F64 = npt.NDArray[np.float64]
+_C128 = npt.NDArray[np.complex128]
+_I64 = npt.NDArray[np.int64]
+
+__all__ = [
+    "CAPTURE_FIELDS",
+    "ParticleFilter",
+    "Ranger",
+    "SPEED_OF_LIGHT_AIR_MPS",
+    "cfar_detect",
+    "confidence",
+    "find_los",
+    "float_repr",
+    "upsample",
+]
 
 #: Speed of light in air, m/s: 299_792_458 / 1.0003.
 SPEED_OF_LIGHT_AIR_MPS: Final[float]
 
-class CfarDetections(TypedDict):
+class _CfarDetections(TypedDict):
     """Candidates of ``cfar_detect``, in increasing cell order (all arrays of length k)."""
 
-    index: I64
-    position_bins: F64
-    value: C128
-    amplitude: F64
-    noise: F64
-    snr_db: F64
+    index: _I64
+    position_bins: _F64
+    value: _C128
+    amplitude: _F64
+    noise: _F64
+    snr_db: _F64
 
-class Particles(TypedDict):
+class _Particles(TypedDict):
     """Copies of the particle state (n particles, k channel slots)."""
 
-    d: F64
-    v: F64
-    prev_d: F64  # shape (n, k), NaN where a slot has not been updated yet
-    w: F64
+    d: _F64
+    v: _F64
+    prev_d: _F64  # shape (n, k), NaN where a slot has not been updated yet
+    w: _F64
 
-#: names of the values ``Ranger.process`` returns, in order (the keys of ``BatchResult``)
+#: names of the values ``Ranger.process`` returns, in order (the keys of ``_BatchResult``)
 CAPTURE_FIELDS: tuple[str, ...]
 
 #: t_s, channel, los_position_bins, target_position_bins, detected, snr_db, coarse_distance_m,
 #: phase_rad, dphi_rad, confidence, phase_used, distance_m, velocity_mps, std_m, ess, resampled
-CaptureResult = tuple[float | bool, ...]
+_CaptureResult = tuple[float | bool, ...]
 
-class BatchResult(TypedDict):
+class _BatchResult(TypedDict):
     """Output of ``Ranger.process_batch``: one entry per capture."""
 
-    t_s: F64
+    t_s: _F64
     channel: npt.NDArray[np.uint8]
-    los_position_bins: F64
-    target_position_bins: F64
+    los_position_bins: _F64
+    target_position_bins: _F64
     detected: npt.NDArray[np.bool_]
-    snr_db: F64
-    coarse_distance_m: F64
-    phase_rad: F64
-    dphi_rad: F64
-    confidence: F64
+    snr_db: _F64
+    coarse_distance_m: _F64
+    phase_rad: _F64
+    dphi_rad: _F64
+    confidence: _F64
     phase_used: npt.NDArray[np.bool_]
-    distance_m: F64
-    velocity_mps: F64
-    std_m: F64
-    ess: F64
+    distance_m: _F64
+    velocity_mps: _F64
+    std_m: _F64
+    ess: _F64
     resampled: npt.NDArray[np.bool_]
 
-def float_repr(values: F64) -> list[str]:
+def float_repr(values: _F64) -> list[str]:
     """``[repr(float(x)) for x in values]``, in Rust (the track CSV's float cells)."""
 
-def upsample(cir: npt.NDArray[np.complex128] | npt.NDArray[np.complex64], factor: int) -> C128:
+def upsample(cir: npt.NDArray[np.complex128] | npt.NDArray[np.complex64], factor: int) -> _C128:
     """Natural cubic spline through the samples at 0..m-1, evaluated at k / factor.
 
     ``cir`` of shape (m,) or (n, m), m >= 2, finite; ``factor >= 1`` (1 returns the input).
     Returns shape ((m-1) factor + 1,) or (n, (m-1) factor + 1).
     """
 
-def cfar_noise(magnitude: F64, guard_cells: int, reference_cells: int) -> F64:
-    """Mean over [k-G-R, k-G-1] and [k+G+1, k+G+R], clipped; +inf where no cell exists."""
-
 def cfar_detect(
-    upsampled: C128,
+    upsampled: _C128,
     factor: int,
     guard_bins: int,
     reference_bins: int,
     threshold: float,
     smoothing: int,
-) -> CfarDetections:
+) -> _CfarDetections:
     """Local maxima of the (smoothed) magnitude above ``threshold`` x CA-CFAR noise."""
 
 def find_los(
-    upsampled: C128,
+    upsampled: _C128,
     factor: int,
     fp_index: float,
     before_bins: float,
@@ -97,55 +110,10 @@ def find_los(
 ) -> tuple[int, float]:
     """(cell, position_bins) of the LOS peak; ``fp_index`` NaN: first strong local maximum."""
 
-def bistatic_path_m(
-    distance_m: F64, tx_position_m: npt.ArrayLike, rx_position_m: npt.ArrayLike
-) -> F64:
-    """Mirror-image path L(d) = sqrt((2d - tx_x - rx_x)^2 + b^2); positions of length 3."""
-
-def distance_from_path_m(
-    path_m: F64, tx_position_m: npt.ArrayLike, rx_position_m: npt.ArrayLike
-) -> F64:
-    """Inverse d(L) = (tx_x + rx_x + sqrt(max(L^2 - b^2, 0))) / 2."""
-
-def confidence(snr_db: F64, slope_per_db: float, midpoint_db: float) -> F64:
+def confidence(snr_db: _F64, slope_per_db: float, midpoint_db: float) -> _F64:
     """1 / (1 + exp(-slope (snr - midpoint))); NaN SNR gives NaN."""
 
-def pf_predict(d: F64, v: F64, dt_s: float, eps_d: F64, eps_v: F64) -> tuple[F64, F64]:
-    """(d + v dt + eps_d, v + eps_v); the noise is already scaled; ``dt_s >= 0``."""
-
-def pf_log_likelihood_range(d: F64, z_m: F64, weights: F64, range_std_m: float, dof: float) -> F64:
-    """log sum_k pi_k f(z_k - d; sigma), pi_k = weights_k / sum(weights) (log domain).
-
-    ``f`` Student-t with ``dof`` degrees of freedom, ``dof = 0``: Gaussian (the paper). At most
-    16 candidates; finite ``z_m``; ``weights`` finite, >= 0, positive sum; empty ``z_m``: zeros.
-    """
-
-def pf_log_likelihood_phase(
-    d: F64,
-    prev_d: F64,
-    dphi_rad: float,
-    wavelength_m: float,
-    phase_std_rad: float,
-    tx_position_m: npt.ArrayLike,
-    rx_position_m: npt.ArrayLike,
-) -> F64:
-    """Wrapped Gaussian of dphi - dphi_pred, dphi_pred = -2 pi (L(d) - L(prev_d)) / lambda.
-
-    0 where ``prev_d`` is NaN; ``dphi_rad`` NaN: zeros.
-    """
-
-def pf_normalize(log_w: F64) -> tuple[F64, float]:
-    """(w, ESS): w = exp(log_w - logsumexp(log_w)), ESS = 1 / sum(w^2) in [1, n].
-
-    Relative log weights below -700 give exactly 0. NaN, +inf or all -inf: ValueError.
-    """
-
-def pf_systematic_resample(w: F64, u0: float) -> I64:
-    """Index of pointer j = first i with n cumsum(w)[i] - u0 > j (last if short).
-
-    That is cumsum(w)[i] > (u0 + j) / n with the pointer scale moved onto the weights.
-    """
-
+@final
 class ParticleFilter:
     """Particle filter over (d, v) with per-channel-slot previous distance.
 
@@ -153,8 +121,8 @@ class ParticleFilter:
     give bit-identical particles with the same build.
     """
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         n_particles: int,
         wavelengths_m: list[float],
         tx_position_m: npt.ArrayLike,
@@ -171,7 +139,7 @@ class ParticleFilter:
         range_dof: float,
         offset_std_m: float,
         seed: int,
-    ) -> None: ...
+    ) -> ParticleFilter: ...
     def initialize(self, distance_m: float, velocity_mps: float = 0.0) -> None:
         """d ~ N(distance, init_std_m^2), v ~ N(velocity, init_std_mps^2), equal weights."""
     def predict(self, dt_s: float) -> None:
@@ -180,9 +148,9 @@ class ParticleFilter:
     def update(
         self,
         slot: int,
-        ranges_m: float | F64,
+        ranges_m: float | _F64,
         dphi_rad: float,
-        range_weights: F64 | None = None,
+        range_weights: _F64 | None = None,
     ) -> float:
         """Weight by the range term and the phase change; returns the ESS.
 
@@ -198,13 +166,14 @@ class ParticleFilter:
         """Current effective sample size (NaN before ``initialize``)."""
     @property
     def initialized(self) -> bool: ...
-    def particles(self) -> Particles: ...
+    def particles(self) -> _Particles: ...
 
+@final
 class Ranger:
     """Stages A-D over captures of several channels (state per channel; one filter)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         channels: list[int],
         center_frequencies_hz: list[float],
         tx_position_m: npt.ArrayLike,
@@ -241,7 +210,7 @@ class Ranger:
         phase_association_gate_m: float,
         phase_continuity_bins: float,
         seed: int,
-    ) -> None:
+    ) -> Ranger:
         """``stages`` one of "A", "AD", "ABD", "ABCD"; ``max_distance_m`` NaN: no limit;
         ``range_candidates`` in [1, 16]; ``phase_continuity_bins`` inf: off."""
     def process(
@@ -250,16 +219,16 @@ class Ranger:
         fp_index: float,
         channel: int,
         t_s: float,
-    ) -> CaptureResult:
+    ) -> _CaptureResult:
         """One capture (``fp_index`` NaN: search the LOS without it); its values in
         ``CAPTURE_FIELDS`` order."""
     def process_batch(
         self,
         cir: npt.NDArray[np.complex64] | npt.NDArray[np.complex128],
-        fp_index: F64,
+        fp_index: _F64,
         channel: npt.NDArray[np.uint8],
-        t_s: F64,
-    ) -> BatchResult:
+        t_s: _F64,
+    ) -> _BatchResult:
         """n captures (``cir`` of shape (n, m)) in Rust with the GIL released.
 
         Channels not in ``channels``, non-finite times or (with a filter) decreasing times
