@@ -16,7 +16,7 @@ import pytest
 import uwbphase
 from uwbphase import reference
 from uwbphase.config import PipelineConfig
-from uwbphase.simulate import simulate
+from uwbphase.simulator import simulate
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ pub mod cfar;
 pub mod filter;
 pub mod float_text;
 pub mod geometry;
+pub mod math;
 pub mod peak;
 pub mod pipeline;
 pub mod reliability;
@@ -26,6 +27,7 @@ mod py;
 
 use std::fmt;
 
+pub use math::wrap_rad;
 pub use num_complex::{Complex32, Complex64};
 
 /// Speed of light in air (refractive index 1.0003), m/s: `c_air = c_0 / 1.0003`.
@@ -148,62 +150,9 @@ pub(crate) fn check_len(name: &'static str, expected: usize, actual: usize) -> C
     }
 }
 
-/// `1.5 * 2^52`: `(x + ROUND_MAGIC) - ROUND_MAGIC` rounds `x` to the nearest integer (half to
-/// even) for `|x| < 2^51`, and the integer sits in the low mantissa bits of `x + ROUND_MAGIC`.
-pub(crate) const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
-
-/// fdlibm's split `ln 2 = LN2_HI + LN2_LO`, `LN2_HI` with 32 trailing zero bits (so `k LN2_HI`
-/// is exact for the exponents of an `f64`).
-pub(crate) const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-/// See [`LN2_HI`].
-pub(crate) const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-
-/// Wraps an angle to (-pi, pi]: `wrap(x) = x - 2 pi round(x / 2 pi)`, then the edge -pi -> pi.
-///
-/// Branch-free (selects only) and vectorisable with plain SSE2: the rounding uses the
-/// `1.5 * 2^52` magic constant (round half to even), exact for |x| < 2^51 * 2 pi; NaN propagates.
-#[inline(always)]
-pub fn wrap_rad(x: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    // k = round(x / 2 pi)
-    let k = (x * (1.0 / TAU) + ROUND_MAGIC) - ROUND_MAGIC;
-    // r = x - 2 pi k, in [-pi, pi] up to rounding
-    let r = x - TAU * k;
-    let r = if r > PI { r - TAU } else { r };
-    if r <= -PI {
-        r + TAU
-    } else {
-        r
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::f64::consts::PI;
-
-    #[test]
-    fn wrap_maps_into_half_open_interval() {
-        for &x in &[0.0, 1.0, -1.0, 3.0, -3.0, 7.0, -7.0, 100.0, -100.0, 1e6] {
-            let r = wrap_rad(x);
-            assert!(r > -PI && r <= PI, "{x} -> {r}");
-            let k = (x - r) / (2.0 * PI);
-            assert!((k - k.round()).abs() < 1e-9, "{x} -> {r}");
-        }
-        assert_eq!(wrap_rad(PI), PI);
-        assert_eq!(wrap_rad(-PI), PI);
-        assert!(wrap_rad(f64::NAN).is_nan());
-    }
-
-    #[test]
-    fn wrap_near_plus_minus_pi() {
-        let e = 1e-9;
-        assert!((wrap_rad(PI - e) - (PI - e)).abs() < 1e-12);
-        assert!((wrap_rad(PI + e) - (-PI + e)).abs() < 1e-12);
-        assert!((wrap_rad(-PI + e) - (-PI + e)).abs() < 1e-12);
-        assert!((wrap_rad(-PI - e) - (PI - e)).abs() < 1e-12);
-        assert!((wrap_rad(3.0 * PI - e) - (PI - e)).abs() < 1e-9);
-    }
 
     #[test]
     fn error_messages_name_expected_and_actual() {

@@ -44,7 +44,7 @@ def test_evaluate_refuses_recording_without_truth(tmp_path):
 
     import uwbphase.io as io
     from uwbphase.errors import UwbPhaseError
-    from uwbphase.evaluate.demo import run_evaluate
+    from uwbphase.evaluate.evaluation import run_evaluate
 
     n = 20
     rec = io.Recording(

@@ -269,7 +269,7 @@ def test_configuration_list():
 
 
 def test_real_pipeline_serial_equals_parallel():
-    import uwbphase.simulate as simulate_mod
+    import uwbphase.simulator as simulate_mod
 
     name = next(n for n in simulate_mod.SCENES if n != "static")
     rec = simulate_mod.simulate(name, duration_s=3.0)

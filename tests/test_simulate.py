@@ -1,4 +1,4 @@
-"""Physics and code tests of the built-in DW3000 bistatic radar simulator (uwbphase.simulate)."""
+"""Physics and code tests of the built-in DW3000 bistatic radar simulator (uwbphase.simulator)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from uwbphase.constants import (
     SPEED_OF_LIGHT_AIR_MPS,
     wavelength_m,
 )
-from uwbphase.simulate import SCENES, RadarModel, list_scenes, simulate, simulate_plate
+from uwbphase.simulator import SCENES, RadarModel, list_scenes, simulate, simulate_plate
 
 TX = np.array([0.186, 0.0, 0.181])
 BIN_M = SPEED_OF_LIGHT_AIR_MPS * DW_CIR_SAMPLE_PERIOD_S  # path length per CIR bin, ~0.30 m
@@ -209,14 +209,32 @@ def test_simulate_plate_validates_inputs():
         simulate_plate(np.ones(2), np.zeros(2), np.full(2, 2), RadarModel(), 0)
 
 
-def test_top_level_simulate_stays_callable():
-    # the subpackage and the function share the name: importing the subpackage (as the CLI
-    # and the demo do) must not turn uwbphase.simulate into something that cannot be called
+def test_top_level_simulate_is_the_function():
+    # the package is uwbphase.simulator: importing it leaves uwbphase.simulate the function
     import uwbphase
-    import uwbphase.simulate as subpackage
+    import uwbphase.simulator
 
     first = uwbphase.simulate("traj1-approach", 0, duration_s=0.1)
+    assert uwbphase.simulate is uwbphase.simulator.simulate
     again = uwbphase.simulate("traj1-approach", 0, duration_s=0.1)
-    assert uwbphase.simulate is subpackage and callable(uwbphase.simulate)
     np.testing.assert_array_equal(first.cir, again.cir)
-    assert first.n_captures == subpackage.simulate("traj1-approach", 0, duration_s=0.1).n_captures
+
+
+def test_old_subpackage_name_warns_and_still_works(monkeypatch):
+    import importlib
+    import sys
+
+    import uwbphase
+
+    # importing a subpackage binds it on the parent: keep the function for the other tests
+    monkeypatch.setattr(uwbphase, "simulate", uwbphase.simulate)
+    for name in [m for m in sys.modules if m.split(".")[:2] == ["uwbphase", "simulate"]]:
+        monkeypatch.delitem(sys.modules, name)
+    with pytest.warns(DeprecationWarning, match="uwbphase.simulator"):
+        old = importlib.import_module("uwbphase.simulate")
+    from uwbphase.simulate.scenes import SCENES as old_scenes
+
+    assert old.SCENES is SCENES and old_scenes is SCENES
+    with pytest.warns(DeprecationWarning, match="call the function"):
+        rec = old("traj1-approach", 0, duration_s=0.1)
+    assert rec.n_captures == simulate("traj1-approach", 0, duration_s=0.1).n_captures

@@ -58,6 +58,7 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(["Estimate", "Ranger", "Track", "track"], "pipeline"),
     "confidence": "reliability",
     **dict.fromkeys(["Detections", "cfar_detect", "find_los", "upsample"], "signal"),
+    "simulate": "simulator",
 }
 
 if TYPE_CHECKING:
@@ -94,12 +95,10 @@ if TYPE_CHECKING:
     from .pipeline import Estimate, Ranger, Track, track
     from .reliability import confidence
     from .signal import Detections, cfar_detect, find_los, upsample
+    from .simulator import simulate
 
 
 def __getattr__(name: str):
-    if name == "simulate":
-        # the subpackage, which is callable: uwbphase.simulate(scene, seed) simulates a scene
-        return importlib.import_module(".simulate", __name__)
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'uwbphase' has no attribute {name!r}")

@@ -89,7 +89,7 @@ def run_bench(
     n_captures: int = 2000, n_particles: int = 1000, warmup: int = 200, seed: int = 0
 ) -> BenchResult:
     """Measure both pipelines on the same captures; timings are medians in microseconds."""
-    from .simulate import SCENES, simulate
+    from .simulator import SCENES, simulate
 
     scene = next(iter(SCENES))
     rec = simulate(scene, seed, duration_s=(n_captures + warmup) / 125.0 + 0.1)

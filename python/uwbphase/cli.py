@@ -81,7 +81,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .io import write_recording
-    from .simulate import SCENES, simulate
+    from .simulator import SCENES, simulate
 
     if args.list:
         for spec in SCENES.values():
@@ -126,7 +126,7 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from .config import load_config
-    from .evaluate.demo import run_evaluate
+    from .evaluate.evaluation import run_evaluate
 
     paths = [_existing(p) for p in args.recordings]
     cfg = load_config(args.config) if args.config else None

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import _core
 from .arguments import as_int
+from .channels import select_channels
 from .config import STAGES, PipelineConfig
 from .errors import InputError
 from .io import Recording, RecordingReader, open_recording
@@ -51,19 +52,6 @@ def _resolve_seed(seed: int | None) -> int:
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected an integer >= 0 or None, got {seed!r}")
     return int(seed)
-
-
-def select_channels(recording, channels: Sequence[int] | None) -> dict[int, float]:
-    """Channel number -> centre frequency of the recording's channels to use (all by default)."""
-    if not isinstance(getattr(recording, "channels", None), Mapping):
-        raise InputError(f"expected a Recording or RecordingReader, got {recording!r:.60}")
-    available = {int(c): float(f) for c, f in recording.channels.items()}
-    if channels is None:
-        return {c: available[c] for c in sorted(available)}
-    missing = [c for c in channels if int(c) not in available]
-    if missing:
-        raise InputError(f"channels {missing} not in the recording (it has {sorted(available)})")
-    return {int(c): available[int(c)] for c in channels}
 
 
 class Estimate(NamedTuple):
@@ -326,4 +314,4 @@ def _track(source, cfg, stages, method, channels, seed, progress, chunk_size) ->
     )
 
 
-__all__ = ["Estimate", "Ranger", "Track", "TRACK_COLUMNS", "select_channels", "track"]
+__all__ = ["Estimate", "Ranger", "Track", "TRACK_COLUMNS", "track"]

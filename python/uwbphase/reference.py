@@ -18,6 +18,7 @@ from .config import PARTICLE_FILTER_PARAMS
 from .constants import SPEED_OF_LIGHT_AIR_MPS
 from .geometry import bistatic_path_m, distance_from_path_m
 from .phase import wrap_rad as wrap
+from .signal import Detections  # the production record: the twin returns the same type
 
 TWO_PI = 2.0 * math.pi
 
@@ -112,18 +113,6 @@ def parabolic_offset(a: np.ndarray, k: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         delta = np.where(den != 0.0, 0.5 * (left - right) / den, 0.0)
     return np.where(interior, np.clip(delta, -0.5, 0.5), 0.0)
-
-
-@dataclass(frozen=True)
-class Detections:
-    """CFAR candidates, in increasing cell index."""
-
-    index: np.ndarray
-    position_bins: np.ndarray
-    value: np.ndarray
-    amplitude: np.ndarray
-    noise: np.ndarray
-    snr_db: np.ndarray
 
 
 def cfar_detect(

@@ -7,13 +7,25 @@ with expected vs actual; the Rust core does the work with the GIL released.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import _core
 from .arguments import as_float, as_int
 from .errors import InputError
-from .reference import Detections
+
+
+@dataclass(frozen=True)
+class Detections:
+    """CFAR candidates of one CIR, in increasing cell index (arrays of one length k)."""
+
+    index: np.ndarray  # int64: cell of the upsampled CIR
+    position_bins: np.ndarray  # float64: parabola-refined position, CIR samples
+    value: np.ndarray  # complex128: the upsampled CIR at the cell
+    amplitude: np.ndarray  # float64: |value| (smoothed magnitude when smoothing > 1)
+    noise: np.ndarray  # float64: the CA-CFAR noise level at the cell
+    snr_db: np.ndarray  # float64: 20 log10(amplitude / noise)
 
 
 def _complex_array(x, name: str, ndim: tuple[int, ...]) -> np.ndarray:

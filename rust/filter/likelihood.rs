@@ -2,90 +2,13 @@
 //! Student-t or Gaussian terms) and the wrapped-Gaussian phase change.
 
 use crate::geometry::Geometry;
-use crate::{
-    check_finite, check_len, check_positive, wrap_rad, CoreError, CoreResult, LN2_HI, LN2_LO,
-};
+use crate::{check_finite, check_len, check_positive, wrap_rad, CoreError, CoreResult};
 use std::f64::consts::{PI, TAU};
 
 /// Most range candidates one update can carry (`range_candidates` is validated against it).
 pub const MAX_RANGE_CANDIDATES: usize = 16;
 
-/// `ln x` for `x > 0`, branch-free and vectorisable (selects, no calls).
-///
-/// `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, `ln x = e ln 2 + 2 atanh(f)`,
-/// `f = (m - 1) / (m + 1)` (|f| <= 0.1716), `atanh(f) = sum_{i<=9} f^(2i+1) / (2i+1)`
-/// (truncation < 1e-17 relative). Within a few ulp of `f64::ln`; subnormal inputs are scaled
-/// by 2^54 first; `ln 0 = -inf`, `ln(+inf) = +inf`, negative or NaN: NaN.
-#[inline(always)]
-pub fn ln_positive(x: f64) -> f64 {
-    const TWO54: f64 = 18_014_398_509_481_984.0;
-    const EXP_MAGIC: f64 = 4_503_599_627_370_496.0; // 2^52
-    let sub = x < f64::MIN_POSITIVE;
-    let xs = if sub { x * TWO54 } else { x };
-    let bits = xs.to_bits();
-    // mantissa in [1, 2) with the exponent field of 1.0, and the biased exponent
-    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
-    // biased exponent as a float: 2^52 + e_biased has e_biased in its low mantissa bits
-    let mut e = f64::from_bits(((bits >> 52) & 0x7ff) | EXP_MAGIC.to_bits()) - (EXP_MAGIC + 1023.0);
-    if sub {
-        e -= 54.0;
-    }
-    // m in [sqrt(1/2), sqrt(2)): halve m and bump e when m >= sqrt(2)
-    let big = m >= std::f64::consts::SQRT_2;
-    m = if big { 0.5 * m } else { m };
-    e = if big { e + 1.0 } else { e };
-    // ln m = 2 atanh(f), f = (m - 1) / (m + 1)
-    let f = (m - 1.0) / (m + 1.0);
-    let f2 = f * f;
-    let mut p = 1.0 / 19.0;
-    p = p * f2 + 1.0 / 17.0;
-    p = p * f2 + 1.0 / 15.0;
-    p = p * f2 + 1.0 / 13.0;
-    p = p * f2 + 1.0 / 11.0;
-    p = p * f2 + 1.0 / 9.0;
-    p = p * f2 + 1.0 / 7.0;
-    p = p * f2 + 1.0 / 5.0;
-    p = p * f2 + 1.0 / 3.0;
-    // 2 f (1 + f^2 p), assembled with the split e ln 2 for accuracy
-    let ln_m = 2.0 * f + 2.0 * f * (f2 * p);
-    let r = e * LN2_HI + (ln_m + e * LN2_LO);
-    if x == 0.0 {
-        f64::NEG_INFINITY
-    } else if x == f64::INFINITY {
-        x
-    } else if x > 0.0 {
-        r
-    } else {
-        f64::NAN
-    }
-}
-
-/// `ln Gamma(x)` for `x > 0` (Lanczos, g = 7, 9 coefficients; ~1e-15 relative).
-pub fn ln_gamma(x: f64) -> f64 {
-    const G: f64 = 7.0;
-    const C: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        // reflection: Gamma(x) Gamma(1 - x) = pi / sin(pi x)
-        return (PI / (PI * x).sin()).abs().ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let mut a = C[0];
-    let t = x + G + 0.5;
-    for (i, &c) in C.iter().enumerate().skip(1) {
-        a += c / (x + i as f64);
-    }
-    0.5 * (TAU).ln() + (x + 0.5) * t.ln() - t + a.ln()
-}
+pub use crate::math::{ln_gamma, ln_positive};
 
 /// The range noise model: Student-t with `dof` degrees of freedom and scale `sigma`, or a
 /// Gaussian (`dof = 0`, the paper).
@@ -507,25 +430,6 @@ mod tests {
         // Gaussian mixture far from every candidate: finite (log-sum-exp), no -inf
         let g = range_log_likelihood(&[30.0], &[1.0, 2.0], &[1.0, 1.0], 0.07, 0.0).unwrap()[0];
         assert!(g.is_finite());
-    }
-
-    #[test]
-    fn fast_ln_and_ln_gamma_are_accurate() {
-        let mut max_rel: f64 = 0.0;
-        for i in 1..=100_000 {
-            let x = (i as f64 * 1e-3).powi(7) * 1e-12;
-            let (a, b) = (ln_positive(x), x.ln());
-            max_rel = max_rel.max(((a - b) / b.abs().max(1e-300)).abs().min((a - b).abs()));
-        }
-        assert!(max_rel < 4e-16, "{max_rel}");
-        assert_eq!(ln_positive(1.0), 0.0);
-        assert!((ln_positive(5e-324) - 5e-324f64.ln()).abs() < 1e-12);
-        assert_eq!(ln_positive(0.0), f64::NEG_INFINITY);
-        assert_eq!(ln_positive(f64::INFINITY), f64::INFINITY);
-        assert!(ln_positive(-1.0).is_nan() && ln_positive(f64::NAN).is_nan());
-        assert!(ln_gamma(1.0).abs() < 1e-14 && ln_gamma(2.0).abs() < 1e-14);
-        assert!((ln_gamma(0.5) - PI.sqrt().ln()).abs() < 1e-14);
-        assert!((ln_gamma(10.0) - 362_880f64.ln()).abs() < 1e-12);
     }
 
     #[test]

@@ -1,57 +1,12 @@
 //! Log-weight normalisation by log-sum-exp and the effective sample size.
 
-use crate::{check_len, CoreError, CoreResult, LN2_HI, LN2_LO, ROUND_MAGIC};
+use crate::{check_len, CoreError, CoreResult};
 
-/// Relative log weight below which a particle's weight is exactly 0.
-pub const EXP_CUTOFF: f64 = -700.0;
+pub use crate::math::{exp_non_positive, EXP_CUTOFF};
 
 /// Weights below this are left out of sums of squares (their squares would be subnormal);
 /// the effect on ESS or variance is below 1e-150 relative.
 pub(crate) const TINY_WEIGHT: f64 = 1e-150;
-
-/// `exp(x)` for `x <= 0` (weights relative to their maximum), branch-free and vectorisable.
-///
-/// `exp(x) = 2^k exp(r)`, `k = round(x / ln 2)`, `r = x - k ln 2` (Cody-Waite split of ln 2),
-/// `exp(r)` by its Taylor series to `r^13` (truncation < 2e-16 for |r| <= ln 2 / 2), `2^k`
-/// assembled in the exponent bits. Within a few ulp of `f64::exp` on [-700, 0]; exactly 0
-/// below -700 (`exp(-700) ~ 1e-304`: a particle that much less likely than the best one has
-/// no weight, and no subnormal numbers, which are ~100x slower, ever reach the weight
-/// arithmetic); NaN propagates.
-#[inline(always)]
-pub fn exp_non_positive(x: f64) -> f64 {
-    const LOG2_E: f64 = std::f64::consts::LOG2_E;
-    let xc = if x < EXP_CUTOFF { EXP_CUTOFF } else { x };
-    // k = round(x / ln 2), as a float and in the low mantissa bits of kf + ROUND_MAGIC
-    let shifted = xc * LOG2_E + ROUND_MAGIC;
-    let kf = shifted - ROUND_MAGIC;
-    // r = x - k ln 2
-    let r = (xc - kf * LN2_HI) - kf * LN2_LO;
-    // exp(r) = sum_{i<=13} r^i / i!  (Horner)
-    let mut p = 1.0 / 6_227_020_800.0; // 1/13!
-    p = p * r + 1.0 / 479_001_600.0;
-    p = p * r + 1.0 / 39_916_800.0;
-    p = p * r + 1.0 / 3_628_800.0;
-    p = p * r + 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
-    p = p * r + 1.0 / 24.0;
-    p = p * r + 1.0 / 6.0;
-    p = p * r + 0.5;
-    p = p * r + 1.0;
-    p = p * r + 1.0;
-    // 2^k from the exponent bits: (k + 1023) << 52, k in [-1022, 0]
-    let k = (shifted.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
-    let scale = f64::from_bits((k.wrapping_add(1023) as u64) << 52);
-    let e = p * scale;
-    // below the cutoff: 0 (a select; NaN propagates through xc)
-    if x < EXP_CUTOFF {
-        0.0
-    } else {
-        e
-    }
-}
 
 /// Independent accumulators of the vectorised sums (four AVX-512 vectors: enough independent
 /// chains to hide the latency of the adds, and too many for the compiler to turn them into
@@ -235,21 +190,6 @@ mod tests {
         // every log weight hugely negative (one wrong peak 3 m away): still a distribution
         let (w, _) = normalize(&[-1e6, -1e6 - 1.0]).unwrap();
         assert!((w[0] - 1.0 / (1.0 + (-1.0f64).exp())).abs() < 1e-12);
-    }
-
-    #[test]
-    fn fast_exp_matches_std_exp() {
-        let mut max_rel: f64 = 0.0;
-        for i in 0..=200_000 {
-            let x = EXP_CUTOFF * (i as f64 / 200_000.0).powi(3);
-            let (a, b) = (exp_non_positive(x), x.exp());
-            max_rel = max_rel.max(((a - b) / b).abs());
-        }
-        assert!(max_rel < 1e-15, "max relative error {max_rel}");
-        assert_eq!(exp_non_positive(0.0), 1.0);
-        assert_eq!(exp_non_positive(-1e6), 0.0);
-        assert_eq!(exp_non_positive(f64::NEG_INFINITY), 0.0);
-        assert!(exp_non_positive(f64::NAN).is_nan());
     }
 
     #[test]

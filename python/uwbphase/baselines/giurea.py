@@ -19,6 +19,7 @@ import numpy as np
 from scipy.signal import find_peaks
 
 from .. import signal
+from ..channels import select_channels
 from ..config import PipelineConfig
 from ..geometry import distance_from_path_m, path_from_excess_delay_m
 
@@ -67,8 +68,6 @@ class GiureaDetector:
     def for_recording(
         cls, recording, config: PipelineConfig | None = None, channels: Sequence[int] | None = None
     ) -> GiureaDetector:
-        from ..pipeline import select_channels
-
         return cls(
             select_channels(recording, channels),
             recording.tx_position_m,

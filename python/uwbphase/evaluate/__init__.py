@@ -2,7 +2,8 @@
 
 ``metrics`` is pure numpy; ``experiments`` runs pipeline configurations over recordings with
 ground truth; ``report`` and ``plots`` turn the results into ``report.md``, ``metrics.json``
-and PNG figures; ``demo`` is the ``uwbphase demo`` / ``uwbphase evaluate`` job.
+and PNG figures; ``demo`` is the ``uwbphase demo`` job, ``evaluation`` the ``uwbphase evaluate``
+job, and ``staging`` the staged report directory both write.
 """
 
 from __future__ import annotations

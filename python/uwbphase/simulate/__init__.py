@@ -1,52 +1,46 @@
-"""Physical simulator of the bistatic DW3000 UWB radar and the paper's benchmark scenes.
+"""Deprecated: the simulator package is :mod:`uwbphase.simulator`; this alias goes in 0.3.
 
-Modules, one concept each: :mod:`.pulse` (band-limited CIR pulse), :mod:`.environment` (floor,
-plate, clutter and diffuse paths by the image method), :mod:`.trajectories` (smooth rover motion),
-:mod:`.radar` (oscillators, CIR window, AGC, noise: :class:`RadarModel`, :func:`simulate_plate`),
-:mod:`.scenes` (:data:`SCENES`, :func:`simulate`). Pure numpy; no compiled code.
+``uwbphase.simulate`` is the function (``uwbphase.simulate("traj1-approach")``). Until 0.1 the
+package had that name and made itself callable; importing this alias still gives the old
+package (its names and submodules) and, called, still simulates, each time with a
+DeprecationWarning.
 """
 
 from __future__ import annotations
 
+import importlib
 import sys
 import types
+import warnings
 
-from .environment import Environment, PathSet, Plate, hall, propagation_paths
-from .pulse import pulse
-from .radar import RadarModel, antenna_gain, capture_schedule, simulate_plate
-from .scenes import SCENES, SIMULATOR_VERSION, SceneSpec, list_scenes, simulate
-from .trajectories import Hold, Move, Trajectory, fine_motion
+from ..simulator import *  # noqa: F403 (the old package's names)
+from ..simulator import __all__ as __all__
+from ..simulator import simulate
 
-__all__ = [
-    "SCENES",
-    "SIMULATOR_VERSION",
-    "Environment",
-    "Hold",
-    "Move",
-    "PathSet",
-    "Plate",
-    "RadarModel",
-    "SceneSpec",
-    "Trajectory",
-    "antenna_gain",
-    "capture_schedule",
-    "fine_motion",
-    "hall",
-    "list_scenes",
-    "propagation_paths",
-    "pulse",
-    "simulate",
-    "simulate_plate",
-]
+_SUBMODULES = ("environment", "pulse", "radar", "scenes", "trajectories")
+
+warnings.warn(
+    "the subpackage uwbphase.simulate is deprecated: import uwbphase.simulator "
+    "(the function uwbphase.simulate stays)",
+    DeprecationWarning,
+    stacklevel=2,
+)
+
+for _name in _SUBMODULES:
+    sys.modules[f"{__name__}.{_name}"] = importlib.import_module(f"uwbphase.simulator.{_name}")
 
 
-class _CallableModule(types.ModuleType):
-    """``uwbphase.simulate(scene, seed)`` calls :func:`simulate`: the package and the function
-    share the name ``uwbphase.simulate``, and importing the package binds that name to the
-    package, so the package is what answers the call."""
+class _DeprecatedCallableModule(types.ModuleType):
+    """The old ``uwbphase.simulate(scene, seed)`` on the package object, for one release."""
 
-    def __call__(self, scene: str, seed: int | None = None, **kwargs):
+    def __call__(self, scene, seed=None, **kwargs):
+        warnings.warn(
+            "calling the module uwbphase.simulate is deprecated: call the function "
+            "(from uwbphase import simulate, or uwbphase.simulator.simulate)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return simulate(scene, seed, **kwargs)
 
 
-sys.modules[__name__].__class__ = _CallableModule
+sys.modules[__name__].__class__ = _DeprecatedCallableModule

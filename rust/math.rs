@@ -1,0 +1,220 @@
+//! Scalar maths the kernels share: angle wrapping and the branch-free, vectorisable `exp` and
+//! `ln` of the weight and likelihood loops (selects only, no calls, so the compiler can keep
+//! them in SIMD registers), and `ln Gamma` for the Student-t normaliser.
+
+use std::f64::consts::{PI, TAU};
+
+/// `1.5 * 2^52`: `(x + ROUND_MAGIC) - ROUND_MAGIC` rounds `x` to the nearest integer (half to
+/// even) for `|x| < 2^51`, and the integer sits in the low mantissa bits of `x + ROUND_MAGIC`.
+pub(crate) const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// fdlibm's split `ln 2 = LN2_HI + LN2_LO`, `LN2_HI` with 32 trailing zero bits (so `k LN2_HI`
+/// is exact for the exponents of an `f64`).
+pub(crate) const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+/// See [`LN2_HI`].
+pub(crate) const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+
+/// Wraps an angle to (-pi, pi]: `wrap(x) = x - 2 pi round(x / 2 pi)`, then the edge -pi -> pi.
+///
+/// Branch-free (selects only) and vectorisable with plain SSE2: the rounding uses the
+/// `1.5 * 2^52` magic constant (round half to even), exact for |x| < 2^51 * 2 pi; NaN propagates.
+#[inline(always)]
+pub fn wrap_rad(x: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    // k = round(x / 2 pi)
+    let k = (x * (1.0 / TAU) + ROUND_MAGIC) - ROUND_MAGIC;
+    // r = x - 2 pi k, in [-pi, pi] up to rounding
+    let r = x - TAU * k;
+    let r = if r > PI { r - TAU } else { r };
+    if r <= -PI {
+        r + TAU
+    } else {
+        r
+    }
+}
+
+/// Relative log weight below which a particle's weight is exactly 0.
+pub const EXP_CUTOFF: f64 = -700.0;
+
+/// `exp(x)` for `x <= 0` (weights relative to their maximum), branch-free and vectorisable.
+///
+/// `exp(x) = 2^k exp(r)`, `k = round(x / ln 2)`, `r = x - k ln 2` (Cody-Waite split of ln 2),
+/// `exp(r)` by its Taylor series to `r^13` (truncation < 2e-16 for |r| <= ln 2 / 2), `2^k`
+/// assembled in the exponent bits. Within a few ulp of `f64::exp` on [-700, 0]; exactly 0
+/// below -700 (`exp(-700) ~ 1e-304`: a particle that much less likely than the best one has
+/// no weight, and no subnormal numbers, which are ~100x slower, ever reach the weight
+/// arithmetic); NaN propagates.
+#[inline(always)]
+pub fn exp_non_positive(x: f64) -> f64 {
+    const LOG2_E: f64 = std::f64::consts::LOG2_E;
+    let xc = if x < EXP_CUTOFF { EXP_CUTOFF } else { x };
+    // k = round(x / ln 2), as a float and in the low mantissa bits of kf + ROUND_MAGIC
+    let shifted = xc * LOG2_E + ROUND_MAGIC;
+    let kf = shifted - ROUND_MAGIC;
+    // r = x - k ln 2
+    let r = (xc - kf * LN2_HI) - kf * LN2_LO;
+    // exp(r) = sum_{i<=13} r^i / i!  (Horner)
+    let mut p = 1.0 / 6_227_020_800.0; // 1/13!
+    p = p * r + 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // 2^k from the exponent bits: (k + 1023) << 52, k in [-1022, 0]
+    let k = (shifted.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
+    let scale = f64::from_bits((k.wrapping_add(1023) as u64) << 52);
+    let e = p * scale;
+    // below the cutoff: 0 (a select; NaN propagates through xc)
+    if x < EXP_CUTOFF {
+        0.0
+    } else {
+        e
+    }
+}
+
+/// `ln x` for `x > 0`, branch-free and vectorisable (selects, no calls).
+///
+/// `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, `ln x = e ln 2 + 2 atanh(f)`,
+/// `f = (m - 1) / (m + 1)` (|f| <= 0.1716), `atanh(f) = sum_{i<=9} f^(2i+1) / (2i+1)`
+/// (truncation < 1e-17 relative). Within a few ulp of `f64::ln`; subnormal inputs are scaled
+/// by 2^54 first; `ln 0 = -inf`, `ln(+inf) = +inf`, negative or NaN: NaN.
+#[inline(always)]
+pub fn ln_positive(x: f64) -> f64 {
+    const TWO54: f64 = 18_014_398_509_481_984.0;
+    const EXP_MAGIC: f64 = 4_503_599_627_370_496.0; // 2^52
+    let sub = x < f64::MIN_POSITIVE;
+    let xs = if sub { x * TWO54 } else { x };
+    let bits = xs.to_bits();
+    // mantissa in [1, 2) with the exponent field of 1.0, and the biased exponent
+    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    // biased exponent as a float: 2^52 + e_biased has e_biased in its low mantissa bits
+    let mut e = f64::from_bits(((bits >> 52) & 0x7ff) | EXP_MAGIC.to_bits()) - (EXP_MAGIC + 1023.0);
+    if sub {
+        e -= 54.0;
+    }
+    // m in [sqrt(1/2), sqrt(2)): halve m and bump e when m >= sqrt(2)
+    let big = m >= std::f64::consts::SQRT_2;
+    m = if big { 0.5 * m } else { m };
+    e = if big { e + 1.0 } else { e };
+    // ln m = 2 atanh(f), f = (m - 1) / (m + 1)
+    let f = (m - 1.0) / (m + 1.0);
+    let f2 = f * f;
+    let mut p = 1.0 / 19.0;
+    p = p * f2 + 1.0 / 17.0;
+    p = p * f2 + 1.0 / 15.0;
+    p = p * f2 + 1.0 / 13.0;
+    p = p * f2 + 1.0 / 11.0;
+    p = p * f2 + 1.0 / 9.0;
+    p = p * f2 + 1.0 / 7.0;
+    p = p * f2 + 1.0 / 5.0;
+    p = p * f2 + 1.0 / 3.0;
+    // 2 f (1 + f^2 p), assembled with the split e ln 2 for accuracy
+    let ln_m = 2.0 * f + 2.0 * f * (f2 * p);
+    let r = e * LN2_HI + (ln_m + e * LN2_LO);
+    if x == 0.0 {
+        f64::NEG_INFINITY
+    } else if x == f64::INFINITY {
+        x
+    } else if x > 0.0 {
+        r
+    } else {
+        f64::NAN
+    }
+}
+
+/// `ln Gamma(x)` for `x > 0` (Lanczos, g = 7, 9 coefficients; ~1e-15 relative).
+pub fn ln_gamma(x: f64) -> f64 {
+    const G: f64 = 7.0;
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        // reflection: Gamma(x) Gamma(1 - x) = pi / sin(pi x)
+        return (PI / (PI * x).sin()).abs().ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let mut a = C[0];
+    let t = x + G + 0.5;
+    for (i, &c) in C.iter().enumerate().skip(1) {
+        a += c / (x + i as f64);
+    }
+    0.5 * (TAU).ln() + (x + 0.5) * t.ln() - t + a.ln()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_maps_into_half_open_interval() {
+        for &x in &[0.0, 1.0, -1.0, 3.0, -3.0, 7.0, -7.0, 100.0, -100.0, 1e6] {
+            let r = wrap_rad(x);
+            assert!(r > -PI && r <= PI, "{x} -> {r}");
+            let k = (x - r) / (2.0 * PI);
+            assert!((k - k.round()).abs() < 1e-9, "{x} -> {r}");
+        }
+        assert_eq!(wrap_rad(PI), PI);
+        assert_eq!(wrap_rad(-PI), PI);
+        assert!(wrap_rad(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn wrap_near_plus_minus_pi() {
+        let e = 1e-9;
+        assert!((wrap_rad(PI - e) - (PI - e)).abs() < 1e-12);
+        assert!((wrap_rad(PI + e) - (-PI + e)).abs() < 1e-12);
+        assert!((wrap_rad(-PI + e) - (-PI + e)).abs() < 1e-12);
+        assert!((wrap_rad(-PI - e) - (PI - e)).abs() < 1e-12);
+        assert!((wrap_rad(3.0 * PI - e) - (PI - e)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn fast_exp_matches_std_exp() {
+        let mut max_rel: f64 = 0.0;
+        for i in 0..=200_000 {
+            let x = EXP_CUTOFF * (i as f64 / 200_000.0).powi(3);
+            let (a, b) = (exp_non_positive(x), x.exp());
+            max_rel = max_rel.max(((a - b) / b).abs());
+        }
+        assert!(max_rel < 1e-15, "max relative error {max_rel}");
+        assert_eq!(exp_non_positive(0.0), 1.0);
+        assert_eq!(exp_non_positive(-1e6), 0.0);
+        assert_eq!(exp_non_positive(f64::NEG_INFINITY), 0.0);
+        assert!(exp_non_positive(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn fast_ln_and_ln_gamma_are_accurate() {
+        let mut max_rel: f64 = 0.0;
+        for i in 1..=100_000 {
+            let x = (i as f64 * 1e-3).powi(7) * 1e-12;
+            let (a, b) = (ln_positive(x), x.ln());
+            max_rel = max_rel.max(((a - b) / b.abs().max(1e-300)).abs().min((a - b).abs()));
+        }
+        assert!(max_rel < 4e-16, "{max_rel}");
+        assert_eq!(ln_positive(1.0), 0.0);
+        assert!((ln_positive(5e-324) - 5e-324f64.ln()).abs() < 1e-12);
+        assert_eq!(ln_positive(0.0), f64::NEG_INFINITY);
+        assert_eq!(ln_positive(f64::INFINITY), f64::INFINITY);
+        assert!(ln_positive(-1.0).is_nan() && ln_positive(f64::NAN).is_nan());
+        assert!(ln_gamma(1.0).abs() < 1e-14 && ln_gamma(2.0).abs() < 1e-14);
+        assert!((ln_gamma(0.5) - PI.sqrt().ln()).abs() < 1e-14);
+        assert!((ln_gamma(10.0) - 362_880f64.ln()).abs() < 1e-12);
+    }
+}
