@@ -2,46 +2,29 @@
 //!
 //! `cargo bench --bench kernels -- --warm-up-time 1 --measurement-time 2`
 
-use std::f64::consts::PI;
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use uwbphase_core::cfar::CfarWorkspace;
 use uwbphase_core::filter::{motion, FilterParams, ParticleFilter};
-use uwbphase_core::geometry::Geometry;
+use uwbphase_core::geometry::{self, Geometry};
 use uwbphase_core::pipeline::{Ranger, RangerParams, Stages};
 use uwbphase_core::spline::Upsampler;
+// (geometry, Complex32, Complex64 and SPEED_OF_LIGHT_AIR_MPS at the root: testing.rs names
+// them through `super::`)
 use uwbphase_core::{Complex32, Complex64, SPEED_OF_LIGHT_AIR_MPS};
 
-const TS_S: f64 = 1.0 / (2.0 * 499.2e6);
-const TX_M: [f64; 3] = [0.186, 0.0, 0.181];
-const RX_M: [f64; 3] = [0.0, 0.0, 0.0];
-const FREQS_HZ: [f64; 2] = [6489.6e6, 7987.2e6];
+#[path = "../rust/testing.rs"]
+mod testing;
+use testing::{synthetic_cir, to_complex32, FREQS_HZ, RX_M, TS_S, TX_M};
 
-/// A 50-bin CIR: LOS pulse at bin 10, target reflection of a plane at `d_m`, carrier phases
-/// `theta - 2 pi L / lambda`, small deterministic clutter.
-fn synthetic_cir(d_m: f64, slot: usize, theta: f64) -> Vec<Complex32> {
-    let g = Geometry::new(TX_M, RX_M).unwrap();
-    let lambda = SPEED_OF_LIGHT_AIR_MPS / FREQS_HZ[slot];
-    let direct = g.direct_path_m();
-    let path = g.path_m(d_m);
-    let excess_bins = (path - direct) / (SPEED_OF_LIGHT_AIR_MPS * TS_S);
-    let pulse = |x: f64| (-0.5 * (x / 0.6).powi(2)).exp();
-    (0..50)
-        .map(|k| {
-            let x = k as f64;
-            let z = Complex64::from_polar(1000.0, theta - 2.0 * PI * direct / lambda)
-                * pulse(x - 10.0)
-                + Complex64::from_polar(500.0, theta - 2.0 * PI * path / lambda)
-                    * pulse(x - 10.0 - excess_bins)
-                + Complex64::new(10.0 * (x * 1.7).sin(), 10.0 * (x * 2.3).cos());
-            Complex32::new(z.re as f32, z.im as f32)
-        })
-        .collect()
+/// The benches' capture: 50 bins, LOS at bin 10, raw-integer scale (LOS amplitude 1000).
+fn capture(d_m: f64, slot: usize, theta: f64) -> Vec<Complex32> {
+    to_complex32(&synthetic_cir(d_m, slot, theta, 10.0, 50), 1000.0)
 }
 
 fn bench_upsample(c: &mut Criterion) {
-    let cir: Vec<Complex64> = synthetic_cir(2.0, 0, 0.3)
+    let cir: Vec<Complex64> = capture(2.0, 0, 0.3)
         .iter()
         .map(|z| Complex64::new(z.re.into(), z.im.into()))
         .collect();
@@ -53,7 +36,7 @@ fn bench_upsample(c: &mut Criterion) {
 }
 
 fn bench_cfar(c: &mut Criterion) {
-    let cir = synthetic_cir(2.0, 0, 0.3);
+    let cir = capture(2.0, 0, 0.3);
     let u = Upsampler::new().upsample(&cir, 4).unwrap();
     let params = RangerParams::paper_defaults(2).cfar;
     let mut ws = CfarWorkspace::new();
@@ -145,7 +128,7 @@ fn bench_ranger(c: &mut Criterion) {
     // 200 captures of a target moving at 0.3 m/s, channels interleaved, replayed cyclically;
     // time keeps increasing across replays.
     let cirs: Vec<Vec<Complex32>> = (0..200)
-        .map(|i| synthetic_cir(2.0 + 0.3 * 0.008 * i as f64, i % 2, 0.77 * i as f64))
+        .map(|i| capture(2.0 + 0.3 * 0.008 * i as f64, i % 2, 0.77 * i as f64))
         .collect();
     let mut ranger = Ranger::new(
         &[5, 9],

@@ -21,6 +21,8 @@ pub mod peak;
 pub mod pipeline;
 pub mod reliability;
 pub mod spline;
+#[cfg(test)]
+mod testing;
 
 #[cfg(feature = "python")]
 mod py;

@@ -742,19 +742,10 @@ fn gather(src: &[f64], idx: &[u32], out: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{wrap_rad, SPEED_OF_LIGHT_AIR_MPS};
+    use crate::wrap_rad;
     use std::f64::consts::PI;
 
-    fn rover() -> Geometry {
-        Geometry::new([0.186, 0.0, 0.181], [0.0, 0.0, 0.0]).unwrap()
-    }
-
-    fn wavelengths() -> [f64; 2] {
-        [
-            SPEED_OF_LIGHT_AIR_MPS / 6489.6e6,
-            SPEED_OF_LIGHT_AIR_MPS / 7987.2e6,
-        ]
-    }
+    use crate::testing::{rover, wavelengths_m as wavelengths};
 
     fn filter(n: usize, seed: u64) -> ParticleFilter {
         ParticleFilter::new(n, &wavelengths(), rover(), FilterParams::paper(), seed).unwrap()

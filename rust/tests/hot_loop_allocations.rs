@@ -2,11 +2,12 @@
 //! allocator watches `Ranger::process` over many captures after a warm-up.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::f64::consts::PI;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use uwbphase_core::geometry::Geometry;
+use uwbphase_core::geometry;
 use uwbphase_core::pipeline::{Ranger, RangerParams, Stages};
+// (geometry, Complex32, Complex64 and SPEED_OF_LIGHT_AIR_MPS at the root: testing.rs names
+// them through `super::`)
 use uwbphase_core::{Complex32, Complex64, SPEED_OF_LIGHT_AIR_MPS};
 
 /// The system allocator, counting allocations and reallocations.
@@ -31,28 +32,13 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-const TS_S: f64 = 1.0 / (2.0 * 499.2e6);
-const TX_M: [f64; 3] = [0.186, 0.0, 0.181];
-const RX_M: [f64; 3] = [0.0, 0.0, 0.0];
-const FREQS_HZ: [f64; 2] = [6489.6e6, 7987.2e6];
+#[path = "../testing.rs"]
+mod testing;
+use testing::{synthetic_cir, to_complex32, FREQS_HZ, RX_M, TS_S, TX_M};
 
-/// A 50-bin CIR: LOS pulse at bin 10, a plate at `d_m` (carrier phase -2 pi L / lambda).
+/// A 50-bin capture, LOS at bin 10, a plate at `d_m` (carrier phase -2 pi L / lambda).
 fn cir(d_m: f64, slot: usize) -> Vec<Complex32> {
-    let g = Geometry::new(TX_M, RX_M).unwrap();
-    let lambda = SPEED_OF_LIGHT_AIR_MPS / FREQS_HZ[slot];
-    let (direct, path) = (g.direct_path_m(), g.path_m(d_m));
-    let excess_bins = (path - direct) / (SPEED_OF_LIGHT_AIR_MPS * TS_S);
-    let pulse = |x: f64| (-0.5 * (x / 0.6).powi(2)).exp();
-    (0..50)
-        .map(|k| {
-            let x = k as f64;
-            let z = Complex64::from_polar(1000.0, -2.0 * PI * direct / lambda) * pulse(x - 10.0)
-                + Complex64::from_polar(500.0, -2.0 * PI * path / lambda)
-                    * pulse(x - 10.0 - excess_bins)
-                + Complex64::new(10.0 * (x * 1.7).sin(), 10.0 * (x * 2.3).cos());
-            Complex32::new(z.re as f32, z.im as f32)
-        })
-        .collect()
+    to_complex32(&synthetic_cir(d_m, slot, 0.0, 10.0, 50), 1000.0)
 }
 
 #[test]
