@@ -76,3 +76,12 @@ def point_target_recording(
 def smooth_motion(t):
     """From rest at 1.7 m, 2.5 m +- 0.8 m with a period of 8 s: up to 0.63 m/s."""
     return 2.5 - 0.8 * np.cos(2 * np.pi * np.asarray(t) / 8.0)
+
+
+def recording_file(tmp_path_factory, name: str, duration_s: float, seed: int):
+    """A point-target recording of ``smooth_motion`` written to a fresh temporary directory."""
+    from uwbphase.io import write_recording
+
+    path = tmp_path_factory.mktemp(name) / "rec.h5"
+    write_recording(path, point_target_recording(smooth_motion, duration_s=duration_s, seed=seed))
+    return path

@@ -8,16 +8,14 @@ import sys
 import numpy as np
 import pytest
 
-from synthetic import point_target_recording, smooth_motion
+from synthetic import recording_file, smooth_motion
 from uwbphase.cli import main
-from uwbphase.io import read_track_csv, write_recording
+from uwbphase.io import read_track_csv
 
 
 @pytest.fixture(scope="module")
 def rec_path(tmp_path_factory):
-    p = tmp_path_factory.mktemp("cli") / "rec.h5"
-    write_recording(p, point_target_recording(smooth_motion, duration_s=4.0, seed=1))
-    return p
+    return recording_file(tmp_path_factory, "cli", duration_s=4.0, seed=1)
 
 
 def test_help_for_every_command():
@@ -115,7 +113,7 @@ def test_bad_recording_and_bad_config_leave_no_output(tmp_path, rec_path, capsys
 def test_convert_real_log(real_logs, tmp_path, capsys):
     out = tmp_path / "r.h5"
     assert main(["convert", "decaranging", str(real_logs / "1.log"), "-o", str(out), "-q"]) == 0
-    assert "252 captures" in capsys.readouterr().out
+    assert "40 captures" in capsys.readouterr().out
     assert main(["info", str(out)]) == 0
     assert "1016 samples" in capsys.readouterr().out
 

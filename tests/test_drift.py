@@ -18,7 +18,7 @@ def test_real_dw1000_raw_phase_is_spread_and_los_referenced_is_stable(real_logs,
     rec = read_decaranging(real_logs / log).recording
     # a multipath tap 3 samples after the LOS peak
     d = analyze_drift(rec, target_offset_bins=3.0).channels[2]
-    assert d.n > 100
+    assert d.n >= 38  # the 40-block excerpts: 39 or 40 captures
     # raw: carrier phase random from packet to packet -> |dphi| ~ U(0, pi), median ~ pi/2
     assert 1.2 < d.raw_median_rad < 1.95
     # LOS-referenced: concentrated near zero

@@ -7,31 +7,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REAL_LOGS as DATA
 from uwbphase.constants import DW_CIR_SAMPLE_PERIOD_S
 from uwbphase.errors import ImportFormatError
 from uwbphase.io import DW1000_TIMER_PERIOD_S, read_decaranging, read_recording, write_recording
 
-# file -> ("Accum Len" blocks, imported "RX OK" blocks)
-REAL_COUNTS = {"1.log": (253, 252), "3.log": (280, 278), "6.log": (133, 108)}
-
-
-def real_log(name: str) -> Path:
-    path = DATA / name
-    if not path.exists():
-        pytest.skip(f"real DecaRanging logs not found at {DATA}")
-    return path
+# file -> ("Accum Len" blocks, imported "RX OK" blocks) of the shipped 40-block excerpts
+REAL_COUNTS = {"1.log": (40, 40), "3.log": (40, 39), "6.log": (40, 39)}
 
 
 @pytest.mark.parametrize("name", sorted(REAL_COUNTS))
-def test_real_logs(name: str) -> None:
-    result = read_decaranging(real_log(name))
+def test_real_logs(real_logs: Path, name: str) -> None:
+    result = read_decaranging(real_logs / name)
     n_blocks, n_ok = REAL_COUNTS[name]
     rec = result.recording
     assert result.n_blocks == n_blocks
     assert rec.n_captures == n_ok
     assert result.n_skipped == n_blocks - n_ok
-    assert result.skipped == {"rx_error": n_blocks - n_ok}
+    assert result.skipped == ({"rx_error": n_blocks - n_ok} if n_blocks > n_ok else {})
     assert rec.cir.shape == (n_ok, 1016) and rec.cir.dtype == np.complex64
     assert set(rec.channel.tolist()) == {2}
     assert rec.channels == {2: 3993.6e6}
@@ -54,16 +46,16 @@ def test_real_logs(name: str) -> None:
     rec.validate()
 
 
-def test_real_log_first_block_values() -> None:
-    rec = read_decaranging(real_log("1.log")).recording
+def test_real_log_first_block_values(real_logs: Path) -> None:
+    rec = read_decaranging(real_logs / "1.log").recording
     assert rec.t_s[0] == 1.003088395769168e001  # "Rx time =", not "Rx time(un) ="
     assert rec.t_s[1] == 1.038088357919546e001
     assert rec.fp_index[0] == 745.3125 and rec.fp_index[1] == 751.2969
     np.testing.assert_array_equal(rec.cir[0, :3], np.array([-24 + 100j, -242 + 87j, -55 + 64j]))
 
 
-def test_real_log_converts_to_recording(tmp_path: Path) -> None:
-    rec = read_decaranging(real_log("6.log")).recording
+def test_real_log_converts_to_recording(real_logs: Path, tmp_path: Path) -> None:
+    rec = read_decaranging(real_logs / "6.log").recording
     write_recording(tmp_path / "6.h5", rec)
     back = read_recording(tmp_path / "6.h5")
     np.testing.assert_array_equal(back.cir, rec.cir)

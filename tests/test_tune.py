@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from synthetic import point_target_recording, smooth_motion
+from synthetic import point_target_recording, recording_file, smooth_motion
 from uwbphase.cli import main
 from uwbphase.config import FilterConfig, load_config
 from uwbphase.errors import InputError
@@ -15,9 +15,7 @@ from uwbphase.tune import SEARCH_SPACE, draw_trials, tune
 
 @pytest.fixture(scope="module")
 def rec_path(tmp_path_factory):
-    p = tmp_path_factory.mktemp("tune") / "rec.h5"
-    write_recording(p, point_target_recording(smooth_motion, duration_s=3.0, seed=2))
-    return p
+    return recording_file(tmp_path_factory, "tune", duration_s=3.0, seed=2)
 
 
 def test_draw_trials_is_seeded_and_in_range():

@@ -1,4 +1,4 @@
-"""The ``uwbphase`` command line (shared/spec/cli.md).
+"""The ``uwbphase`` command line (docs/cli.md).
 
 Every command prints ``--help``. Bad input ends with a one-line ``error: <file>: <what>`` and a
 non-zero exit, never a traceback, and leaves no partial output file (writers are atomic).

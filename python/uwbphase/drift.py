@@ -60,7 +60,7 @@ class DriftResult:
     channels: dict[int, ChannelDrift]
 
     def to_json(self) -> dict:
-        """The shape `uwbphase drift --json` prints (shared/spec/cli.md)."""
+        """The shape `uwbphase drift --json` prints (docs/cli.md)."""
         return {
             "channels": {
                 str(c): {

@@ -1,6 +1,6 @@
 """Recording format v1: one HDF5 file of CIR captures, radar geometry and optional ground truth.
 
-The format is specified in ``shared/spec/recording-format.md``. This module holds the in-memory
+The format is specified in ``docs/recording-format.md``. This module holds the in-memory
 :class:`Recording`, the writer, the in-memory reader and a streaming reader that loads CIR rows
 chunk by chunk. Every malformed file raises :class:`~uwbphase.errors.RecordingFormatError` with a
 message ``"<file>: <what is wrong>"``.
