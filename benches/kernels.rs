@@ -8,15 +8,17 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use uwbphase_core::cfar::CfarWorkspace;
 use uwbphase_core::filter::{motion, FilterParams, ParticleFilter};
 use uwbphase_core::geometry::{self, Geometry};
-use uwbphase_core::pipeline::{Ranger, RangerParams, Stages};
+use uwbphase_core::pipeline::{self, RangerParams, Stages};
 use uwbphase_core::spline::Upsampler;
-// (geometry, Complex32, Complex64 and SPEED_OF_LIGHT_AIR_MPS at the root: testing.rs names
+// (geometry, pipeline, Complex32, Complex64 and SPEED_OF_LIGHT_AIR_MPS at the root: testing.rs names
 // them through `super::`)
 use uwbphase_core::{Complex32, Complex64, SPEED_OF_LIGHT_AIR_MPS};
 
 #[path = "../rust/testing.rs"]
 mod testing;
-use testing::{synthetic_cir, to_complex32, FREQS_HZ, RX_M, TS_S, TX_M};
+use testing::{
+    moving_target_captures, rover_ranger, synthetic_cir, to_complex32, FREQS_HZ, RX_M, TX_M,
+};
 
 /// The benches' capture: 50 bins, LOS at bin 10, raw-integer scale (LOS amplitude 1000).
 fn capture(d_m: f64, slot: usize, theta: f64) -> Vec<Complex32> {
@@ -127,20 +129,8 @@ fn bench_filter(c: &mut Criterion) {
 fn bench_ranger(c: &mut Criterion) {
     // 200 captures of a target moving at 0.3 m/s, channels interleaved, replayed cyclically;
     // time keeps increasing across replays.
-    let cirs: Vec<Vec<Complex32>> = (0..200)
-        .map(|i| capture(2.0 + 0.3 * 0.008 * i as f64, i % 2, 0.77 * i as f64))
-        .collect();
-    let mut ranger = Ranger::new(
-        &[5, 9],
-        &FREQS_HZ,
-        TX_M,
-        RX_M,
-        TS_S,
-        Stages::ABCD,
-        RangerParams::defaults(2),
-        7,
-    )
-    .unwrap();
+    let cirs = moving_target_captures(200);
+    let mut ranger = rover_ranger(Stages::ABCD, RangerParams::defaults(2), 7);
     let mut i = 0usize;
     c.bench_function("ranger ABCD per capture (50 bins, 1000 particles)", |b| {
         b.iter(|| {

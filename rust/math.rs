@@ -8,6 +8,50 @@ use std::f64::consts::{PI, TAU};
 /// even) for `|x| < 2^51`, and the integer sits in the low mantissa bits of `x + ROUND_MAGIC`.
 pub(crate) const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
+/// `1 / i!` for `i = 13, 12, ..., 0`: the Taylor coefficients of `exp`, highest power first.
+const INV_FACTORIALS: [f64; 14] = [
+    1.0 / 6_227_020_800.0,
+    1.0 / 479_001_600.0,
+    1.0 / 39_916_800.0,
+    1.0 / 3_628_800.0,
+    1.0 / 362_880.0,
+    1.0 / 40_320.0,
+    1.0 / 5_040.0,
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+    1.0,
+    1.0,
+];
+
+/// `1 / (2i + 1)` for `i = 9, 8, ..., 1`: the series of `atanh(f) / f - 1` in `f^2`, highest
+/// power first.
+const INV_ODD: [f64; 9] = [
+    1.0 / 19.0,
+    1.0 / 17.0,
+    1.0 / 15.0,
+    1.0 / 13.0,
+    1.0 / 11.0,
+    1.0 / 9.0,
+    1.0 / 7.0,
+    1.0 / 5.0,
+    1.0 / 3.0,
+];
+
+/// Horner's scheme `(((c0 x + c1) x + c2) x + ...)`, coefficients highest power first; a
+/// fixed-length loop the compiler unrolls (the same operations in the same order as writing
+/// it out).
+#[inline(always)]
+fn horner<const N: usize>(coefficients: &[f64; N], x: f64) -> f64 {
+    let mut p = coefficients[0];
+    for &c in &coefficients[1..] {
+        p = p * x + c;
+    }
+    p
+}
+
 /// fdlibm's split `ln 2 = LN2_HI + LN2_LO`, `LN2_HI` with 32 trailing zero bits (so `k LN2_HI`
 /// is exact for the exponents of an `f64`).
 pub(crate) const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
@@ -54,20 +98,7 @@ pub fn exp_non_positive(x: f64) -> f64 {
     // r = x - k ln 2
     let r = (xc - kf * LN2_HI) - kf * LN2_LO;
     // exp(r) = sum_{i<=13} r^i / i!  (Horner)
-    let mut p = 1.0 / 6_227_020_800.0; // 1/13!
-    p = p * r + 1.0 / 479_001_600.0;
-    p = p * r + 1.0 / 39_916_800.0;
-    p = p * r + 1.0 / 3_628_800.0;
-    p = p * r + 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
-    p = p * r + 1.0 / 24.0;
-    p = p * r + 1.0 / 6.0;
-    p = p * r + 0.5;
-    p = p * r + 1.0;
-    p = p * r + 1.0;
+    let p = horner(&INV_FACTORIALS, r);
     // 2^k from the exponent bits: (k + 1023) << 52, k in [-1022, 0]
     let k = (shifted.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
     let scale = f64::from_bits((k.wrapping_add(1023) as u64) << 52);
@@ -107,15 +138,7 @@ pub fn ln_positive(x: f64) -> f64 {
     // ln m = 2 atanh(f), f = (m - 1) / (m + 1)
     let f = (m - 1.0) / (m + 1.0);
     let f2 = f * f;
-    let mut p = 1.0 / 19.0;
-    p = p * f2 + 1.0 / 17.0;
-    p = p * f2 + 1.0 / 15.0;
-    p = p * f2 + 1.0 / 13.0;
-    p = p * f2 + 1.0 / 11.0;
-    p = p * f2 + 1.0 / 9.0;
-    p = p * f2 + 1.0 / 7.0;
-    p = p * f2 + 1.0 / 5.0;
-    p = p * f2 + 1.0 / 3.0;
+    let p = horner(&INV_ODD, f2);
     // 2 f (1 + f^2 p), assembled with the split e ln 2 for accuracy
     let ln_m = 2.0 * f + 2.0 * f * (f2 * p);
     let r = e * LN2_HI + (ln_m + e * LN2_LO);

@@ -3,7 +3,7 @@
 //! - by the crate's unit tests: `#[cfg(test)] mod testing;` in lib.rs (`crate::testing::...`);
 //! - by `benches/kernels.rs` and `rust/tests/*.rs`: `#[path = "../rust/testing.rs"] mod testing;`
 //!   (path relative to the including file), with the crate items below brought into the
-//!   including crate's root by `use uwbphase_core::{geometry, Complex32, Complex64,
+//!   including crate's root by `use uwbphase_core::{geometry, pipeline, Complex32, Complex64,
 //!   SPEED_OF_LIGHT_AIR_MPS};`: this file names them through `super::`, which is the crate
 //!   root in both cases.
 // each including crate uses a part of it
@@ -12,6 +12,7 @@
 use std::f64::consts::PI;
 
 use super::geometry::Geometry;
+use super::pipeline::{Ranger, RangerParams, Stages};
 use super::{Complex32, Complex64, SPEED_OF_LIGHT_AIR_MPS};
 
 /// DW1000/DW3000 CIR sample period, s: 1 / (2 * 499.2 MHz).
@@ -60,4 +61,25 @@ pub fn to_complex32(cir: &[Complex64], scale: f64) -> Vec<Complex32> {
     cir.iter()
         .map(|z| Complex32::new((z.re * scale) as f32, (z.im * scale) as f32))
         .collect()
+}
+
+/// `n` captures of a plate receding from 2 m at 0.3 m/s, channels 5 and 9 interleaved at
+/// 125 captures/s (capture `i` on slot `i % 2` at `t = 0.008 i` s, common phase `0.77 i` rad):
+/// 50 bins, LOS at bin 10, raw-integer scale (LOS amplitude 1000).
+pub fn moving_target_captures(n: usize) -> Vec<Vec<Complex32>> {
+    (0..n)
+        .map(|i| {
+            let d_m = 2.0 + 0.3 * 0.008 * i as f64;
+            to_complex32(
+                &synthetic_cir(d_m, i % 2, 0.77 * i as f64, 10.0, 50),
+                1000.0,
+            )
+        })
+        .collect()
+}
+
+/// A Ranger over channels 5 and 9 of the rover.
+pub fn rover_ranger(stages: Stages, params: RangerParams, seed: u64) -> Ranger {
+    Ranger::new(&[5, 9], &FREQS_HZ, TX_M, RX_M, TS_S, stages, params, seed)
+        .expect("valid rover parameters")
 }

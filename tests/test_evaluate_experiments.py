@@ -3,6 +3,7 @@ the real pipeline when the compiled core and the simulator are available)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from types import SimpleNamespace
 
@@ -134,17 +135,7 @@ def test_serial_equals_parallel(tmp_path):
 
 def test_missing_ground_truth_is_refused():
     rec = make_recording(2.0)
-    bare = Recording(
-        rec.t_s,
-        rec.channel,
-        rec.cir,
-        rec.fp_index,
-        rec.channels,
-        rec.cir_sample_period_s,
-        rec.tx_position_m,
-        rec.rx_position_m,
-        "bare",
-    )
+    bare = dataclasses.replace(rec, source="bare", ground_truth=None)
     with pytest.raises(ValueError, match="bare: recording has no ground truth"):
         run_experiments([bare], ALL, runs=1, names=["bare"], workers=1, track_fn=fake_track)
 

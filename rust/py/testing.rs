@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use super::conversions::{data, geometry_of, to_usize};
 use crate::cfar;
 use crate::filter::{likelihood, motion, resample, weights};
-use crate::geometry;
+use crate::geometry::{self, Geometry};
 
 /// CA-CFAR noise level of a magnitude (windows in cells).
 #[pyfunction]
@@ -25,6 +25,19 @@ fn cfar_noise<'py>(
     Ok(PyArray1::from_vec(py, out))
 }
 
+/// `f` (a geometry kernel) over `values` for the positions `tx`, `rx`, GIL released.
+fn with_geometry<'py>(
+    py: Python<'py>,
+    values: PyReadonlyArray1<'py, f64>,
+    positions_m: (Vec<f64>, Vec<f64>),
+    f: fn(&[f64], &Geometry) -> Vec<f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let g = geometry_of(&positions_m.0, &positions_m.1)?;
+    let v = data(&values);
+    let out = py.detach(|| f(&v, &g));
+    Ok(PyArray1::from_vec(py, out))
+}
+
 /// Mirror-image bistatic path `L(d)`, m.
 #[pyfunction]
 fn bistatic_path_m<'py>(
@@ -33,10 +46,8 @@ fn bistatic_path_m<'py>(
     tx_position_m: Vec<f64>,
     rx_position_m: Vec<f64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let g = geometry_of(&tx_position_m, &rx_position_m)?;
-    let d = data(&distance_m);
-    let out = py.detach(|| geometry::bistatic_path_m(&d, &g));
-    Ok(PyArray1::from_vec(py, out))
+    let positions_m = (tx_position_m, rx_position_m);
+    with_geometry(py, distance_m, positions_m, geometry::bistatic_path_m)
 }
 
 /// Inverse of [`bistatic_path_m`]: distance `d(L)`, m.
@@ -47,10 +58,8 @@ fn distance_from_path_m<'py>(
     tx_position_m: Vec<f64>,
     rx_position_m: Vec<f64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let g = geometry_of(&tx_position_m, &rx_position_m)?;
-    let l = data(&path_m);
-    let out = py.detach(|| geometry::distance_from_path_m(&l, &g));
-    Ok(PyArray1::from_vec(py, out))
+    let positions_m = (tx_position_m, rx_position_m);
+    with_geometry(py, path_m, positions_m, geometry::distance_from_path_m)
 }
 
 /// Constant-velocity prediction with already-scaled noise; returns new `(d, v)`.

@@ -5,8 +5,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use uwbphase_core::geometry;
-use uwbphase_core::pipeline::{Ranger, RangerParams, Stages};
-// (geometry, Complex32, Complex64 and SPEED_OF_LIGHT_AIR_MPS at the root: testing.rs names
+use uwbphase_core::pipeline::{self, RangerParams, Stages};
+// (geometry, pipeline, Complex32, Complex64 and SPEED_OF_LIGHT_AIR_MPS at the root: testing.rs names
 // them through `super::`)
 use uwbphase_core::{Complex32, Complex64, SPEED_OF_LIGHT_AIR_MPS};
 
@@ -34,30 +34,13 @@ static GLOBAL: Counting = Counting;
 
 #[path = "../testing.rs"]
 mod testing;
-use testing::{synthetic_cir, to_complex32, FREQS_HZ, RX_M, TS_S, TX_M};
-
-/// A 50-bin capture, LOS at bin 10, a plate at `d_m` (carrier phase -2 pi L / lambda).
-fn cir(d_m: f64, slot: usize) -> Vec<Complex32> {
-    to_complex32(&synthetic_cir(d_m, slot, 0.0, 10.0, 50), 1000.0)
-}
+use testing::{moving_target_captures, rover_ranger};
 
 #[test]
 fn the_per_capture_step_does_not_allocate() {
     // a target moving at 0.3 m/s, channels interleaved at 125 captures/s
-    let captures: Vec<Vec<Complex32>> = (0..1300)
-        .map(|i| cir(2.0 + 0.3 * 0.008 * i as f64, i % 2))
-        .collect();
-    let mut ranger = Ranger::new(
-        &[5, 9],
-        &FREQS_HZ,
-        TX_M,
-        RX_M,
-        TS_S,
-        Stages::ABCD,
-        RangerParams::defaults(2),
-        7,
-    )
-    .unwrap();
+    let captures = moving_target_captures(1300);
+    let mut ranger = rover_ranger(Stages::ABCD, RangerParams::defaults(2), 7);
     let mut run = |range: std::ops::Range<usize>| {
         let mut resampled = 0;
         for i in range {
