@@ -21,6 +21,16 @@ from .errors import InputError
 from .phase import los_referenced_phase_rad, phase_change_rad
 
 
+def _abs_quantile(field_name: str, q: float) -> property:
+    """A read-only property: the q-quantile of |field|, rad (NaN for no phase change)."""
+
+    def get(self) -> float:
+        x = getattr(self, field_name)
+        return float(np.quantile(np.abs(x), q)) if x.size else math.nan
+
+    return property(get, doc=f"{q:.0%} quantile of |{field_name}|, rad")
+
+
 @dataclass(frozen=True)
 class ChannelDrift:
     """Inter-capture phase change of one channel at the target tap."""
@@ -35,24 +45,10 @@ class ChannelDrift:
     def n(self) -> int:
         return int(self.raw_dphi_rad.size)
 
-    def _stat(self, x: np.ndarray, q: float) -> float:
-        return float(np.quantile(np.abs(x), q)) if x.size else math.nan
-
-    @property
-    def raw_median_rad(self) -> float:
-        return self._stat(self.raw_dphi_rad, 0.5)
-
-    @property
-    def raw_p90_rad(self) -> float:
-        return self._stat(self.raw_dphi_rad, 0.9)
-
-    @property
-    def corrected_median_rad(self) -> float:
-        return self._stat(self.corrected_dphi_rad, 0.5)
-
-    @property
-    def corrected_p90_rad(self) -> float:
-        return self._stat(self.corrected_dphi_rad, 0.9)
+    raw_median_rad = _abs_quantile("raw_dphi_rad", 0.5)
+    raw_p90_rad = _abs_quantile("raw_dphi_rad", 0.9)
+    corrected_median_rad = _abs_quantile("corrected_dphi_rad", 0.5)
+    corrected_p90_rad = _abs_quantile("corrected_dphi_rad", 0.9)
 
 
 @dataclass(frozen=True)
