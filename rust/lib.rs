@@ -2,7 +2,8 @@
 //!
 //! The crate knows nothing about Python. Every kernel is a plain function or struct over
 //! slices and returns [`CoreError`] on invalid input (it never panics on user input). The
-//! pyo3 seam lives in `py.rs`, compiled only with the `python` feature.
+//! pyo3 seam lives in `py.rs` and `py/`, compiled only with the `python` feature; [`math`] holds
+//! the scalar maths the kernels share.
 //!
 //! Stages (see `docs/architecture.md`):
 //! - A: [`spline`] upsampling, [`cfar`] detection, [`peak`] LOS search, [`geometry`] coarse range
