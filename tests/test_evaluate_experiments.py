@@ -3,6 +3,7 @@ the real pipeline when the compiled core and the simulator are available)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from types import SimpleNamespace
 
@@ -134,17 +135,7 @@ def test_serial_equals_parallel(tmp_path):
 
 def test_missing_ground_truth_is_refused():
     rec = make_recording(2.0)
-    bare = Recording(
-        rec.t_s,
-        rec.channel,
-        rec.cir,
-        rec.fp_index,
-        rec.channels,
-        rec.cir_sample_period_s,
-        rec.tx_position_m,
-        rec.rx_position_m,
-        "bare",
-    )
+    bare = dataclasses.replace(rec, source="bare", ground_truth=None)
     with pytest.raises(ValueError, match="bare: recording has no ground truth"):
         run_experiments([bare], ALL, runs=1, names=["bare"], workers=1, track_fn=fake_track)
 
@@ -269,7 +260,7 @@ def test_configuration_list():
 
 
 def test_real_pipeline_serial_equals_parallel():
-    import uwbphase.simulate as simulate_mod
+    import uwbphase.simulator as simulate_mod
 
     name = next(n for n in simulate_mod.SCENES if n != "static")
     rec = simulate_mod.simulate(name, duration_s=3.0)

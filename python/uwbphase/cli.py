@@ -1,4 +1,4 @@
-"""The ``uwbphase`` command line (shared/spec/cli.md).
+"""The ``uwbphase`` command line (docs/cli.md).
 
 Every command prints ``--help``. Bad input ends with a one-line ``error: <file>: <what>`` and a
 non-zero exit, never a traceback, and leaves no partial output file (writers are atomic).
@@ -81,7 +81,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .io import write_recording
-    from .simulate import EXTRA_SCENES, SCENES, simulate
+    from .simulator import EXTRA_SCENES, SCENES, simulate
 
     scenes = {**SCENES, **EXTRA_SCENES}  # the benchmark scenes, then the extra ones
     if args.list:
@@ -127,7 +127,7 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from .config import load_config
-    from .evaluate.demo import run_evaluate
+    from .evaluate.evaluation import run_evaluate
 
     paths = [_existing(p) for p in args.recordings]
     cfg = load_config(args.config) if args.config else None

@@ -18,17 +18,19 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .arguments import as_float_array
 from .constants import SPEED_OF_LIGHT_AIR_MPS
+from .errors import InputError
 
 #: The default target normal: the plane perpendicular to the radar's x axis.
 DEFAULT_TARGET_NORMAL = (1.0, 0.0, 0.0)
 
 
 def _positions(tx_position_m, rx_position_m) -> tuple[np.ndarray, np.ndarray]:
-    tx = np.asarray(tx_position_m, dtype=np.float64)
-    rx = np.asarray(rx_position_m, dtype=np.float64)
+    tx = as_float_array("tx_position_m", tx_position_m)
+    rx = as_float_array("rx_position_m", rx_position_m)
     if tx.shape != (3,) or rx.shape != (3,):
-        raise ValueError(f"tx/rx positions must have shape (3,), got {tx.shape} and {rx.shape}")
+        raise InputError(f"tx/rx positions: expected shape (3,), got {tx.shape} and {rx.shape}")
     return tx, rx
 
 
@@ -47,12 +49,12 @@ def unit_normal(target_normal=None) -> np.ndarray:
         return np.array(DEFAULT_TARGET_NORMAL)
     n = np.asarray(target_normal, dtype=np.float64)
     if n.shape != (3,) or not np.all(np.isfinite(n)):
-        raise ValueError(
+        raise InputError(
             f"target_normal: expected 3 finite numbers, got {np.asarray(target_normal).tolist()!r}"
         )
     scale = np.max(np.abs(n))
     if scale == 0.0:
-        raise ValueError("target_normal: expected a non-zero vector, got [0, 0, 0]")
+        raise InputError("target_normal: expected a non-zero vector, got [0, 0, 0]")
     n = n / scale
     return n / np.sqrt(_dot(n, n))
 
@@ -82,7 +84,7 @@ def check_planes(distance_m, plane: PlaneGeometry) -> np.ndarray:
     d = np.asarray(distance_m, dtype=np.float64)
     bad = np.isinf(d) | (d < plane.nearest_plane_m)
     if np.any(bad):
-        raise ValueError(
+        raise InputError(
             f"distance_m: expected finite plane distances >= {plane.nearest_plane_m!r} m "
             f"(both antennas on the radar side of the plane), got {d[bad].flat[0]!r}"
         )

@@ -20,6 +20,8 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _core
+from .arguments import as_int
+from .channels import select_channels
 from .config import STAGES, PipelineConfig
 from .errors import InputError
 from .io import Recording, RecordingReader, open_recording
@@ -61,17 +63,6 @@ def _resolve_seed(seed: int | None) -> int:
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected an integer >= 0 or None, got {seed!r}")
     return int(seed)
-
-
-def select_channels(recording, channels: Sequence[int] | None) -> dict[int, float]:
-    """Channel number -> centre frequency of the recording's channels to use (all by default)."""
-    available = {int(c): float(f) for c, f in recording.channels.items()}
-    if channels is None:
-        return {c: available[c] for c in sorted(available)}
-    missing = [c for c in channels if int(c) not in available]
-    if missing:
-        raise InputError(f"channels {missing} not in the recording (it has {sorted(available)})")
-    return {int(c): available[int(c)] for c in channels}
 
 
 class Estimate(NamedTuple):
@@ -224,6 +215,8 @@ class Ranger:
         """
         cir = np.asarray(cir)
         if cir.dtype not in _CIR_DTYPES:
+            if cir.dtype.kind not in "biufc":
+                raise InputError(f"cir: expected a complex array, got dtype {cir.dtype}")
             cir = cir.astype(np.complex128)
         n = cir.shape[0] if cir.ndim == 2 else -1
         if cir.ndim != 2 or cir.shape[1] < 2:
@@ -307,6 +300,8 @@ def track(
     ``progress(done, total)`` is called after each chunk.
     """
     cfg = config or PipelineConfig()
+    if as_int("chunk_size", chunk_size) < 1:
+        raise InputError(f"chunk_size: expected an integer >= 1, got {chunk_size!r}")
     if method not in ("pipeline", "giurea"):
         raise InputError(f"method: expected 'pipeline' or 'giurea', got {method!r}")
     if isinstance(source, (Recording, RecordingReader)):
@@ -353,12 +348,4 @@ def _track(source, cfg, stages, method, channels, seed, progress, chunk_size) ->
     )
 
 
-__all__ = [
-    "Estimate",
-    "Ranger",
-    "Track",
-    "TrackState",
-    "TRACK_COLUMNS",
-    "select_channels",
-    "track",
-]
+__all__ = ["Estimate", "Ranger", "Track", "TrackState", "TRACK_COLUMNS", "track"]

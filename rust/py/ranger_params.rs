@@ -3,14 +3,14 @@
 //! checked against `config.py` and the stub by a test) and the conversion into
 //! [`RangerParams`]. Every key must be present and no other is accepted.
 
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 
+use super::errors::InputError;
 use crate::pipeline::RangerParams;
 
 fn bad(name: &str, expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
-    PyValueError::new_err(format!("{name}: expected {expected}, got {got}"))
+    InputError::new_err(format!("{name}: expected {expected}, got {got}"))
 }
 
 fn float(name: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
@@ -116,9 +116,9 @@ pub fn from_dict(d: &Bound<'_, PyDict>, n_channels: usize) -> PyResult<RangerPar
     for (k, v) in d.iter() {
         let key: String = k
             .extract()
-            .map_err(|_| PyValueError::new_err(format!("params: expected string keys, got {k}")))?;
+            .map_err(|_| InputError::new_err(format!("params: expected string keys, got {k}")))?;
         if !set(&mut p, &key, &v)? {
-            return Err(PyValueError::new_err(format!(
+            return Err(InputError::new_err(format!(
                 "params: unknown key {key:?} (known: {})",
                 RANGER_PARAMS.join(", ")
             )));
@@ -130,7 +130,7 @@ pub fn from_dict(d: &Bound<'_, PyDict>, n_channels: usize) -> PyResult<RangerPar
         .filter(|k| !d.contains(*k).unwrap_or(false))
         .collect();
     if !missing.is_empty() {
-        return Err(PyValueError::new_err(format!(
+        return Err(InputError::new_err(format!(
             "params: missing {}",
             missing.join(", ")
         )));

@@ -2,11 +2,12 @@
 //! allocator watches `Ranger::process` over many captures after a warm-up.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::f64::consts::PI;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use uwbphase_core::geometry::Geometry;
-use uwbphase_core::pipeline::{Ranger, RangerParams, Stages};
+use uwbphase_core::geometry;
+use uwbphase_core::pipeline::{self, RangerParams, Stages};
+// (geometry, pipeline, Complex32, Complex64 and SPEED_OF_LIGHT_AIR_MPS at the root: testing.rs names
+// them through `super::`)
 use uwbphase_core::{Complex32, Complex64, SPEED_OF_LIGHT_AIR_MPS};
 
 /// The system allocator, counting allocations and reallocations.
@@ -31,47 +32,15 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-const TS_S: f64 = 1.0 / (2.0 * 499.2e6);
-const TX_M: [f64; 3] = [0.186, 0.0, 0.181];
-const RX_M: [f64; 3] = [0.0, 0.0, 0.0];
-const FREQS_HZ: [f64; 2] = [6489.6e6, 7987.2e6];
-
-/// A 50-bin CIR: LOS pulse at bin 10, a plate at `d_m` (carrier phase -2 pi L / lambda).
-fn cir(d_m: f64, slot: usize) -> Vec<Complex32> {
-    let g = Geometry::new(TX_M, RX_M).unwrap();
-    let lambda = SPEED_OF_LIGHT_AIR_MPS / FREQS_HZ[slot];
-    let (direct, path) = (g.direct_path_m(), g.path_m(d_m));
-    let excess_bins = (path - direct) / (SPEED_OF_LIGHT_AIR_MPS * TS_S);
-    let pulse = |x: f64| (-0.5 * (x / 0.6).powi(2)).exp();
-    (0..50)
-        .map(|k| {
-            let x = k as f64;
-            let z = Complex64::from_polar(1000.0, -2.0 * PI * direct / lambda) * pulse(x - 10.0)
-                + Complex64::from_polar(500.0, -2.0 * PI * path / lambda)
-                    * pulse(x - 10.0 - excess_bins)
-                + Complex64::new(10.0 * (x * 1.7).sin(), 10.0 * (x * 2.3).cos());
-            Complex32::new(z.re as f32, z.im as f32)
-        })
-        .collect()
-}
+#[path = "../testing.rs"]
+mod testing;
+use testing::{moving_target_captures, rover_ranger};
 
 #[test]
 fn the_per_capture_step_does_not_allocate() {
     // a target moving at 0.3 m/s, channels interleaved at 125 captures/s
-    let captures: Vec<Vec<Complex32>> = (0..1300)
-        .map(|i| cir(2.0 + 0.3 * 0.008 * i as f64, i % 2))
-        .collect();
-    let mut ranger = Ranger::new(
-        &[5, 9],
-        &FREQS_HZ,
-        TX_M,
-        RX_M,
-        TS_S,
-        Stages::ABCD,
-        RangerParams::defaults(2),
-        7,
-    )
-    .unwrap();
+    let captures = moving_target_captures(1300);
+    let mut ranger = rover_ranger(Stages::ABCD, RangerParams::defaults(2), 7);
     let mut run = |range: std::ops::Range<usize>| {
         let mut resampled = 0;
         for i in range {
