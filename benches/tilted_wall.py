@@ -18,7 +18,7 @@ import numpy as np
 from uwbphase import track
 from uwbphase.config import PipelineConfig, RadarConfig
 from uwbphase.evaluate.metrics import truth_at
-from uwbphase.simulate import SCENES, simulate, tilted
+from uwbphase.simulator import SCENES, simulate, tilted
 
 
 def errors_cm_mm(trk, rec, skip_s: float = 1.0) -> tuple[float, float]:

@@ -24,8 +24,8 @@ from uwbphase.geometry import (
 )
 from uwbphase.io import read_recording, write_recording
 from uwbphase.pipeline import Ranger, track
-from uwbphase.simulate import EXTRA_SCENES, SCENES, propagation_paths, simulate, tilted
-from uwbphase.simulate.environment import PATH_PLATE, PATH_TARGET_SCATTERER
+from uwbphase.simulator import EXTRA_SCENES, SCENES, propagation_paths, simulate, tilted
+from uwbphase.simulator.environment import PATH_PLATE, PATH_TARGET_SCATTERER
 
 ROVER_TX = np.array([0.186, 0.0, 0.181])
 ROVER_RX = np.zeros(3)
@@ -73,14 +73,14 @@ def test_tilted_planes_core_twin_image_and_fermat_agree_to_1e12():
         image = tx - 2.0 * (n @ tx - d) * n
         brute = float(np.linalg.norm(image - rx))
         twin = float(bistatic_path_m(np.array([d]), tx, rx, normal)[0])
-        core = float(_core.bistatic_path_m(np.array([d]), tx, rx, normal)[0])
+        core = float(_core._testing.bistatic_path_m(np.array([d]), tx, rx, normal)[0])
         fermat = _fermat_path_m(tx, rx, n, d)
         assert abs(twin - brute) < 1e-12
         assert abs(core - brute) < 1e-12
         assert abs(fermat - brute) < 1e-12, (fermat, brute)
         np.testing.assert_allclose(image_of_tx_m(np.array([d]), tx, normal)[0], image, atol=1e-12)
         # the inverse round-trips to the plane beyond the antennas, in both implementations
-        for inverse in (distance_from_path_m, _core.distance_from_path_m):
+        for inverse in (distance_from_path_m, _core._testing.distance_from_path_m):
             back = float(inverse(np.array([brute]), tx, rx, normal)[0])
             assert abs(back - d) < 1e-12
             assert back >= max(n @ tx, n @ rx)
@@ -96,14 +96,14 @@ def test_many_distances_core_vs_twin():
         normal, tx, rx, d0 = _random_case(rng)
         d = d0 + rng.uniform(0.0, 10.0, 200)
         np.testing.assert_allclose(
-            _core.bistatic_path_m(d, tx, rx, normal),
+            _core._testing.bistatic_path_m(d, tx, rx, normal),
             bistatic_path_m(d, tx, rx, normal),
             rtol=0,
             atol=1e-12,
         )
         path = bistatic_path_m(d, tx, rx, normal)
         np.testing.assert_allclose(
-            _core.distance_from_path_m(path, tx, rx, normal), d, rtol=0, atol=1e-12
+            _core._testing.distance_from_path_m(path, tx, rx, normal), d, rtol=0, atol=1e-12
         )
 
 
@@ -117,16 +117,16 @@ def test_plus_x_reduces_to_the_perpendicular_formulas_bit_for_bit():
         old_l = np.sqrt((2.0 * d - (tx[0] + rx[0])) ** 2 + b2)
         old_d = 0.5 * (tx[0] + rx[0] + np.sqrt(np.maximum(path**2 - b2, 0.0)))
         for normal in (None, [1.0, 0.0, 0.0], [4.0, 0.0, 0.0]):
-            np.testing.assert_array_equal(_core.bistatic_path_m(d, tx, rx, normal), old_l)
+            np.testing.assert_array_equal(_core._testing.bistatic_path_m(d, tx, rx, normal), old_l)
             np.testing.assert_array_equal(bistatic_path_m(d, tx, rx, normal), old_l)
-            np.testing.assert_array_equal(_core.distance_from_path_m(path, tx, rx, normal), old_d)
+            np.testing.assert_array_equal(_core._testing.distance_from_path_m(path, tx, rx, normal), old_d)
             np.testing.assert_array_equal(distance_from_path_m(path, tx, rx, normal), old_d)
 
 
 @pytest.mark.parametrize("bad", [[0.0, 0.0, 0.0], [1.0, math.nan, 0.0], [math.inf, 0, 0], [1, 0]])
 def test_bad_normals_are_refused_by_core_and_twin(bad):
     with pytest.raises(ValueError, match="target_normal"):
-        _core.bistatic_path_m(np.array([1.0]), ROVER_TX, ROVER_RX, bad)
+        _core._testing.bistatic_path_m(np.array([1.0]), ROVER_TX, ROVER_RX, bad)
     with pytest.raises(ValueError, match="target_normal"):
         bistatic_path_m(np.array([1.0]), ROVER_TX, ROVER_RX, bad)
 
@@ -136,9 +136,9 @@ def test_planes_with_an_antenna_beyond_them_are_refused():
     nearest = plane_geometry(ROVER_TX, ROVER_RX, n).nearest_plane_m
     assert nearest == pytest.approx(0.186 / math.hypot(1.0, 0.3))
     ok = np.array([nearest, 2.0, math.nan])
-    assert np.isnan(_core.bistatic_path_m(ok, ROVER_TX, ROVER_RX, n)[2])
+    assert np.isnan(_core._testing.bistatic_path_m(ok, ROVER_TX, ROVER_RX, n)[2])
     assert np.isnan(bistatic_path_m(ok, ROVER_TX, ROVER_RX, n)[2])
-    for fn in (_core.bistatic_path_m, bistatic_path_m):
+    for fn in (_core._testing.bistatic_path_m, bistatic_path_m):
         with pytest.raises(ValueError, match="distance_m"):
             fn(np.array([2.0, nearest - 1e-3]), ROVER_TX, ROVER_RX, n)
 

@@ -81,7 +81,7 @@ def plane_geometry(tx_position_m, rx_position_m, target_normal=None) -> PlaneGeo
 def check_planes(distance_m, plane: PlaneGeometry) -> np.ndarray:
     """``distance_m`` as float64, after checking that every finite plane has both antennas on
     the radar side (``d >= max(n . tx, n . rx)``; NaN passes as "no plane")."""
-    d = np.asarray(distance_m, dtype=np.float64)
+    d = as_float_array("distance_m", distance_m)
     bad = np.isinf(d) | (d < plane.nearest_plane_m)
     if np.any(bad):
         raise InputError(
@@ -101,7 +101,7 @@ def path_of_plane_m(distance_m, plane: PlaneGeometry) -> np.ndarray:
 
 def bistatic_path_m(distance_m, tx_position_m, rx_position_m, target_normal=None) -> np.ndarray:
     """``L(d) = |tx' - rx| = sqrt((2d - n . (tx + rx))^2 + b^2)``; every finite ``d`` must put
-    the plane beyond both antennas (ValueError otherwise)."""
+    the plane beyond both antennas (InputError otherwise)."""
     plane = plane_geometry(tx_position_m, rx_position_m, target_normal)
     return path_of_plane_m(check_planes(distance_m, plane), plane)
 
@@ -116,7 +116,7 @@ def distance_from_path_m(path_m, tx_position_m, rx_position_m, target_normal=Non
     ``sin(alpha) = dz / L``.
     """
     plane = plane_geometry(tx_position_m, rx_position_m, target_normal)
-    path = np.asarray(path_m, dtype=np.float64)
+    path = as_float_array("path_m", path_m)
     return 0.5 * (plane.sum_n_m + np.sqrt(np.maximum(path**2 - plane.b2_m2, 0.0)))
 
 

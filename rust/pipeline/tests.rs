@@ -3,44 +3,12 @@
 use super::*;
 use std::f64::consts::PI;
 
-const TS: f64 = 1.0 / (2.0 * 499.2e6);
-const TX: [f64; 3] = [0.186, 0.0, 0.181];
-const RX: [f64; 3] = [0.0, 0.0, 0.0];
-const FREQS: [f64; 2] = [6489.6e6, 7987.2e6];
-
-/// Band-limited CIR: a LOS pulse at `los_bin` and a target pulse at the excess delay of
-/// distance `d`, with carrier phases `-2 pi L / lambda` (common oscillator phase `theta`).
-fn synthetic_cir(d_m: f64, slot: usize, theta: f64, los_bin: f64, m: usize) -> Vec<Complex64> {
-    let g = Geometry::new(TX, RX).unwrap();
-    let lambda = SPEED_OF_LIGHT_AIR_MPS / FREQS[slot];
-    let direct = g.direct_path_m();
-    let path = g.path_m(d_m);
-    let excess_bins = (path - direct) / (SPEED_OF_LIGHT_AIR_MPS * TS);
-    let pulse = |x: f64| (-0.5 * (x / 0.6).powi(2)).exp();
-    (0..m)
-        .map(|k| {
-            let x = k as f64;
-            let los =
-                Complex64::from_polar(1.0, theta - 2.0 * PI * direct / lambda) * pulse(x - los_bin);
-            let tgt = Complex64::from_polar(0.5, theta - 2.0 * PI * path / lambda)
-                * pulse(x - los_bin - excess_bins);
-            los + tgt + Complex64::new(0.01 * (x * 1.7).sin(), 0.01 * (x * 2.3).cos())
-        })
-        .collect()
-}
+use crate::testing::{
+    rover_ranger, synthetic_cir, FREQS_HZ as FREQS, RX_M as RX, TS_S as TS, TX_M as TX,
+};
 
 fn ranger(stages: Stages) -> Ranger {
-    Ranger::new(
-        &[5, 9],
-        &FREQS,
-        TX,
-        RX,
-        TS,
-        stages,
-        RangerParams::paper_defaults(2),
-        42,
-    )
-    .unwrap()
+    rover_ranger(stages, RangerParams::paper_defaults(2), 42)
 }
 
 #[test]
@@ -200,4 +168,129 @@ fn extended_defaults_wait_for_the_init_window_and_track() {
         ..RangerParams::defaults(2)
     };
     assert!(Ranger::new(&[5, 9], &FREQS, TX, RX, TS, Stages::ABCD, bad, 0).is_err());
+}
+
+/// A capture of the synthetic target at `d` on the slot of step `step` (two channels
+/// interleaved every 8 ms), or the LOS alone when `d` is NaN (the target hidden).
+fn capture_at(d: f64, step: usize) -> (Vec<Complex64>, u8, f64) {
+    let slot = step % 2;
+    let t = step as f64 * 0.008;
+    let cir = if d.is_nan() {
+        synthetic_cir(40.0, slot, step as f64 * 0.77, 10.0, 50) // beyond the window
+    } else {
+        synthetic_cir(d, slot, step as f64 * 0.77, 10.0, 50)
+    };
+    (cir, [5u8, 9][slot], t)
+}
+
+fn defaults() -> Ranger {
+    rover_ranger(Stages::ABCD, RangerParams::defaults(2), 7)
+}
+
+#[test]
+fn acquisition_started_at_speed_finds_the_velocity_not_an_alias() {
+    // tracking starts while the target recedes at 2 m/s: the old start (v ~ 0, sharp phase)
+    // locked onto a velocity alias (lambda / (2 dt) ~ 1.2-1.4 m/s away)
+    for (d0, v_true) in [(3.6, -2.0), (2.0, 1.5)] {
+        let mut r = defaults();
+        let mut last = None;
+        for step in 0..150 {
+            let t = step as f64 * 0.008;
+            let d = d0 + v_true * t;
+            let (cir, ch, t) = capture_at(d, step);
+            last = Some((d, r.process(&cir, 10.0, ch, t).unwrap()));
+        }
+        let (d, o) = last.unwrap();
+        assert!(
+            (o.velocity_mps - v_true).abs() < 0.15,
+            "v {} vs {v_true}",
+            o.velocity_mps
+        );
+        assert!((o.distance_m - d).abs() < 0.05, "d {} vs {d}", o.distance_m);
+        assert_eq!(o.state, TrackState::Tracking as u8);
+    }
+}
+
+#[test]
+fn a_lost_track_is_declared_and_recovered() {
+    // at 2.0 m, hidden for 1 s, back at 3.0 m: lost while hidden, tracking the new place after
+    let mut r = defaults();
+    let mut states = Vec::new();
+    let mut last = None;
+    for step in 0..500 {
+        let t = step as f64 * 0.008;
+        let d = if t < 1.5 {
+            2.0
+        } else if t < 2.5 {
+            f64::NAN
+        } else {
+            3.0
+        };
+        let (cir, ch, t) = capture_at(d, step);
+        let o = r.process(&cir, 10.0, ch, t).unwrap();
+        states.push((t, o.state));
+        last = Some(o);
+    }
+    let lost_at = states
+        .iter()
+        .find(|s| s.1 == TrackState::Lost as u8)
+        .map(|s| s.0);
+    assert!(
+        lost_at.is_some_and(|t| t > 1.5 && t < 2.2),
+        "lost at {lost_at:?}"
+    );
+    let back = states
+        .iter()
+        .find(|s| s.0 > 2.5 && s.1 == TrackState::Tracking as u8)
+        .map(|s| s.0);
+    assert!(back.is_some_and(|t| t < 3.1), "tracking again at {back:?}");
+    let o = last.unwrap();
+    assert!((o.distance_m - 3.0).abs() < 0.05, "{}", o.distance_m);
+}
+
+#[test]
+fn a_time_jump_re_acquires_instead_of_extrapolating() {
+    let mut r = defaults();
+    for step in 0..125 {
+        let (cir, ch, t) = capture_at(2.0 + 0.5 * step as f64 * 0.008, step);
+        r.process(&cir, 10.0, ch, t).unwrap();
+    }
+    // 10 s later the target is at 4 m (a dead reckoning at 0.5 m/s would say 7.5 m)
+    let mut o = None;
+    for step in 0..125 {
+        let (cir, ch, t) = capture_at(4.0, step);
+        o = Some(r.process(&cir, 10.0, ch, 11.0 + t).unwrap());
+        if step == 0 {
+            let first = o.unwrap();
+            assert_eq!(first.state, TrackState::Lost as u8);
+            assert!(first.distance_m.is_nan());
+        }
+    }
+    let o = o.unwrap();
+    assert!((o.distance_m - 4.0).abs() < 0.05, "{}", o.distance_m);
+    // time going backwards: lost again (not an error) with recovery on
+    let (cir, ch, _) = capture_at(4.0, 0);
+    assert_eq!(
+        r.process(&cir, 10.0, ch, 0.5).unwrap().state,
+        TrackState::Lost as u8
+    );
+}
+
+#[test]
+fn a_near_target_masked_by_the_los_is_found_by_the_side_test() {
+    // 0.6 m: the echo 2.6 bins after the LOS, inside its CA reference window
+    let near = |side_ratio: f64| {
+        let params = RangerParams {
+            cfar_side_ratio: side_ratio,
+            ..RangerParams::paper_defaults(2)
+        };
+        let mut r = rover_ranger(Stages::A, params, 1);
+        // a LOS 8 times the target's amplitude (four times the fixture's)
+        let target = synthetic_cir(0.6, 0, 0.3, 10.0, 50);
+        let los = synthetic_cir(40.0, 0, 0.3, 10.0, 50);
+        let cir: Vec<Complex64> = target.iter().zip(&los).map(|(a, b)| a + 3.0 * b).collect();
+        r.process(&cir, 10.0, 5, 0.0).unwrap().coarse_distance_m
+    };
+    assert!((near(4.0) - 0.6).abs() < 0.05, "side test: {}", near(4.0));
+    assert!((near(0.0) - 0.6).abs() >= 0.05, "CA: {}", near(0.0));
 }

@@ -7,9 +7,7 @@ use pyo3::IntoPyObjectExt;
 
 use super::conversions::{bad_cir, data, position, to_channel, to_u64_seed, Cir};
 use super::ranger_params;
-use crate::pipeline::{
-    BatchOutput, CaptureOutput, Column, Ranger, Stages, Value, CAPTURE_FIELDS,
-};
+use crate::pipeline::{BatchOutput, CaptureOutput, Column, Ranger, Stages, Value, CAPTURE_FIELDS};
 use crate::CirSample;
 
 /// Streaming ranger: stages A-D over captures of several channels.
