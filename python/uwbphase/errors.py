@@ -28,10 +28,23 @@ class InputError(UwbPhaseError, ValueError):
     """An array or argument handed to the API has the wrong shape, dtype or value."""
 
 
+class OutputError(UwbPhaseError, OSError):
+    """An output file cannot be written: a bad target (directory, FIFO, device, missing
+    directory, one of the inputs) or a failed write (full disk). Names the target, never the
+    temporary file; nothing is left behind."""
+
+
+class ConcurrentUseError(UwbPhaseError, RuntimeError):
+    """One stateful object (a Ranger) was used by two threads at once. A Ranger carries the
+    filter state of one capture stream: give each thread its own Ranger."""
+
+
 __all__ = [
     "UwbPhaseError",
     "RecordingFormatError",
     "ImportFormatError",
     "ConfigError",
     "InputError",
+    "OutputError",
+    "ConcurrentUseError",
 ]
