@@ -371,7 +371,10 @@ BAD_FILES = {
         r"unsupported recording version 2 \(this reader supports 1\)",
     ),
     "no version": (_del_attr("version"), "missing root attribute 'version'"),
-    "text version": (_set_attr("version", "1"), "version attribute is '1', expected an integer"),
+    "text version": (
+        _set_attr("version", "1"),
+        "root attribute 'version' is a string, expected a number",
+    ),
     "no period": (_del_attr("cir_sample_period_s"), "missing root attribute 'cir_sample_period_s'"),
     "format": (_set_attr("format", "x"), "format attribute is 'x', expected 'uwbphase.recording'"),
     "no format": (_del_attr("format"), "missing root attribute 'format'"),

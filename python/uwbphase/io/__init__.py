@@ -5,7 +5,9 @@ Imports nothing compiled: usable without ``uwbphase._core``.
 
 from __future__ import annotations
 
+from .atomic import check_output_target
 from .decaranging import DW1000_TIMER_PERIOD_S, DecaRangingImport, read_decaranging
+from .probe import probe_recording
 from .recording import (
     FORMAT_NAME,
     FORMAT_VERSION,
@@ -29,6 +31,8 @@ __all__ = [
     "write_recording",
     "read_recording",
     "open_recording",
+    "probe_recording",
+    "check_output_target",
     "DecaRangingImport",
     "read_decaranging",
     "DW1000_TIMER_PERIOD_S",

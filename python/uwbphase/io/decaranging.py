@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import os
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,7 +33,7 @@ import numpy as np
 
 from ..constants import CHANNEL_CENTER_FREQUENCY_HZ, DW_CIR_SAMPLE_PERIOD_S
 from ..errors import ImportFormatError
-from .recording import Recording
+from .recording import MAX_CIR_LENGTH, Recording
 
 __all__ = ["DecaRangingImport", "read_decaranging", "DW1000_TIMER_PERIOD_S"]
 
@@ -45,8 +46,9 @@ NO_HEADER = "no_header"  # "Accum Len" without an "RX ..." header since the prev
 MISSING_FIRST_PATH = "missing_first_path"  # "RX OK" header without HLP(...)
 MISSING_RX_TIME = "missing_rx_time"  # no "Rx time =" line since the previous block
 TRUNCATED = "truncated"  # fewer sample lines than "Accum Len" (end of file or non-numeric line)
-BAD_ACCUM_LEN = "bad_accum_len"  # "Accum Len" value not an integer >= 2
+BAD_ACCUM_LEN = "bad_accum_len"  # "Accum Len" value not an integer in [2, MAX_CIR_LENGTH]
 LENGTH_MISMATCH = "length_mismatch"  # complete block whose length differs from the first one
+FIRST_PATH_OUTSIDE = "first_path_outside"  # HLP not inside the block's CIR window [0, length)
 
 _MODE = re.compile(rb"^\s*Mode:.*?\bChan\s+(\d+)")
 _RX_TIME = re.compile(rb"Rx time\s*=\s*([-+0-9.eE]+)")
@@ -56,6 +58,18 @@ _ACCUM = re.compile(rb"^\s*Accum Len\s+(\S+)")
 # stays in the line after splitting on "\n").
 _SAMPLE_LINE = re.compile(rb"[ \t]*[-+]?\d+[ \t]*,[ \t]*[-+]?\d+[ \t]*\r?")
 _SAMPLES = re.compile(rb"(?:[ \t]*[-+]?\d+[ \t]*,[ \t]*[-+]?\d+[ \t]*\r?\n)*")
+
+
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _channel_argument(name: str, channel: object) -> int | None:
+    """None or an integral channel number (5.7 is not channel 5, True is not channel 1)."""
+    if channel is None:
+        return None
+    if isinstance(channel, (int, np.integer)) and not isinstance(channel, (bool, np.bool_)):
+        return int(channel)
+    raise ImportFormatError(f"{name}: channel must be an integer, got {channel!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,12 +106,19 @@ def read_decaranging(path: str | os.PathLike[str], channel: int | None = None) -
     """
     path = Path(path)
     name = str(path)
+    channel = _channel_argument(name, channel)
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            raise ImportFormatError(f"{name}: not a regular file; a DecaRanging log is a file")
         data = path.read_bytes()
     except FileNotFoundError:
         raise ImportFormatError(f"{name}: file not found") from None
     except OSError as exc:
         raise ImportFormatError(f"{name}: cannot read ({exc.strerror or exc})") from None
+    if data.startswith(_HDF5_SIGNATURE):
+        raise ImportFormatError(
+            f"{name}: is an HDF5 file (a recording?), not a DecaRanging text log"
+        )
     lines = data.split(b"\n")
 
     header_channel: int | None = None
@@ -126,7 +147,7 @@ def read_decaranging(path: str | os.PathLike[str], channel: int | None = None) -
                 length = -1
             block_header, block_time = header, rx_time
             header, rx_time = None, None
-            if length < 2:
+            if not 2 <= length <= MAX_CIR_LENGTH:
                 skip(BAD_ACCUM_LEN)
                 continue
             n_ok = _count_sample_lines(lines, i, length)
@@ -150,6 +171,9 @@ def read_decaranging(path: str | os.PathLike[str], channel: int | None = None) -
                 except ValueError:
                     skip(MISSING_FIRST_PATH)
                     continue
+                if not 0.0 <= fp < length:
+                    skip(FIRST_PATH_OUTSIDE)
+                    continue
                 cir_length = length
                 times.append(block_time)
                 fps.append(fp)
@@ -169,13 +193,16 @@ def read_decaranging(path: str | os.PathLike[str], channel: int | None = None) -
             if m is not None:
                 header_channel = int(m.group(1))
 
+    if n_blocks == 0:
+        raise ImportFormatError(
+            f"{name}: not a DecaRanging AllAccum log (no 'Accum Len' CIR block)"
+        )
     if channel is None:
         if header_channel is None:
             raise ImportFormatError(
                 f"{name}: no 'Mode: ..., Chan N' header line; pass the channel explicitly"
             )
         channel = header_channel
-    channel = int(channel)
     if channel not in CHANNEL_CENTER_FREQUENCY_HZ:
         raise ImportFormatError(
             f"{name}: unknown UWB channel {channel} (known: {sorted(CHANNEL_CENTER_FREQUENCY_HZ)})"

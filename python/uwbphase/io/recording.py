@@ -8,8 +8,10 @@ message ``"<file>: <what is wrong>"``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import stat
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,8 +20,8 @@ from typing import Any
 import h5py
 import numpy as np
 
-from ..errors import RecordingFormatError
-from .atomic import atomic_path
+from ..errors import InputError, RecordingFormatError
+from .atomic import atomic_write_bytes, check_output_target
 
 __all__ = [
     "FORMAT_NAME",
@@ -41,6 +43,26 @@ FORMAT_VERSION = 1
 _CAPTURES = ("t_s", "channel", "cir", "fp_index")
 # Target size of one HDF5 chunk of /captures/cir and of one streamed read, bytes.
 _CIR_CHUNK_BYTES = 1 << 20
+
+# Physical bounds of a recording of a UWB radar of the DW1000/DW3000 family (and of any IEEE
+# 802.15.4 HRP UWB receiver). Values beyond them are corrupt files, not unusual hardware; the
+# bounds are wide so that a real device can never exceed them.
+#: CIR sample period: DW1000/DW3000 sample at 2 x 499.2 MHz (1.0016 ns); any HRP UWB receiver's
+#: CIR lies between 50 MHz and 20 GHz of sampling rate.
+CIR_SAMPLE_PERIOD_RANGE_S = (5e-11, 2e-8)
+#: Antenna coordinates: both antennas sit on the radar (the paper's rover: 0.19 m apart);
+#: 100 m from the frame's origin is beyond any bistatic set-up this pipeline models.
+MAX_ANTENNA_COORDINATE_M = 100.0
+#: Carrier frequencies: HRP UWB channels span 499.2 MHz (channel 0) to 9984 MHz (channel 15).
+CENTER_FREQUENCY_RANGE_HZ = (3e8, 1.2e10)
+#: CIR window length: the DW1000/DW3000 accumulator holds at most 1016 (+ 512 STS) samples.
+MAX_CIR_LENGTH = 16384
+# Bytes one stored byte can decompress to: deflate's limit is 1032:1; LZF's is about 88:1; a
+# filter we do not know gets deflate's. A dataset declaring more is a corrupt or hostile file.
+_MAX_EXPANSION = {1: 1100, 32000: 100}
+# Time between consecutive captures above which a gap is reported (capture rates are
+# 100-1000 /s; in 1 s a walking target moves ~40 wavelengths).
+_GAP_NOTE_S = 1.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -68,6 +90,30 @@ def _as_cir(x: Any) -> np.ndarray:
     if a.dtype != np.complex64 and (a.dtype.kind in "cfiu"):
         a = a.astype(np.complex64)
     return a
+
+
+def _channel_table(channels: Any) -> dict[int, float]:
+    """``{channel number: centre frequency}`` with integral channel numbers (5.7 is not 5)."""
+    if not isinstance(channels, Mapping):
+        raise InputError(
+            f"Recording.channels: expected a mapping channel -> center_frequency_hz, "
+            f"got {type(channels).__name__}"
+        )
+    out: dict[int, float] = {}
+    for k, v in channels.items():
+        integral = isinstance(k, (int, np.integer)) or (
+            isinstance(k, (float, np.floating)) and float(k).is_integer()
+        )
+        if isinstance(k, (bool, np.bool_)) or not integral:
+            raise InputError(f"Recording.channels: channel number {k!r} is not an integer")
+        try:
+            out[int(k)] = float(v)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"Recording.channels: channel {int(k)} has center frequency {v!r}, "
+                "expected a number"
+            ) from None
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -134,7 +180,7 @@ class Recording:
         set_(self, "fp_index", _as_real(self.fp_index))
         set_(self, "tx_position_m", _as_real(self.tx_position_m))
         set_(self, "rx_position_m", _as_real(self.rx_position_m))
-        set_(self, "channels", {int(k): float(v) for k, v in dict(self.channels).items()})
+        set_(self, "channels", _channel_table(self.channels))
         set_(self, "cir_sample_period_s", float(self.cir_sample_period_s))
         set_(self, "source", str(self.source))
 
@@ -228,11 +274,24 @@ def _check_header(name: str, period_s: Any, tx: np.ndarray, rx: np.ndarray) -> N
         raise _fail(name, f"cir_sample_period_s is not a number ({period_s!r})") from None
     if not (math.isfinite(period) and period > 0.0):
         raise _fail(name, f"cir_sample_period_s must be positive and finite, got {period!r}")
+    lo, hi = CIR_SAMPLE_PERIOD_RANGE_S
+    if not lo <= period <= hi:
+        raise _fail(
+            name,
+            f"cir_sample_period_s = {period!r} s is outside [{lo:g}, {hi:g}] s "
+            "(DW1000/DW3000: 1.0016e-09 s)",
+        )
     for label, pos in (("tx_position_m", tx), ("rx_position_m", rx)):
         if pos.shape != (3,):
             raise _fail(name, f"{label} has shape {pos.shape}, expected (3,)")
         if pos.dtype.kind != "f" or not np.all(np.isfinite(pos)):
             raise _fail(name, f"{label} must hold 3 finite numbers, got {pos.tolist()!r}")
+        if np.any(np.abs(pos) > MAX_ANTENNA_COORDINATE_M):
+            raise _fail(
+                name,
+                f"{label} = {pos.tolist()!r} is more than {MAX_ANTENNA_COORDINATE_M:g} m from "
+                "the radar frame's origin",
+            )
 
 
 def _check_dtype(name: str, label: str, dtype: np.dtype, expected: str) -> None:
@@ -274,6 +333,15 @@ def _check_channels(name: str, numbers: np.ndarray, freqs: np.ndarray) -> None:
             f"channel {int(numbers[i])} has center frequency {float(freqs[i])!r} Hz, "
             "expected positive and finite",
         )
+    lo, hi = CENTER_FREQUENCY_RANGE_HZ
+    bad = (freqs < lo) | (freqs > hi)
+    if bad.any():
+        i = _first(bad)
+        raise _fail(
+            name,
+            f"channel {int(numbers[i])} has center frequency {float(freqs[i])!r} Hz, outside "
+            f"the UWB bands [{lo:g}, {hi:g}] Hz",
+        )
 
 
 def _check_captures(
@@ -304,8 +372,15 @@ def _check_captures(
             )
     if len(cir_shape) != 2 or cir_shape[0] != n:
         raise _fail(name, f"/captures/cir has shape {tuple(cir_shape)}, expected ({n}, m)")
-    if cir_shape[1] < 2:
-        raise _fail(name, f"/captures/cir has {cir_shape[1]} samples per capture, expected >= 2")
+    m = cir_shape[1]
+    if m < 2:
+        raise _fail(name, f"/captures/cir has {m} samples per capture, expected >= 2")
+    if m > MAX_CIR_LENGTH:
+        raise _fail(
+            name,
+            f"/captures/cir has {m} samples per capture, more than any UWB accumulator "
+            f"({MAX_CIR_LENGTH})",
+        )
     _check_times(name, "/captures/t_s", t)
     inf = np.isinf(fp)
     if inf.any():
@@ -313,6 +388,15 @@ def _check_captures(
             name,
             f"/captures/fp_index holds infinite values (first at capture "
             f"{_first(inf)}); NaN marks unknown",
+        )
+    with np.errstate(invalid="ignore"):
+        outside = (fp < 0) | (fp >= m)
+    if outside.any():
+        i = _first(outside)
+        raise _fail(
+            name,
+            f"/captures/fp_index is {float(fp[i])!r} at capture {i}, outside the CIR window "
+            f"[0, {m}); NaN marks unknown",
         )
     for ch in np.unique(channel).tolist():
         if ch not in known:
@@ -376,6 +460,7 @@ def write_recording(
     ignore them).
     """
     path = Path(path)
+    check_output_target(path)
     rec.validate(str(path))
     if compression not in (None, "gzip", "lzf"):
         raise ValueError(f"compression must be None, 'gzip' or 'lzf', got {compression!r}")
@@ -383,8 +468,14 @@ def write_recording(
     for key in extras:
         if not isinstance(key, str) or not key or key.startswith("/") or "//" in key:
             raise ValueError(f"extra dataset name {key!r} must be a non-empty relative name")
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+    # The file is built in memory (HDF5 core driver, no backing store) and its bytes written by
+    # the atomic writer: a full disk is one OutputError from our own write(), never a failure
+    # inside libhdf5's close (which crashed on ENOSPC and left its temporary file behind).
+    with h5py.File(f"{path}.{id(rec)}.mem", "w", driver="core", backing_store=False) as f:
         _write_contents(f, rec, compression, extras)
+        f.flush()
+        image = f.id.get_file_image()
+    atomic_write_bytes(path, image)
 
 
 def _write_contents(
@@ -429,10 +520,87 @@ def _write_contents(
 # readers
 
 
+# Errors h5py raises on a damaged file (a soft-link loop: RuntimeError; a bad B-tree: OSError,
+# KeyError; an undecodable type: TypeError, ValueError ...). All become RecordingFormatError.
+_H5_ERRORS = (
+    RuntimeError,
+    KeyError,
+    TypeError,
+    OSError,
+    ValueError,
+    AttributeError,
+    IndexError,
+    OverflowError,
+    SystemError,
+)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text[:200] + ("..." if len(text) > 200 else "")
+
+
+@contextlib.contextmanager
+def _h5_guard(name: str, what: str) -> Iterator[None]:
+    """h5py's exceptions inside the block as ``RecordingFormatError("<name>: <what> ...")``."""
+    try:
+        yield
+    except RecordingFormatError:
+        raise
+    except MemoryError:
+        raise _fail(name, f"not enough memory to read {what}") from None
+    except _H5_ERRORS as exc:
+        raise _fail(
+            name, f"corrupt HDF5 file: cannot read {what} ({type(exc).__name__}: {_one_line(exc)})"
+        ) from None
+
+
+# HDF5 type classes each root attribute may have. The class is checked before the value is
+# read: libhdf5 2.0 dereferences a damaged variable-length type while converting it and
+# crashes the process (docs/robustness.md); an attribute of another class is never read.
+_STRING_CLASSES = (h5py.h5t.STRING,)
+_NUMBER_CLASSES = (h5py.h5t.INTEGER, h5py.h5t.FLOAT)
+_ATTR_CLASSES = {
+    "format": _STRING_CLASSES,
+    "source": _STRING_CLASSES,
+    "version": _NUMBER_CLASSES,
+    "cir_sample_period_s": _NUMBER_CLASSES,
+    "tx_position_m": _NUMBER_CLASSES,
+    "rx_position_m": _NUMBER_CLASSES,
+}
+_CLASS_NAMES = {
+    h5py.h5t.INTEGER: "an integer",
+    h5py.h5t.FLOAT: "a float",
+    h5py.h5t.STRING: "a string",
+    h5py.h5t.VLEN: "a variable-length sequence",
+    h5py.h5t.COMPOUND: "a compound",
+    h5py.h5t.OPAQUE: "opaque",
+    h5py.h5t.ARRAY: "an array type",
+    h5py.h5t.REFERENCE: "a reference",
+    h5py.h5t.ENUM: "an enum",
+    h5py.h5t.BITFIELD: "a bitfield",
+}
+_MAX_ATTR_ELEMENTS = 16
+_MAX_STRING_BYTES = 1 << 20
+
+
 def _attr(f: h5py.File, name: str, key: str) -> Any:
-    if key not in f.attrs:
-        raise _fail(name, f"missing root attribute '{key}'")
-    return f.attrs[key]
+    with _h5_guard(name, f"root attribute '{key}'"):
+        if key not in f.attrs:
+            raise _fail(name, f"missing root attribute '{key}'")
+        aid = f.attrs.get_id(key)
+        ftype = aid.get_type()
+        cls = ftype.get_class()
+        expected = _ATTR_CLASSES[key]
+        if cls not in expected:
+            kind = "a string" if expected is _STRING_CLASSES else "a number"
+            got = _CLASS_NAMES.get(cls, f"of HDF5 type class {cls}")
+            raise _fail(name, f"root attribute '{key}' is {got}, expected {kind}")
+        if aid.shape is None or int(np.prod(aid.shape)) > _MAX_ATTR_ELEMENTS:
+            raise _fail(name, f"root attribute '{key}' has shape {aid.shape}, expected a scalar")
+        if cls == h5py.h5t.STRING and ftype.get_size() > _MAX_STRING_BYTES:
+            raise _fail(name, f"root attribute '{key}' declares {ftype.get_size()} bytes")
+        return f.attrs[key]
 
 
 def _as_str(value: Any) -> str:
@@ -440,23 +608,71 @@ def _as_str(value: Any) -> str:
         return value.decode("utf-8", errors="replace")
     if isinstance(value, np.ndarray) and value.shape == ():
         return _as_str(value[()])
+    if isinstance(value, np.ndarray) and value.size == 1:
+        return _as_str(value.reshape(-1)[0])
     return str(value)
 
 
 def _dataset(f: h5py.File, name: str, key: str) -> h5py.Dataset:
-    obj = f.get(key)
-    if obj is None:
-        raise _fail(name, f"missing dataset {key}")
-    if not isinstance(obj, h5py.Dataset):
-        raise _fail(name, f"{key} is not a dataset")
-    return obj
+    with _h5_guard(name, key):
+        obj = f.get(key)
+        if obj is None:
+            raise _fail(name, f"missing dataset {key}")
+        if not isinstance(obj, h5py.Dataset):
+            raise _fail(name, f"{key} is not a dataset")
+        _check_stored_size(name, key, obj)
+        return obj
+
+
+def _check_stored_size(name: str, key: str, ds: h5py.Dataset) -> None:
+    """Refuse a dataset that declares more data than the file can hold (a few-KB file declaring
+    2e9 captures), before anything is allocated: the declared bytes must fit in the stored
+    bytes times the largest expansion of the dataset's filters."""
+    declared = int(np.prod(ds.shape, dtype=object)) * ds.dtype.itemsize if ds.shape else 0
+    if declared <= 4096:
+        return
+    stored = int(ds.id.get_storage_size())
+    plist = ds.id.get_create_plist()
+    filters = [plist.get_filter(i)[0] for i in range(plist.get_nfilters())]
+    # shuffle (2) and fletcher32 (3) do not change the size
+    expansion = max([_MAX_EXPANSION.get(c, 1100) for c in filters if c not in (2, 3)] + [1])
+    file_size = os.path.getsize(ds.file.filename)
+    if declared > expansion * stored or stored > file_size:
+        raise _fail(
+            name,
+            f"{key} declares shape {ds.shape} ({declared} bytes) but the file stores "
+            f"{stored} bytes of it: truncated or corrupt",
+        )
 
 
 def _load(f: h5py.File, name: str, key: str) -> np.ndarray:
     ds = _dataset(f, name, key)
     if ds.dtype.kind not in "biufc":
         raise _fail(name, f"{key} has dtype {ds.dtype}, expected a numeric dtype")
-    return np.asarray(ds[()])
+    with _h5_guard(name, key):
+        return np.asarray(ds[()])
+
+
+def _open_regular_file(path: Path) -> h5py.File:
+    """h5py.File on ``path`` after checking it is a regular file (a FIFO would block forever,
+    a device would be read to its end)."""
+    name = str(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise _fail(name, "file not found") from None
+    except OSError as exc:
+        raise _fail(name, f"cannot read ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise _fail(name, "is a directory, expected an HDF5 file")
+    if not stat.S_ISREG(st.st_mode):
+        raise _fail(name, "is not a regular file (a FIFO or device?); recordings must be files")
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise _fail(name, f"not an HDF5 file ({_one_line(exc)})") from None
+    except _H5_ERRORS as exc:
+        raise _fail(name, f"corrupt HDF5 file ({type(exc).__name__}: {_one_line(exc)})") from None
 
 
 class RecordingReader:
@@ -470,14 +686,9 @@ class RecordingReader:
         self.path = Path(path)
         name = str(self.path)
         self._name = name
-        if not self.path.exists():
-            raise _fail(name, "file not found")
-        if self.path.is_dir():
-            raise _fail(name, "is a directory, expected an HDF5 file")
-        try:
-            self._file: h5py.File | None = h5py.File(self.path, "r")
-        except OSError as exc:
-            raise _fail(name, f"not an HDF5 file ({exc})") from None
+        #: CIR rows that are exactly zero, counted as :meth:`iter_chunks` reads them
+        self.zero_cir_rows = 0
+        self._file: h5py.File | None = _open_regular_file(self.path)
         try:
             self._read_metadata()
         except BaseException:
@@ -510,7 +721,9 @@ class RecordingReader:
         self.cir_sample_period_s = float(period.reshape(()))
         self.tx_position_m = tx
         self.rx_position_m = rx
-        self.source = _as_str(f.attrs["source"]) if "source" in f.attrs else ""
+        with _h5_guard(name, "root attribute 'source'"):
+            has_source = "source" in f.attrs
+        self.source = _as_str(_attr(f, name, "source")) if has_source else ""
 
         numbers = _load(f, name, "/channels/number")
         freqs = _load(f, name, "/channels/center_frequency_hz")
@@ -536,7 +749,9 @@ class RecordingReader:
         self.cir_length = int(self._cir.shape[1])
 
         self.ground_truth: GroundTruth | None = None
-        if "ground_truth" in f:
+        with _h5_guard(name, "/ground_truth"):
+            has_gt = "ground_truth" in f
+        if has_gt:
             gt_t = _load(f, name, "/ground_truth/t_s")
             gt_d = _load(f, name, "/ground_truth/distance_m")
             _check_ground_truth(name, gt_t, gt_d)
@@ -553,13 +768,12 @@ class RecordingReader:
             raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
         if self._file is None:
             raise ValueError(f"{self._name}: reader is closed")
-        step = int(chunk_size)
+        # at most 16 MiB of CIR per read, whatever chunk_size asks
+        step = min(int(chunk_size), 16 * _rows_per_chunk(self.cir_length))
         for start in range(0, self.n_captures, step):
             stop = min(start + step, self.n_captures)
-            cir = np.asarray(self._cir[start:stop])
-            if cir.dtype != np.complex64:
-                cir = cir.astype(np.complex64)
-            _check_cir_values(self._name, cir, start)
+            cir = self.read_rows(start, stop)
+            self.zero_cir_rows += int(np.count_nonzero(~cir.any(axis=1)))
             yield CaptureChunk(
                 start=start,
                 t_s=self.t_s[start:stop],
@@ -568,9 +782,32 @@ class RecordingReader:
                 fp_index=self.fp_index[start:stop],
             )
 
+    def read_rows(self, start: int, stop: int) -> np.ndarray:
+        """CIR rows ``start .. stop - 1`` as complex64, checked finite."""
+        if self._file is None:
+            raise ValueError(f"{self._name}: reader is closed")
+        with _h5_guard(self._name, f"/captures/cir rows {start}..{stop - 1}"):
+            cir = np.asarray(self._cir[start:stop])
+        if cir.dtype != np.complex64:
+            cir = cir.astype(np.complex64)
+        _check_cir_values(self._name, cir, start)
+        return cir
+
     def read_all(self) -> Recording:
         """The whole recording in memory (CIR read chunk by chunk into one complex64 array)."""
-        cir = np.empty((self.n_captures, self.cir_length), dtype=np.complex64)
+        need = self.n_captures * self.cir_length * 8
+        available = _available_memory_bytes()
+        if available is not None and need > available:
+            raise _fail(
+                self._name,
+                f"the CIRs need {need / 2**30:.1f} GiB in memory, more than is available "
+                f"({available / 2**30:.1f} GiB); stream it with open_recording() "
+                "(uwbphase track streams)",
+            )
+        try:
+            cir = np.empty((self.n_captures, self.cir_length), dtype=np.complex64)
+        except MemoryError:
+            raise _fail(self._name, f"not enough memory for {need} bytes of CIRs") from None
         for chunk in self.iter_chunks(_rows_per_chunk(self.cir_length) * 16):
             cir[chunk.start : chunk.start + chunk.cir.shape[0]] = chunk.cir
         return Recording(
@@ -586,10 +823,36 @@ class RecordingReader:
             ground_truth=self.ground_truth,
         )
 
+    def notes(self) -> list[str]:
+        """Valid but suspicious content, one line each (the CLI prints them as warnings):
+        no radar geometry, time gaps, all captures at one time, all-zero CIRs seen so far."""
+        out = []
+        if np.array_equal(self.tx_position_m, self.rx_position_m):
+            out.append(
+                "tx_position_m equals rx_position_m: the recording has no radar geometry "
+                "(a tag-based log?), so distances are not those of a reflector"
+            )
+        if self.n_captures >= 2:
+            dt = np.diff(self.t_s)
+            if dt.max() == 0.0:
+                out.append("every capture has the same time stamp")
+            gaps = np.flatnonzero(dt > _GAP_NOTE_S)
+            if gaps.size:
+                k = int(gaps[np.argmax(dt[gaps])])
+                out.append(
+                    f"{gaps.size} time gap(s) longer than {_GAP_NOTE_S:g} s (largest "
+                    f"{dt[k]:.6g} s after capture {k}): the target may move by more than a "
+                    "wavelength across them"
+                )
+        if self.zero_cir_rows:
+            out.append(f"{self.zero_cir_rows} capture(s) have an all-zero CIR (no signal)")
+        return out
+
     def close(self) -> None:
         """Close the file (idempotent)."""
         if getattr(self, "_file", None) is not None:
-            self._file.close()
+            with contextlib.suppress(*_H5_ERRORS):  # a damaged file may fail to close
+                self._file.close()
             self._file = None
 
     def __enter__(self) -> RecordingReader:
@@ -603,6 +866,16 @@ class RecordingReader:
             f"RecordingReader({str(self.path)!r}, n_captures={self.n_captures}, "
             f"cir_length={self.cir_length}, channels={sorted(self.channels)})"
         )
+
+
+def _available_memory_bytes() -> int | None:
+    """MemAvailable of /proc/meminfo (Linux), else None (no check)."""
+    with contextlib.suppress(OSError, ValueError, IndexError):
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    return None
 
 
 def open_recording(path: str | os.PathLike[str]) -> RecordingReader:
