@@ -32,12 +32,17 @@ Every value is validated on construction; errors name the field and what was exp
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from .errors import ConfigError
 
@@ -51,13 +56,42 @@ def _check(cond: bool, where: str, what: str) -> None:
         raise ConfigError(f"{where}: {what}")
 
 
-def _positive(obj: Any, *names: str) -> None:
+def _is_number(value: Any) -> bool:
+    """A real number: int or float (numpy's too), never a bool (true is not 1.0)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def _is_int(value: Any) -> bool:
+    """An integer, never a bool and never a float (5.7 is not 5)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _in(value: Any, lo: float, hi: float) -> bool:
+    return _is_number(value) and lo <= value <= hi
+
+
+# Physical bounds of the parameters. A value outside them is a typo or a hostile file, never a
+# tuning: each bound is far beyond any UWB radar's use (one CIR sample is ~30 cm of path, a
+# wavelength ~4 cm), and inside them the core's log-domain weights stay finite (tested).
+MAX_LENGTH_M = 100.0  # noise and spread of a distance
+MAX_SPEED_MPS = 100.0
+MAX_BINS = 16384.0  # the longest UWB accumulator
+MAX_DB = 1000.0
+MIN_STD_M = 1e-4  # 0.1 mm: below this a range likelihood is a delta and the weights degenerate
+
+
+def _positive(obj: Any, *names: str, hi: float = math.inf, lo: float = 0.0) -> None:
+    """Each field is a finite number in (lo, hi] (lo > 0: in [lo, hi])."""
     for name in names:
         value = getattr(obj, name)
+        ok = _is_number(value) and math.isfinite(value) and value > 0 and lo <= value <= hi
+        bounds = "" if hi == math.inf else f" in [{lo:g}, {hi:g}]" if lo else f" <= {hi:g}"
         _check(
-            isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
+            ok,
             f"{type(obj).__name__}.{name}",
-            f"expected a positive finite number, got {value!r}",
+            f"expected a positive finite number{bounds}, got {value!r}",
         )
 
 
@@ -69,7 +103,7 @@ class UpsampleConfig:
 
     def __post_init__(self) -> None:
         _check(
-            isinstance(self.factor, int) and 1 <= self.factor <= 64,
+            _is_int(self.factor) and 1 <= self.factor <= 64,
             "upsample.factor",
             f"expected an integer in [1, 64], got {self.factor!r}",
         )
@@ -87,21 +121,21 @@ class CfarConfig:
 
     def __post_init__(self) -> None:
         _check(
-            isinstance(self.guard_bins, int) and self.guard_bins >= 0,
+            _is_int(self.guard_bins) and 0 <= self.guard_bins <= MAX_BINS,
             "cfar.guard_bins",
-            f"expected an integer >= 0, got {self.guard_bins!r}",
+            f"expected an integer in [0, {MAX_BINS:g}], got {self.guard_bins!r}",
         )
         _check(
-            isinstance(self.reference_bins, int) and self.reference_bins >= 1,
+            _is_int(self.reference_bins) and 1 <= self.reference_bins <= MAX_BINS,
             "cfar.reference_bins",
-            f"expected an integer >= 1, got {self.reference_bins!r}",
+            f"expected an integer in [1, {MAX_BINS:g}], got {self.reference_bins!r}",
         )
         _check(
-            isinstance(self.smoothing, int) and self.smoothing >= 1,
+            _is_int(self.smoothing) and 1 <= self.smoothing <= MAX_BINS,
             "cfar.smoothing",
-            f"expected an integer >= 1, got {self.smoothing!r}",
+            f"expected an integer in [1, {MAX_BINS:g}], got {self.smoothing!r}",
         )
-        _positive(self, "threshold")
+        _positive(self, "threshold", hi=1e6)
 
 
 @dataclass(frozen=True)
@@ -120,12 +154,12 @@ class LosConfig:
         for name in ("before_bins", "after_bins", "exclusion_bins"):
             value = getattr(self, name)
             _check(
-                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+                _in(value, 0.0, MAX_BINS),
                 f"los.{name}",
-                f"expected a finite number >= 0, got {value!r}",
+                f"expected a finite number in [0, {MAX_BINS:g}], got {value!r}",
             )
         _check(
-            isinstance(self.relative_threshold, (int, float)) and 0 < self.relative_threshold <= 1,
+            _in(self.relative_threshold, 0.0, 1.0) and self.relative_threshold > 0,
             "los.relative_threshold",
             f"expected a number in (0, 1], got {self.relative_threshold!r}",
         )
@@ -141,12 +175,13 @@ class ChannelSigmoid:
     def __post_init__(self) -> None:
         # the shared sigmoid's rules (ReliabilityConfig)
         if self.slope_per_db is not None:
-            _positive(self, "slope_per_db")
+            _positive(self, "slope_per_db", hi=100.0)
         if self.midpoint_db is not None:
             _check(
-                isinstance(self.midpoint_db, (int, float)) and math.isfinite(self.midpoint_db),
+                _in(self.midpoint_db, -MAX_DB, MAX_DB),
                 "ChannelSigmoid.midpoint_db",
-                f"expected a finite number, got {self.midpoint_db!r}",
+                f"expected a finite number in [-{MAX_DB:g}, {MAX_DB:g}] dB, "
+                f"got {self.midpoint_db!r}",
             )
 
 
@@ -161,14 +196,14 @@ class ReliabilityConfig:
     channel: Mapping[int, ChannelSigmoid] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        _positive(self, "slope_per_db")
+        _positive(self, "slope_per_db", hi=100.0)
         _check(
-            isinstance(self.midpoint_db, (int, float)) and math.isfinite(self.midpoint_db),
+            _in(self.midpoint_db, -MAX_DB, MAX_DB),
             "reliability.midpoint_db",
-            f"expected a finite number, got {self.midpoint_db!r}",
+            f"expected a finite number in [-{MAX_DB:g}, {MAX_DB:g}] dB, got {self.midpoint_db!r}",
         )
         _check(
-            isinstance(self.threshold, (int, float)) and 0 <= self.threshold <= 1,
+            _in(self.threshold, 0.0, 1.0),
             "reliability.threshold",
             f"expected a number in [0, 1], got {self.threshold!r}",
         )
@@ -223,38 +258,40 @@ class FilterConfig:
 
     def __post_init__(self) -> None:
         _check(
-            isinstance(self.n_particles, int) and 1 <= self.n_particles <= 10_000_000,
+            _is_int(self.n_particles) and 1 <= self.n_particles <= 10_000_000,
             "filter.n_particles",
             f"expected an integer in [1, 1e7], got {self.n_particles!r}",
         )
-        _positive(
-            self,
-            "range_std_m",
-            "phase_std_rad",
-            "init_std_m",
-            "process_noise_ref_dt_s",
-        )
+        _positive(self, "range_std_m", "init_std_m", lo=MIN_STD_M, hi=MAX_LENGTH_M)
+        _positive(self, "phase_std_rad", lo=1e-4, hi=10.0)
+        _positive(self, "process_noise_ref_dt_s", lo=1e-6, hi=10.0)
         _check(
-            isinstance(self.range_candidates, int) and 1 <= self.range_candidates <= 16,
+            _is_int(self.range_candidates) and 1 <= self.range_candidates <= 16,
             "filter.range_candidates",
             f"expected an integer in [1, 16], got {self.range_candidates!r}",
         )
-        for name in (
-            "process_std_m",
-            "process_std_mps",
-            "init_std_mps",
-            "range_dof",
-            "offset_std_m",
-            "init_window_s",
+        for name, hi in (
+            ("process_std_m", 10.0),
+            ("process_std_mps", MAX_SPEED_MPS),
+            ("init_std_mps", MAX_SPEED_MPS),
+            ("range_dof", 1e6),
+            ("offset_std_m", 10.0),
+            ("init_window_s", 3600.0),
         ):
             value = getattr(self, name)
             _check(
-                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+                _in(value, 0.0, hi),
                 f"filter.{name}",
-                f"expected a finite number >= 0, got {value!r}",
+                f"expected a finite number in [0, {hi:g}], got {value!r}",
             )
+        # Student-t: log(1 + r^2 / (dof s^2)) overflows as dof -> 0; 0 itself means Gaussian
         _check(
-            isinstance(self.ess_threshold, (int, float)) and 0 <= self.ess_threshold <= 1,
+            self.range_dof == 0 or self.range_dof >= 0.1,
+            "filter.range_dof",
+            f"expected 0 (Gaussian) or a number >= 0.1, got {self.range_dof!r}",
+        )
+        _check(
+            _in(self.ess_threshold, 0.0, 1.0),
             "filter.ess_threshold",
             f"expected a fraction in [0, 1], got {self.ess_threshold!r}",
         )
@@ -277,16 +314,13 @@ class PhaseConfig:
 
     def __post_init__(self) -> None:
         _check(
-            isinstance(self.association_gate_m, (int, float))
-            and math.isfinite(self.association_gate_m)
-            and self.association_gate_m >= 0,
+            _in(self.association_gate_m, 0.0, MAX_LENGTH_M),
             "phase.association_gate_m",
-            f"expected a finite number >= 0, got {self.association_gate_m!r}",
+            f"expected a finite number in [0, {MAX_LENGTH_M:g}], got {self.association_gate_m!r}",
         )
         _check(
-            isinstance(self.continuity_bins, (int, float))
-            and not math.isnan(self.continuity_bins)
-            and self.continuity_bins >= 0,
+            _is_number(self.continuity_bins)
+            and (0 <= self.continuity_bins <= MAX_BINS or self.continuity_bins == math.inf),
             "phase.continuity_bins",
             f"expected a number >= 0 or inf (off), got {self.continuity_bins!r}",
         )
@@ -308,12 +342,12 @@ class PipelineConfig:
 
     def __post_init__(self) -> None:
         _check(
-            self.stages in STAGES,
+            isinstance(self.stages, str) and self.stages in STAGES,
             "stages",
             f"expected one of {', '.join(STAGES)}, got {self.stages!r}",
         )
         if self.max_distance_m is not None:
-            _positive(self, "max_distance_m")
+            _positive(self, "max_distance_m", hi=1e4)
 
     @classmethod
     def paper(cls) -> PipelineConfig:
@@ -417,12 +451,30 @@ _SECTIONS = {
 _SECTION_NAMES = tuple(_SECTIONS)
 
 
-def _coerce(cls: type, name: str, where: str, value: Any) -> Any:
-    """TOML ints are fine where floats are expected; floats are not fine where ints are."""
-    ftype = {f.name: f.type for f in dataclasses.fields(cls)}[name]
+def _describe(value: Any) -> str:
+    """A TOML value as the user wrote it, for error messages."""
     if isinstance(value, bool):
-        raise ConfigError(f"{where}: expected a number, got {value!r}")
-    if ftype == "float" and isinstance(value, int):
+        return "true" if value else "false"
+    if isinstance(value, Mapping):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, (datetime.date, datetime.time)):
+        return f"a date/time ({value.isoformat()})"
+    if isinstance(value, str):
+        return f"the text {value!r}"
+    return repr(value)
+
+
+def _coerce(cls: type, name: str, where: str, value: Any) -> Any:
+    """TOML ints are fine where floats are expected; floats are not fine where ints are; a
+    boolean, text, array, table or date is never a number."""
+    ftype = {f.name: f.type for f in dataclasses.fields(cls)}[name]
+    if ftype == "int" and not _is_int(value):
+        raise ConfigError(f"{where}: expected an integer, got {_describe(value)}")
+    if ftype in ("float", "float | None") and not _is_number(value):
+        raise ConfigError(f"{where}: expected a number, got {_describe(value)}")
+    if ftype in ("float", "float | None"):
         return float(value)
     return value
 
@@ -431,8 +483,13 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> Pipel
     """Build a PipelineConfig from a TOML-shaped mapping; unknown keys are errors."""
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
-        if key in ("stages", "max_distance_m"):
-            kwargs[key] = float(value) if key == "max_distance_m" else value
+        if key == "stages":
+            if not isinstance(value, str):
+                raise ConfigError(f"{source}: stages: expected text, got {_describe(value)}")
+            kwargs[key] = value
+            continue
+        if key == "max_distance_m":
+            kwargs[key] = _coerce(PipelineConfig, key, f"{source}: {key}", value)
             continue
         cls = _SECTIONS.get(key)
         if cls is None:
@@ -441,7 +498,7 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<config>") -> Pipel
                 f"{', '.join(_SECTIONS)})"
             )
         if not isinstance(value, Mapping):
-            raise ConfigError(f"{source}: [{key}] must be a table")
+            raise ConfigError(f"{source}: [{key}] must be a table, got {_describe(value)}")
         names = {f.name for f in dataclasses.fields(cls)}
         section: dict[str, Any] = {}
         for sub, subvalue in value.items():
@@ -472,6 +529,8 @@ def _channel_overrides(value: Any, source: str) -> dict[int, ChannelSigmoid]:
     for ch, sub in value.items():
         try:
             number = int(ch)
+            if not 0 <= number <= 255:
+                raise ValueError
         except ValueError:
             raise ConfigError(
                 f"{source}: reliability.channel.{ch}: channel must be an integer"
@@ -481,9 +540,14 @@ def _channel_overrides(value: Any, source: str) -> dict[int, ChannelSigmoid]:
                 f"{source}: reliability.channel.{ch}: expected a table with slope_per_db "
                 "and/or midpoint_db"
             )
-        out[number] = ChannelSigmoid(
-            **{k: float(v) for k, v in sub.items()}  # type: ignore[arg-type]
-        )
+        values = {
+            k: _coerce(ChannelSigmoid, k, f"{source}: reliability.channel.{ch}.{k}", v)
+            for k, v in sub.items()
+        }
+        try:
+            out[number] = ChannelSigmoid(**values)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: reliability.channel.{ch}: {exc}") from None
     return out
 
 
@@ -491,14 +555,33 @@ def load_config(path: str | Path) -> PipelineConfig:
     """Read a TOML configuration file (missing keys keep the paper's defaults)."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        st = os.stat(p)
+        if not stat.S_ISREG(st.st_mode):  # a FIFO would block, a device never end
+            raise ConfigError(f"{p}: not a regular file; a configuration is a TOML file")
+        if st.st_size > MAX_CONFIG_BYTES:
+            raise ConfigError(
+                f"{p}: {st.st_size} bytes; a configuration is at most {MAX_CONFIG_BYTES} bytes"
+            )
+        raw = p.read_bytes()
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read ({exc.strerror or exc})") from None
     try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{p}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start})"
+        ) from None
+    try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML ({exc})") from None
+        raise ConfigError(f"{p}: invalid TOML ({' '.join(str(exc).split())})") from None
+    except RecursionError:
+        raise ConfigError(f"{p}: invalid TOML (nested too deeply)") from None
     return config_from_dict(data, str(p))
+
+
+#: A configuration is a few hundred bytes; anything above this is not one.
+MAX_CONFIG_BYTES = 1 << 20
 
 
 __all__ = [
