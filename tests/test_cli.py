@@ -82,7 +82,7 @@ def test_info(rec_path, capsys):
 @pytest.mark.parametrize(
     "argv, needle",
     [
-        (["track", "missing.h5", "-o", "x.csv"], "missing.h5: no such file"),
+        (["track", "missing.h5", "-o", "x.csv"], "missing.h5: file not found"),
         (["info", "missing.h5"], "missing.h5"),
         (["drift", "missing.h5"], "missing.h5"),
     ],

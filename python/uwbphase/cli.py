@@ -2,13 +2,20 @@
 
 Every command prints ``--help``. Bad input ends with a one-line ``error: <file>: <what>`` and a
 non-zero exit, never a traceback, and leaves no partial output file (writers are atomic).
+Output targets are checked before the work starts; every recording is first opened in a child
+process (uwbphase.io.probe), so a libhdf5 crash on a damaged file is reported, not fatal.
+SIGTERM cleans up like Ctrl-C; a closed stdout (``| head``) ends the command quietly.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
+import signal
+import stat
 import sys
 import time
 from collections.abc import Sequence
@@ -17,6 +24,9 @@ from pathlib import Path
 from .errors import UwbPhaseError
 
 EXIT_BAD_INPUT = 2
+#: exit status of a command stopped by SIGTERM / ended by a closed pipe (128 + signal number)
+EXIT_TERMINATED = 128 + signal.SIGTERM
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
 
 
 class CliError(Exception):
@@ -54,13 +64,46 @@ _positive_int = _int_at_least(1, "a positive integer")
 _seed = _int_at_least(0, "an integer seed >= 0")
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``finally`` (temporary files) runs."""
+
+
 def _existing(path: str) -> Path:
+    """An input file: it exists and is a regular file (a FIFO would block, a device not end)."""
     p = Path(path)
-    if not p.exists():
-        raise CliError(f"{p}: no such file")
-    if p.is_dir():
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise CliError(f"{p}: file not found") from None
+    except OSError as exc:
+        raise CliError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(st.st_mode):
         raise CliError(f"{p}: is a directory, expected a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise CliError(f"{p}: is not a regular file (a FIFO or device?); inputs must be files")
     return p
+
+
+def _recording(path: str) -> Path:
+    """An input recording, opened once in a child process first (uwbphase.io.probe)."""
+    from .io import probe_recording
+
+    p = _existing(path)
+    probe_recording(p)
+    return p
+
+
+def _output(path: str, *inputs: Path | str | None) -> Path:
+    """Check an output target before the work (uwbphase.io.atomic.check_output_target)."""
+    from .io import check_output_target
+
+    check_output_target(path, [i for i in inputs if i])
+    return Path(path)
+
+
+def _warn(where: object, notes: Sequence[str]) -> None:
+    for note in notes:
+        print(f"warning: {where}: {note}", file=sys.stderr)
 
 
 def _progress(label: str, quiet: bool):
@@ -91,6 +134,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise CliError("simulate: give a SCENE and -o REC.h5 (or --list)")
     if args.scene not in SCENES:
         raise CliError(f"{args.scene}: unknown scene (known: {', '.join(SCENES)})")
+    _output(args.output)
     rec = simulate(args.scene, args.seed, progress=_progress("simulate", args.quiet))
     write_recording(args.output, rec)
     print(f"wrote {args.output}: {rec.n_captures} captures, {rec.duration_s:.1f} s")
@@ -98,13 +142,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .config import PipelineConfig, load_config
     from .io import open_recording, write_track_csv
     from .pipeline import track
 
-    src = _existing(args.recording)
-    cfg = load_config(args.config) if args.config else PipelineConfig()
+    src = _recording(args.recording)
+    cfg = load_config(_existing(args.config)) if args.config else PipelineConfig()
+    _output(args.output, src, args.config)
     with open_recording(src) as reader:
+        missing = sorted(set(args.channels or ()) - set(reader.channels))
+        if missing:
+            raise CliError(
+                f"{src}: channels {missing} not in the recording (it has {sorted(reader.channels)})"
+            )
         start = time.perf_counter()
         trk = track(
             reader,
@@ -115,7 +167,14 @@ def cmd_track(args: argparse.Namespace) -> int:
             progress=_progress("track", args.quiet),
         )
         elapsed = time.perf_counter() - start
+        notes = reader.notes()
     write_track_csv(args.output, trk.columns())
+    if len(trk) and not np.isfinite(trk.distance_m).any():
+        notes.append(
+            "no capture gave a distance (the track is all NaN): check the CIRs, the "
+            "fp_index values and the time stamps"
+        )
+    _warn(src, notes)
     per_capture_us = 1e6 * elapsed / max(len(trk), 1)
     print(
         f"wrote {args.output}: {len(trk)} rows, stages {trk.stages}, seed {trk.seed} "
@@ -128,8 +187,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from .config import load_config
     from .evaluate.demo import run_evaluate
 
-    paths = [_existing(p) for p in args.recordings]
-    cfg = load_config(args.config) if args.config else None
+    paths = [_recording(p) for p in args.recordings]
+    cfg = load_config(_existing(args.config)) if args.config else None
     run_evaluate(
         paths,
         runs=args.runs,
@@ -145,7 +204,7 @@ def cmd_drift(args: argparse.Namespace) -> int:
     from .drift import analyze_drift
     from .io import read_recording
 
-    rec = read_recording(_existing(args.recording))
+    rec = read_recording(_recording(args.recording))
     result = analyze_drift(rec, args.target_offset)
     if not result.channels:
         raise CliError(
@@ -170,6 +229,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
     from .io import read_decaranging, write_recording
 
     src = _existing(args.log)
+    _output(args.output, src)
     imported = read_decaranging(src, channel=args.channel)
     write_recording(args.output, imported.recording)
     skipped = ", ".join(f"{n} {why}" for why, n in imported.skipped.items()) or "none"
@@ -177,6 +237,15 @@ def cmd_convert(args: argparse.Namespace) -> int:
         f"wrote {args.output}: {imported.recording.n_captures} captures of "
         f"{imported.n_blocks} CIR blocks (skipped: {skipped})"
     )
+    rec = imported.recording
+    if (rec.tx_position_m == rec.rx_position_m).all():
+        _warn(
+            args.output,
+            [
+                "tx = rx = (0, 0, 0): a tag-based log has no radar geometry; set the antenna "
+                "positions before tracking a reflector"
+            ],
+        )
     return 0
 
 
@@ -185,7 +254,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     from .io import open_recording
 
-    with open_recording(_existing(args.recording)) as r:
+    with open_recording(_recording(args.recording)) as r:
         n = r.n_captures
         duration = float(r.t_s[-1] - r.t_s[0]) if n else 0.0
         print(f"file            {r.path}")
@@ -225,6 +294,7 @@ def cmd_info(args: argparse.Namespace) -> int:
                 f"ground truth    {gt.t_s.size} samples, distance {rng}, "
                 f"{np.count_nonzero(~ok)} lost"
             )
+        _warn(r.path, r.notes())
     return 0
 
 
@@ -242,7 +312,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_tune(args: argparse.Namespace) -> int:
     from .tune import run_tune
 
-    paths = [_existing(p) for p in args.recordings]
+    paths = [_recording(p) for p in args.recordings]
+    _output(args.output, *paths)
     run_tune(
         paths,
         trials=args.trials,
@@ -391,21 +462,56 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _on_sigterm(signum, frame) -> None:
+    raise _Terminated
+
+
+def _silence_stdout() -> None:
+    """After EPIPE: point stdout at /dev/null so the interpreter's final flush stays quiet."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    previous = None
+    with contextlib.suppress(ValueError):  # (only the main thread may set handlers)
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
+        return _run(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(argv: Sequence[str] | None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
+    except BrokenPipeError:
+        # the reader of our stdout went away (`| head`): stop quietly, as Unix tools do
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except (CliError, UwbPhaseError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
     except OSError as exc:
         where = exc.filename if exc.filename else "i/o"
-        print(f"error: {where}: {exc.strerror or exc}", file=sys.stderr)
+        print(f"error: {where}: {_one_line(exc.strerror or exc)}", file=sys.stderr)
+    except MemoryError:
+        print("error: out of memory", file=sys.stderr)
     except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except _Terminated:
+        print("error: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
     return EXIT_BAD_INPUT
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
@@ -20,7 +20,7 @@ import numpy as np
 
 from . import _core
 from .config import STAGES, PipelineConfig
-from .errors import InputError
+from .errors import ConcurrentUseError, InputError
 from .io import Recording, RecordingReader, open_recording
 
 #: the core's per-capture outputs, in the order they are written to a track CSV
@@ -52,15 +52,37 @@ def _resolve_seed(seed: int | None) -> int:
     return int(seed)
 
 
+def _channel_number(value, what: str = "channel") -> int:
+    """An integral channel number (5 or np.uint8(5) or 5.0); 5.7 and True are errors."""
+    if isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{what}: expected a channel number, got {value!r}")
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)) and float(value).is_integer():
+        return int(value)
+    raise InputError(f"{what}: expected an integer channel number, got {value!r}")
+
+
 def select_channels(recording, channels: Sequence[int] | None) -> dict[int, float]:
     """Channel number -> centre frequency of the recording's channels to use (all by default)."""
     available = {int(c): float(f) for c, f in recording.channels.items()}
     if channels is None:
         return {c: available[c] for c in sorted(available)}
-    missing = [c for c in channels if int(c) not in available]
+    if isinstance(channels, (str, bytes, int, np.integer)) or not isinstance(channels, Iterable):
+        raise InputError(
+            f"channels: expected a list of channel numbers like [5, 9], got {channels!r}"
+        )
+    numbers = [_channel_number(c, "channels") for c in channels]
+    if not numbers:
+        raise InputError("channels: expected at least one channel")
+    missing = [c for c in numbers if c not in available]
     if missing:
-        raise InputError(f"channels {missing} not in the recording (it has {sorted(available)})")
-    return {int(c): available[int(c)] for c in channels}
+        path = getattr(recording, "path", None)
+        where = f"{path}: " if path is not None else ""
+        raise InputError(
+            f"{where}channels {missing} not in the recording (it has {sorted(available)})"
+        )
+    return {c: available[c] for c in numbers}
 
 
 class Estimate(NamedTuple):
@@ -104,6 +126,11 @@ class Estimate(NamedTuple):
 class Ranger:
     """Streaming ranger: one capture in, the current estimate out (real-time use).
 
+    A Ranger holds the filter state of one capture stream: use it from one thread at a time.
+    A call made while another thread is inside ``process``/``process_batch`` raises
+    :class:`~uwbphase.errors.ConcurrentUseError` (the state is left as the running call
+    leaves it). Separate streams, separate Rangers.
+
     >>> ranger = Ranger({5: 6489.6e6, 9: 7987.2e6}, tx, rx, 1.0016e-9)      # doctest: +SKIP
     >>> est = ranger.process(cir, fp_index, channel=5, t_s=0.008)            # doctest: +SKIP
     """
@@ -123,9 +150,11 @@ class Ranger:
         self.stages = stages or self.config.stages
         if self.stages not in STAGES:
             raise InputError(f"stages: expected one of {', '.join(STAGES)}, got {self.stages!r}")
-        if not channels:
-            raise InputError("channels: expected at least one channel")
-        self.channels = {int(c): float(f) for c, f in channels.items()}
+        if not isinstance(channels, Mapping) or not channels:
+            raise InputError(
+                f"channels: expected a mapping channel -> center_frequency_hz, got {channels!r}"
+            )
+        self.channels = {_channel_number(c): float(f) for c, f in channels.items()}
         numbers = list(self.channels)
         self.seed = _resolve_seed(seed)
         tx = np.ascontiguousarray(tx_position_m, dtype=np.float64)
@@ -174,7 +203,8 @@ class Ranger:
         The core checks the CIR (1-D, >= 2 finite samples), the time and the channel; its
         errors are raised as InputError.
         """
-        channel = int(channel)
+        if type(channel) is not int:  # (the fast path is an exact int)
+            channel = _channel_number(channel)
         if channel not in self.channels:
             raise InputError(f"channel {channel} is not one of {sorted(self.channels)}")
         try:
@@ -183,6 +213,8 @@ class Ranger:
             out = self._core.process(cir, float(fp_index), channel, float(t_s))
         except (ValueError, TypeError) as e:
             raise InputError(f"Ranger.process: {e}") from None
+        except RuntimeError as e:
+            raise _concurrent_use(e) from None
         return Estimate(*out, self.stages)
 
     def process_batch(self, cir, fp_index, channel, t_s) -> dict[str, np.ndarray]:
@@ -209,7 +241,21 @@ class Ranger:
                 f"fp_index, channel and t_s must have shape ({n},), "
                 f"got {fp.shape}, {ch.shape}, {t.shape}"
             )
-        return self._core.process_batch(cir, fp, ch, t)
+        try:
+            return self._core.process_batch(cir, fp, ch, t)
+        except RuntimeError as e:
+            raise _concurrent_use(e) from None
+
+
+def _concurrent_use(exc: RuntimeError) -> Exception:
+    """pyo3's "Already borrowed" (a second thread entered a Ranger that is running, with the
+    GIL released) as a ConcurrentUseError; any other RuntimeError unchanged."""
+    if "borrow" not in str(exc).lower():
+        return exc
+    return ConcurrentUseError(
+        "Ranger: used by two threads at once; a Ranger holds the state of one capture stream "
+        "and is not shared between threads (give each thread its own Ranger)"
+    )
 
 
 _CIR_DTYPES = (np.dtype(np.complex64), np.dtype(np.complex128))
@@ -276,6 +322,9 @@ def track(
     cfg = config or PipelineConfig()
     if method not in ("pipeline", "giurea"):
         raise InputError(f"method: expected 'pipeline' or 'giurea', got {method!r}")
+    if isinstance(source, Recording):
+        # an in-memory recording gets the reader's checks (shapes, dtypes, channels, fp_index)
+        source.validate("<recording>")
     if isinstance(source, (Recording, RecordingReader)):
         return _track(source, cfg, stages, method, channels, seed, progress, chunk_size)
     with open_recording(Path(source)) as reader:
