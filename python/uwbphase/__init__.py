@@ -13,11 +13,11 @@ Quick start::
     print(trk.distance_m[-5:])
 """
 
-from __future__ import annotations
-
-import importlib
-from importlib.metadata import PackageNotFoundError, version
-from typing import TYPE_CHECKING
+import importlib as _importlib
+import types as _types
+import typing as _typing
+from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
+from importlib.metadata import version as _version
 
 # Public names and the module each comes from. Imported on first use (PEP 562), so that
 # `import uwbphase.io` or the CLI's `--help` do not load the compiled core or matplotlib.
@@ -38,7 +38,15 @@ _EXPORTS: dict[str, str] = {
     ),
     **dict.fromkeys(["SPEED_OF_LIGHT_AIR_MPS", "wavelength_m"], "constants"),
     **dict.fromkeys(
-        ["ConfigError", "ImportFormatError", "InputError", "RecordingFormatError", "UwbPhaseError"],
+        [
+            "ConcurrentUseError",
+            "ConfigError",
+            "ImportFormatError",
+            "InputError",
+            "OutputError",
+            "RecordingFormatError",
+            "UwbPhaseError",
+        ],
         "errors",
     ),
     "ParticleFilter": "filter",
@@ -60,7 +68,7 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(["Detections", "cfar_detect", "find_los", "upsample"], "signal"),
 }
 
-if TYPE_CHECKING:
+if _typing.TYPE_CHECKING:
     from .config import (
         STAGES,
         CfarConfig,
@@ -74,9 +82,11 @@ if TYPE_CHECKING:
     )
     from .constants import SPEED_OF_LIGHT_AIR_MPS, wavelength_m
     from .errors import (
+        ConcurrentUseError,
         ConfigError,
         ImportFormatError,
         InputError,
+        OutputError,
         RecordingFormatError,
         UwbPhaseError,
     )
@@ -99,22 +109,29 @@ if TYPE_CHECKING:
 def __getattr__(name: str):
     if name == "simulate":
         # the subpackage, which is callable: uwbphase.simulate(scene, seed) simulates a scene
-        return importlib.import_module(".simulate", __name__)
+        return _importlib.import_module(".simulate", __name__)
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'uwbphase' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    value = getattr(_importlib.import_module(f".{module}", __name__), name)
     globals()[name] = value
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+    """The public API, the module's dunders and the subpackages loaded so far (no helpers)."""
+    names = set(__all__) | {"__version__"}
+    for key, value in globals().items():
+        if (key.startswith("__") and key.endswith("__")) or (
+            not key.startswith("_") and isinstance(value, _types.ModuleType)
+        ):
+            names.add(key)
+    return sorted(names - {"__getattr__", "__dir__", "__builtins__"})
 
 
 try:
-    __version__ = version("uwbphase")
-except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = _version("uwbphase")
+except _PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+unknown"
 
 
@@ -122,6 +139,7 @@ __all__ = [
     "STAGES",
     "SPEED_OF_LIGHT_AIR_MPS",
     "CfarConfig",
+    "ConcurrentUseError",
     "ConfigError",
     "Detections",
     "Estimate",
@@ -130,6 +148,7 @@ __all__ = [
     "ImportFormatError",
     "InputError",
     "LosConfig",
+    "OutputError",
     "ParticleFilter",
     "PhaseConfig",
     "PipelineConfig",
