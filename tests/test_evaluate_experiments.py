@@ -102,9 +102,9 @@ def test_runs_seeds_and_pooling():
     n_full = res.stats(ci).n
     assert res.stats(res.config_index("ch5")).n < n_full
     assert res.stats(res.config_index("ch59_62hz")).n == pytest.approx(n_full / 2, rel=0.05)
-    # the faster recording is the high-speed one; fine motion: smallest span
+    # the faster recording is the high-speed one; fine motion only from metadata (none here)
     assert res.recordings[res.high_speed].name == "b"
-    assert res.recordings[res.fine_motion].name == "a"
+    assert res.fine_motion is None
     summary = res.summary()
     assert set(summary["main"]) == {c.key for c in MAIN_CONFIGURATIONS}
     assert set(summary["channel_ablation"]) == {"ch5", "ch9", "ch59_62hz"}
@@ -189,8 +189,8 @@ def _drift_stub():
 
 
 def test_report_files_and_numbers(tmp_path, capsys):
-    recs = [make_recording(5.0, 0.3, "slow"), make_recording(6.0, 1.0, "fast")]
-    res = run_experiments(recs, ALL, runs=2, names=["slow", "fast"], workers=1, track_fn=fake_track)
+    recs = [make_recording(5.0, 0.3, "fine-motion"), make_recording(6.0, 1.0, "fast")]
+    res = run_experiments(recs, ALL, runs=2, names=["fine-motion", "fast"], workers=1, track_fn=fake_track)
     drift = _drift_stub()
     rpath, mpath = write_report(tmp_path / "out", res, drift, {"runs": 2, "simulated": True})
     md = rpath.read_text()
@@ -231,8 +231,8 @@ def test_reading_is_conditional_on_the_measurements():
 def test_figures_are_written(tmp_path):
     from uwbphase.evaluate.plots import all_figures
 
-    recs = [make_recording(5.0, 0.3, "slow"), make_recording(6.0, 1.0, "fast")]
-    res = run_experiments(recs, ALL, runs=1, names=["slow", "fast"], workers=1, track_fn=fake_track)
+    recs = [make_recording(5.0, 0.3, "fine-motion"), make_recording(6.0, 1.0, "fast")]
+    res = run_experiments(recs, ALL, runs=1, names=["fine-motion", "fast"], workers=1, track_fn=fake_track)
     truth = {r.source: r.ground_truth for r in recs}
     paths = all_figures(tmp_path, res, _drift_stub(), recs[1], truth)
     names = {p.name for p in paths}

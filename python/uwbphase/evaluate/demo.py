@@ -31,6 +31,9 @@ from .experiments import (
 )
 from .report import main_table_text, package_version, write_report
 
+#: how every simulated recording's ``source`` attribute begins (uwbphase.simulate)
+SIMULATOR_SOURCE = "uwbphase simulator"
+
 #: Scene duration and filter runs of ``--quick`` (unless given).
 QUICK_DURATION_S = 10.0
 QUICK_RUNS = 2
@@ -276,7 +279,8 @@ def run_evaluate(
         settings = {
             "command": "evaluate",
             "source": "recordings " + ", ".join(str(p) for p in paths),
-            "simulated": False,
+            # from the files' metadata: the simulator names itself in every recording's source
+            "simulated": all_simulated(results.recordings),
             "runs": runs,
             "seeds": list(range(runs)),
             "recordings": [str(p) for p in paths],
@@ -287,6 +291,13 @@ def run_evaluate(
         return _finish(staging, out, results, None, settings, figures, t0, timings, echo)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def all_simulated(recordings: Sequence[Any]) -> bool:
+    """Whether every recording's ``source`` metadata names the uwbphase simulator."""
+    return bool(recordings) and all(
+        str(getattr(r, "source", "")).startswith(SIMULATOR_SOURCE) for r in recordings
+    )
 
 
 def _unique_names(paths: Sequence[Path]) -> list[str]:

@@ -285,6 +285,8 @@ class RecordingInfo:
     max_speed_mps: float
     range_m: tuple[float, float]
     onset_s: float
+    #: the recording's ``source`` attribute (device, simulator and scene)
+    source: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -295,6 +297,7 @@ class RecordingInfo:
             "max_speed_mps": self.max_speed_mps,
             "range_m": list(self.range_m),
             "motion_onset_s": self.onset_s,
+            "source": self.source,
         }
 
 
@@ -419,6 +422,7 @@ class _Meta:
     channel: np.ndarray
     channels: dict[int, float]
     ground_truth: Any
+    source: str = ""
 
 
 def _info(name: str, rec: _Meta) -> RecordingInfo:
@@ -436,21 +440,25 @@ def _info(name: str, rec: _Meta) -> RecordingInfo:
         max_speed_mps=float(np.nanmax(speed)) if np.any(np.isfinite(speed)) else math.nan,
         range_m=(float(fin.min()), float(fin.max())) if fin.size else (math.nan, math.nan),
         onset_s=motion_onset_s(gt.t_s, gt.distance_m),
+        source=rec.source,
     )
 
 
+def is_fine_motion(name: str, source: str = "") -> bool:
+    """Whether a recording's name or ``source`` metadata says it is a fine-motion trial
+    ("fine-motion", "fine motion", "fine_motion"; the simulator writes "scene fine-motion")."""
+    text = f"{name} {source}".lower().replace("_", "-").replace(" ", "-")
+    return "fine-motion" in text
+
+
 def _pick_fine_motion(infos: Sequence[RecordingInfo]) -> int | None:
-    """The fine-motion trajectory: a recording named "fine..." or else the one with the
-    smallest distance span (among those that move at all)."""
+    """The fine-motion trajectory: the first recording whose name or source metadata says so.
+    None if none does: comparing an arbitrary recording with the paper's fine-motion numbers
+    (the smallest distance span once picked a 4.25 m approach) would be a wrong answer."""
     for i, r in enumerate(infos):
-        if "fine" in r.name.lower():
+        if is_fine_motion(r.name, r.source):
             return i
-    moving = [
-        (r.range_m[1] - r.range_m[0], i)
-        for i, r in enumerate(infos)
-        if r.range_m[1] - r.range_m[0] > 0.01
-    ]
-    return min(moving)[1] if len(infos) > 1 and moving else None
+    return None
 
 
 def _pick_high_speed(infos: Sequence[RecordingInfo]) -> int | None:
@@ -496,10 +504,18 @@ def run_experiments(
 
             with open_recording(src) as reader:  # metadata and truth only, not the CIRs
                 recs.append(
-                    _Meta(reader.t_s, reader.channel, dict(reader.channels), reader.ground_truth)
+                    _Meta(
+                        reader.t_s,
+                        reader.channel,
+                        dict(reader.channels),
+                        reader.ground_truth,
+                        reader.source,
+                    )
                 )
         else:
-            recs.append(_Meta(src.t_s, src.channel, dict(src.channels), src.ground_truth))
+            recs.append(
+                _Meta(src.t_s, src.channel, dict(src.channels), src.ground_truth, src.source)
+            )
     if names is None:
         names = [
             Path(s).stem if isinstance(s, (str, os.PathLike)) else f"recording{i}"

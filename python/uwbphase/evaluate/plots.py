@@ -18,7 +18,24 @@ from matplotlib.figure import Figure
 from ..constants import SPEED_OF_LIGHT_AIR_MPS
 from ..io.atomic import atomic_path
 
-_COLORS = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c"]
+# 12 distinct colours (the report draws up to 11 series in one figure: 8 main + 3 channel rows)
+_COLORS = [
+    "#4c72b0",
+    "#dd8452",
+    "#55a868",
+    "#c44e52",
+    "#8172b3",
+    "#937860",
+    "#da8bc3",
+    "#8c8c8c",
+    "#ccb974",
+    "#17becf",
+    "#000000",
+    "#9edae5",
+]
+# Errors are drawn on a log axis (a good configuration's centimetres next to a baseline's
+# metres); exact zeros are drawn at this floor, cm.
+_LOG_FLOOR_CM = 1e-3
 
 
 def _new(figsize: tuple[float, float], nrows: int = 1, ncols: int = 1, **kw: Any):
@@ -121,14 +138,22 @@ def plot_track_comparison(
     title: str = "",
     limits_mps: Mapping[int, float] | None = None,
 ) -> Path:
-    """Estimate vs truth (top) and the truth's speed profile (bottom), shading where the speed
-    exceeds ``shade_above_mps``."""
-    fig, axes = _new((10, 6), 2, 1, sharex=True, height_ratios=[2.2, 1])
-    ax, axs = axes[0, 0], axes[1, 0]
+    """Estimate vs truth (top), the error estimate - truth in cm (middle: at the top panel's
+    scale centimetres are invisible) and the truth's speed profile (bottom), shading where the
+    speed exceeds ``shade_above_mps``."""
+    fig, axes = _new((10, 8), 3, 1, sharex=True, height_ratios=[2.2, 1.4, 1])
+    ax, axe, axs = axes[0, 0], axes[1, 0], axes[2, 0]
     gt_t = np.asarray(truth_t_s)
     ax.plot(gt_t, truth_m, color="k", lw=1.6, label="ground truth")
     for k, (label, (t, d)) in enumerate(tracks.items()):
-        ax.plot(t, d, lw=0.9, color=_COLORS[k % len(_COLORS)], label=label, alpha=0.9)
+        color = _COLORS[k % len(_COLORS)]
+        ax.plot(t, d, lw=0.9, color=color, label=label, alpha=0.9)
+        err_cm = 100.0 * (np.asarray(d, dtype=np.float64) - _truth_at(gt_t, truth_m, t))
+        axe.plot(t, err_cm, lw=0.8, color=color, alpha=0.9)
+    axe.axhline(0.0, color="k", lw=0.8)
+    axe.set_yscale("symlog", linthresh=5.0)  # linear within +-5 cm, logarithmic beyond
+    axe.set_ylabel("error (cm)")
+    axe.grid(alpha=0.3, which="both")
     # keep the truth readable when an estimate runs away: clip to the truth's range +- 0.5 m
     fin = np.asarray(truth_m, dtype=np.float64)
     fin = fin[np.isfinite(fin)]
@@ -151,7 +176,7 @@ def plot_track_comparison(
             axs.text(gt_t[0], v, f" ch{c} limit {v:.2f} m/s", va="bottom", fontsize=7)
     if shade_above_mps is not None:
         above = np.asarray(speed_mps) > shade_above_mps
-        for axx in (ax, axs):
+        for axx in (ax, axe, axs):
             axx.fill_between(
                 gt_t,
                 0,
@@ -170,6 +195,19 @@ def plot_track_comparison(
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+def _truth_at(truth_t_s: np.ndarray, truth_m: Any, t_s: Any) -> np.ndarray:
+    """Truth linearly interpolated at ``t_s``; NaN outside the truth's span."""
+    gt_t = np.asarray(truth_t_s, dtype=np.float64)
+    gt_d = np.asarray(truth_m, dtype=np.float64)
+    ok = np.isfinite(gt_d)
+    t = np.asarray(t_s, dtype=np.float64)
+    if ok.sum() < 2:
+        return np.full(t.shape, np.nan)
+    out = np.interp(t, gt_t[ok], gt_d[ok])
+    out[(t < gt_t[ok][0]) | (t > gt_t[ok][-1])] = np.nan
+    return out
 
 
 def plot_error_cdfs(
@@ -212,11 +250,11 @@ def plot_boxplots(
     title: str = "",
     ylabel: str = "absolute error (cm), whiskers 5-95 %",
 ) -> Path:
-    """Boxplots of |error| (cm) per group (whiskers 5th-95th percentile, no fliers), median
-    annotated above each box."""
+    """Boxplots of |error| (cm) per group on a log axis (whiskers 5th-95th percentile, no
+    fliers), the median written under each box's label, where no whisker can cover it."""
     labels = [k for k, v in abs_errors_m.items() if np.isfinite(np.asarray(v)).any()]
     data = [np.abs(np.asarray(abs_errors_m[k], dtype=np.float64)) * 100.0 for k in labels]
-    data = [d[np.isfinite(d)] for d in data]
+    data = [np.maximum(d[np.isfinite(d)], _LOG_FLOOR_CM) for d in data]
     fig, axes = _new((max(6.0, 1.5 * len(labels) + 2), 5))
     ax = axes[0, 0]
     if data:
@@ -227,22 +265,12 @@ def plot_boxplots(
             widths=0.6,
             medianprops={"color": "tab:red", "lw": 1.5},
         )
-        ax.set_xticks(range(1, len(labels) + 1), [_wrap(s) for s in labels], fontsize=8)
-        for i, d in enumerate(data, start=1):
-            med = float(np.median(d))
-            ax.annotate(
-                f"{med:.2f}",
-                (i, med),
-                xytext=(0, 3),
-                textcoords="offset points",
-                ha="center",
-                va="bottom",
-                fontsize=8,
-                color="tab:red",
-            )
-        top = max(float(np.percentile(d, 95)) for d in data)
-        ax.set_ylim(0, top * 1.1 if top > 0 else 1.0)
-    ax.set_ylabel(ylabel)
+        ticks = [
+            f"{_wrap(s)}\nmedian {np.median(d):.2f}" for s, d in zip(labels, data, strict=True)
+        ]
+        ax.set_xticks(range(1, len(labels) + 1), ticks, fontsize=8)
+        ax.set_yscale("log")
+    ax.set_ylabel(ylabel + ", log scale")
     ax.grid(alpha=0.3, axis="y")
     if title:
         ax.set_title(title)
@@ -271,7 +299,7 @@ def plot_grouped_boxplots(
         pos, data = [], []
         for gi, g in enumerate(group_names):
             d = np.abs(np.asarray(groups[g].get(s, []), dtype=np.float64)) * 100.0
-            d = d[np.isfinite(d)]
+            d = np.maximum(d[np.isfinite(d)], _LOG_FLOOR_CM)
             if d.size:
                 pos.append(gi + (k - (len(series) - 1) / 2) * width)
                 data.append(d)
@@ -303,8 +331,10 @@ def plot_grouped_boxplots(
             top = max(top, float(np.percentile(d, 95)))
         ax.plot([], [], color=color, lw=6, alpha=0.5, label=s)
     ax.set_xticks(range(len(group_names)), group_names)
-    ax.set_ylim(0, top * 1.35 if top > 0 else 1.0)
-    ax.set_ylabel(ylabel)
+    ax.set_yscale("log")
+    if top > 0:
+        ax.set_ylim(top=top * 4.0)  # room for the medians' labels and the legend
+    ax.set_ylabel(ylabel + ", log scale")
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8, loc="upper left")
     if title:
@@ -443,7 +473,8 @@ def all_figures(
         )
     # estimate vs truth
     truth = truth or {}
-    pairs = [k for k in ("AD", "ABD") if results.has(k)]
+    # the filter without phase, with phase, and the recommended full system
+    pairs = [k for k in ("AD", "ABD", "ABCD") if results.has(k)]
     lo = min(results.limits_mps.values()) if results.limits_mps else None
     for tag, rec_i in (("fine_motion", results.fine_motion), ("high_speed", results.high_speed)):
         if rec_i is None or not pairs:

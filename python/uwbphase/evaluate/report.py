@@ -366,7 +366,14 @@ def render_markdown(
             "channel's rate.",
             "",
         ]
-        for name, d in list(results.decimation.items())[:3]:
+        shown = list(results.decimation.items())[:3]
+        if len(shown) < len(results.decimation):
+            md.append(
+                f"Per-channel rates of {len(shown)} of the {len(results.decimation)} "
+                "trajectories (the table below pools all of them):"
+            )
+            md.append("")
+        for name, d in shown:
             b, a = d["before_hz"], d["after_hz"]
             md.append(
                 f"- {name}: per-channel rate before "
