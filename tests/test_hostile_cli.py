@@ -43,7 +43,7 @@ def test_crasher_recordings_give_one_line(tmp_path, name, command):
     done = _cli(*argv, "-q")
     assert done.returncode == 2, done.stderr
     assert done.stderr.startswith(f"error: {path}: ") and done.stderr.count("\n") == 1
-    assert "corrupt" in done.stderr or "expected a string" in done.stderr
+    assert "corrupt" in done.stderr or "expected a string" in done.stderr, done.stderr
     assert not (tmp_path / "t.csv").exists()
 
 

@@ -203,8 +203,8 @@ class Ranger:
         The core checks the CIR (1-D, >= 2 finite samples), the time and the channel; its
         errors are raised as InputError.
         """
-        if type(channel) is not int:  # (the fast path is an exact int)
-            channel = _channel_number(channel)
+        if type(channel) is not int:  # (fast paths: an exact int, a numpy integer)
+            channel = int(channel) if isinstance(channel, np.integer) else _channel_number(channel)
         if channel not in self.channels:
             raise InputError(f"channel {channel} is not one of {sorted(self.channels)}")
         try:
