@@ -145,3 +145,22 @@ def test_a_license_ships():
     root = Path(__file__).resolve().parents[1]
     text = (root / "LICENSE").read_text()
     assert "MIT License" in text
+
+
+# --- item 2 (the Python side): absurd geometry never reaches the core -------------------------
+
+
+@pytest.mark.parametrize(
+    "tx, period, needle",
+    [
+        ([1e300, 0.0, 0.0], 1.0016e-9, "more than 100 m"),
+        ([0.186, 0.0, 0.181], 1e300, "outside"),
+    ],
+)
+def test_ranger_refuses_absurd_geometry(rec, tx, period, needle):
+    with pytest.raises(InputError, match=needle):
+        Ranger({5: 6489.6e6}, tx, [0, 0, 0], period)
+    fields = {k: getattr(rec, k) for k in rec.__dataclass_fields__}
+    fields.update(tx_position_m=np.array(tx), cir_sample_period_s=period)
+    with pytest.raises(RecordingFormatError, match=needle):
+        track(Recording(**fields))

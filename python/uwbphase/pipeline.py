@@ -20,8 +20,9 @@ import numpy as np
 
 from . import _core
 from .config import STAGES, PipelineConfig
-from .errors import ConcurrentUseError, InputError
+from .errors import ConcurrentUseError, InputError, RecordingFormatError
 from .io import Recording, RecordingReader, open_recording
+from .io.recording import _check_header
 
 #: the core's per-capture outputs, in the order they are written to a track CSV
 TRACK_COLUMNS = (
@@ -161,6 +162,12 @@ class Ranger:
         rx = np.ascontiguousarray(rx_position_m, dtype=np.float64)
         if tx.shape != (3,) or rx.shape != (3,):
             raise InputError(f"tx/rx positions: expected shape (3,), got {tx.shape}, {rx.shape}")
+        try:
+            # the recording format's physical bounds (|coordinates| <= 100 m, a CIR sample
+            # period of 0.05-20 ns): beyond them the core's coarse ranges are all infinite
+            _check_header("Ranger", cir_sample_period_s, tx, rx)
+        except RecordingFormatError as e:
+            raise InputError(str(e)) from None
         try:
             self._core = _core.Ranger(
                 numbers,
