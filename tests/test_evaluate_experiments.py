@@ -190,7 +190,9 @@ def _drift_stub():
 
 def test_report_files_and_numbers(tmp_path, capsys):
     recs = [make_recording(5.0, 0.3, "fine-motion"), make_recording(6.0, 1.0, "fast")]
-    res = run_experiments(recs, ALL, runs=2, names=["fine-motion", "fast"], workers=1, track_fn=fake_track)
+    res = run_experiments(
+        recs, ALL, runs=2, names=[r.source for r in recs], workers=1, track_fn=fake_track
+    )
     drift = _drift_stub()
     rpath, mpath = write_report(tmp_path / "out", res, drift, {"runs": 2, "simulated": True})
     md = rpath.read_text()
@@ -232,7 +234,9 @@ def test_figures_are_written(tmp_path):
     from uwbphase.evaluate.plots import all_figures
 
     recs = [make_recording(5.0, 0.3, "fine-motion"), make_recording(6.0, 1.0, "fast")]
-    res = run_experiments(recs, ALL, runs=1, names=["fine-motion", "fast"], workers=1, track_fn=fake_track)
+    res = run_experiments(
+        recs, ALL, runs=1, names=[r.source for r in recs], workers=1, track_fn=fake_track
+    )
     truth = {r.source: r.ground_truth for r in recs}
     paths = all_figures(tmp_path, res, _drift_stub(), recs[1], truth)
     names = {p.name for p in paths}
