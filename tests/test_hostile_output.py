@@ -59,12 +59,12 @@ def test_full_disk_write_recording_is_one_error_and_leaves_nothing(tiny_fs):
     assert list(tiny_fs.iterdir()) == []
 
 
-def test_full_disk_cli_convert_and_track_one_line(tiny_fs, tmp_path, capsys):
+def test_full_disk_cli_track_one_line(tiny_fs, tmp_path, capsys):
     src = tmp_path / "in.h5"
     write_recording(src, make_recording(n=2000, m=16))
-    assert main(["simulate", "static", "-q", "-o", str(tiny_fs / "sim.h5")]) == 2
+    assert main(["track", str(src), "-q", "-o", str(tiny_fs / "t.csv")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "sim.h5: cannot write (No space left" in err
+    assert err.count("\n") == 1 and "t.csv: cannot write (No space left" in err
     assert "Exception ignored" not in err and list(tiny_fs.iterdir()) == []
     big = {k: np.zeros(20000) for k in COLUMNS}
     with pytest.raises(OutputError, match="No space left"):

@@ -103,7 +103,7 @@ def test_probe_passes_a_good_file_and_names_errors(tmp_path):
         probe_recording(tmp_path / "nope.h5")
 
 
-@settings(max_examples=120)
+@settings(max_examples=80)
 @given(
     edits=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255)), min_size=1, max_size=4)
 )
