@@ -48,7 +48,7 @@ def _child(path: Path, fd: int) -> None:
 
 #: seconds the child may take before the file is called hung (environment override:
 #: UWBPHASE_PROBE_TIMEOUT_S); opening a healthy recording takes milliseconds
-DEFAULT_TIMEOUT_S = 60.0
+DEFAULT_TIMEOUT_S = 30.0
 
 
 def probe_recording(path: str | os.PathLike[str], timeout_s: float | None = None) -> None:
