@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -23,8 +23,9 @@ from . import _core
 from .arguments import as_int
 from .channels import select_channels
 from .config import STAGES, PipelineConfig
-from .errors import InputError
+from .errors import ConcurrentUseError, InputError, RecordingFormatError
 from .io import Recording, RecordingReader, open_recording
+from .io.recording import _check_header
 
 #: the core's per-capture outputs, in the order they are written to a track CSV
 TRACK_COLUMNS = (
@@ -108,6 +109,11 @@ class Estimate(NamedTuple):
 class Ranger:
     """Streaming ranger: one capture in, the current estimate out (real-time use).
 
+    A Ranger holds the filter state of one capture stream: use it from one thread at a time.
+    A call made while another thread is inside ``process``/``process_batch`` raises
+    :class:`~uwbphase.errors.ConcurrentUseError` (the state is left as the running call
+    leaves it). Separate streams, separate Rangers.
+
     >>> ranger = Ranger({5: 6489.6e6, 9: 7987.2e6}, tx, rx, 1.0016e-9)      # doctest: +SKIP
     >>> est = ranger.process(cir, fp_index, channel=5, t_s=0.008)            # doctest: +SKIP
     """
@@ -128,9 +134,11 @@ class Ranger:
         self.stages = stages or self.config.stages
         if self.stages not in STAGES:
             raise InputError(f"stages: expected one of {', '.join(STAGES)}, got {self.stages!r}")
-        if not channels:
-            raise InputError("channels: expected at least one channel")
-        self.channels = {int(c): float(f) for c, f in channels.items()}
+        if not isinstance(channels, Mapping) or not channels:
+            raise InputError(
+                f"channels: expected a mapping channel -> center_frequency_hz, got {channels!r}"
+            )
+        self.channels = {_channel_number(c): float(f) for c, f in channels.items()}
         numbers = list(self.channels)
         self.seed = _resolve_seed(seed)
         tx = np.ascontiguousarray(tx_position_m, dtype=np.float64)
@@ -152,6 +160,12 @@ class Ranger:
         self.target_normal = self.config.radar.target_normal_for(target_normal)
         kwargs = self.config.core_kwargs(numbers)
         kwargs["target_normal"] = list(self.target_normal)
+        try:
+            # the recording format's physical bounds (|coordinates| <= 100 m, a CIR sample
+            # period of 0.05-20 ns): beyond them the core's coarse ranges are all infinite
+            _check_header("Ranger", cir_sample_period_s, tx, rx)
+        except RecordingFormatError as e:
+            raise InputError(str(e)) from None
         try:
             self._core = _core.Ranger(
                 numbers,
@@ -197,7 +211,8 @@ class Ranger:
         The core checks the CIR (1-D, >= 2 finite samples), the time and the channel; its
         errors are raised as InputError.
         """
-        channel = int(channel)
+        if type(channel) is not int:  # (fast paths: an exact int, a numpy integer)
+            channel = int(channel) if isinstance(channel, np.integer) else _channel_number(channel)
         if channel not in self.channels:
             raise InputError(f"channel {channel} is not one of {sorted(self.channels)}")
         try:
@@ -206,6 +221,8 @@ class Ranger:
             out = self._core.process(cir, float(fp_index), channel, float(t_s))
         except (ValueError, TypeError) as e:
             raise InputError(f"Ranger.process: {e}") from None
+        except RuntimeError as e:
+            raise _concurrent_use(e) from None
         return Estimate(*out, self.stages)
 
     def process_batch(self, cir, fp_index, channel, t_s) -> dict[str, np.ndarray]:
@@ -234,7 +251,21 @@ class Ranger:
                 f"fp_index, channel and t_s must have shape ({n},), "
                 f"got {fp.shape}, {ch.shape}, {t.shape}"
             )
-        return self._core.process_batch(cir, fp, ch, t)
+        try:
+            return self._core.process_batch(cir, fp, ch, t)
+        except RuntimeError as e:
+            raise _concurrent_use(e) from None
+
+
+def _concurrent_use(exc: RuntimeError) -> Exception:
+    """pyo3's "Already borrowed" (a second thread entered a Ranger that is running, with the
+    GIL released) as a ConcurrentUseError; any other RuntimeError unchanged."""
+    if "borrow" not in str(exc).lower():
+        return exc
+    return ConcurrentUseError(
+        "Ranger: used by two threads at once; a Ranger holds the state of one capture stream "
+        "and is not shared between threads (give each thread its own Ranger)"
+    )
 
 
 _CIR_DTYPES = (np.dtype(np.complex64), np.dtype(np.complex128))
@@ -304,6 +335,9 @@ def track(
         raise InputError(f"chunk_size: expected an integer >= 1, got {chunk_size!r}")
     if method not in ("pipeline", "giurea"):
         raise InputError(f"method: expected 'pipeline' or 'giurea', got {method!r}")
+    if isinstance(source, Recording):
+        # an in-memory recording gets the reader's checks (shapes, dtypes, channels, fp_index)
+        source.validate("<recording>")
     if isinstance(source, (Recording, RecordingReader)):
         return _track(source, cfg, stages, method, channels, seed, progress, chunk_size)
     with open_recording(Path(source)) as reader:

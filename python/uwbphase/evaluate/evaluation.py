@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from .demo import SIMULATOR_SOURCE
 from .experiments import MAIN_CONFIGURATIONS, run_experiments
 from .report import package_version
 from .staging import DemoResult, finish, progress_fn, staging_for
@@ -70,7 +71,8 @@ def run_evaluate(
         settings = {
             "command": "evaluate",
             "source": "recordings " + ", ".join(str(p) for p in paths),
-            "simulated": False,
+            # from the files' metadata: the simulator names itself in every recording's source
+            "simulated": all_simulated(results.recordings),
             "runs": runs,
             "seeds": list(range(runs)),
             "recordings": [str(p) for p in paths],
@@ -91,6 +93,14 @@ def _unique_names(paths: Sequence[Path]) -> list[str]:
             n, k = f"{p.stem}-{k}", k + 1
         names.append(n)
     return names
+
+
+
+def all_simulated(recordings) -> bool:
+    """Whether every recording's ``source`` metadata names the uwbphase simulator."""
+    return bool(recordings) and all(
+        str(getattr(r, "source", "")).startswith(SIMULATOR_SOURCE) for r in recordings
+    )
 
 
 __all__ = ["DEFAULT_RUNS", "run_evaluate"]
