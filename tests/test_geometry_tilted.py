@@ -119,7 +119,9 @@ def test_plus_x_reduces_to_the_perpendicular_formulas_bit_for_bit():
         for normal in (None, [1.0, 0.0, 0.0], [4.0, 0.0, 0.0]):
             np.testing.assert_array_equal(_core._testing.bistatic_path_m(d, tx, rx, normal), old_l)
             np.testing.assert_array_equal(bistatic_path_m(d, tx, rx, normal), old_l)
-            np.testing.assert_array_equal(_core._testing.distance_from_path_m(path, tx, rx, normal), old_d)
+            np.testing.assert_array_equal(
+                _core._testing.distance_from_path_m(path, tx, rx, normal), old_d
+            )
             np.testing.assert_array_equal(distance_from_path_m(path, tx, rx, normal), old_d)
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import uwbphase.evaluate.plots as plots
-from uwbphase.evaluate.demo import all_simulated
 from uwbphase.evaluate.experiments import run_experiments
+from uwbphase.evaluate.staging import all_simulated
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_evaluate_experiments import ALL, fake_track, make_recording  # noqa: E402

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -21,7 +21,7 @@ import numpy as np
 
 from . import _core
 from .arguments import as_int
-from .channels import select_channels
+from .channels import _channel_number, select_channels
 from .config import STAGES, PipelineConfig
 from .errors import ConcurrentUseError, InputError, RecordingFormatError
 from .io import Recording, RecordingReader, open_recording
@@ -53,6 +53,7 @@ class TrackState(IntEnum):
     TRACKING = 1  #: following a reflection that keeps being detected
     COASTING = 2  #: no usable measurement for a moment: the estimate is a prediction
     LOST = 3  #: the reflection was lost (or time jumped): no estimate until re-acquired
+
 
 ProgressCallback = Callable[[int, int], None]
 

@@ -141,10 +141,15 @@ impl Acquisition {
         let p = self.params;
         let span = self.span_s().max(1e-3);
         // step: |dv| span / 2 <= tol / 2
-        let n_steps = ((2.0 * p.max_speed_mps * span / p.tol_m).ceil() as usize).clamp(1, 400);
+        // (clamped as floats: an infinite or NaN bound saturates instead of overflowing)
+        let n_steps = (2.0 * p.max_speed_mps * span / p.tol_m)
+            .ceil()
+            .clamp(1.0, 400.0) as usize;
         let dv = 2.0 * p.max_speed_mps / n_steps as f64;
         let lo = d_min_m - p.tol_m;
-        let n_bins = (((d_max_m - lo) / p.tol_m).ceil() as usize + 2).clamp(2, MAX_BINS);
+        let n_bins = ((d_max_m - lo) / p.tol_m + 2.0)
+            .ceil()
+            .clamp(2.0, MAX_BINS as f64) as usize;
         let mut best: Option<(f64, f64, f64)> = None; // (score, v, a)
         for s in 0..=n_steps {
             let v = -p.max_speed_mps + dv * s as f64;

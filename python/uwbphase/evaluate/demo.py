@@ -28,9 +28,6 @@ from .experiments import (
 from .report import package_version
 from .staging import DemoResult, finish, progress_fn, staging_for
 
-#: how every simulated recording's ``source`` attribute begins (uwbphase.simulate)
-SIMULATOR_SOURCE = "uwbphase simulator"
-
 #: Scene duration and filter runs of ``--quick`` (unless given).
 QUICK_DURATION_S = 10.0
 QUICK_RUNS = 2

@@ -12,10 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from .demo import SIMULATOR_SOURCE
 from .experiments import MAIN_CONFIGURATIONS, run_experiments
 from .report import package_version
-from .staging import DemoResult, finish, progress_fn, staging_for
+from .staging import DemoResult, all_simulated, finish, progress_fn, staging_for
 
 #: runs per configuration (seeds 0..runs-1)
 DEFAULT_RUNS = 20
@@ -94,13 +93,6 @@ def _unique_names(paths: Sequence[Path]) -> list[str]:
         names.append(n)
     return names
 
-
-
-def all_simulated(recordings) -> bool:
-    """Whether every recording's ``source`` metadata names the uwbphase simulator."""
-    return bool(recordings) and all(
-        str(getattr(r, "source", "")).startswith(SIMULATOR_SOURCE) for r in recordings
-    )
 
 
 __all__ = ["DEFAULT_RUNS", "run_evaluate"]

@@ -36,8 +36,10 @@ class RobustnessRow:
     reacquire_s: float  # worst time to (re-)acquire, s (inf: never)
 
     def to_dict(self) -> dict[str, float | int | str]:
-        return {k: (v if np.isfinite(v) else None) if isinstance(v, float) else v
-                for k, v in self.__dict__.items()}
+        return {
+            k: (v if np.isfinite(v) else None) if isinstance(v, float) else v
+            for k, v in self.__dict__.items()
+        }
 
 
 def evaluation_mask(

@@ -96,3 +96,14 @@ def staging_for(out_dir: Path) -> Path:
 
 
 __all__ = ["DemoResult", "finish", "progress_fn", "publish", "staging_for"]
+
+
+#: how every simulated recording's ``source`` attribute begins (uwbphase.simulator)
+SIMULATOR_SOURCE = "uwbphase simulator"
+
+
+def all_simulated(recordings) -> bool:
+    """Whether every recording's ``source`` metadata names the uwbphase simulator."""
+    return bool(recordings) and all(
+        str(getattr(r, "source", "")).startswith(SIMULATOR_SOURCE) for r in recordings
+    )

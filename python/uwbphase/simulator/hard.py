@@ -112,7 +112,9 @@ def simulate_hard(scene: HardScene | str, seed: int | None = None) -> tuple[Reco
     seed = scene.default_seed if seed is None else int(seed)
     radar = scene.radar
     if scene.noise_scale != 1.0:
-        radar = replace(radar, noise_std=tuple((c, s * scene.noise_scale) for c, s in radar.noise_std))
+        radar = replace(
+            radar, noise_std=tuple((c, s * scene.noise_scale) for c, s in radar.noise_std)
+        )
     s_schedule, s_radar = np.random.SeedSequence(seed).spawn(2)
     t, ch = capture_schedule(scene.trajectory.duration_s, radar, np.random.default_rng(s_schedule))
     keep = t >= scene.start_s
@@ -135,9 +137,9 @@ def simulate_hard(scene: HardScene | str, seed: int | None = None) -> tuple[Reco
 def _build() -> dict[str, HardScene]:
     plate_x = HALL.plate.x_m
     shuttle = tuple(Move(4.0 if k % 2 == 0 else 2.5, 1.0) for k in range(10))
-    stop_go = tuple(
-        s for k in range(1, 7) for s in (Move(5.0 - 0.55 * k, 1.0), Hold(0.6))
-    ) + tuple(s for k in range(1, 4) for s in (Move(1.7 + 0.8 * k, 1.0), Hold(0.6)))
+    stop_go = tuple(s for k in range(1, 7) for s in (Move(5.0 - 0.55 * k, 1.0), Hold(0.6))) + tuple(
+        s for k in range(1, 4) for s in (Move(1.7 + 0.8 * k, 1.0), Hold(0.6))
+    )
     approach = Trajectory(5.2, (Hold(1.0), Move(1.6, 0.5), Hold(1.5)), 1.5)
     scenes = [
         HardScene(
