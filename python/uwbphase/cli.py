@@ -328,6 +328,36 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from .calibrate import STATIC_SPREAD_M, calibration_toml, channel_offsets
+    from .config import PipelineConfig, load_config
+    from .io import open_recording
+    from .io.atomic import atomic_write_text
+
+    src = _recording(args.recording)
+    _output(args.output, src)
+    cfg = load_config(args.config) if args.config else PipelineConfig()
+    with open_recording(src) as reader:
+        try:
+            offsets = channel_offsets(reader, args.distance, cfg)
+        except UwbPhaseError as e:
+            raise CliError(f"{src}: {e}") from None
+    for o in offsets:
+        print(
+            f"channel {o.channel}: offset {100 * o.offset_m:+.2f} cm "
+            f"({o.n} detections, spread {100 * o.spread_m:.2f} cm)"
+        )
+        if o.spread_m > STATIC_SPREAD_M:
+            print(
+                f"warning: {src}: channel {o.channel}'s coarse ranges spread "
+                f"{100 * o.spread_m:.1f} cm: was the target static?",
+                file=sys.stderr,
+            )
+    atomic_write_text(args.output, calibration_toml(offsets, str(src), args.distance))
+    print(f"wrote {args.output}")
+    return 0
+
+
 # ------------------------------------------------------------------------------------- parser
 
 
@@ -463,6 +493,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("-o", "--output", required=True, help="best configuration (.toml)")
     p.add_argument("--seed", type=_seed, default=0, help="search seed (default 0)")
+
+    p = add(
+        "calibrate",
+        cmd_calibrate,
+        "Per-channel range offsets from a static recording at a known distance.",
+    )
+    p.add_argument("recording", help="a recording (.h5) of a static target at --distance")
+    p.add_argument(
+        "--distance", type=float, required=True, metavar="D", help="the known distance, m"
+    )
+    p.add_argument("-o", "--output", required=True, help="calibration config fragment (.toml)")
+    p.add_argument("--config", help="pipeline configuration (.toml) for stage A's settings")
 
     p = add("bench", cmd_bench, "Per-capture cost of the compiled pipeline vs the numpy reference.")
     p.add_argument("--json", action="store_true", help="print JSON")

@@ -369,6 +369,41 @@ class PhaseConfig:
 
 
 @dataclass(frozen=True)
+class CalibrationConfig:
+    """Per-channel range offsets, m, subtracted from every coarse distance: the antenna-delay
+    and pulse-shape bias of a radar, measured by ``uwbphase calibrate`` on a static recording
+    at a known distance (``[calibration] range_offset_m = {5 = 0.012, 9 = -0.004}``)."""
+
+    range_offset_m: Mapping[int, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _check(
+            isinstance(self.range_offset_m, Mapping),
+            "calibration.range_offset_m",
+            f"expected a table channel = offset, got {self.range_offset_m!r:.60}",
+        )
+        table: dict[int, float] = {}
+        for ch, off in self.range_offset_m.items():
+            key = str(ch)
+            _check(
+                key.isdigit() and 0 <= int(key) <= 255,
+                "calibration.range_offset_m",
+                f"expected channel numbers as keys, got {ch!r}",
+            )
+            _check(
+                _is_number(off) and math.isfinite(off) and abs(off) <= 1.0,
+                f"calibration.range_offset_m.{key}",
+                f"expected an offset in [-1, 1] m, got {off!r}",
+            )
+            table[int(key)] = float(off)
+        object.__setattr__(self, "range_offset_m", table)
+
+    def offset_m(self, channel: int) -> float:
+        """The channel's offset (0 when not calibrated)."""
+        return self.range_offset_m.get(int(channel), 0.0)
+
+
+@dataclass(frozen=True)
 class RadarConfig:
     """The radar's view of the target: ``target_normal``, the target plane's normal in the radar
     frame (x forward, y left, z up; any length, it is normalised; pointing from the radar to the
@@ -463,6 +498,7 @@ class PipelineConfig:
     phase: PhaseConfig = field(default_factory=PhaseConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     radar: RadarConfig = field(default_factory=RadarConfig)
+    calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
     #: targets beyond this coarse distance are ignored (None: no limit)
     max_distance_m: float | None = None
 
@@ -532,6 +568,7 @@ class PipelineConfig:
             else float(self.max_distance_m),
             "confidence_slope_per_db": [s for s, _ in sigmoids],
             "confidence_midpoint_db": [m for _, m in sigmoids],
+            "range_offset_m": [self.calibration.offset_m(c) for c in channels],
             "confidence_threshold": float(self.reliability.threshold),
             "n_particles": f.n_particles,
             **f.particle_filter_kwargs(),
@@ -592,6 +629,9 @@ class PipelineConfig:
 
 
 def _toml_value(v: Any) -> str:
+    if isinstance(v, Mapping):
+        # an inline table (the calibration's channel = offset)
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
@@ -610,6 +650,7 @@ _SECTIONS = {
     "filter": FilterConfig,
     "phase": PhaseConfig,
     "tracking": TrackingConfig,
+    "calibration": CalibrationConfig,
 }
 _SECTION_NAMES = tuple(_SECTIONS)
 

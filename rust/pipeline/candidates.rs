@@ -13,15 +13,17 @@ use crate::{Complex64, SPEED_OF_LIGHT_AIR_MPS};
 pub(crate) struct RangeScale {
     pub geometry: Geometry,
     pub sample_period_s: f64,
+    /// The capture's channel's calibrated offset, m.
+    pub offset_m: f64,
 }
 
 impl RangeScale {
-    /// `L = |tx - rx| + c_air excess Ts`, then the distance `d(L)`.
+    /// `L = |tx - rx| + c_air excess Ts`, then the distance `d(L) - offset`.
     #[inline]
     pub fn coarse_distance_m(&self, excess_bins: f64) -> f64 {
         let path_m = self.geometry.direct_path_m()
             + SPEED_OF_LIGHT_AIR_MPS * excess_bins * self.sample_period_s;
-        self.geometry.distance_m(path_m)
+        self.geometry.distance_m(path_m) - self.offset_m
     }
 }
 
@@ -253,6 +255,7 @@ mod tests {
         RangeScale {
             geometry: Geometry::new([0.186, 0.0, 0.181], [0.0; 3]).unwrap(),
             sample_period_s: 1.0016e-9,
+            offset_m: 0.0,
         }
     }
 

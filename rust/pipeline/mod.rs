@@ -170,6 +170,7 @@ impl Ranger {
             scale: RangeScale {
                 geometry,
                 sample_period_s: cir_sample_period_s,
+                offset_m: 0.0,
             },
             channels: channels.to_vec(),
             prev_phase_rad: vec![f64::NAN; k],
@@ -356,6 +357,7 @@ impl Ranger {
     /// target (the highest-SNR qualifying candidate, or the fallback at the channel's previous
     /// excess delay) and whether a candidate qualified.
     fn choose_candidates(&mut self, slot: usize, los_pos: f64) -> (Target, bool) {
+        self.scale.offset_m = self.params.range_offset_m[slot];
         let p = &self.params;
         let det = &self.cfar.detections;
         let cands = &mut self.candidates;

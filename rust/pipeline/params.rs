@@ -7,6 +7,10 @@ use crate::filter::FilterParams;
 use crate::peak::LosParams;
 use crate::{check_finite, check_len, check_non_negative, check_positive, CoreError, CoreResult};
 
+/// Largest calibrated range offset, m (a CIR bin of distance is ~15 cm; antenna delays are
+/// centimetres).
+pub const MAX_RANGE_OFFSET_M: f64 = 1.0;
+
 /// Scalar parameters of a [`Ranger`](super::Ranger).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RangerParams {
@@ -21,6 +25,9 @@ pub struct RangerParams {
     pub confidence_slope_per_db: Vec<f64>,
     /// Per channel (same order as the channels).
     pub confidence_midpoint_db: Vec<f64>,
+    /// Per channel (same order): subtracted from every coarse distance, m (the antenna-delay
+    /// and pulse-shape bias that `uwbphase calibrate` measures; 0: none).
+    pub range_offset_m: Vec<f64>,
     pub confidence_threshold: f64,
     pub n_particles: usize,
     pub filter: FilterParams,
@@ -100,6 +107,7 @@ impl RangerParams {
             max_distance_m: f64::NAN,
             confidence_slope_per_db: vec![0.3; n_channels],
             confidence_midpoint_db: vec![5.0; n_channels],
+            range_offset_m: vec![0.0; n_channels],
             confidence_threshold: 0.7,
             n_particles: 1000,
             filter: FilterParams::paper(),
@@ -133,6 +141,16 @@ impl RangerParams {
             n_channels,
             self.confidence_midpoint_db.len(),
         )?;
+        check_len("range_offset_m", n_channels, self.range_offset_m.len())?;
+        for &o in &self.range_offset_m {
+            if !(o.is_finite() && o.abs() <= MAX_RANGE_OFFSET_M) {
+                return Err(CoreError::invalid(
+                    "range_offset_m",
+                    format!("offsets within +-{MAX_RANGE_OFFSET_M} m"),
+                    o,
+                ));
+            }
+        }
         for &s in &self.confidence_slope_per_db {
             check_finite("confidence_slope_per_db", s)?;
         }

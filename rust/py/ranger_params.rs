@@ -82,6 +82,7 @@ ranger_params! {
     "max_distance_m" => max_distance_m: float,
     "confidence_slope_per_db" => confidence_slope_per_db: floats,
     "confidence_midpoint_db" => confidence_midpoint_db: floats,
+    "range_offset_m" => range_offset_m: floats,
     "confidence_threshold" => confidence_threshold: float,
     "n_particles" => n_particles: count,
     "range_std_m" => filter.range_std_m: float,

@@ -94,5 +94,4 @@ def _unique_names(paths: Sequence[Path]) -> list[str]:
     return names
 
 
-
 __all__ = ["DEFAULT_RUNS", "run_evaluate"]

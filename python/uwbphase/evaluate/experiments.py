@@ -90,7 +90,10 @@ class Configuration:
 
 
 GIUREA = Configuration("Giurea et al.", method="giurea", stages="A", key="giurea")
-CFAR = Configuration("CFAR baseline (A)", stages="A", key="A")
+#: the paper's CFAR baseline: its cell-averaging CFAR and highest-SNR peak (the default's side
+#: test finds near targets for the tracker, but its strongest peak alone can be the robot's own
+#: floor echo: docs/robustness.md)
+CFAR = Configuration("CFAR baseline (A)", stages="A", key="A", preset="paper")
 PF = Configuration("PF (A+D)", stages="AD", key="AD")
 PF_PHASE = Configuration("PF + phase (A+B+D)", stages="ABD", key="ABD")
 FULL = Configuration("PF + phase + gating (A+B+C+D)", stages="ABCD", key="ABCD")
