@@ -76,6 +76,7 @@ fn bench_prediction(c: &mut Criterion) {
         |b| {
             b.iter(|| {
                 motion::predict_drawing(
+                    uwbphase_core::isa::Isa::best(),
                     &mut g,
                     &mut d,
                     &mut v,

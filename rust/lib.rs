@@ -16,6 +16,7 @@ pub mod cfar;
 pub mod filter;
 pub mod float_text;
 pub mod geometry;
+pub mod isa;
 pub mod peak;
 pub mod pipeline;
 pub mod reliability;

@@ -24,6 +24,8 @@ use crate::pipeline::{BatchOutput, CaptureOutput, Ranger, RangerParams, Stages};
 use crate::spline::{upsampled_len, Upsampler};
 use crate::{float_text, reliability, CirSample, CoreError, SPEED_OF_LIGHT_AIR_MPS};
 
+mod isa;
+
 fn value_error(e: CoreError) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
@@ -798,5 +800,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pf_systematic_resample, m)?)?;
     m.add_class::<PyParticleFilter>()?;
     m.add_class::<PyRanger>()?;
+    isa::register(m)?;
     Ok(())
 }

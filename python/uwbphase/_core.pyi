@@ -64,6 +64,13 @@ class BatchResult(TypedDict):
     ess: F64
     resampled: npt.NDArray[np.bool_]
 
+def isa() -> str:
+    """The hot loops' instruction-set path in this process: "baseline", "avx2" or "avx512"
+    (the best the CPU has, or UWBPHASE_ISA's; ValueError if it names one this CPU lacks)."""
+
+def available_isas() -> list[str]:
+    """The instruction-set paths this CPU can run, most portable first."""
+
 def float_repr(values: F64) -> list[str]:
     """``[repr(float(x)) for x in values]``, in Rust (the track CSV's float cells)."""
 

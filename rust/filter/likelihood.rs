@@ -166,13 +166,26 @@ pub(crate) fn check_dof(dof: f64) -> CoreResult<()> {
 
 /// How the range term of one update is evaluated (monomorphised loops).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
 pub(crate) enum RangeKind {
-    None,
-    GaussianSingle,
-    GaussianMixture,
-    StudentT3Single,
-    StudentT3,
-    StudentT,
+    None = 0,
+    GaussianSingle = 1,
+    GaussianMixture = 2,
+    StudentT3Single = 3,
+    StudentT3 = 4,
+    StudentT = 5,
+}
+
+/// The [`RangeKind`]s as `u8` codes, the const-generic parameter of the monomorphised
+/// likelihood pass (rust/filter/mod.rs): one name per kind instead of bare numbers.
+pub(crate) mod range_code {
+    use super::RangeKind;
+    pub const NONE: u8 = RangeKind::None as u8;
+    pub const GAUSSIAN_SINGLE: u8 = RangeKind::GaussianSingle as u8;
+    pub const GAUSSIAN_MIXTURE: u8 = RangeKind::GaussianMixture as u8;
+    pub const STUDENT_T3_SINGLE: u8 = RangeKind::StudentT3Single as u8;
+    pub const STUDENT_T3: u8 = RangeKind::StudentT3 as u8;
+    pub const STUDENT_T: u8 = RangeKind::StudentT as u8;
 }
 
 /// `log sum_k exp(l_k - m)` with `m = max_k l_k` (finite): the log-sum-exp tail, so that

@@ -11,9 +11,10 @@
 //! `rand_distr::StandardNormal`, so a change of that crate's algorithm would change them); the
 //! prediction's normals from [`normal::NormalStream`], a vectorised bulk generator of its own.
 //!
-//! Speed: the hot loops are compiled three times (AVX-512F, AVX2, the baseline) and chosen at
-//! run time; they use the same operations in the same order (no fused multiply-add), so the
-//! variants give the same bits (what may differ between machines is the platform's libm).
+//! Speed: the hot loops are portable Rust that LLVM vectorises on any target (fixed-width
+//! lanes, selects instead of branches); each is a [`Kernel`] run by [`Isa::run`] on the
+//! instruction-set path chosen when the filter is built (rust/isa.rs: AVX-512F, AVX2 or the
+//! baseline, the same operations in the same order on every path, so the same bits).
 
 pub mod likelihood;
 pub mod motion;
@@ -22,8 +23,9 @@ pub mod resample;
 pub mod weights;
 
 use crate::geometry::Geometry;
+use crate::isa::{Isa, Kernel};
 use crate::{check_finite, check_non_negative, check_positive, CoreError, CoreResult};
-use likelihood::{PhaseLikelihood, RangeKind, RangeMixture, RangeNoise};
+use likelihood::{range_code, PhaseLikelihood, RangeKind, RangeMixture, RangeNoise};
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -142,6 +144,8 @@ pub struct ParticleFilter {
     w: Vec<f64>,
     ess: f64,
     initialized: bool,
+    /// instruction-set path of the hot loops, chosen at construction (rust/isa.rs)
+    isa: Isa,
     rng: Xoshiro256PlusPlus,
     /// bulk normals of the per-step prediction (vectorised Box-Muller, rust/filter/normal.rs)
     normals: normal::NormalStream,
@@ -156,7 +160,9 @@ pub struct ParticleFilter {
 }
 
 impl ParticleFilter {
-    /// `n_particles >= 1`, one wavelength (> 0, m) per channel slot, seeded generator.
+    /// `n_particles >= 1`, one wavelength (> 0, m) per channel slot, seeded generator; the hot
+    /// loops run on the process's instruction-set path ([`Isa::selected`]: an error if
+    /// `UWBPHASE_ISA` names a path this CPU lacks).
     pub fn new(
         n_particles: usize,
         wavelengths_m: &[f64],
@@ -182,6 +188,7 @@ impl ParticleFilter {
             check_positive("wavelengths_m", l)?;
         }
         params.validate()?;
+        let isa = Isa::selected()?;
         let n = n_particles;
         let k = wavelengths_m.len();
         let uniform = 1.0 / n as f64;
@@ -199,6 +206,7 @@ impl ParticleFilter {
             w: vec![uniform; n],
             ess: f64::NAN,
             initialized: false,
+            isa,
             rng: Xoshiro256PlusPlus::seed_from_u64(seed),
             normals: normal::NormalStream::new(seed),
             idx: vec![0; n],
@@ -223,6 +231,25 @@ impl ParticleFilter {
     /// Parameters.
     pub fn params(&self) -> &FilterParams {
         &self.params
+    }
+
+    /// Instruction-set path of the hot loops.
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    /// Runs the hot loops on `isa` from now on (error if this CPU lacks it): every path gives
+    /// the same bits, so this changes only the speed.
+    pub fn set_isa(&mut self, isa: Isa) -> CoreResult<()> {
+        if !isa.is_available() {
+            return Err(CoreError::invalid(
+                "isa",
+                "an instruction-set path this CPU has",
+                isa,
+            ));
+        }
+        self.isa = isa;
+        Ok(())
     }
 
     /// True after [`initialize`](Self::initialize).
@@ -331,6 +358,7 @@ impl ParticleFilter {
             offset_m: motion::scaled_process_std(self.params.offset_std_m, dt_s, ref_dt),
         };
         motion::predict_drawing(
+            self.isa,
             &mut self.normals,
             &mut self.d_m,
             &mut self.v_mps,
@@ -413,7 +441,7 @@ impl ParticleFilter {
             (true, false) => self.dispatch_range::<true, false>(slot, range, phase),
             (true, true) => self.dispatch_range::<true, true>(slot, range, phase),
         };
-        match weights::normalize_with_max(&mut self.log_w, &mut self.w, max) {
+        match weights::normalize_with_max(self.isa, &mut self.log_w, &mut self.w, max) {
             Ok(ess) => {
                 self.ess = ess;
                 Ok(ess)
@@ -433,13 +461,21 @@ impl ParticleFilter {
         range: RangeMixture,
         phase: Option<PhaseLikelihood>,
     ) -> f64 {
+        use range_code as c;
+        let (s, r, p) = (slot, range, phase);
         match range.kind() {
-            RangeKind::None => self.update_pass::<0, PHASE, FRESH>(slot, range, phase),
-            RangeKind::GaussianSingle => self.update_pass::<1, PHASE, FRESH>(slot, range, phase),
-            RangeKind::GaussianMixture => self.update_pass::<2, PHASE, FRESH>(slot, range, phase),
-            RangeKind::StudentT3 => self.update_pass::<3, PHASE, FRESH>(slot, range, phase),
-            RangeKind::StudentT3Single => self.update_pass::<5, PHASE, FRESH>(slot, range, phase),
-            RangeKind::StudentT => self.update_pass::<4, PHASE, FRESH>(slot, range, phase),
+            RangeKind::None => self.update_pass::<{ c::NONE }, PHASE, FRESH>(s, r, p),
+            RangeKind::GaussianSingle => {
+                self.update_pass::<{ c::GAUSSIAN_SINGLE }, PHASE, FRESH>(s, r, p)
+            }
+            RangeKind::GaussianMixture => {
+                self.update_pass::<{ c::GAUSSIAN_MIXTURE }, PHASE, FRESH>(s, r, p)
+            }
+            RangeKind::StudentT3Single => {
+                self.update_pass::<{ c::STUDENT_T3_SINGLE }, PHASE, FRESH>(s, r, p)
+            }
+            RangeKind::StudentT3 => self.update_pass::<{ c::STUDENT_T3 }, PHASE, FRESH>(s, r, p),
+            RangeKind::StudentT => self.update_pass::<{ c::STUDENT_T }, PHASE, FRESH>(s, r, p),
         }
     }
 
@@ -452,7 +488,7 @@ impl ParticleFilter {
         phase: Option<PhaseLikelihood>,
     ) -> f64 {
         let n = self.n;
-        let pass = Pass {
+        let pass = Pass::<RANGE, PHASE, FRESH> {
             geometry: self.geometry,
             range,
             phase: phase.unwrap_or(PhaseLikelihood::NONE),
@@ -461,17 +497,7 @@ impl ParticleFilter {
             prev_d_m: &mut self.prev_d_m[slot * n..(slot + 1) * n],
             prev_path_m: &mut self.prev_path_m[slot * n..(slot + 1) * n],
         };
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the running CPU supports AVX-512F (checked just above).
-            return unsafe { pass.run_avx512::<RANGE, PHASE, FRESH>() };
-        }
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the running CPU supports AVX2 (checked just above).
-            return unsafe { pass.run_avx2::<RANGE, PHASE, FRESH>() };
-        }
-        pass.run::<RANGE, PHASE, FRESH>()
+        self.isa.run(pass)
     }
 
     /// True if `ESS < ess_threshold * N`.
@@ -511,7 +537,8 @@ impl ParticleFilter {
         let n = self.n;
         // with the offset diffusion on, the cached L(prev_d) is never read, so not gathered
         let with_paths = self.caches_paths();
-        let mut arrays = Gathered {
+        let arrays = Gathered {
+            u0,
             w: &self.w[..n],
             marks: &mut self.marks,
             idx: &mut self.idx[..n],
@@ -520,18 +547,7 @@ impl ParticleFilter {
             prev_d: (&self.prev_d_m, &mut self.prev_d_tmp),
             prev_path: with_paths.then_some((&self.prev_path_m, &mut self.prev_path_tmp)),
         };
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the running CPU supports AVX-512F (checked just above).
-            unsafe { arrays.run_avx512(u0) };
-        } else if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the running CPU supports AVX2 (checked just above).
-            unsafe { arrays.run_avx2(u0) };
-        } else {
-            arrays.run(u0);
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        arrays.run(u0);
+        self.isa.run(arrays);
         // the gathered copies become the particles (swaps, no allocation)
         if with_paths {
             std::mem::swap(&mut self.prev_path_m, &mut self.prev_path_tmp);
@@ -548,18 +564,26 @@ impl ParticleFilter {
             return Estimate::NAN;
         }
         let n = self.n;
-        let (w, d, v) = (&self.w[..n], &self.d_m[..n], &self.v_mps[..n]);
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the running CPU supports AVX-512F (checked just above).
-            return unsafe { weighted_moments_avx512(w, d, v) };
-        }
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the running CPU supports AVX2 (checked just above).
-            return unsafe { weighted_moments_avx2(w, d, v) };
-        }
-        weighted_moments(w, d, v)
+        self.isa.run(Moments {
+            w: &self.w[..n],
+            d_m: &self.d_m[..n],
+            v_mps: &self.v_mps[..n],
+        })
+    }
+}
+
+/// Operands of the posterior moments.
+struct Moments<'a> {
+    w: &'a [f64],
+    d_m: &'a [f64],
+    v_mps: &'a [f64],
+}
+
+impl Kernel for Moments<'_> {
+    type Output = Estimate;
+    #[inline(always)]
+    fn run(self) -> Estimate {
+        weighted_moments(self.w, self.d_m, self.v_mps)
     }
 }
 
@@ -586,22 +610,9 @@ fn weighted_moments(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
     }
 }
 
-/// [`weighted_moments`] compiled for AVX2 (bit-identical results).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn weighted_moments_avx2(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
-    weighted_moments(w, d_m, v_mps)
-}
-
-/// [`weighted_moments`] compiled for AVX-512F (bit-identical results).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn weighted_moments_avx512(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
-    weighted_moments(w, d_m, v_mps)
-}
-
-/// Operands of one likelihood pass (one channel slot).
-struct Pass<'a> {
+/// Operands of one likelihood pass (one channel slot); `RANGE` is a [`range_code`], `PHASE`
+/// whether there is a phase term, `FRESH` see [`Pass::run`].
+struct Pass<'a, const RANGE: u8, const PHASE: bool, const FRESH: bool> {
     geometry: Geometry,
     range: RangeMixture,
     phase: PhaseLikelihood,
@@ -611,14 +622,17 @@ struct Pass<'a> {
     prev_path_m: &'a mut [f64],
 }
 
-impl Pass<'_> {
+impl<const RANGE: u8, const PHASE: bool, const FRESH: bool> Kernel
+    for Pass<'_, RANGE, PHASE, FRESH>
+{
+    type Output = f64;
+
     /// `log w += log p(z | d) + log p(dphi | d, prev_d)`, then `prev_d = d`, `L(prev_d) = L(d)`;
-    /// returns the maximum log weight. `RANGE`: 0 none, 1 Gaussian single, 2 Gaussian
-    /// mixture, 3 Student-t nu = 3, 4 Student-t, 5 Student-t nu = 3 single; `FRESH`: recompute `L(prev_d)` (the offset
-    /// diffusion moved `prev_d`) instead of using the cache. No reductions and no
-    /// data-dependent branches in the main loop (vectorisable); the maximum is a second pass.
+    /// returns the maximum log weight. `FRESH`: recompute `L(prev_d)` (the offset diffusion
+    /// moved `prev_d`) instead of using the cache. No reductions and no data-dependent
+    /// branches in the main loop (vectorisable); the maximum is a second pass.
     #[inline(always)]
-    fn run<const RANGE: u8, const PHASE: bool, const FRESH: bool>(self) -> f64 {
+    fn run(self) -> f64 {
         let n = self.d_m.len();
         let (log_w, prev_d, prev_path) = (
             &mut self.log_w[..n],
@@ -632,11 +646,11 @@ impl Pass<'_> {
             let mut ll = 0.0;
             // log p(z | d) = log sum_k pi_k f(z_k - d)
             ll += match RANGE {
-                1 => self.range.log_gaussian_single(d),
-                2 => self.range.log_gaussian_mixture(d),
-                3 => self.range.log_t3(d),
-                4 => self.range.log_t(d),
-                5 => self.range.log_t3_single(d),
+                range_code::GAUSSIAN_SINGLE => self.range.log_gaussian_single(d),
+                range_code::GAUSSIAN_MIXTURE => self.range.log_gaussian_mixture(d),
+                range_code::STUDENT_T3_SINGLE => self.range.log_t3_single(d),
+                range_code::STUDENT_T3 => self.range.log_t3(d),
+                range_code::STUDENT_T => self.range.log_t(d),
                 _ => 0.0,
             };
             if PHASE {
@@ -660,25 +674,12 @@ impl Pass<'_> {
         }
         weights::max_ignoring_nan(log_w)
     }
-
-    /// [`run`](Self::run) compiled for AVX2 (same operations, so bit-identical results).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2<const RANGE: u8, const PHASE: bool, const FRESH: bool>(self) -> f64 {
-        self.run::<RANGE, PHASE, FRESH>()
-    }
-
-    /// [`run`](Self::run) compiled for AVX-512F (same operations, so bit-identical results).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn run_avx512<const RANGE: u8, const PHASE: bool, const FRESH: bool>(self) -> f64 {
-        self.run::<RANGE, PHASE, FRESH>()
-    }
 }
 
-/// Operands of one resampling: weights, scratch, and `(particles, gathered copy)` per array
-/// (the per-slot arrays slot-major, `n` per slot).
+/// Operands of one resampling: the uniform, weights, scratch, and `(particles, gathered copy)`
+/// per array (the per-slot arrays slot-major, `n` per slot).
 struct Gathered<'a> {
+    u0: f64,
     w: &'a [f64],
     marks: &'a mut [u32],
     idx: &'a mut [u32],
@@ -688,12 +689,14 @@ struct Gathered<'a> {
     prev_path: Option<(&'a [f64], &'a mut [f64])>,
 }
 
-impl Gathered<'_> {
+impl Kernel for Gathered<'_> {
+    type Output = ();
+
     /// Systematic indices (rust/filter/resample.rs), then `copy[j] = particles[idx[j]]` for
     /// every array.
     #[inline(always)]
-    fn run(&mut self, u0: f64) {
-        resample::systematic_unchecked(self.w, u0, self.marks, self.idx);
+    fn run(mut self) {
+        resample::systematic_unchecked(self.w, self.u0, self.marks, self.idx);
         let idx = &*self.idx;
         gather(self.d.0, idx, self.d.1);
         gather(self.v.0, idx, self.v.1);
@@ -711,20 +714,6 @@ impl Gathered<'_> {
                 gather(src, idx, o);
             }
         }
-    }
-
-    /// [`run`](Self::run) compiled for AVX2 (same operations: bit-identical).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(&mut self, u0: f64) {
-        self.run(u0)
-    }
-
-    /// [`run`](Self::run) compiled for AVX-512F (same operations: bit-identical).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn run_avx512(&mut self, u0: f64) {
-        self.run(u0)
     }
 }
 
@@ -834,6 +823,35 @@ mod tests {
         let c = run(&mut filter(500, 8), truth_m, 200, true, 1);
         assert_eq!(a, b);
         assert_ne!(a, c);
+    }
+
+    #[test]
+    fn every_instruction_set_path_gives_the_same_bits() {
+        // both range models (Gaussian / Student-t) and both prev_d caches (offset diffusion
+        // off / on), phase on: every hot loop runs, including resampling
+        for params in [FilterParams::paper(), FilterParams::default()] {
+            let track_on = |isa: Isa| {
+                let mut pf = ParticleFilter::new(700, &wavelengths(), rover(), params, 9).unwrap();
+                pf.set_isa(isa).unwrap();
+                assert_eq!(pf.isa(), isa);
+                run(&mut pf, truth_m, 150, true, 4)
+            };
+            let base = track_on(Isa::Baseline);
+            for isa in Isa::available() {
+                let other = track_on(isa);
+                assert!(
+                    base.iter().zip(&other).all(|((_, a), (_, b))| {
+                        [a.mean_d_m, a.mean_v_mps, a.std_d_m].map(f64::to_bits)
+                            == [b.mean_d_m, b.mean_v_mps, b.std_d_m].map(f64::to_bits)
+                    }),
+                    "{isa} differs from the baseline"
+                );
+            }
+        }
+        let mut pf = filter(10, 0);
+        for isa in Isa::ALL {
+            assert_eq!(pf.set_isa(isa).is_ok(), isa.is_available());
+        }
     }
 
     /// `(rms error, mean error, rms of the error about its mean)` of a track.

@@ -1,6 +1,7 @@
 //! Constant-velocity motion model (prediction step).
 
 use super::normal::{NormalStream, BLOCK};
+use crate::isa::{Isa, Kernel};
 use crate::{check_len, check_non_negative, CoreResult};
 
 /// Process-noise standard deviation over `dt_s`: `sigma sqrt(dt / ref_dt)` (the per-step
@@ -81,7 +82,9 @@ pub struct StepNoise {
 /// [`BLOCK`] particles, one block of draws for `e_d`, one for `e_v`, then one for `delta`
 /// (`e = sigma z`). The arithmetic is that of the two array functions, so the result is
 /// bit-identical to them given the same draws; one pass, no noise arrays, no allocation.
+/// Runs on the instruction-set path `isa`.
 pub fn predict_drawing(
+    isa: Isa,
     normals: &mut NormalStream,
     d: &mut [f64],
     v: &mut [f64],
@@ -95,27 +98,14 @@ pub fn predict_drawing(
     if n == 0 || prev_d.len() % n != 0 {
         return check_len("prev_d", n, prev_d.len());
     }
-    let mut step = Drawing {
+    isa.run(Drawing {
         normals,
         d,
         v,
         prev_d,
         dt_s,
         noise,
-    };
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the running CPU supports AVX-512F (checked just above).
-        unsafe { step.run_avx512() };
-        return Ok(());
-    }
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the running CPU supports AVX2 (checked just above).
-        unsafe { step.run_avx2() };
-        return Ok(());
-    }
-    step.run();
+    });
     Ok(())
 }
 
@@ -129,24 +119,12 @@ struct Drawing<'a> {
     noise: StepNoise,
 }
 
-impl Drawing<'_> {
-    /// [`run`](Self::run) compiled for AVX-512F (same operations: bit-identical).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn run_avx512(&mut self) {
-        self.run()
-    }
-
-    /// [`run`](Self::run) compiled for AVX2 (same operations: bit-identical).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(&mut self) {
-        self.run()
-    }
+impl Kernel for Drawing<'_> {
+    type Output = ();
 
     /// The loop of [`predict_drawing`].
     #[inline(always)]
-    fn run(&mut self) {
+    fn run(self) {
         let (d, v, noise, dt_s) = (&mut *self.d, &mut *self.v, self.noise, self.dt_s);
         let n = d.len();
         let diffuse = noise.offset_m > 0.0;
@@ -240,22 +218,23 @@ mod tests {
             if offset_m > 0.0 {
                 diffuse_offset(&mut d1, &mut p1, &eo).unwrap();
             }
-            let (mut d2, mut v2, mut p2) = (d0.clone(), v0.clone(), prev0.clone());
-            let mut h = NormalStream::new(5);
-            predict_drawing(&mut h, &mut d2, &mut v2, &mut p2, 0.008, noise).unwrap();
-            assert_eq!(d1, d2);
-            assert_eq!(v1, v2);
-            assert!(p1
-                .iter()
-                .zip(&p2)
-                .all(|(a, b)| a == b || (a.is_nan() && b.is_nan())));
-            assert_eq!(g, h, "same number of draws");
+            // on every instruction-set path this CPU has: the same bits
+            for isa in Isa::available() {
+                let (mut d2, mut v2, mut p2) = (d0.clone(), v0.clone(), prev0.clone());
+                let mut h = NormalStream::new(5);
+                predict_drawing(isa, &mut h, &mut d2, &mut v2, &mut p2, 0.008, noise).unwrap();
+                assert_eq!(d1, d2, "{isa}");
+                assert_eq!(v1, v2, "{isa}");
+                assert!(p1.iter().zip(&p2).all(|(a, b)| a.to_bits() == b.to_bits()));
+                assert_eq!(g, h, "same number of draws");
+            }
         }
         let mut g = NormalStream::new(1);
         let (mut d, mut v, mut p) = (vec![0.0; 3], vec![0.0; 3], vec![0.0; 6]);
-        assert!(predict_drawing(&mut g, &mut d, &mut v[..2], &mut p, 0.01, noise).is_err());
-        assert!(predict_drawing(&mut g, &mut d, &mut v, &mut p[..5], 0.01, noise).is_err());
-        assert!(predict_drawing(&mut g, &mut d, &mut v, &mut p, -0.01, noise).is_err());
+        let isa = Isa::best();
+        assert!(predict_drawing(isa, &mut g, &mut d, &mut v[..2], &mut p, 0.01, noise).is_err());
+        assert!(predict_drawing(isa, &mut g, &mut d, &mut v, &mut p[..5], 0.01, noise).is_err());
+        assert!(predict_drawing(isa, &mut g, &mut d, &mut v, &mut p, -0.01, noise).is_err());
     }
 
     #[test]

@@ -24,6 +24,7 @@
 //! does not overlap the filter's own generator) and are `2^128` steps apart (the generator's
 //! jump function), so the streams never overlap.
 
+use crate::isa::{Isa, Kernel};
 use rand::{RngCore, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -138,9 +139,33 @@ impl NormalStream {
         }
     }
 
+    /// `out[i] = offset + scale * z_i`, `z_i ~ N(0, 1)` (see the module documentation), on the
+    /// instruction-set path `isa`.
+    pub fn fill(&mut self, isa: Isa, out: &mut [f64], offset: f64, scale: f64) {
+        isa.run(Fill {
+            stream: self,
+            out,
+            offset,
+            scale,
+        })
+    }
+}
+
+/// Operands of one [`NormalStream::fill`].
+struct Fill<'a> {
+    stream: &'a mut NormalStream,
+    out: &'a mut [f64],
+    offset: f64,
+    scale: f64,
+}
+
+impl Kernel for Fill<'_> {
+    type Output = ();
+
     #[inline(always)]
-    fn fill_body(&mut self, out: &mut [f64], offset: f64, scale: f64) {
-        let mut local = self.clone();
+    fn run(self) {
+        let (out, offset, scale) = (self.out, self.offset, self.scale);
+        let mut local = self.stream.clone();
         let mut chunks = out.chunks_exact_mut(BLOCK);
         let mut buf = [0.0; BLOCK];
         for c in &mut chunks {
@@ -156,37 +181,7 @@ impl NormalStream {
                 *o = offset + scale * z;
             }
         }
-        *self = local;
-    }
-
-    /// `out[i] = offset + scale * z_i`, `z_i ~ N(0, 1)` (see the module documentation).
-    pub fn fill(&mut self, out: &mut [f64], offset: f64, scale: f64) {
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the running CPU supports AVX-512F (checked just above).
-            return unsafe { self.fill_avx512(out, offset, scale) };
-        }
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the running CPU supports AVX2 (checked just above).
-            return unsafe { self.fill_avx2(out, offset, scale) };
-        }
-        self.fill_body(out, offset, scale)
-    }
-
-    /// [`fill_body`](Self::fill_body) compiled for AVX-512F (same operations: bit-identical;
-    /// one vector holds all lanes, and the rotations are single instructions).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn fill_avx512(&mut self, out: &mut [f64], offset: f64, scale: f64) {
-        self.fill_body(out, offset, scale)
-    }
-
-    /// [`fill_body`](Self::fill_body) compiled for AVX2 (same operations: bit-identical).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn fill_avx2(&mut self, out: &mut [f64], offset: f64, scale: f64) {
-        self.fill_body(out, offset, scale)
+        *self.stream = local;
     }
 }
 
@@ -354,7 +349,7 @@ mod tests {
         let n = 100_000;
         let mut g = NormalStream::new(42);
         let mut z = vec![0.0; n];
-        g.fill(&mut z, 0.0, 1.0);
+        g.fill(Isa::best(), &mut z, 0.0, 1.0);
         let nf = n as f64;
         let mean = z.iter().sum::<f64>() / nf;
         let var = z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / nf;
@@ -399,9 +394,9 @@ mod tests {
         let mut c = NormalStream::new(8);
         let (mut x, mut y, mut w) = (vec![0.0; 1000], vec![0.0; 1000], vec![0.0; 1000]);
         for _ in 0..3 {
-            a.fill(&mut x, 1.0, 2.0);
-            b.fill(&mut y, 1.0, 2.0);
-            c.fill(&mut w, 1.0, 2.0);
+            a.fill(Isa::best(), &mut x, 1.0, 2.0);
+            b.fill(Isa::Baseline, &mut y, 1.0, 2.0);
+            c.fill(Isa::best(), &mut w, 1.0, 2.0);
             assert_eq!(x, y);
             assert_ne!(x, w);
         }
@@ -410,17 +405,21 @@ mod tests {
         let mut q = NormalStream::new(9);
         let mut short = vec![0.0; 5];
         let mut full = vec![0.0; BLOCK];
-        p.fill(&mut short, 0.0, 1.0);
-        q.fill(&mut full, 0.0, 1.0);
+        p.fill(Isa::best(), &mut short, 0.0, 1.0);
+        q.fill(Isa::best(), &mut full, 0.0, 1.0);
         assert_eq!(short[..], full[..5]);
         assert_eq!(p, q);
-        // the body and the dispatched fill agree
+        // every instruction-set path this CPU has gives the baseline's bits
         let mut r = NormalStream::new(11);
-        let mut s = NormalStream::new(11);
-        let (mut u, mut v) = (vec![0.0; 100], vec![0.0; 100]);
-        r.fill(&mut u, 0.5, 0.1);
-        s.fill_body(&mut v, 0.5, 0.1);
-        assert_eq!(u, v);
+        let mut u = vec![0.0; 100];
+        r.fill(Isa::Baseline, &mut u, 0.5, 0.1);
+        for isa in Isa::available() {
+            let mut s = NormalStream::new(11);
+            let mut v = vec![0.0; 100];
+            s.fill(isa, &mut v, 0.5, 0.1);
+            assert_eq!(u, v, "{isa}");
+            assert_eq!(r, s, "{isa}");
+        }
         // lanes are distinct streams
         let mut t = NormalStream::new(1);
         let first = t.next();

@@ -1,5 +1,6 @@
 //! Log-weight normalisation by log-sum-exp and the effective sample size.
 
+use crate::isa::{Isa, Kernel};
 use crate::{check_len, CoreError, CoreResult, LN2_HI, LN2_LO, ROUND_MAGIC};
 
 /// Relative log weight below which a particle's weight is exactly 0.
@@ -124,35 +125,31 @@ pub(crate) fn max_ignoring_nan(x: &[f64]) -> f64 {
 }
 
 /// Normalises log weights given their maximum, in place, and writes the linear weights:
-/// `w_i = exp(lw_i - max) / sum_j exp(lw_j - max)`, `lw_i <- lw_i - max - log(sum)`.
-/// Returns `ESS = 1 / sum(w^2)` clipped to [1, N]. Error if the weights are degenerate (NaN,
-/// +inf, or all -inf).
-pub(crate) fn normalize_with_max(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the running CPU supports AVX-512F (checked just above).
-        return unsafe { normalize_avx512(log_w, w, max) };
-    }
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the running CPU supports AVX2 (checked just above).
-        return unsafe { normalize_avx2(log_w, w, max) };
-    }
-    normalize_body(log_w, w, max)
+/// `w_i = exp(lw_i - max) / sum_j exp(lw_j - max)`, `lw_i <- lw_i - max - log(sum)`, on the
+/// instruction-set path `isa`. Returns `ESS = 1 / sum(w^2)` clipped to [1, N]. Error if the
+/// weights are degenerate (NaN, +inf, or all -inf).
+pub(crate) fn normalize_with_max(
+    isa: Isa,
+    log_w: &mut [f64],
+    w: &mut [f64],
+    max: f64,
+) -> CoreResult<f64> {
+    isa.run(Normalize { log_w, w, max })
 }
 
-/// [`normalize_body`] compiled for AVX-512F (same operations: bit-identical results).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn normalize_avx512(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
-    normalize_body(log_w, w, max)
+/// Operands of one [`normalize_with_max`].
+struct Normalize<'a> {
+    log_w: &'a mut [f64],
+    w: &'a mut [f64],
+    max: f64,
 }
 
-/// [`normalize_body`] compiled for AVX2 (same operations: bit-identical results).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn normalize_avx2(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
-    normalize_body(log_w, w, max)
+impl Kernel for Normalize<'_> {
+    type Output = CoreResult<f64>;
+    #[inline(always)]
+    fn run(self) -> CoreResult<f64> {
+        normalize_body(self.log_w, self.w, self.max)
+    }
 }
 
 #[inline(always)]
@@ -188,6 +185,7 @@ fn normalize_body(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64>
 }
 
 /// Normalises `log_w` in place (to normalised log weights) and writes `w`; returns the ESS.
+/// Runs on the process's instruction-set path ([`Isa::selected`]).
 pub fn normalize_log_weights(log_w: &mut [f64], w: &mut [f64]) -> CoreResult<f64> {
     if log_w.is_empty() {
         return Err(CoreError::invalid("log_w", "at least 1 weight", 0));
@@ -208,7 +206,7 @@ pub fn normalize_log_weights(log_w: &mut [f64], w: &mut [f64]) -> CoreResult<f64
             "all -inf",
         ));
     }
-    normalize_with_max(log_w, w, max)
+    normalize_with_max(Isa::selected()?, log_w, w, max)
 }
 
 /// `(w, ESS)` of log weights (allocating wrapper).
