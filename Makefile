@@ -3,17 +3,24 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 export HYPOTHESIS_PROFILE ?= ci
+# wheel: build tools in their own venv; the wheel smoke test's interpreters (abi3: >= 3.11)
+TOOLS ?= .tools
+DIST ?= dist
+PYENV_VERSIONS ?= $(HOME)/.pyenv/versions
+SMOKE_PYTHONS ?= $(firstword $(wildcard $(PYENV_VERSIONS)/3.11.*/bin/python3)) \
+	$(firstword $(wildcard $(PYENV_VERSIONS)/3.13.*/bin/python3))
 
-.PHONY: install dev test test-rust test-python bench lint demo clean
+.PHONY: install dev test test-rust test-python wheel wheel-smoke bench lint demo clean
 
 $(VENV)/.created:
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	touch $@
 
-## Build the wheel (Rust core in release mode) and install it with the test extras.
-install: $(VENV)/.created
-	$(PY) -m pip install -q ".[test,dask]"
+## Build the release wheel (make wheel) and install it with the test extras.
+install: $(VENV)/.created wheel
+	$(PY) -m pip install -q --force-reinstall --no-deps $(DIST)/uwbphase-*.whl
+	$(PY) -m pip install -q "$$(ls $(DIST)/uwbphase-*.whl)[test,dask]"
 
 ## Developer build into the venv (re-run after changing Rust code).
 dev: $(VENV)/.created
@@ -28,10 +35,28 @@ test-python:
 	@$(PY) -m pytest -q -p no:cacheprovider; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: failing"; exit 1; fi; exit $$rc
 
-test: install test-rust test-python
+$(TOOLS)/.created:
+	$(PYTHON) -m venv $(TOOLS)
+	$(TOOLS)/bin/python -m pip install -q "maturin>=1.9,<2" "ziglang==0.13.0.post1" "auditwheel>=6"
+	touch $@
+
+## The release wheel into dist/: abi3 (one wheel for CPython >= 3.11), manylinux2014 (linked
+## by zig against glibc 2.17), stripped; the sdist beside it; auditwheel names the tag.
+wheel: $(TOOLS)/.created
+	rm -rf $(DIST)
+	PATH="$(abspath $(TOOLS))/bin:$$PATH" maturin build --release --zig \
+		--compatibility manylinux2014 --out $(DIST)
+	$(TOOLS)/bin/maturin sdist --out $(DIST)
+	$(TOOLS)/bin/auditwheel show $(DIST)/*.whl
+
+## The wheel in fresh venvs of $(SMOKE_PYTHONS), no Rust on PATH: simulate, track, check.
+wheel-smoke: wheel
+	bash .ci/smoke-wheel $(DIST) $(SMOKE_PYTHONS)
+
+test: install test-rust test-python wheel-smoke
 
 bench: install
-	$(PY) -m pip install -q ".[bench]"
+	$(PY) -m pip install -q "$$(ls $(DIST)/uwbphase-*.whl)[bench]"
 	cargo bench --bench kernels -- --warm-up-time 1 --measurement-time 2
 	$(PY) -m pytest -q -p no:cacheprovider benches/bench_python.py --benchmark-only \
 		--benchmark-group-by=group --benchmark-columns=median,iqr,rounds
@@ -46,4 +71,4 @@ demo: install
 	$(VENV)/bin/uwbphase demo
 
 clean:
-	rm -rf target $(VENV) uwbphase-report
+	rm -rf target $(VENV) $(TOOLS) $(DIST) uwbphase-report

@@ -76,7 +76,7 @@ fn bench_prediction(c: &mut Criterion) {
         |b| {
             b.iter(|| {
                 motion::predict_drawing(
-                    uwbphase_core::isa::Isa::best(),
+                    uwbphase_core::isa::Isa::selected().unwrap(),
                     &mut g,
                     &mut d,
                     &mut v,

@@ -21,10 +21,15 @@ def test_bench_reports_all_fields():
     ):
         assert key in d
     assert d["n_particles"] == 200 and d["n_captures"] == 60
+    # run from the checkout: the fast numpy version of benches/ is found and timed
+    assert d["isa"] in ("baseline", "avx2", "avx512")
+    assert d["notes"] == []
     assert all(
         math.isfinite(d[k]) and d[k] > 0
         for k in (
             "rust_us_per_capture",
+            "portable_us_per_capture",
+            "fast_numpy_us_per_capture",
             "rust_batch_us_per_capture",
             "public_us_per_capture",
             "reference_us_per_capture",
@@ -48,4 +53,17 @@ def test_bench_cli_json(capsys, monkeypatch):
         "speedup",
         "pf_update_us",
         "n_particles",
+        "isa",
+        "portable_us_per_capture",
+        "fast_numpy_us_per_capture",
     }
+
+
+def test_bench_without_a_checkout_notes_what_it_skipped(monkeypatch, tmp_path):
+    import uwbphase.bench as bench
+
+    monkeypatch.setattr(bench, "_fast_numpy_module", lambda: None)
+    r = bench.run_bench(n_captures=20, n_particles=100, warmup=5)
+    assert r.fast_numpy_us_per_capture is None and r.speedup_vs_fast_numpy is None
+    assert "benches/fast_numpy.py" in r.notes[0]
+    assert "note: fast numpy not timed" in r.table()

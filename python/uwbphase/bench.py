@@ -1,18 +1,29 @@
-"""``uwbphase bench``: per-capture cost of the compiled pipeline and of the numpy reference.
+"""``uwbphase bench``: per-capture cost of the compiled pipeline and of numpy versions.
 
-Both run, in one process and one run, on the same simulated captures (two interleaved
-channels, 50-bin CIRs upsampled 4x, 1000 particles, full pipeline ABCD). Each capture is timed
-on its own after a warm-up and the median is reported, so a stray scheduler hiccup does not
-move the figure. The reference is the fair one of ``uwbphase.reference``: vectorised numpy,
-precomputed spline operator, log-domain weights.
+Everything runs in one run on the same simulated captures (two interleaved channels, 50-bin
+CIRs upsampled 4x, 1000 particles, full pipeline ABCD). Each capture is timed on its own after
+a warm-up and the median is reported, so a stray scheduler hiccup does not move the figure.
+
+- the compiled core on the instruction-set path this process chose (``isa``), and on the
+  portable baseline path (``portable_us_per_capture``: the same captures in a subprocess with
+  ``UWBPHASE_ISA=baseline``, since the path is chosen once per process);
+- ``uwbphase.reference``, the clear numpy twin of the core (written for correctness);
+- ``benches/fast_numpy.py``, the same work written in numpy for speed (only from a source
+  checkout: it is not part of the package; otherwise the result says so in ``notes``).
 """
 
 from __future__ import annotations
 
+import importlib.util
+import json
 import math
+import os
 import platform
+import subprocess
+import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -24,27 +35,34 @@ from .reference import ReferenceRanger
 
 @dataclass(frozen=True)
 class BenchResult:
+    isa: str
     rust_us_per_capture: float
+    portable_us_per_capture: float
     rust_batch_us_per_capture: float
     public_us_per_capture: float
     reference_us_per_capture: float
+    fast_numpy_us_per_capture: float | None
     speedup: float
+    speedup_vs_fast_numpy: float | None
     pf_update_us: float
     reference_pf_update_us: float
     n_particles: int
     n_captures: int
     cir_length: int
     machine: str
+    notes: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict:
         return asdict(self)
 
     def table(self) -> str:
         rows = [
-            ("compiled pipeline, streaming (Ranger.process)", self.rust_us_per_capture),
+            (f"compiled pipeline, streaming, {self.isa} path", self.rust_us_per_capture),
+            ("compiled pipeline, streaming, portable baseline path", self.portable_us_per_capture),
             ("compiled pipeline, batch (process_batch)", self.rust_batch_us_per_capture),
             ("public API, streaming (uwbphase.Ranger.process)", self.public_us_per_capture),
-            ("numpy reference pipeline", self.reference_us_per_capture),
+            ("numpy reference pipeline (uwbphase.reference)", self.reference_us_per_capture),
+            ("numpy written for speed (benches/fast_numpy.py)", self.fast_numpy_us_per_capture),
             ("compiled filter step (predict+update+resample)", self.pf_update_us),
             ("numpy reference filter step", self.reference_pf_update_us),
         ]
@@ -54,12 +72,22 @@ class BenchResult:
             f"machine: {self.machine}",
             "",
         ]
-        lines += [f"  {name:<50} {us:10.2f} us" for name, us in rows]
+        lines += [
+            f"  {name:<55} {us:10.2f} us" if us is not None else f"  {name:<55} {'-':>10}"
+            for name, us in rows
+        ]
         lines += [
             "",
             f"  speedup (reference / compiled streaming): {self.speedup:.1f}x",
-            f"  real-time margin at 125 captures/s: {8000.0 / self.rust_us_per_capture:.0f}x",
         ]
+        if self.speedup_vs_fast_numpy is not None:
+            lines.append(
+                f"  speedup (fast numpy / compiled streaming): {self.speedup_vs_fast_numpy:.1f}x"
+            )
+        lines.append(
+            f"  real-time margin at 125 captures/s: {8000.0 / self.rust_us_per_capture:.0f}x"
+        )
+        lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
 
 
@@ -85,10 +113,8 @@ def _median_us(samples_ns: list[int]) -> float:
     return float(np.median(np.asarray(samples_ns, dtype=np.float64))) / 1e3
 
 
-def run_bench(
-    n_captures: int = 2000, n_particles: int = 1000, warmup: int = 200, seed: int = 0
-) -> BenchResult:
-    """Measure both pipelines on the same captures; timings are medians in microseconds."""
+def _captures(n_captures: int, n_particles: int, warmup: int, seed: int):
+    """The benchmark's simulated captures and the core's constructor arguments."""
     from .simulate import SCENES, simulate
 
     scene = next(iter(SCENES))
@@ -98,22 +124,84 @@ def run_bench(
     cfg = cfg.replace(filter=type(cfg.filter)(**{**asdict(cfg.filter), "n_particles": n_particles}))
     numbers = sorted(rec.channels)
     freqs = [rec.channels[c] for c in numbers]
-    kwargs = cfg.core_kwargs(numbers)
     args = (numbers, freqs, rec.tx_position_m, rec.rx_position_m, rec.cir_sample_period_s, "ABCD")
-    cir64 = np.ascontiguousarray(rec.cir[:n])
-    cir128 = cir64.astype(np.complex128)
-    fp = rec.fp_index[:n].astype(np.float64)
-    ch = rec.channel[:n]
-    t = rec.t_s[:n]
+    data = (
+        np.ascontiguousarray(rec.cir[:n]),
+        rec.fp_index[:n].astype(np.float64),
+        rec.channel[:n],
+        rec.t_s[:n],
+    )
+    return rec, cfg, args, cfg.core_kwargs(numbers), data
 
-    rust = _core.Ranger(*args, seed=seed, **kwargs)
-    rust_ns = []
-    for i in range(n):
+
+def _streaming_ns(ranger, cir, fp, ch, t, warmup: int) -> list[int]:
+    """Per-capture wall times of ``ranger.process`` after the warm-up."""
+    samples = []
+    for i in range(cir.shape[0]):
         t0 = time.perf_counter_ns()
-        rust.process(cir64[i], float(fp[i]), int(ch[i]), float(t[i]))
+        ranger.process(cir[i], float(fp[i]), int(ch[i]), float(t[i]))
         dt = time.perf_counter_ns() - t0
         if i >= warmup:
-            rust_ns.append(dt)
+            samples.append(dt)
+    return samples
+
+
+def _compiled_streaming_us(n_captures: int, n_particles: int, warmup: int, seed: int) -> float:
+    """Median streaming cost of the compiled Ranger on this process's instruction-set path."""
+    _, _, args, kwargs, (cir, fp, ch, t) = _captures(n_captures, n_particles, warmup, seed)
+    ranger = _core.Ranger(*args, seed=seed, **kwargs)
+    return _median_us(_streaming_ns(ranger, cir, fp, ch, t, warmup))
+
+
+def _portable_us(n_captures: int, n_particles: int, warmup: int, seed: int) -> float:
+    """:func:`_compiled_streaming_us` on the baseline path, in a subprocess (the path is chosen
+    once per process)."""
+    code = (
+        "import json, sys; from uwbphase.bench import _compiled_streaming_us as f; "
+        "print(json.dumps(f(*json.loads(sys.argv[1]))))"
+    )
+    env = {**os.environ, "UWBPHASE_ISA": "baseline"}
+    done = subprocess.run(
+        [sys.executable, "-c", code, json.dumps([n_captures, n_particles, warmup, seed])],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return float(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def _fast_numpy_module():
+    """benches/fast_numpy.py of a source checkout (the working directory's or the one this
+    package was installed from in development mode), or None."""
+    here = Path(__file__).resolve().parents[2] / "benches" / "fast_numpy.py"
+    for path in (Path.cwd() / "benches" / "fast_numpy.py", here):
+        if path.is_file():
+            spec = importlib.util.spec_from_file_location("uwbphase_fast_numpy", path)
+            if spec is None or spec.loader is None:
+                continue
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            return module
+    return None
+
+
+def run_bench(
+    n_captures: int = 2000, n_particles: int = 1000, warmup: int = 200, seed: int = 0
+) -> BenchResult:
+    """Measure the pipelines on the same captures; timings are medians in microseconds."""
+    rec, cfg, args, kwargs, (cir64, fp, ch, t) = _captures(n_captures, n_particles, warmup, seed)
+    n = cir64.shape[0]
+    cir128 = cir64.astype(np.complex128)
+    notes: list[str] = []
+    isa = _core.isa()
+
+    rust_ns = _streaming_ns(_core.Ranger(*args, seed=seed, **kwargs), cir64, fp, ch, t, warmup)
+    rust_us = _median_us(rust_ns)
+    if isa == "baseline":
+        portable_us = rust_us
+    else:
+        portable_us = _portable_us(n_captures, n_particles, warmup, seed)
 
     batch = _core.Ranger(*args, seed=seed, **kwargs)
     batch.process_batch(cir64[:warmup], fp[:warmup], ch[:warmup], t[:warmup])
@@ -131,32 +219,41 @@ def run_bench(
         dt = time.perf_counter_ns() - t0
         if i >= warmup:
             public_ns.append(dt)
-    ref = ReferenceRanger(*args, seed=seed, **kwargs)
-    ref_ns = []
-    for i in range(n):
-        t0 = time.perf_counter_ns()
-        ref.process(cir128[i], float(fp[i]), int(ch[i]), float(t[i]))
-        dt = time.perf_counter_ns() - t0
-        if i >= warmup:
-            ref_ns.append(dt)
+    ref_us = _median_us(
+        _streaming_ns(ReferenceRanger(*args, seed=seed, **kwargs), cir128, fp, ch, t, warmup)
+    )
+    fast_us = None
+    fast = _fast_numpy_module()
+    if fast is None:
+        notes.append("fast numpy not timed: benches/fast_numpy.py is only in a source checkout")
+    else:
+        fast_ranger = fast.FastNumpyRanger(*args, seed=seed, **kwargs)
+        fast_us = _median_us(_streaming_ns(fast_ranger, cir64, fp, ch, t, warmup))
 
-    pf_us = _filter_step_us(n_particles, freqs, rec, cfg, seed, compiled=True)
-    ref_pf_us = _filter_step_us(n_particles, freqs, rec, cfg, seed, compiled=False)
-    rust_us = _median_us(rust_ns)
-    ref_us = _median_us(ref_ns)
+    pf_us = _filter_step_us(n_particles, _freqs(rec), rec, cfg, seed, compiled=True)
+    ref_pf_us = _filter_step_us(n_particles, _freqs(rec), rec, cfg, seed, compiled=False)
     return BenchResult(
+        isa=isa,
         rust_us_per_capture=rust_us,
+        portable_us_per_capture=portable_us,
         rust_batch_us_per_capture=batch_us,
         public_us_per_capture=_median_us(public_ns),
         reference_us_per_capture=ref_us,
+        fast_numpy_us_per_capture=fast_us,
         speedup=ref_us / rust_us if rust_us > 0 else math.inf,
+        speedup_vs_fast_numpy=None if fast_us is None else fast_us / rust_us,
         pf_update_us=pf_us,
         reference_pf_update_us=ref_pf_us,
         n_particles=n_particles,
         n_captures=len(rust_ns),
         cir_length=int(rec.cir_length),
         machine=_machine(),
+        notes=notes,
     )
+
+
+def _freqs(rec) -> list[float]:
+    return [rec.channels[c] for c in sorted(rec.channels)]
 
 
 def _filter_step_us(n_particles, freqs, rec, cfg, seed, compiled: bool, steps: int = 600) -> float:

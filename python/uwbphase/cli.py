@@ -73,6 +73,9 @@ def _progress(label: str, quiet: bool):
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    from .extras import require
+
+    require("eval", "uwbphase demo")
     from .evaluate.demo import run_demo
 
     run_demo(out_dir=args.out, runs=args.runs, quick=args.quick, progress=not args.quiet)
@@ -125,6 +128,9 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .extras import require
+
+    require("eval", "uwbphase evaluate")
     from .config import load_config
     from .evaluate.demo import run_evaluate
 

@@ -285,6 +285,9 @@ def track(
 def _track(source, cfg, stages, method, channels, seed, progress, chunk_size) -> Track:
     """track() on an open source: a Recording or a RecordingReader (metadata and chunks)."""
     if method == "giurea":
+        from .extras import require
+
+        require("eval", "track(method='giurea')")
         from .baselines.giurea import GiureaDetector
 
         engine = GiureaDetector.for_recording(source, cfg, channels=channels)

@@ -12,11 +12,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from ..constants import SPEED_OF_LIGHT_AIR_MPS
+from ..extras import MissingExtraError
 from ..io.atomic import atomic_path
+
+try:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+except ImportError:
+    raise MissingExtraError(
+        "the report's figures need the [plot] extra: pip install \"uwbphase[plot]\""
+    ) from None
 
 _COLORS = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3", "#8c8c8c"]
 
