@@ -8,6 +8,7 @@ TOOLS ?= .tools
 DIST ?= dist
 PYENV_VERSIONS ?= $(HOME)/.pyenv/versions
 SMOKE_PYTHONS ?= $(firstword $(wildcard $(PYENV_VERSIONS)/3.11.*/bin/python3)) \
+	$(firstword $(wildcard $(PYENV_VERSIONS)/3.12.*/bin/python3)) \
 	$(firstword $(wildcard $(PYENV_VERSIONS)/3.13.*/bin/python3))
 
 .PHONY: install dev test test-rust test-python wheel wheel-smoke bench lint demo clean

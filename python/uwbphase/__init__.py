@@ -16,8 +16,10 @@ Quick start::
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
-from typing import TYPE_CHECKING
+
+# typing.TYPE_CHECKING without importing typing (~10 ms of every start-up); type checkers
+# treat a module-level TYPE_CHECKING as True
+TYPE_CHECKING = False
 
 # Public names and the module each comes from. Imported on first use (PEP 562), so that
 # `import uwbphase.io` or the CLI's `--help` do not load the compiled core or matplotlib.
@@ -96,7 +98,20 @@ if TYPE_CHECKING:
     from .signal import Detections, cfar_detect, find_los, upsample
 
 
+def _version() -> str:
+    # importlib.metadata costs ~0.1 s to import: only when the version is asked for
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("uwbphase")
+    except PackageNotFoundError:  # running from a source tree without installation
+        return "0.0.0+unknown"
+
+
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     if name == "simulate":
         # the subpackage, which is callable: uwbphase.simulate(scene, seed) simulates a scene
         return importlib.import_module(".simulate", __name__)
@@ -110,12 +125,6 @@ def __getattr__(name: str):
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_EXPORTS))
-
-
-try:
-    __version__ = version("uwbphase")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
 
 
 __all__ = [

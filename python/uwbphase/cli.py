@@ -263,6 +263,20 @@ def cmd_tune(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------------- parser
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, looked up only when asked for (the metadata lookup costs ~0.1 s of
+    every start-up otherwise)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from . import __version__
+
+        print(f"uwbphase {__version__}")
+        parser.exit(0)
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors as one line (``error: <what>``, exit 2), like every other bad input."""
 
@@ -275,9 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="uwbphase",
         description="Phase-based tag-free ranging with a bistatic DW3000 UWB radar.",
     )
-    from . import __version__
-
-    parser.add_argument("--version", action="version", version=f"uwbphase {__version__}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 

@@ -100,20 +100,24 @@ impl NormalStream {
         Self { s }
     }
 
-    /// One step of every lane.
+    /// Two steps of every lane: `(first words, second words)`. Both steps of a lane run
+    /// before the next lane (the lanes are independent, so the words are those of two
+    /// lane-by-lane passes): only one vector's worth of state is live at a time, which keeps
+    /// the 16 registers of SSE2/NEON from spilling; AVX-512 holds all lanes in one vector.
     #[inline(always)]
-    fn next(&mut self) -> [u64; LANES] {
+    fn next_two(&mut self) -> ([u64; LANES], [u64; LANES]) {
         let [s0, s1, s2, s3] = &mut self.s;
-        let mut out = [0u64; LANES];
+        let (mut first, mut second) = ([0u64; LANES], [0u64; LANES]);
         for l in 0..LANES {
             let mut st = [s0[l], s1[l], s2[l], s3[l]];
-            out[l] = step(&mut st);
+            first[l] = step(&mut st);
+            second[l] = step(&mut st);
             s0[l] = st[0];
             s1[l] = st[1];
             s2[l] = st[2];
             s3[l] = st[3];
         }
-        out
+        (first, second)
     }
 
     /// One block of [`BLOCK`] standard normals (inlined into the caller, so it is compiled
@@ -122,7 +126,8 @@ impl NormalStream {
     pub fn standard_block(&mut self, out: &mut [f64; BLOCK]) {
         // split the words first, so the f32 work below runs over all PAIRS lanes at once
         let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
-        for (half, words) in [self.next(), self.next()].iter().enumerate() {
+        let (first, second) = self.next_two();
+        for (half, words) in [first, second].iter().enumerate() {
             for (l, &word) in words.iter().enumerate() {
                 lo[half * LANES + l] = word as u32;
                 hi[half * LANES + l] = (word >> 32) as u32;
@@ -422,7 +427,7 @@ mod tests {
         }
         // lanes are distinct streams
         let mut t = NormalStream::new(1);
-        let first = t.next();
+        let (first, _) = t.next_two();
         for i in 0..LANES {
             for j in 0..i {
                 assert_ne!(first[i], first[j]);
