@@ -23,7 +23,12 @@ def test_bench_reports_all_fields():
     assert d["n_particles"] == 200 and d["n_captures"] == 60
     # run from the checkout: the fast numpy version of benches/ is found and timed
     assert d["isa"] in ("baseline", "avx2", "avx512")
-    assert d["notes"] == []
+    try:
+        import numba  # noqa: F401
+
+        assert d["notes"] == [] and d["numba_us_per_capture"] > 0
+    except ImportError:
+        assert d["notes"] == ["numba not timed: needs a source checkout and numba installed"]
     assert all(
         math.isfinite(d[k]) and d[k] > 0
         for k in (
@@ -65,5 +70,5 @@ def test_bench_without_a_checkout_notes_what_it_skipped(monkeypatch, tmp_path):
     monkeypatch.setattr(bench, "_fast_numpy_module", lambda: None)
     r = bench.run_bench(n_captures=20, n_particles=100, warmup=5)
     assert r.fast_numpy_us_per_capture is None and r.speedup_vs_fast_numpy is None
-    assert "benches/fast_numpy.py" in r.notes[0]
+    assert "benches/fast_numpy.py" in r.notes[0] and r.numba_us_per_capture is None
     assert "note: fast numpy not timed" in r.table()

@@ -8,13 +8,15 @@ a warm-up and the median is reported, so a stray scheduler hiccup does not move 
   portable baseline path (``portable_us_per_capture``: the same captures in a subprocess with
   ``UWBPHASE_ISA=baseline``, since the path is chosen once per process);
 - ``uwbphase.reference``, the clear numpy twin of the core (written for correctness);
-- ``benches/fast_numpy.py``, the same work written in numpy for speed (only from a source
-  checkout: it is not part of the package; otherwise the result says so in ``notes``).
+- ``benches/fast_numpy.py``, the same work written in numpy for speed, and
+  ``benches/numba_step.py``, that with its filter loops compiled by numba (only from a source
+  checkout, and numba only if installed: they are not part of the package; otherwise the
+  result says so in ``notes``).
 """
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import json
 import math
 import os
@@ -42,6 +44,7 @@ class BenchResult:
     public_us_per_capture: float
     reference_us_per_capture: float
     fast_numpy_us_per_capture: float | None
+    numba_us_per_capture: float | None
     speedup: float
     speedup_vs_fast_numpy: float | None
     pf_update_us: float
@@ -63,6 +66,7 @@ class BenchResult:
             ("public API, streaming (uwbphase.Ranger.process)", self.public_us_per_capture),
             ("numpy reference pipeline (uwbphase.reference)", self.reference_us_per_capture),
             ("numpy written for speed (benches/fast_numpy.py)", self.fast_numpy_us_per_capture),
+            ("the same, filter loops in numba (benches/numba_step.py)", self.numba_us_per_capture),
             ("compiled filter step (predict+update+resample)", self.pf_update_us),
             ("numpy reference filter step", self.reference_pf_update_us),
         ]
@@ -171,19 +175,26 @@ def _portable_us(n_captures: int, n_particles: int, warmup: int, seed: int) -> f
     return float(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
-def _fast_numpy_module():
-    """benches/fast_numpy.py of a source checkout (the working directory's or the one this
-    package was installed from in development mode), or None."""
-    here = Path(__file__).resolve().parents[2] / "benches" / "fast_numpy.py"
-    for path in (Path.cwd() / "benches" / "fast_numpy.py", here):
-        if path.is_file():
-            spec = importlib.util.spec_from_file_location("uwbphase_fast_numpy", path)
-            if spec is None or spec.loader is None:
-                continue
-            module = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(module)
-            return module
+def _bench_module(name: str):
+    """Module ``name`` of benches/ in a source checkout (the working directory's, or the one
+    this package was installed from in development mode), or None if there is none or it does
+    not import (numba_step needs numba)."""
+    here = Path(__file__).resolve().parents[2] / "benches"
+    for folder in (Path.cwd() / "benches", here):
+        if (folder / f"{name}.py").is_file():
+            sys.path.insert(0, str(folder))
+            try:
+                return importlib.import_module(name)
+            except ImportError:
+                return None
+            finally:
+                sys.path.remove(str(folder))
     return None
+
+
+def _fast_numpy_module():
+    """benches/fast_numpy.py of a source checkout, or None."""
+    return _bench_module("fast_numpy")
 
 
 def run_bench(
@@ -229,6 +240,14 @@ def run_bench(
     else:
         fast_ranger = fast.FastNumpyRanger(*args, seed=seed, **kwargs)
         fast_us = _median_us(_streaming_ns(fast_ranger, cir64, fp, ch, t, warmup))
+    numba_us = None
+    numba_step = _bench_module("numba_step") if fast is not None else None
+    if numba_step is None:
+        notes.append("numba not timed: needs a source checkout and numba installed")
+    else:
+        # the warm-up captures include the compilation
+        numba_ranger = numba_step.NumbaRanger(*args, seed=seed, **kwargs)
+        numba_us = _median_us(_streaming_ns(numba_ranger, cir64, fp, ch, t, warmup))
 
     pf_us = _filter_step_us(n_particles, _freqs(rec), rec, cfg, seed, compiled=True)
     ref_pf_us = _filter_step_us(n_particles, _freqs(rec), rec, cfg, seed, compiled=False)
@@ -240,6 +259,7 @@ def run_bench(
         public_us_per_capture=_median_us(public_ns),
         reference_us_per_capture=ref_us,
         fast_numpy_us_per_capture=fast_us,
+        numba_us_per_capture=numba_us,
         speedup=ref_us / rust_us if rust_us > 0 else math.inf,
         speedup_vs_fast_numpy=None if fast_us is None else fast_us / rust_us,
         pf_update_us=pf_us,
