@@ -17,6 +17,7 @@ pub mod cfar;
 pub mod filter;
 pub mod float_text;
 pub mod geometry;
+pub mod isa;
 pub mod math;
 pub mod peak;
 pub mod pipeline;

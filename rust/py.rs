@@ -10,6 +10,7 @@
 mod conversions;
 mod errors;
 mod filter;
+mod isa;
 mod kernels;
 mod ranger;
 mod ranger_params;
@@ -25,6 +26,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SPEED_OF_LIGHT_AIR_MPS", SPEED_OF_LIGHT_AIR_MPS)?;
     kernels::register(m)?;
     filter::register(m)?;
+    isa::register(m)?;
     ranger::register(m)?;
     testing::register(m)?;
     Ok(())

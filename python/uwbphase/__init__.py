@@ -15,9 +15,10 @@ Quick start::
 
 import importlib as _importlib
 import types as _types
-import typing as _typing
-from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
-from importlib.metadata import version as _version
+
+# typing.TYPE_CHECKING without importing typing (~10 ms of every start-up); type checkers
+# treat a module-level TYPE_CHECKING as True
+TYPE_CHECKING = False
 
 # Public names and the module each comes from. Imported on first use (PEP 562), so that
 # `import uwbphase.io` or the CLI's `--help` do not load the compiled core or matplotlib.
@@ -69,7 +70,7 @@ _EXPORTS: dict[str, str] = {
     "simulate": "simulator",
 }
 
-if _typing.TYPE_CHECKING:
+if TYPE_CHECKING:
     from .config import (
         STAGES,
         CfarConfig,
@@ -108,7 +109,20 @@ if _typing.TYPE_CHECKING:
     from .simulator import simulate
 
 
+def _version() -> str:
+    # importlib.metadata costs ~0.1 s to import: only when the version is asked for
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("uwbphase")
+    except PackageNotFoundError:  # running from a source tree without installation
+        return "0.0.0+unknown"
+
+
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'uwbphase' has no attribute {name!r}")
@@ -126,12 +140,6 @@ def __dir__() -> list[str]:
         ):
             names.add(key)
     return sorted(names - {"__getattr__", "__dir__", "__builtins__"})
-
-
-try:
-    __version__ = _version("uwbphase")
-except _PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
 
 
 __all__ = [

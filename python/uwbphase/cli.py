@@ -116,6 +116,9 @@ def _progress(label: str, quiet: bool):
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    from .extras import require
+
+    require("eval", "uwbphase demo")
     from .evaluate.demo import run_demo
 
     run_demo(out_dir=args.out, runs=args.runs, quick=args.quick, progress=not args.quiet)
@@ -185,6 +188,9 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .extras import require
+
+    require("eval", "uwbphase evaluate")
     from .config import load_config
     from .evaluate.evaluation import run_evaluate
 
@@ -361,6 +367,20 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------------- parser
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, looked up only when asked for (the metadata lookup costs ~0.1 s of
+    every start-up otherwise)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from . import __version__
+
+        print(f"uwbphase {__version__}")
+        parser.exit(0)
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors as one line (``error: <what>``, exit 2), like every other bad input."""
 
@@ -373,9 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="uwbphase",
         description="Phase-based tag-free ranging with a bistatic DW3000 UWB radar.",
     )
-    from . import __version__
-
-    parser.add_argument("--version", action="version", version=f"uwbphase {__version__}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 

@@ -12,11 +12,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from ..constants import SPEED_OF_LIGHT_AIR_MPS
+from ..extras import MissingExtraError
 from ..io.atomic import atomic_path
+
+try:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+except ImportError:
+    raise MissingExtraError(
+        'the report\'s figures need the [plot] extra: pip install "uwbphase[plot]"'
+    ) from None
 
 # 12 distinct colours (the report draws up to 11 series in one figure: 8 main + 3 channel rows)
 _COLORS = [
