@@ -20,6 +20,7 @@ pub mod peak;
 pub mod pipeline;
 pub mod reliability;
 pub mod spline;
+pub mod wire;
 
 #[cfg(feature = "python")]
 mod py;

@@ -4,6 +4,8 @@
 //! releases the GIL around the work (`py.detach`), calls the core and returns numpy arrays.
 //! [`CoreError`] becomes `ValueError` with the core's "expected ..., got ..." message.
 
+mod wire;
+
 use std::borrow::Cow;
 
 use numpy::ndarray::Dimension;
@@ -798,5 +800,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pf_systematic_resample, m)?)?;
     m.add_class::<PyParticleFilter>()?;
     m.add_class::<PyRanger>()?;
+    wire::register(m)?;
     Ok(())
 }

@@ -51,6 +51,16 @@ def _int_at_least(minimum: int, what: str):
 
 
 _positive_int = _int_at_least(1, "a positive integer")
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a rate in [0, 1], got {value}")
+    return value
 _seed = _int_at_least(0, "an integer seed >= 0")
 
 
@@ -167,6 +177,8 @@ def cmd_drift(args: argparse.Namespace) -> int:
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
+    if args.kind == "capture":
+        return cmd_convert_capture(args)
     from .io import read_decaranging, write_recording
 
     src = _existing(args.log)
@@ -178,6 +190,77 @@ def cmd_convert(args: argparse.Namespace) -> int:
         f"{imported.n_blocks} CIR blocks (skipped: {skipped})"
     )
     return 0
+
+
+def cmd_convert_capture(args: argparse.Namespace) -> int:
+    from .io import write_recording
+    from .io.capture_log import capture_log_to_recording, read_capture_log
+
+    src = _existing(args.log)
+    log = read_capture_log(src)
+    for notice in log.notices:
+        print(f"note: {notice}", file=sys.stderr)
+    rec, skipped = capture_log_to_recording(log, device_id=args.device)
+    write_recording(args.output, rec)
+    c = log.counters
+    fault_keys = ("crc", "magic", "version", "kind", "length", "field", "truncated")
+    faults = ", ".join(f"{c[k]} {k}" for k in fault_keys if c[k]) or "none"
+    seq = ", ".join(
+        f"{c[k]} {k}" for k in ("frames_missing", "duplicates", "reordered", "restarts") if c[k]
+    )
+    left_out = ", ".join(f"{n} {why}" for why, n in skipped.items()) or "none"
+    print(
+        f"wrote {args.output}: {rec.n_captures} captures of {c['captures']} intact "
+        f"(faulty frames: {faults}; sequence: {seq or 'no gaps'}; left out: {left_out})"
+    )
+    return 0
+
+
+def cmd_emulate(args: argparse.Namespace) -> int:
+    from .emulate import inject_faults, open_target, run_emulator, scene_frames
+
+    rec, source = _emulated_recording(args)
+    frames = scene_frames(rec, sample_format=args.format)
+    target = open_target(args.to, rec, source, link=args.link, wait_s=args.wait)
+    kinds = ["bitflip", "drop", "truncate", "duplicate"] + (["reorder"] if target.datagram else [])
+    payloads, report = inject_faults(
+        frames, args.faults, kinds=kinds, datagram=target.datagram, seed=args.seed or 0
+    )
+    print(f"emulate: {source} -> {target.describe}", flush=True)
+    try:
+        sent = run_emulator(
+            payloads,
+            target,
+            realtime=args.realtime,
+            disconnect_at_s=args.disconnect_at,
+            report=report,
+        )
+    except BaseException:
+        abort = getattr(target, "abort", target.close)
+        abort()
+        raise
+    target.close()
+    print(
+        f"emulate: sent {sent} frames ({rec.n_captures} captures, {rec.duration_s:.1f} s) "
+        f"to {target.describe}; faults: {report.summary()}"
+    )
+    return 0
+
+
+def _emulated_recording(args: argparse.Namespace):
+    """The scene (or a recording file) to stream, cropped to --duration."""
+    from .io import read_recording
+    from .simulate import SCENES, simulate
+
+    if args.scene.endswith(".h5"):
+        rec = read_recording(_existing(args.scene))
+        if args.duration is not None:
+            rec = rec.select(rec.t_s - rec.t_s[0] <= args.duration)
+        return rec, f"emulate {Path(args.scene).name}"
+    if args.scene not in SCENES:
+        raise CliError(f"{args.scene}: unknown scene (known: {', '.join(SCENES)})")
+    rec = simulate(args.scene, args.seed, duration_s=args.duration)
+    return rec, f"emulate {args.scene} seed {args.seed if args.seed is not None else 'default'}"
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -359,11 +442,61 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
 
     p = add("convert", cmd_convert, "Convert a vendor log into a recording.")
-    p.add_argument("kind", choices=["decaranging"], help="log kind")
-    p.add_argument("log", help="input log")
+    p.add_argument("kind", choices=["decaranging", "capture"], help="log kind")
+    p.add_argument("log", help="input log (capture: a .uwbcap capture log)")
     p.add_argument("-o", "--output", required=True, help="output recording (.h5)")
     p.add_argument(
         "--channel", type=int, default=None, help="channel number (default: from the log header)"
+    )
+    p.add_argument(
+        "--device",
+        type=_int_at_least(0, "a device id >= 0"),
+        default=None,
+        help="capture: the device to keep (default: the device of the first capture)",
+    )
+
+    p = add(
+        "emulate",
+        cmd_emulate,
+        "A virtual device: stream a simulated scene as wire-format frames (pty, TCP, UDP, file).",
+    )
+    p.add_argument("scene", help="scene name (see simulate --list) or a recording (.h5)")
+    p.add_argument(
+        "--to",
+        required=True,
+        metavar="TARGET",
+        help="pty, tcp://HOST:PORT (listen), udp://HOST:PORT (send) or a .uwbcap file",
+    )
+    p.add_argument("--seed", type=_seed, default=None, help="scene and fault seed")
+    p.add_argument("--realtime", action="store_true", help="send at the scene's pace")
+    p.add_argument(
+        "--faults",
+        type=_fraction,
+        default=0.0,
+        metavar="RATE",
+        help="fraction of frames hit by a fault (bit flip, dropped byte, truncation, duplicate; "
+        "on UDP also reordering)",
+    )
+    p.add_argument(
+        "--disconnect-at",
+        type=float,
+        default=None,
+        metavar="S",
+        help="drop the link once at S seconds of device time and offer it again",
+    )
+    p.add_argument(
+        "--format",
+        choices=["int16", "int24", "float32"],
+        default="int24",
+        help="sample format (default int24, as the DW3000 accumulator)",
+    )
+    p.add_argument("--duration", type=float, default=None, help="crop the scene to S seconds")
+    p.add_argument("--link", default=None, help="pty: keep a symlink at this path to the device")
+    p.add_argument(
+        "--wait",
+        type=float,
+        default=30.0,
+        help="tcp: seconds to wait for a client (default 30)",
     )
 
     p = add("info", cmd_info, "What a recording holds.")

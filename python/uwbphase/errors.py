@@ -28,10 +28,21 @@ class InputError(UwbPhaseError, ValueError):
     """An array or argument handed to the API has the wrong shape, dtype or value."""
 
 
+class SourceError(UwbPhaseError):
+    """A live source (serial port, socket, capture log) cannot be opened or read; the message
+    names the source and the problem."""
+
+
+class CaptureLogError(UwbPhaseError, ValueError):
+    """A file is not a capture log (``.uwbcap``), or a capture log cannot be converted."""
+
+
 __all__ = [
     "UwbPhaseError",
     "RecordingFormatError",
     "ImportFormatError",
     "ConfigError",
     "InputError",
+    "SourceError",
+    "CaptureLogError",
 ]

@@ -628,3 +628,291 @@ class ReferenceRanger:
         out["ess"] = self.pf.ess
         out["resampled"] = self.pf.resample_if_needed()
         return out
+
+
+# =============================================================================================
+# Wire format v1: numpy twin of the compiled decoder (rust/wire/, docs/wire-format.md).
+#
+# Plain Python and numpy, one step at a time, for the tests to compare the compiled decoder
+# against: CRC-32C, COBS, the frame parser with its fault classification, the per-device
+# sequence check and the 40-bit device-time unwrapping. Slow (a Python loop per byte) and
+# obvious on purpose.
+# =============================================================================================
+
+WIRE_MAGIC = b"UW"
+WIRE_VERSION = 1
+WIRE_MAX_FRAME_LEN = 8192
+WIRE_TICK_S = 1.0 / (128.0 * 499.2e6)
+WIRE_ROLLOVER = 1 << 40
+WIRE_REORDER_WINDOW = 1024
+_WIRE_BYTES_PER_SAMPLE = {1: 4, 2: 6, 3: 8}
+
+
+def _crc32c_table() -> np.ndarray:
+    # reflected Castagnoli polynomial 0x82F63B78, one table entry per byte value
+    table = np.zeros(256, dtype=np.uint32)
+    for b in range(256):
+        c = b
+        for _ in range(8):
+            c = (c >> 1) ^ 0x82F63B78 if c & 1 else c >> 1
+        table[b] = c
+    return table
+
+
+_CRC32C_TABLE = _crc32c_table()
+
+
+def wire_crc32c(data: bytes) -> int:
+    """CRC-32C: crc = ~0; per byte crc = T[(crc ^ b) & 0xFF] ^ (crc >> 8); result ~crc."""
+    crc = 0xFFFFFFFF
+    for b in data:
+        crc = int(_CRC32C_TABLE[(crc ^ b) & 0xFF]) ^ (crc >> 8)
+    return crc ^ 0xFFFFFFFF
+
+
+def wire_cobs_encode(frame: bytes) -> bytes:
+    """COBS encoding of ``frame`` plus the 0x00 delimiter (canonical: a full 254-byte block at
+    the very end opens no empty block)."""
+    out = bytearray()
+    block = bytearray()
+    for k, b in enumerate(frame):
+        if b == 0:
+            out += bytes([len(block) + 1]) + block
+            block.clear()
+            continue
+        block.append(b)
+        if len(block) == 254:
+            out += b"\xff" + block
+            block.clear()
+            if k == len(frame) - 1:
+                return bytes(out) + b"\x00"
+    out += bytes([len(block) + 1]) + block
+    return bytes(out) + b"\x00"
+
+
+def wire_cobs_decode(piece: bytes) -> bytes | None:
+    """Decoded bytes of one COBS piece, None when a code runs past its end (or a 0x00 is in it)."""
+    out = bytearray()
+    i = 0
+    while i < len(piece):
+        code = piece[i]
+        if code == 0 or i + code > len(piece):
+            return None
+        run = piece[i + 1 : i + code]
+        if 0 in run:
+            return None
+        out += run
+        i += code
+        if code < 0xFF and i < len(piece):
+            out.append(0)
+    return bytes(out)
+
+
+def _wire_implied_len(f: bytes) -> int | None:
+    if len(f) < 8 or f[0:2] != WIRE_MAGIC or f[2] != WIRE_VERSION:
+        return None
+    kind = f[3]
+    if kind == 1:
+        if len(f) < 28:
+            return 32
+        bps = _WIRE_BYTES_PER_SAMPLE.get(f[10])
+        return None if bps is None else 28 + int.from_bytes(f[24:26], "little") * bps + 4
+    if kind == 2:
+        return 18 if len(f) < 14 else 14 + f[13] + 4
+    if kind == 3:
+        return 25
+    if kind == 4:
+        return 13 if len(f) < 9 else 9 + f[8] + 4
+    return None
+
+
+def wire_parse_frame(f: bytes) -> tuple[str, dict | None]:
+    """("ok", fields) or (fault name, None); the checks in the order of docs/wire-format.md."""
+    if len(f) < 12:
+        return "truncated", None
+    if len(f) > WIRE_MAX_FRAME_LEN:
+        return "length", None
+    if wire_crc32c(f[:-4]) != int.from_bytes(f[-4:], "little"):
+        n = _wire_implied_len(f)
+        return ("truncated" if n is not None and n > len(f) else "crc"), None
+    if f[0:2] != WIRE_MAGIC:
+        return "magic", None
+    if f[2] != WIRE_VERSION:
+        return "version", {"version": f[2]}
+    kind = f[3]
+    if kind not in (1, 2, 3, 4):
+        return "kind", None
+    if _wire_implied_len(f) != len(f):
+        unknown_format = kind == 1 and len(f) >= 28 and f[10] not in _WIRE_BYTES_PER_SAMPLE
+        return ("field" if unknown_format else "length"), None
+    seq = int.from_bytes(f[4:8], "little")
+    u16 = lambda at: int.from_bytes(f[at : at + 2], "little")  # noqa: E731
+    u32 = lambda at: int.from_bytes(f[at : at + 4], "little")  # noqa: E731
+    if kind == 1:
+        ts = int.from_bytes(f[12:20], "little")
+        if ts >> 40:
+            return "field", None
+        fmt, m = f[10], u16(24)
+        raw = np.frombuffer(f[28:-4], dtype=np.uint8)
+        if fmt == 1:
+            v = raw.view("<i2").astype(np.float32)
+        elif fmt == 2:
+            b = raw.reshape(-1, 3).astype(np.int32)
+            v = ((b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)) ^ 0x800000) - 0x800000
+            v = v.astype(np.float32)
+        else:
+            v = raw.view("<f4")
+        cir = (v[0::2] + 1j * v[1::2]).astype(np.complex64) if m else np.zeros(0, np.complex64)
+        if fmt == 3:
+            # keep the exact float bits (the arithmetic above may canonicalise NaNs)
+            cir = np.frombuffer(f[28:-4], dtype="<f4").copy().view(np.complex64)
+        flags, ws, fpi = f[11], u16(22), u16(20)
+        fp = fpi / 64.0 - ws if flags & 1 else math.nan
+        fields = dict(seq=seq, device_id=f[8], channel=f[9], sample_format=fmt, flags=flags,
+                      rx_timestamp=ts, first_path_index=fpi, window_start=ws, n_samples=m,
+                      preamble_symbols=u16(26), fp_index=fp, cir=cir)
+        return "ok", {"kind": "capture", **fields}
+    if kind == 2:
+        return "ok", {"kind": "hello", "seq": seq, "device_id": f[8], "chip_id": u32(9),
+                      "firmware": f[14:-4].decode("utf-8", "replace")}
+    if kind == 3:
+        return "ok", {"kind": "status", "seq": seq, "device_id": f[8], "captures_read": u32(9),
+                      "captures_dropped": u32(13), "rx_errors": u32(17)}
+    return "ok", {"kind": "log_header", "json": f[9:-4].decode("utf-8", "replace")}
+
+
+class WireDecoderReference:
+    """The compiled ``WireDecoder`` in plain Python: same captures, events and counters."""
+
+    FAULTS = ("crc", "magic", "version", "kind", "length", "field", "truncated")
+
+    def __init__(self) -> None:
+        keys = ("bytes", "frames", "captures", "hellos", "statuses", "log_headers", *self.FAULTS,
+                "duplicates", "reordered", "seq_gaps", "frames_missing", "restarts")
+        self.counters = dict.fromkeys(keys, 0)
+        self.buf = bytearray()
+        self.discarding = False
+        self.last_seq: dict[int, int] = {}
+        self.clock: dict[int, list[float]] = {}  # device -> [last_raw, last_ticks, host_s]
+        self.versions_seen: set[int] = set()
+        self.marked_host_s = math.nan
+        self.captures: list[dict] = []
+        self.events: list[dict] = []
+
+    def feed(self, data: bytes, arrival_s: float = math.nan) -> None:
+        max_piece = WIRE_MAX_FRAME_LEN + WIRE_MAX_FRAME_LEN // 254 + 1
+        self.counters["bytes"] += len(data)
+        for b in data:
+            if b == 0:
+                if not self.discarding and self.buf:
+                    self._piece(bytes(self.buf), arrival_s, at_end=False)
+                self.buf.clear()
+                self.discarding = False
+            elif not self.discarding:
+                self.buf.append(b)
+                if len(self.buf) > max_piece:
+                    self.counters["length"] += 1
+                    self.buf.clear()
+                    self.discarding = True
+
+    def finish(self) -> None:
+        if not self.discarding and self.buf:
+            self._piece(bytes(self.buf), math.nan, at_end=True)
+        self.buf.clear()
+        self.discarding = False
+
+    def feed_datagram(self, data: bytes, arrival_s: float = math.nan) -> None:
+        self.counters["bytes"] += len(data)
+        self._frame(bytes(data), arrival_s, at_end=False)
+
+    def _piece(self, piece: bytes, arrival_s: float, at_end: bool) -> None:
+        frame = wire_cobs_decode(piece)
+        if frame is None:
+            self.counters["truncated"] += 1
+            return
+        self._frame(frame, arrival_s, at_end)
+
+    def _frame(self, frame: bytes, arrival_s: float, at_end: bool) -> None:
+        status, fields = wire_parse_frame(frame)
+        if status != "ok":
+            self.counters["truncated" if at_end else status] += 1
+            if status == "version" and not at_end and fields["version"] not in self.versions_seen:
+                self.versions_seen.add(fields["version"])
+                self.events.append({"kind": "version", "version": fields["version"]})
+            return
+        kind = fields["kind"]
+        if kind == "log_header":
+            self.counters["frames"] += 1
+            self.counters["log_headers"] += 1
+            self._mark(fields["json"])
+            self.events.append(fields)
+            return
+        if not self._in_sequence(fields["device_id"], fields["seq"], kind == "hello"):
+            return
+        self.counters["frames"] += 1
+        if kind == "capture":
+            arrival = arrival_s
+            if not math.isfinite(arrival):
+                arrival, self.marked_host_s = self.marked_host_s, math.nan
+            fields["t_s"] = self._unwrap(fields["device_id"], fields["rx_timestamp"], arrival)
+            fields["arrival_s"] = arrival
+            self.counters["captures"] += 1
+            self.captures.append(fields)
+        else:
+            self.counters["hellos" if kind == "hello" else "statuses"] += 1
+            self.events.append(fields)
+
+    def _mark(self, text: str) -> None:
+        import json
+
+        try:
+            obj = json.loads(text)
+        except ValueError:
+            return
+        for key in ("host_time_unix_s", "host_start_unix_s"):
+            v = obj.get(key) if isinstance(obj, dict) else None
+            if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v):
+                self.marked_host_s = float(v)
+                return
+
+    def _in_sequence(self, device: int, seq: int, restart: bool) -> bool:
+        c = self.counters
+        last = self.last_seq.get(device)
+        if last is None or restart:
+            self.last_seq[device] = seq
+            return True
+        d = (seq - last) % (1 << 32)
+        if d == 0:
+            c["duplicates"] += 1
+            return False
+        if (1 << 32) - d <= WIRE_REORDER_WINDOW:
+            c["reordered"] += 1
+            return False
+        if 1 < d < (1 << 31):
+            c["seq_gaps"] += 1
+            c["frames_missing"] += d - 1
+        elif d >= (1 << 31):
+            c["restarts"] += 1
+        self.last_seq[device] = seq
+        return True
+
+    def _unwrap(self, device: int, raw: int, arrival_s: float) -> float:
+        # t = (ticks - ticks_first) * tick; ticks += (raw - raw_prev) mod 2^40 + n 2^40,
+        # n = round((arrival - arrival_prev - delta tick) / (2^40 tick)) when both are known
+        state = self.clock.get(device)
+        if state is None:
+            self.clock[device] = [raw, 0, arrival_s]
+            return 0.0
+        last_raw, ticks, host_s = state
+        delta = (raw - last_raw) % WIRE_ROLLOVER
+        delta_s = delta * WIRE_TICK_S
+        rollover_s = WIRE_ROLLOVER * WIRE_TICK_S
+        n = 0
+        elapsed = arrival_s - host_s
+        if math.isfinite(elapsed):
+            x = max(-1e6, min(1e6, (elapsed - delta_s) / rollover_s))
+            n = int(math.copysign(math.floor(abs(x) + 0.5), x))  # Rust's f64::round
+        ticks = ticks + delta + n * WIRE_ROLLOVER
+        host_s = arrival_s if math.isfinite(arrival_s) else host_s + delta_s + n * rollover_s
+        self.clock[device] = [raw, ticks, host_s]
+        return ticks * WIRE_TICK_S
