@@ -217,8 +217,9 @@ def cmd_convert_capture(args: argparse.Namespace) -> int:
 
 
 def cmd_emulate(args: argparse.Namespace) -> int:
-    from .emulate import inject_faults, open_target, run_emulator, scene_frames
+    from .emulate import check_target, inject_faults, open_target, run_emulator, scene_frames
 
+    check_target(args.to)
     rec, source = _emulated_recording(args)
     frames = scene_frames(rec, sample_format=args.format)
     target = open_target(args.to, rec, source, link=args.link, wait_s=args.wait)
@@ -245,6 +246,62 @@ def cmd_emulate(args: argparse.Namespace) -> int:
         f"to {target.describe}; faults: {report.summary()}"
     )
     return 0
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    import signal
+
+    from .io.capture_log import CaptureLogWriter
+    from .sources import open_source
+
+    out = Path(args.output)
+    if out.exists():
+        raise CliError(f"{out}: already exists (a capture log is never overwritten)")
+
+    def notice(text: str) -> None:
+        print(f"note: {text}", file=sys.stderr, flush=True)
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    src = open_source(
+        args.source, on_notice=notice, reconnect_timeout_s=args.reconnect_timeout
+    )
+    n = 0
+    try:
+        with src, CaptureLogWriter(out, source=args.source, tx_position_m=args.tx,
+                                   rx_position_m=args.rx) as writer:
+            src.record = writer
+            start = time.monotonic()
+            try:
+                while not src.ended:
+                    n += len(src.read(0.1))
+                    if args.duration is not None and time.monotonic() - start >= args.duration:
+                        break
+                    if args.count is not None and n >= args.count:
+                        break
+            except KeyboardInterrupt:
+                pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    c = src.counters
+    faults = sum(c[k] for k in ("crc", "magic", "version", "kind", "length", "field", "truncated"))
+    print(
+        f"wrote {out}: {n} captures, {faults} faulty frames, {c['frames_missing']} missing, "
+        f"{c['reconnects']} reconnects"
+    )
+    return 0
+
+
+def _position(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in metres, got {text!r}") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
+    return values
 
 
 def _emulated_recording(args: argparse.Namespace):
@@ -497,6 +554,39 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=30.0,
         help="tcp: seconds to wait for a client (default 30)",
+    )
+
+    p = add(
+        "record",
+        cmd_record,
+        "Record a live source's raw frames to a capture log (.uwbcap), without tracking.",
+    )
+    p.add_argument(
+        "source",
+        metavar="SOURCE",
+        help="serial:PATH[?baud=N], tcp://HOST:PORT, udp://[HOST]:PORT or file:LOG.uwbcap",
+    )
+    p.add_argument("-o", "--output", required=True, help="output capture log (.uwbcap)")
+    p.add_argument("--duration", type=float, default=None, help="stop after S seconds")
+    p.add_argument("--count", type=_positive_int, default=None, help="stop after N captures")
+    p.add_argument(
+        "--reconnect-timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="give up after S seconds without the device (default: keep trying)",
+    )
+    p.add_argument(
+        "--tx",
+        type=_position,
+        default=[0.186, 0.0, 0.181],
+        help="transmitter antenna X,Y,Z in the radar frame, m (default: the paper's rover)",
+    )
+    p.add_argument(
+        "--rx",
+        type=_position,
+        default=[0.0, 0.0, 0.0],
+        help="receiver antenna X,Y,Z in the radar frame, m (default 0,0,0)",
     )
 
     p = add("info", cmd_info, "What a recording holds.")

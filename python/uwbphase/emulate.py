@@ -239,21 +239,43 @@ class FileTarget(Target):
         self._stack.__exit__(RuntimeError, RuntimeError("aborted"), None)
 
 
+def _ioctl_count(fd: int, request: int) -> int:
+    import fcntl
+
+    buf = bytearray(4)
+    fcntl.ioctl(fd, request, buf)
+    return int.from_bytes(buf, "little")
+
+
 class PtyTarget(Target):
     """A pseudo-terminal in raw mode: readers open its slave path like a serial port.
-    ``link``: a symlink kept pointing at the current slave (stable across reconnects)."""
 
-    def __init__(self, link: str | os.PathLike[str] | None = None, linger_s: float = 5.0) -> None:
+    Nothing is sent before a reader has the port open (a serial reader flushes its input when
+    it opens, so earlier bytes would be lost anyway): the target waits (up to ``wait_s``) for
+    the reader, then ``settle_s`` more for its open to finish. ``link``: a symlink kept
+    pointing at the current slave, stable across a disconnect.
+    """
+
+    def __init__(
+        self,
+        link: str | os.PathLike[str] | None = None,
+        *,
+        wait_s: float = 30.0,
+        settle_s: float = 0.3,
+        linger_s: float = 5.0,
+    ) -> None:
         self.link = Path(link) if link else None
-        self.linger_s = linger_s
+        self.wait_s, self.settle_s, self.linger_s = wait_s, settle_s, linger_s
         self._open()
 
     def _open(self) -> None:
         import tty
 
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        self.path = os.ttyname(self.slave)
+        self.master, slave = os.openpty()
+        tty.setraw(slave)  # the line settings stay with the pty after this fd closes
+        self.path = os.ttyname(slave)
+        os.close(slave)
+        self._ready = False
         if self.link is not None:
             tmp = self.link.with_name(f".{self.link.name}.tmp")
             with contextlib.suppress(FileNotFoundError):
@@ -262,7 +284,24 @@ class PtyTarget(Target):
             os.replace(tmp, self.link)
         self.describe = str(self.link or self.path)
 
+    def _reader_present(self) -> bool:
+        # the master reports a hang-up while no process has the slave open
+        p = select.poll()
+        p.register(self.master, select.POLLHUP)
+        return not any(ev & select.POLLHUP for _, ev in p.poll(0))
+
+    def _wait_reader(self) -> None:
+        deadline = time.monotonic() + self.wait_s
+        while not self._reader_present():
+            if time.monotonic() > deadline:
+                raise ConnectionError(f"{self.describe}: no reader opened it within {self.wait_s} s")
+            time.sleep(0.02)
+        time.sleep(self.settle_s)
+        self._ready = True
+
     def send(self, payload: bytes) -> None:
+        if not self._ready:
+            self._wait_reader()
         view = memoryview(payload)
         while view:
             _, writable, _ = select.select([], [self.master], [], 1.0)
@@ -270,30 +309,39 @@ class PtyTarget(Target):
                 view = view[os.write(self.master, view) :]
 
     def _drain(self) -> None:
-        """Waits (up to ``linger_s``) until the reader took every byte."""
-        import fcntl
+        """Waits (up to ``linger_s``) until the reader took every byte sent."""
         import termios
 
-        deadline = time.monotonic() + self.linger_s
-        buf = bytearray(4)
-        while time.monotonic() < deadline:
-            fcntl.ioctl(self.slave, termios.FIONREAD, buf)
-            if int.from_bytes(buf, "little") == 0:
-                return
-            time.sleep(0.01)
-
-    def _shut(self) -> None:
-        self._drain()
-        os.close(self.master)
-        os.close(self.slave)
+        if not self._ready or not self._reader_present():
+            return
+        fd = os.open(self.path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        try:
+            deadline = time.monotonic() + self.linger_s
+            empty_since = None
+            while time.monotonic() < deadline and self._reader_present():
+                # bytes still queued on the master's side or unread on the reader's
+                queued = sum(_ioctl_count(f, req) for f, req in
+                             ((self.master, termios.TIOCOUTQ), (fd, termios.FIONREAD)))
+                now = time.monotonic()
+                if queued:
+                    empty_since = None
+                elif empty_since is None:
+                    empty_since = now
+                elif now - empty_since > 0.1:
+                    return  # empty for 0.1 s: the tty's flip buffer is flushed too
+                time.sleep(0.01)
+        finally:
+            os.close(fd)
 
     def disconnect(self) -> None:
-        self._shut()
+        self._drain()
+        os.close(self.master)
         time.sleep(0.2)
         self._open()
 
     def close(self) -> None:
-        self._shut()
+        self._drain()
+        os.close(self.master)
         if self.link is not None:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(self.link)
@@ -388,25 +436,40 @@ def run_emulator(
     return len(payloads)
 
 
-def open_target(text: str, rec: Recording, source: str, **kw: Any) -> Target:
-    """The target a ``--to`` string names: ``pty``, ``tcp://HOST:PORT``, ``udp://HOST:PORT``
-    or a file path (``.uwbcap``)."""
+def check_target(text: str) -> str:
+    """The kind of a ``--to`` string (pty, tcp, udp, file); ``InputError`` if it is none."""
     from .errors import InputError
     from .sources.spec import parse_source
 
     if text == "pty":
-        return PtyTarget(link=kw.get("link"))
+        return "pty"
     if text.startswith(("tcp://", "udp://")):
         spec = parse_source(text)
-        if spec.scheme == "tcp":
-            return TcpTarget(spec.host, spec.port, wait_s=kw.get("wait_s", 30.0))
-        if not spec.host:
+        if spec.scheme == "udp" and not spec.host:
             raise InputError(f"{text}: a UDP target needs a host")
-        return UdpTarget(spec.host, spec.port)
+        return spec.scheme
     if text.endswith(".uwbcap"):
+        return "file"
+    raise InputError(
+        f"{text}: unknown target (expected pty, tcp://HOST:PORT, udp://HOST:PORT or a .uwbcap "
+        "file)"
+    )
+
+
+def open_target(text: str, rec: Recording, source: str, **kw: Any) -> Target:
+    """The target a ``--to`` string names: ``pty``, ``tcp://HOST:PORT``, ``udp://HOST:PORT``
+    or a file path (``.uwbcap``)."""
+    from .sources.spec import parse_source
+
+    kind = check_target(text)
+    if kind == "pty":
+        return PtyTarget(link=kw.get("link"), wait_s=kw.get("wait_s", 30.0))
+    if kind == "file":
         return FileTarget(text, source, rec)
-    raise InputError(f"{text}: unknown target (expected pty, tcp://HOST:PORT, udp://HOST:PORT "
-                     "or a .uwbcap file)")
+    spec = parse_source(text)
+    if kind == "tcp":
+        return TcpTarget(spec.host, spec.port, wait_s=kw.get("wait_s", 30.0))
+    return UdpTarget(spec.host, spec.port)
 
 
 __all__ = [
@@ -419,6 +482,7 @@ __all__ = [
     "TcpTarget",
     "UdpTarget",
     "WireFrame",
+    "check_target",
     "inject_faults",
     "open_target",
     "run_emulator",

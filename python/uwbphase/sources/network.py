@@ -63,6 +63,8 @@ class UdpSource(Source):
     def __init__(self, host: str, port: int, *, name: str | None = None, **kw: Any):
         super().__init__(name or f"udp://{host}:{port}", **kw)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # room for bursts while the consumer is busy (the kernel may cap it lower)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         try:
             self._sock.bind((host or "0.0.0.0", int(port)))
         except OSError as exc:
