@@ -54,7 +54,7 @@ class CaptureLogReplay(Source):
             self._pending = self.decoder.feed(chunk) if chunk else self.decoder.finish()
             if not chunk:
                 self.ended = True
-        if self._pacer is None:
+        if self._pacer is None or not self._pending:
             out, self._pending = self._pending, []
             return out
         c = self._pending.pop(0)
