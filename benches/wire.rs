@@ -20,8 +20,14 @@ fn stream(format: SampleFormat) -> Vec<u8> {
     for k in 0..FRAMES {
         let cir: Vec<Complex32> = (0..50)
             .map(|j| {
+                // accumulator-like values: int24 up to ~1e5, int16 scaled into its range
                 let x = ((k * 31 + j * 17) % 2001) as f32 - 1000.0;
-                Complex32::new(x * 97.0, -x * 53.0)
+                let scale = if format == SampleFormat::Int16 {
+                    29.0
+                } else {
+                    97.0
+                };
+                Complex32::new(x * scale, -x * (scale - 3.0))
             })
             .collect();
         let header = CaptureHeader {
@@ -66,5 +72,34 @@ fn bench_decoder(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_decoder);
+/// The decoder's stages on one 50-sample int24 frame, to see where the time goes.
+fn bench_stages(c: &mut Criterion) {
+    let bytes = stream(SampleFormat::Int24);
+    let piece_len = bytes.iter().position(|&b| b == 0).unwrap();
+    let piece = &bytes[..piece_len];
+    let mut frame = Vec::new();
+    cobs::decode_into(piece, &mut frame).unwrap();
+    let mut group = c.benchmark_group("wire_stage");
+    group.throughput(Throughput::Elements(1));
+    group.bench_function("cobs_decode_335", |b| {
+        let mut out = Vec::with_capacity(8192);
+        b.iter(|| cobs::decode_into(black_box(piece), &mut out))
+    });
+    group.bench_function("crc32c_328", |b| {
+        b.iter(|| uwbphase_core::wire::crc::crc32c(black_box(&frame[..frame.len() - 4])))
+    });
+    group.bench_function("unpack_int24_50", |b| {
+        let mut out = vec![Complex32::new(0.0, 0.0); 50];
+        b.iter(|| {
+            uwbphase_core::wire::samples::unpack(
+                SampleFormat::Int24,
+                black_box(&frame[28..frame.len() - 4]),
+                &mut out,
+            )
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_decoder, bench_stages);
 criterion_main!(benches);

@@ -82,7 +82,9 @@ def test_convert_capture_writes_the_recording_and_reports_faults(tmp_path, capsy
     bad = bytearray(stream[9])
     bad[60] ^= 0x01 if bad[60] != 1 else 0x02
     stream[9] = bytes(bad)  # a corrupted one
-    with CaptureLogWriter(path, source="unit", tx_position_m=[1, 2, 3], rx_position_m=[0, 0, 0]) as w:
+    with CaptureLogWriter(
+        path, source="unit", tx_position_m=[1, 2, 3], rx_position_m=[0, 0, 0]
+    ) as w:
         for s in stream:
             w.write(s)
     out = tmp_path / "a.h5"
@@ -176,14 +178,17 @@ def test_log_marks_resolve_a_gap_longer_than_the_clock_rollover(tmp_path):
     path = tmp_path / "gap.uwbcap"
 
     def header(host_s):
-        text = (f'{{"host_start_unix_s":1000.0,"host_time_unix_s":{host_s},"source":"t",'
-                '"tx_position_m":[0,0,0],"rx_position_m":[0,0,0]}')
+        text = (
+            f'{{"host_start_unix_s":1000.0,"host_time_unix_s":{host_s},"source":"t",'
+            '"tx_position_m":[0,0,0],"rx_position_m":[0,0,0]}'
+        )
         return _core.wire_cobs_encode(_core.wire_encode_log_header(0, text))
 
     def cap(seq, t_dev):
         cir = np.ones(4, np.complex64)
         return _core.wire_cobs_encode(
-            capture_frame(seq, cir, ts=round(t_dev / TICK_S) % 2**40, channel=5))
+            capture_frame(seq, cir, ts=round(t_dev / TICK_S) % 2**40, channel=5)
+        )
 
     gap = 40.0
     data = header(1000.0) + cap(0, 3.0) + cap(1, 3.008) + header(1000.008 + gap + 0.3)

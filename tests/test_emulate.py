@@ -50,7 +50,7 @@ def _clean_cirs(frames) -> dict[int, np.ndarray]:
     cols, _ = dec.feed(b"".join(_core.wire_cobs_encode(f.raw) for f in frames))
     return {
         int(s): cols["samples"][o : o + n]
-        for s, o, n in zip(cols["seq"], cols["offsets"], cols["n_samples"])
+        for s, o, n in zip(cols["seq"], cols["offsets"], cols["n_samples"], strict=True)
     }
 
 
@@ -151,8 +151,11 @@ def test_tcp_with_a_disconnect_and_reconnect(frames):
 
 def test_udp_with_reordering(frames):
     payloads, report = inject_faults(
-        frames[:300], 0.03, kinds=("bitflip", "truncate", "duplicate", "reorder"),
-        datagram=True, seed=14,
+        frames[:300],
+        0.03,
+        kinds=("bitflip", "truncate", "duplicate", "reorder"),
+        datagram=True,
+        seed=14,
     )
     assert report.late
     src = UdpSource("127.0.0.1", 0)
@@ -179,8 +182,9 @@ def test_scene_through_emulate_and_a_capture_log_gives_the_same_track(tmp_path):
     t, errors = _emulate_in_thread(payloads, target)
     log = tmp_path / "run.uwbcap"
     with open_source(f"serial:{target.path}", reconnect_timeout_s=0.3) as src:
-        with CaptureLogWriter(log, source=src.name, tx_position_m=rec.tx_position_m,
-                              rx_position_m=rec.rx_position_m) as writer:
+        with CaptureLogWriter(
+            log, source=src.name, tx_position_m=rec.tx_position_m, rx_position_m=rec.rx_position_m
+        ) as writer:
             src.record = writer
             _read_until(src, lambda: not t.is_alive())
     t.join(5)
@@ -200,8 +204,24 @@ def test_scene_through_emulate_and_a_capture_log_gives_the_same_track(tmp_path):
 
 def test_emulate_command_to_a_file_reports_its_faults(tmp_path, capsys):
     out = tmp_path / "e.uwbcap"
-    assert main(["emulate", "traj3-fast", "--to", str(out), "--duration", "1.5", "--faults",
-                 "0.05", "--seed", "2", "-q"]) == 0
+    assert (
+        main(
+            [
+                "emulate",
+                "traj3-fast",
+                "--to",
+                str(out),
+                "--duration",
+                "1.5",
+                "--faults",
+                "0.05",
+                "--seed",
+                "2",
+                "-q",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "sent" in text and "faults:" in text and "none" not in text.split("faults:")[1]
     log = read_capture_log(out)

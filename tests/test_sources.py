@@ -61,8 +61,18 @@ def test_source_strings_parse(text, parts):
 
 @pytest.mark.parametrize(
     "text",
-    ["ttyACM0", "serial:", "serial:/dev/x?baud=fast", "serial:/dev/x?speed=1", "tcp://host",
-     "tcp://:5000", "tcp://h:70000", "udp://h", "file:", "http://x:1"],
+    [
+        "ttyACM0",
+        "serial:",
+        "serial:/dev/x?baud=fast",
+        "serial:/dev/x?speed=1",
+        "tcp://host",
+        "tcp://:5000",
+        "tcp://h:70000",
+        "udp://h",
+        "file:",
+        "http://x:1",
+    ],
 )
 def test_a_malformed_source_is_one_line(text, capsys, tmp_path):
     with pytest.raises(SourceError, match="malformed source"):
@@ -73,8 +83,9 @@ def test_a_malformed_source_is_one_line(text, capsys, tmp_path):
 
 
 def test_a_port_that_does_not_exist(capsys, tmp_path):
-    err = _error_of(["record", "serial:/dev/uwbphase-none", "-o", str(tmp_path / "o.uwbcap")],
-                    capsys)
+    err = _error_of(
+        ["record", "serial:/dev/uwbphase-none", "-o", str(tmp_path / "o.uwbcap")], capsys
+    )
     assert err == "error: serial:/dev/uwbphase-none: no such port"
     assert not (tmp_path / "o.uwbcap").exists()
 
@@ -84,8 +95,7 @@ def test_a_port_already_in_use(capsys, tmp_path):
     path = os.ttyname(slave)
     try:
         with open_source(f"serial:{path}"):
-            err = _error_of(["record", f"serial:{path}", "-o", str(tmp_path / "o.uwbcap")],
-                            capsys)
+            err = _error_of(["record", f"serial:{path}", "-o", str(tmp_path / "o.uwbcap")], capsys)
         assert err == f"error: serial:{path}: port already in use by another program"
     finally:
         os.close(master)
@@ -116,14 +126,16 @@ def test_tcp_refused_and_udp_address_in_use(capsys, tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]  # bound, not listening: connections are refused
-        err = _error_of(["record", f"tcp://127.0.0.1:{port}", "-o", str(tmp_path / "o.uwbcap")],
-                        capsys)
+        err = _error_of(
+            ["record", f"tcp://127.0.0.1:{port}", "-o", str(tmp_path / "o.uwbcap")], capsys
+        )
     assert err.startswith(f"error: tcp://127.0.0.1:{port}: connection refused")
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as u:
         u.bind(("127.0.0.1", 0))
         port = u.getsockname()[1]
-        err = _error_of(["record", f"udp://127.0.0.1:{port}", "-o", str(tmp_path / "o.uwbcap")],
-                        capsys)
+        err = _error_of(
+            ["record", f"udp://127.0.0.1:{port}", "-o", str(tmp_path / "o.uwbcap")], capsys
+        )
     assert err == f"error: udp://127.0.0.1:{port}: address already in use"
 
 
@@ -132,8 +144,9 @@ def test_a_file_that_is_not_a_capture_log(capsys, tmp_path):
     bad.write_bytes(b"not a log\x00")
     err = _error_of(["record", f"file:{bad}", "-o", str(tmp_path / "o.uwbcap")], capsys)
     assert err.startswith(f"error: file:{bad}: not a capture log")
-    err = _error_of(["record", f"file:{tmp_path / 'none'}", "-o", str(tmp_path / "o.uwbcap")],
-                    capsys)
+    err = _error_of(
+        ["record", f"file:{tmp_path / 'none'}", "-o", str(tmp_path / "o.uwbcap")], capsys
+    )
     assert err == f"error: file:{tmp_path / 'none'}: no such file"
 
 
@@ -154,7 +167,7 @@ def test_capture_log_replay_fast_and_paced_give_the_same_captures(log_path, shor
     arrivals = np.array([c.arrival_s for c in paced])
     # released at the device times: arrival gaps follow t_s gaps (scheduler slack aside)
     assert np.all(np.diff(arrivals) >= np.diff([c.t_s for c in paced]) - 0.02)
-    for a, b in zip(fast, paced):
+    for a, b in zip(fast, paced, strict=True):
         np.testing.assert_array_equal(a.cir, b.cir)
 
 
@@ -176,4 +189,5 @@ def test_record_command_from_a_replayed_log_reports_hello(log_path, tmp_path, ca
     captured = capsys.readouterr()
     assert "DW3000" in captured.err and "wrote" in captured.out
     assert _error_of(["record", f"file:{log_path}", "-o", str(out)], capsys).endswith(
-        "already exists (a capture log is never overwritten)")
+        "already exists (a capture log is never overwritten)"
+    )

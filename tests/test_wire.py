@@ -36,14 +36,16 @@ def _compiled(stream: bytes, chunk: int = 97):
     for cols in cols_all:
         for i in range(cols["seq"].size):
             o, n = int(cols["offsets"][i]), int(cols["n_samples"][i])
-            caps.append({
-                "seq": int(cols["seq"][i]),
-                "channel": int(cols["channel"][i]),
-                "t_s": float(cols["t_s"][i]),
-                "fp_index": float(cols["fp_index"][i]),
-                "rx_timestamp": int(cols["rx_timestamp"][i]),
-                "cir": cols["samples"][o : o + n],
-            })
+            caps.append(
+                {
+                    "seq": int(cols["seq"][i]),
+                    "channel": int(cols["channel"][i]),
+                    "t_s": float(cols["t_s"][i]),
+                    "fp_index": float(cols["fp_index"][i]),
+                    "rx_timestamp": int(cols["rx_timestamp"][i]),
+                    "cir": cols["samples"][o : o + n],
+                }
+            )
     return caps, events_all, dec.counters()
 
 
@@ -57,11 +59,13 @@ def _twin(stream: bytes, chunk: int = 97):
 
 def _same_captures(a: list[dict], b: list[dict]) -> None:
     assert len(a) == len(b)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=True):
         for key in ("seq", "channel", "rx_timestamp"):
             assert x[key] == y[key], key
         assert x["t_s"] == y["t_s"]
-        assert x["fp_index"] == y["fp_index"] or (math.isnan(x["fp_index"]) and math.isnan(y["fp_index"]))
+        assert x["fp_index"] == y["fp_index"] or (
+            math.isnan(x["fp_index"]) and math.isnan(y["fp_index"])
+        )
         np.testing.assert_array_equal(_bits(x["cir"]), _bits(y["cir"]))
 
 
@@ -81,8 +85,12 @@ def test_crc_and_cobs_twins_match_the_core_and_the_standard():
 
 @given(
     st.lists(
-        st.tuples(st.sampled_from([1, 2, 3]), st.integers(0, 80), st.integers(0, 2**40 - 1),
-                  st.integers(0, 3)),
+        st.tuples(
+            st.sampled_from([1, 2, 3]),
+            st.integers(0, 80),
+            st.integers(0, 2**40 - 1),
+            st.integers(0, 3),
+        ),
         min_size=1,
         max_size=12,
     ),
@@ -100,15 +108,17 @@ def test_encode_then_decode_is_the_identity(specs, chunk):
         sent.append((seq, cir, ts, flags))
     caps, _, counters = _compiled(stream_of(frames), chunk)
     assert [c["seq"] for c in caps] == [s[0] for s in sent]
-    for c, (_, cir, ts, flags) in zip(caps, sent):
+    for c, (_, cir, ts, flags) in zip(caps, sent, strict=True):
         assert c["rx_timestamp"] == ts
         np.testing.assert_array_equal(_bits(c["cir"]), _bits(cir))
         assert math.isnan(c["fp_index"]) == (not flags & 1)
     assert sum(counters[k] for k in reference.WireDecoderReference.FAULTS) == 0
 
 
-@given(st.lists(st.one_of(st.binary(max_size=300), st.integers(0, 40)), max_size=20),
-       st.integers(1, 500))
+@given(
+    st.lists(st.one_of(st.binary(max_size=300), st.integers(0, 40)), max_size=20),
+    st.integers(1, 500),
+)
 def test_any_byte_string_decodes_to_exactly_the_intact_frames_in_it(parts, chunk):
     """Garbage (with or without zeros) and intact frames interleaved: the intact frames come
     out, nothing else, nothing raises, and the twin agrees on every counter."""
@@ -124,7 +134,7 @@ def test_any_byte_string_decodes_to_exactly_the_intact_frames_in_it(parts, chunk
             seq += 1
     caps, events, counters = _compiled(stream, chunk)
     assert [c["seq"] for c in caps] == [s for s, _ in expected]
-    for c, (_, cir) in zip(caps, expected):
+    for c, (_, cir) in zip(caps, expected, strict=True):
         np.testing.assert_array_equal(_bits(c["cir"]), _bits(cir))
     t_caps, t_events, t_counters = _twin(stream, chunk)
     _same_captures(caps, t_caps)
@@ -161,7 +171,13 @@ def test_faulty_frames_are_counted_by_kind_and_the_twin_agrees():
     caps, events, c = _compiled(stream)
     assert [x["seq"] for x in caps] == [0, 7, 8, 9, 10, 11]
     assert (c["crc"], c["truncated"], c["magic"], c["version"], c["kind"], c["length"]) == (
-        1, 1, 1, 1, 1, 1)
+        1,
+        1,
+        1,
+        1,
+        1,
+        1,
+    )
     assert c["duplicates"] == 1 and c["frames_missing"] == 6 and c["seq_gaps"] == 1
     assert events == [{"kind": "version", "version": 7}]
     t_caps, t_events, t_counters = _twin(stream)
@@ -186,8 +202,10 @@ def test_device_time_unwraps_across_the_rollover_and_arrival_resolves_long_gaps(
     rollover_s = 2**40 * tick
     dec = FrameDecoder()
     t_dev = [17.0, 17.1, 17.3, 17.5]  # wraps between the 2nd and 3rd capture
-    frames = [capture_frame(k, np.zeros(2, np.complex64), ts=round(t / tick) % 2**40)
-              for k, t in enumerate(t_dev)]
+    frames = [
+        capture_frame(k, np.zeros(2, np.complex64), ts=round(t / tick) % 2**40)
+        for k, t in enumerate(t_dev)
+    ]
     caps = []
     for k, f in enumerate(frames):
         caps += dec.feed(_core.wire_cobs_encode(f), 1000.0 + t_dev[k] - t_dev[0])

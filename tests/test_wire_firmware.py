@@ -68,6 +68,11 @@ int main(void) {
 """
 
 
+def _cc(*args: str) -> None:
+    run = subprocess.run(list(args), capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+
+
 @pytest.fixture(scope="module")
 def c_stream(tmp_path_factory):
     cc = shutil.which("cc")
@@ -77,19 +82,17 @@ def c_stream(tmp_path_factory):
     (d / "main.c").write_text("static int _exit_code = 0;\n" + HARNESS)
     exe = d / "encode"
     flags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-I", str(FIRMWARE)]
-    subprocess.run([cc, *flags, str(d / "main.c"), str(FIRMWARE / "uwbphase_wire.c"), "-o",
-                    str(exe)], check=True, capture_output=True)
+    _cc(cc, *flags, str(d / "main.c"), str(FIRMWARE / "uwbphase_wire.c"), "-o", str(exe))
     # the DW3000 example compiles too (driver calls stubbed without the Qorvo driver)
-    subprocess.run([cc, *flags, "-c", str(FIRMWARE / "example_dw3000.c"), "-o",
-                    str(d / "example.o")], check=True, capture_output=True)
+    _cc(cc, *flags, "-c", str(FIRMWARE / "example_dw3000.c"), "-o", str(d / "example.o"))
     run = subprocess.run([str(exe)], capture_output=True, timeout=10)
     assert run.returncode == 0, run.stderr
     return run.stdout
 
 
-def _host_samples(fmt: int, m: int, f: int, l: int) -> np.ndarray:
+def _host_samples(fmt: int, m: int, f: int, li: int) -> np.ndarray:
     k = np.arange(2 * m, dtype=np.int64)
-    v = ((k * 7919 + l * 104729 + f * 13) % 200001) - 100000
+    v = ((k * 7919 + li * 104729 + f * 13) % 200001) - 100000
     if fmt == 1:
         x = np.trunc(v / 4).astype(np.float32)
     elif fmt == 2:
@@ -101,17 +104,29 @@ def _host_samples(fmt: int, m: int, f: int, l: int) -> np.ndarray:
 
 
 def test_c_encoder_output_equals_the_host_encoder_bit_for_bit(c_stream):
-    host = [_core.wire_encode_hello(0, 0, 0xDECA0302, "fw-test 1.0"),
-            _core.wire_encode_status(1, 0, 1000, 7, 3)]
+    host = [
+        _core.wire_encode_hello(0, 0, 0xDECA0302, "fw-test 1.0"),
+        _core.wire_encode_status(1, 0, 1000, 7, 3),
+    ]
     seq = 2
     for f, fmt in enumerate((1, 2, 3)):
-        for l, m in enumerate((0, 1, 50, 254, 1000)):
+        for li, m in enumerate((0, 1, 50, 254, 1000)):
             if fmt == 3 and m == 1000:
                 continue
-            host.append(_core.wire_encode_capture(
-                seq, _host_samples(fmt, m, f, l), device_id=0, channel=9 if l % 2 else 5,
-                sample_format=fmt, flags=l % 2, rx_timestamp=0xFFFFFFF000 + 977 * l,
-                first_path_index=745 * 64 + l, window_start=740, preamble_symbols=64))
+            host.append(
+                _core.wire_encode_capture(
+                    seq,
+                    _host_samples(fmt, m, f, li),
+                    device_id=0,
+                    channel=9 if li % 2 else 5,
+                    sample_format=fmt,
+                    flags=li % 2,
+                    rx_timestamp=0xFFFFFFF000 + 977 * li,
+                    first_path_index=745 * 64 + li,
+                    window_start=740,
+                    preamble_symbols=64,
+                )
+            )
             seq += 1
     expected = b"".join(_core.wire_cobs_encode(h) for h in host)
     assert c_stream == expected
@@ -127,13 +142,14 @@ def test_host_decodes_the_c_stream_bit_for_bit(c_stream):
     assert events[0]["chip_id"] == 0xDECA0302 and events[1]["captures_dropped"] == 7
     k = 0
     for f, fmt in enumerate((1, 2, 3)):
-        for l, m in enumerate((0, 1, 50, 254, 1000)):
+        for li, m in enumerate((0, 1, 50, 254, 1000)):
             if fmt == 3 and m == 1000:
                 continue
             o = int(cols["offsets"][k])
             got = cols["samples"][o : o + int(cols["n_samples"][k])]
-            np.testing.assert_array_equal(got.view(np.uint32),
-                                          _host_samples(fmt, m, f, l).view(np.uint32))
-            assert cols["rx_timestamp"][k] == 0xFFFFFFF000 + 977 * l
-            assert np.isnan(cols["fp_index"][k]) == (l % 2 == 0)
+            np.testing.assert_array_equal(
+                got.view(np.uint32), _host_samples(fmt, m, f, li).view(np.uint32)
+            )
+            assert cols["rx_timestamp"][k] == 0xFFFFFFF000 + 977 * li
+            assert np.isnan(cols["fp_index"][k]) == (li % 2 == 0)
             k += 1

@@ -35,6 +35,9 @@ class BenchResult:
     n_captures: int
     cir_length: int
     machine: str
+    # wire format v1 decoder, 50-sample int24 capture frames (332 bytes), frames per second
+    wire_decode_frames_per_s: float = math.nan
+    reference_wire_decode_frames_per_s: float = math.nan
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -59,6 +62,11 @@ class BenchResult:
             "",
             f"  speedup (reference / compiled streaming): {self.speedup:.1f}x",
             f"  real-time margin at 125 captures/s: {8000.0 / self.rust_us_per_capture:.0f}x",
+            "",
+            "  wire decoder, 50-sample int24 frames (COBS, CRC-32C, parse, unpack):",
+            f"    compiled           {self.wire_decode_frames_per_s / 1e6:10.2f} M frames/s",
+            f"    numpy reference    {self.reference_wire_decode_frames_per_s / 1e3:10.2f} k"
+            " frames/s",
         ]
         return "\n".join(lines)
 
@@ -156,7 +164,36 @@ def run_bench(
         n_captures=len(rust_ns),
         cir_length=int(rec.cir_length),
         machine=_machine(),
+        **_wire_decode_rates(rec),
     )
+
+
+def _wire_decode_rates(rec, n_frames: int = 1000, n_reference: int = 40) -> dict[str, float]:
+    """Frames per second of the compiled wire decoder (median of 7 passes over 1000 frames,
+    the GIL released, a fresh decoder per pass) and of its numpy twin (40 frames)."""
+    from .emulate import scene_frames
+    from .reference import WireDecoderReference
+
+    frames = scene_frames(
+        rec.select(np.arange(min(n_frames, rec.n_captures))), sample_format="int24"
+    )
+    stream = b"".join(_core.wire_cobs_encode(f.raw) for f in frames if f.kind == 1)
+    n = sum(1 for f in frames if f.kind == 1)
+    dec = _core.WireDecoder()
+    dec.decode_passes(stream, 3)
+    passes = []
+    for _ in range(7):
+        t0 = time.perf_counter_ns()
+        dec.decode_passes(stream, 5)
+        passes.append((time.perf_counter_ns() - t0) / 5)
+    compiled = n / (float(np.median(passes)) * 1e-9)
+    captures = [_core.wire_cobs_encode(f.raw) for f in frames if f.kind == 1]
+    short = b"".join(captures[:n_reference])
+    t0 = time.perf_counter_ns()
+    ref = WireDecoderReference()
+    ref.feed(short)
+    reference = len(ref.captures) / ((time.perf_counter_ns() - t0) * 1e-9)
+    return {"wire_decode_frames_per_s": compiled, "reference_wire_decode_frames_per_s": reference}
 
 
 def _filter_step_us(n_particles, freqs, rec, cfg, seed, compiled: bool, steps: int = 600) -> float:

@@ -61,6 +61,8 @@ def _fraction(text: str) -> float:
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"expected a rate in [0, 1], got {value}")
     return value
+
+
 _seed = _int_at_least(0, "an integer seed >= 0")
 
 
@@ -265,13 +267,15 @@ def cmd_record(args: argparse.Namespace) -> int:
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, stop)
-    src = open_source(
-        args.source, on_notice=notice, reconnect_timeout_s=args.reconnect_timeout
-    )
+    src = open_source(args.source, on_notice=notice, reconnect_timeout_s=args.reconnect_timeout)
     n = 0
     try:
-        with src, CaptureLogWriter(out, source=args.source, tx_position_m=args.tx,
-                                   rx_position_m=args.rx) as writer:
+        with (
+            src,
+            CaptureLogWriter(
+                out, source=args.source, tx_position_m=args.tx, rx_position_m=args.rx
+            ) as writer,
+        ):
             src.record = writer
             start = time.monotonic()
             try:

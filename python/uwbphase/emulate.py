@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import UwbPhaseError
 from .io.recording import Recording
 
 #: Sample format names of the command line and their format bytes.
@@ -88,7 +89,9 @@ def scene_frames(
     samples = _samples(rec, fmt)
     firmware = firmware or f"uwbphase-emulate {__version__}"
     t_rel = rec.t_s - (rec.t_s[0] if rec.n_captures else 0.0)
-    frames = [WireFrame(0.0, 0, 2, _core.wire_encode_hello(0, device_id, EMULATED_CHIP_ID, firmware))]
+    frames = [
+        WireFrame(0.0, 0, 2, _core.wire_encode_hello(0, device_id, EMULATED_CHIP_ID, firmware))
+    ]
     seq = 1
     next_status = status_interval_s
     for k in range(rec.n_captures):
@@ -165,7 +168,9 @@ def inject_faults(
     kinds = tuple(kinds)
     unknown = set(kinds) - set(FAULT_KINDS)
     if unknown or not 0.0 <= rate <= 1.0:
-        raise ValueError(f"faults: rate in [0, 1] and kinds among {FAULT_KINDS}, got {rate}, {kinds}")
+        raise ValueError(
+            f"faults: rate in [0, 1] and kinds among {FAULT_KINDS}, got {rate}, {kinds}"
+        )
     rng = np.random.default_rng(seed)
     report = FaultReport()
     out: list[tuple[WireFrame, bytes]] = []
@@ -294,7 +299,7 @@ class PtyTarget(Target):
         deadline = time.monotonic() + self.wait_s
         while not self._reader_present():
             if time.monotonic() > deadline:
-                raise ConnectionError(f"{self.describe}: no reader opened it within {self.wait_s} s")
+                raise UwbPhaseError(f"{self.describe}: no reader opened it within {self.wait_s} s")
             time.sleep(0.02)
         time.sleep(self.settle_s)
         self._ready = True
@@ -320,8 +325,10 @@ class PtyTarget(Target):
             empty_since = None
             while time.monotonic() < deadline and self._reader_present():
                 # bytes still queued on the master's side or unread on the reader's
-                queued = sum(_ioctl_count(f, req) for f, req in
-                             ((self.master, termios.TIOCOUTQ), (fd, termios.FIONREAD)))
+                queued = sum(
+                    _ioctl_count(f, req)
+                    for f, req in ((self.master, termios.TIOCOUTQ), (fd, termios.FIONREAD))
+                )
                 now = time.monotonic()
                 if queued:
                     empty_since = None
@@ -362,7 +369,9 @@ class TcpTarget(Target):
         try:
             client, _ = self._server.accept()
         except TimeoutError:
-            raise ConnectionError(f"{self.describe}: no client connected within {self.wait_s} s")
+            raise UwbPhaseError(
+                f"{self.describe}: no client connected within {self.wait_s} s"
+            ) from None
         client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         return client
 
@@ -422,7 +431,7 @@ def run_emulator(
     returns the number of payloads sent."""
     start = pace_s()
     dropped_link = False
-    for n, (frame, payload) in enumerate(payloads):
+    for frame, payload in payloads:
         if realtime:
             delay = start + frame.t_s - pace_s()
             if delay > 0:
@@ -451,8 +460,7 @@ def check_target(text: str) -> str:
     if text.endswith(".uwbcap"):
         return "file"
     raise InputError(
-        f"{text}: unknown target (expected pty, tcp://HOST:PORT, udp://HOST:PORT or a .uwbcap "
-        "file)"
+        f"{text}: unknown target (expected pty, tcp://HOST:PORT, udp://HOST:PORT or a .uwbcap file)"
     )
 
 

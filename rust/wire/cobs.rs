@@ -57,35 +57,44 @@ pub enum CobsFault {
     /// The last code byte promises more bytes than the piece holds (the frame was cut short
     /// or a code byte was corrupted).
     Overrun,
-    /// A `0x00` inside the piece (cannot happen for pieces split at zeros; kept for callers
-    /// that hand arbitrary bytes).
-    ZeroInside,
+    /// A code byte of `0x00` (cannot happen for pieces split at zeros; kept for callers that
+    /// hand arbitrary bytes).
+    ZeroCode,
 }
 
-/// Decodes one COBS piece (no `0x00` delimiter) into `out` (cleared first).
+/// Decodes one COBS piece (no `0x00` delimiter) into `out` (replaced).
+///
+/// Zero bytes inside a run are not looked for: the deframer splits at every zero, so its
+/// pieces hold none, and a corrupted piece is caught by the frame's CRC anyway.
 pub fn decode_into(src: &[u8], out: &mut Vec<u8>) -> Result<(), CobsFault> {
+    // every block of `code` source bytes decodes to at most `code` bytes, so `o <= i` and
+    // the decoded frame fits in `src.len()` bytes
     out.clear();
-    let mut i = 0;
+    out.resize(src.len(), 0);
+    let dst = out.as_mut_slice();
+    let (mut i, mut o) = (0, 0);
     while i < src.len() {
-        let code = src[i] as usize;
+        let code = usize::from(src[i]);
         if code == 0 {
-            return Err(CobsFault::ZeroInside);
+            out.clear();
+            return Err(CobsFault::ZeroCode);
         }
         let run_end = i + code;
         if run_end > src.len() {
+            out.clear();
             return Err(CobsFault::Overrun);
         }
-        let run = &src[i + 1..run_end];
-        if run.contains(&0) {
-            return Err(CobsFault::ZeroInside);
-        }
-        out.extend_from_slice(run);
+        let len = code - 1;
+        dst[o..o + len].copy_from_slice(&src[i + 1..run_end]);
+        o += len;
         i = run_end;
         // a code below 0xFF stands for a zero byte too, except after the last run
         if code < 0xFF && i < src.len() {
-            out.push(0);
+            dst[o] = 0;
+            o += 1;
         }
     }
+    out.truncate(o);
     Ok(())
 }
 
@@ -164,8 +173,8 @@ mod tests {
             }
         }
         assert_eq!(
-            decode_into(&[2, 0, 1], &mut dec),
-            Err(CobsFault::ZeroInside)
+            decode_into(&[2, 7, 0, 1], &mut dec),
+            Err(CobsFault::ZeroCode)
         );
     }
 }

@@ -192,7 +192,7 @@ impl State {
                 Ok(f) => self.accept(f, arrival_s, out),
                 Err(fault) => self.count_fault(fault, at_end, out),
             },
-            Err(CobsFault::Overrun | CobsFault::ZeroInside) => {
+            Err(CobsFault::Overrun | CobsFault::ZeroCode) => {
                 self.count_fault(FrameFault::Truncated, at_end, out)
             }
         }

@@ -228,8 +228,9 @@ def read_capture_log(path: str | os.PathLike[str]) -> CaptureLog:
     def take(cols: dict[str, np.ndarray]) -> None:
         for k in _COLUMNS:
             parts[k].append(cols[k])
-        samples, offsets, lengths = cols["samples"], cols["offsets"], cols["n_samples"]
-        cirs.extend(samples[o : o + n] for o, n in zip(offsets.tolist(), lengths.tolist()))
+        samples = cols["samples"]
+        spans = zip(cols["offsets"].tolist(), cols["n_samples"].tolist(), strict=True)
+        cirs.extend(samples[o : o + n] for o, n in spans)
 
     with open(path, "rb") as f:
         while chunk := f.read(_READ_CHUNK):

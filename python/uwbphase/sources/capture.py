@@ -27,8 +27,8 @@ class Capture:
 
     ``t_s``: device time unwrapped across the 40-bit rollover, seconds from the device's first
     capture. ``arrival_s``: host clock (Unix seconds) when its bytes arrived; in a replayed log
-    the host time of the log-header frame before it, NaN for the others. ``fp_index``: first-path index relative to ``cir[0]``, samples,
-    NaN when the device did not report one.
+    the host time of the log-header frame before it, NaN for the others. ``fp_index``:
+    first-path index relative to ``cir[0]``, samples, NaN when the device did not report one.
     """
 
     device_id: int
