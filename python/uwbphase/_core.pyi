@@ -265,3 +265,64 @@ class Ranger:
         Channels not in ``channels``, non-finite times or (with a filter) decreasing times
         raise ValueError before any capture is processed.
         """
+
+# ---------------------------------------------------------------------------------------------
+# Wire format v1 (rust/wire/, rust/py/wire.rs; docs/wire-format.md)
+# ---------------------------------------------------------------------------------------------
+
+from typing import Any  # noqa: E402  (kept with the section it serves)
+
+WIRE_MAX_FRAME_LEN: int
+
+class WireDecoder:
+    """Streaming decoder of wire format v1: stream bytes or datagrams in, captures out.
+
+    ``feed``, ``feed_datagram`` and ``finish`` return ``(columns, events)``: columns is a dict
+    of equal-length arrays (``seq``, ``device_id``, ``channel``, ``flags``, ``sample_format``,
+    ``rx_timestamp``, ``t_s``, ``fp_index``, ``first_path_index``, ``window_start``,
+    ``n_samples``, ``preamble_symbols``, ``arrival_s``, ``offsets``) plus ``samples``, the
+    complex64 samples of every capture back to back (capture k's are
+    ``samples[offsets[k] : offsets[k] + n_samples[k]]``); events is a list of dicts with a
+    ``kind`` of "hello", "status", "log_header" or "version".
+    """
+
+    def __init__(self) -> None: ...
+    def feed(
+        self, data: bytes, arrival_s: float = ...
+    ) -> tuple[dict[str, npt.NDArray[Any]], list[dict[str, Any]]]:
+        """Stream bytes (COBS frames ended by 0x00) that arrived at host time ``arrival_s``."""
+    def feed_datagram(
+        self, data: bytes, arrival_s: float = ...
+    ) -> tuple[dict[str, npt.NDArray[Any]], list[dict[str, Any]]]:
+        """One datagram: one unencoded frame."""
+    def finish(self) -> tuple[dict[str, npt.NDArray[Any]], list[dict[str, Any]]]:
+        """The stream ended: its unterminated tail decoded or counted as truncated."""
+    def counters(self) -> dict[str, int]:
+        """Every fault kind and what was delivered, by name (docs/wire-format.md)."""
+    @property
+    def pending_bytes(self) -> int: ...
+    def decode_passes(self, data: bytes, repeat: int) -> int:
+        """Decodes ``data`` ``repeat`` times (fresh decoder each); frames per pass (bench)."""
+
+def wire_encode_capture(
+    seq: int,
+    samples: npt.NDArray[np.complex64],
+    *,
+    device_id: int,
+    channel: int,
+    sample_format: int,
+    flags: int,
+    rx_timestamp: int,
+    first_path_index: int,
+    window_start: int,
+    preamble_symbols: int,
+) -> bytes:
+    """One capture frame, unencoded; integer formats take integer-valued samples in range."""
+
+def wire_encode_hello(seq: int, device_id: int, chip_id: int, firmware: str) -> bytes: ...
+def wire_encode_status(
+    seq: int, device_id: int, captures_read: int, captures_dropped: int, rx_errors: int
+) -> bytes: ...
+def wire_encode_log_header(seq: int, json: str) -> bytes: ...
+def wire_cobs_encode(frame: bytes) -> bytes:
+    """COBS encoding of ``frame`` followed by the 0x00 delimiter."""

@@ -85,7 +85,14 @@ pub fn decode_into(src: &[u8], out: &mut Vec<u8>) -> Result<(), CobsFault> {
             return Err(CobsFault::Overrun);
         }
         let len = code - 1;
-        dst[o..o + len].copy_from_slice(&src[i + 1..run_end]);
+        if len <= 16 && i + 17 <= src.len() {
+            // a short run (accumulator samples hold many zero bytes) as one fixed 16-byte
+            // move, no memcpy call; the bytes past `len` are overwritten by what follows or
+            // cut by the final truncate (o + 16 <= i + 16 < src.len() = dst.len())
+            dst[o..o + 16].copy_from_slice(&src[i + 1..i + 17]);
+        } else {
+            dst[o..o + len].copy_from_slice(&src[i + 1..run_end]);
+        }
         o += len;
         i = run_end;
         // a code below 0xFF stands for a zero byte too, except after the last run
