@@ -139,15 +139,15 @@ def test_tcp_refused_and_udp_address_in_use(capsys, tmp_path):
     assert err == f"error: udp://127.0.0.1:{port}: address already in use"
 
 
-def test_a_file_that_is_not_a_capture_log(capsys, tmp_path):
+def test_a_file_that_is_not_a_capture_log(tmp_path):
     bad = tmp_path / "bad.uwbcap"
     bad.write_bytes(b"not a log\x00")
-    err = _error_of(["record", f"file:{bad}", "-o", str(tmp_path / "o.uwbcap")], capsys)
-    assert err.startswith(f"error: file:{bad}: not a capture log")
-    err = _error_of(
-        ["record", f"file:{tmp_path / 'none'}", "-o", str(tmp_path / "o.uwbcap")], capsys
-    )
-    assert err == f"error: file:{tmp_path / 'none'}: no such file"
+    with pytest.raises(SourceError) as e:
+        open_source(f"file:{bad}")
+    assert str(e.value).startswith(f"file:{bad}: not a capture log")
+    with pytest.raises(SourceError) as e:
+        open_source(f"file:{tmp_path / 'none'}")
+    assert str(e.value) == f"file:{tmp_path / 'none'}: no such file"
 
 
 def test_capture_log_replay_fast_and_paced_give_the_same_captures(log_path, short_scene):
@@ -182,12 +182,31 @@ def test_recording_replay_yields_its_captures(short_scene, tmp_path):
     assert src.counters["crc"] == 0
 
 
-def test_record_command_from_a_replayed_log_reports_hello(log_path, tmp_path, capsys):
-    """The record command over a live-like source: notices (hello) on stderr, summary out."""
-    out = tmp_path / "copy.uwbcap"
-    assert main(["record", f"file:{log_path}", "-o", str(out), "--count", "10"]) == 0
+def test_record_command_reports_hello_and_writes_the_log(short_scene, tmp_path, capsys):
+    """``uwbphase record`` over TCP from the emulator: notices (hello) on stderr, the raw
+    frames in the log, a one-line summary."""
+    import threading
+
+    from uwbphase.emulate import TcpTarget
+    from uwbphase.io.capture_log import read_capture_log
+
+    payloads, _ = inject_faults(scene_frames(short_scene), 0.0)
+    target = TcpTarget("127.0.0.1", 0, wait_s=10.0)
+
+    def device():
+        run_emulator(payloads, target)
+        target.close()
+
+    t = threading.Thread(target=device, daemon=True)
+    t.start()
+    out = tmp_path / "rec.uwbcap"
+    argv = ["record", f"tcp://127.0.0.1:{target.port}", "-o", str(out), "--count", "50"]
+    assert main(argv) == 0
+    t.join(10)
     captured = capsys.readouterr()
-    assert "DW3000" in captured.err and "wrote" in captured.out
-    assert _error_of(["record", f"file:{log_path}", "-o", str(out)], capsys).endswith(
-        "already exists (a capture log is never overwritten)"
-    )
+    assert "DW3000" in captured.err and captured.out.startswith(f"wrote {out}: ")
+    assert read_capture_log(out).n_captures >= 50
+    err = _error_of(["record", "tcp://127.0.0.1:9", "-o", str(out)], capsys)
+    assert err.endswith("already exists (a capture log is never overwritten)")
+    err = _error_of(["record", f"file:{out}", "-o", str(tmp_path / "o2.uwbcap")], capsys)
+    assert err.endswith("record takes a live source (serial, tcp, udp)")

@@ -254,11 +254,13 @@ def cmd_record(args: argparse.Namespace) -> int:
     import signal
 
     from .io.capture_log import CaptureLogWriter
-    from .sources import open_source
+    from .sources import open_source, parse_source
 
     out = Path(args.output)
     if out.exists():
         raise CliError(f"{out}: already exists (a capture log is never overwritten)")
+    if parse_source(args.source).scheme == "file":
+        raise CliError(f"{args.source}: record takes a live source (serial, tcp, udp)")
 
     def notice(text: str) -> None:
         print(f"note: {text}", file=sys.stderr, flush=True)
