@@ -10,7 +10,8 @@
 //! - C: [`reliability`] sigmoid confidence
 //! - D: [`filter`] particle filter
 //!
-//! [`pipeline::Ranger`] runs one capture through the stages.
+//! [`pipeline::Ranger`] runs one capture through the stages; [`wire`] decodes captures as a
+//! device sends them (wire format v1, `docs/wire-format.md`).
 
 pub mod cfar;
 pub mod filter;

@@ -231,3 +231,10 @@ def test_emulate_command_to_a_file_reports_its_faults(tmp_path, capsys):
     assert "nope: unknown scene" in capsys.readouterr().err
     assert main(["emulate", "static", "--to", "ftp://x"]) == 2
     assert "ftp://x: unknown target" in capsys.readouterr().err
+
+
+def test_help_of_the_live_input_commands():
+    for cmd in ("emulate", "record", "convert"):
+        with pytest.raises(SystemExit) as e:
+            main([cmd, "--help"])
+        assert e.value.code == 0

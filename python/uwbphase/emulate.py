@@ -240,8 +240,11 @@ class FileTarget(Target):
         self._stack.close()
 
     def abort(self) -> None:
+        """Stops without a file at ``path``: the temporary file is removed, nothing renamed."""
         self._writer.close()
-        self._stack.__exit__(RuntimeError, RuntimeError("aborted"), None)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self._writer.path)
+        self._stack.pop_all()
 
 
 def _ioctl_count(fd: int, request: int) -> int:

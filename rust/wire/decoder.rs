@@ -9,7 +9,7 @@
 use super::cobs::{self, CobsFault};
 use super::counters::WireCounters;
 use super::deframer::{Deframer, Piece};
-use super::frame::{self, Frame, FrameFault};
+use super::frame::{self, CaptureHeader, Frame, FrameFault};
 use super::samples::unpack;
 use super::time::DeviceClock;
 use crate::Complex32;
@@ -257,43 +257,7 @@ impl State {
                 seq,
                 header,
                 samples,
-            } => {
-                if !self.in_sequence(header.device_id, seq, false) {
-                    return;
-                }
-                let n = usize::from(header.n_samples);
-                let start = out.samples.len();
-                out.samples.resize(start + n, Complex32::new(0.0, 0.0));
-                if unpack(header.format, samples, &mut out.samples[start..]).is_err() {
-                    // parse checked the length already; kept as a fault rather than a panic
-                    out.samples.truncate(start);
-                    self.counters.length += 1;
-                    return;
-                }
-                let arrival = if arrival_s.is_finite() {
-                    arrival_s
-                } else {
-                    std::mem::replace(&mut self.marked_host_s, f64::NAN)
-                };
-                let t_s =
-                    self.clocks[usize::from(header.device_id)].unwrap(header.rx_timestamp, arrival);
-                self.counters.frames += 1;
-                self.counters.captures += 1;
-                out.seq.push(seq);
-                out.device_id.push(header.device_id);
-                out.channel.push(header.channel);
-                out.flags.push(header.flags);
-                out.format.push(header.format as u8);
-                out.rx_timestamp.push(header.rx_timestamp);
-                out.t_s.push(t_s);
-                out.fp_index.push(header.fp_index());
-                out.first_path_index.push(header.first_path_index);
-                out.window_start.push(header.window_start);
-                out.n_samples.push(header.n_samples);
-                out.preamble_symbols.push(header.preamble_symbols);
-                out.arrival_s.push(arrival);
-                out.offsets.push(start);
-            }
+            } => self.accept_capture(seq, &header, samples, arrival_s, out),
             Frame::Hello {
                 seq,
                 device_id,
@@ -330,18 +294,65 @@ impl State {
                     rx_errors,
                 });
             }
-            Frame::LogHeader { json, .. } => {
-                self.counters.frames += 1;
-                self.counters.log_headers += 1;
-                let json = String::from_utf8_lossy(json).into_owned();
-                if let Some(t) = json_number(&json, "host_time_unix_s")
-                    .or_else(|| json_number(&json, "host_start_unix_s"))
-                {
-                    self.marked_host_s = t;
-                }
-                out.events.push(Event::LogHeader { json });
-            }
+            Frame::LogHeader { json, .. } => self.accept_log_header(json, out),
         }
+    }
+
+    fn accept_capture(
+        &mut self,
+        seq: u32,
+        header: &CaptureHeader,
+        samples: &[u8],
+        arrival_s: f64,
+        out: &mut Decoded,
+    ) {
+        if !self.in_sequence(header.device_id, seq, false) {
+            return;
+        }
+        let n = usize::from(header.n_samples);
+        let start = out.samples.len();
+        out.samples.resize(start + n, Complex32::new(0.0, 0.0));
+        if unpack(header.format, samples, &mut out.samples[start..]).is_err() {
+            // parse checked the length already; kept as a fault rather than a panic
+            out.samples.truncate(start);
+            self.counters.length += 1;
+            return;
+        }
+        // a log header's host time stands for the arrival of the next capture
+        let arrival = if arrival_s.is_finite() {
+            arrival_s
+        } else {
+            std::mem::replace(&mut self.marked_host_s, f64::NAN)
+        };
+        let t_s = self.clocks[usize::from(header.device_id)].unwrap(header.rx_timestamp, arrival);
+        self.counters.frames += 1;
+        self.counters.captures += 1;
+        out.seq.push(seq);
+        out.device_id.push(header.device_id);
+        out.channel.push(header.channel);
+        out.flags.push(header.flags);
+        out.format.push(header.format as u8);
+        out.rx_timestamp.push(header.rx_timestamp);
+        out.t_s.push(t_s);
+        out.fp_index.push(header.fp_index());
+        out.first_path_index.push(header.first_path_index);
+        out.window_start.push(header.window_start);
+        out.n_samples.push(header.n_samples);
+        out.preamble_symbols.push(header.preamble_symbols);
+        out.arrival_s.push(arrival);
+        out.offsets.push(start);
+    }
+
+    fn accept_log_header(&mut self, json: &[u8], out: &mut Decoded) {
+        self.counters.frames += 1;
+        self.counters.log_headers += 1;
+        let json = String::from_utf8_lossy(json).into_owned();
+        if let Some(t) = json_number(&json, "host_time_unix_s")
+            .or_else(|| json_number(&json, "host_start_unix_s"))
+        {
+            self.marked_host_s = t;
+        }
+        out.events.push(Event::LogHeader { json });
     }
 }
 
