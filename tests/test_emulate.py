@@ -238,3 +238,22 @@ def test_help_of_the_live_input_commands():
         with pytest.raises(SystemExit) as e:
             main([cmd, "--help"])
         assert e.value.code == 0
+
+
+def test_realtime_pacing_follows_the_device_clock(frames):
+    """--realtime: frames leave at their device times, counted from the first frame sent."""
+
+    class Clock(UdpTarget):
+        def __init__(self):
+            self.sent_at = []
+
+        def send(self, payload):
+            self.sent_at.append(time.monotonic())
+
+    target = Clock()
+    few = inject_faults(frames[:40], 0.0, datagram=True)[0]
+    run_emulator(few, target, realtime=True)
+    elapsed = np.array(target.sent_at) - target.sent_at[0]
+    t = np.array([f.t_s for f, _ in few])
+    assert np.all(elapsed >= t - t[0] - 1e-3)
+    assert elapsed[-1] < (t[-1] - t[0]) + 0.1

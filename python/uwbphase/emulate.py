@@ -430,12 +430,13 @@ def run_emulator(
     report: FaultReport | None = None,
     pace_s: Callable[[], float] = time.monotonic,
 ) -> int:
-    """Sends every payload to ``target`` (at the frames' device times when ``realtime``);
+    """Sends every payload to ``target`` (at the frames' device times when ``realtime``, the
+    clock starting once the first frame went out: a target may wait for its reader first);
     returns the number of payloads sent."""
-    start = pace_s()
+    start: float | None = None
     dropped_link = False
     for frame, payload in payloads:
-        if realtime:
+        if realtime and start is not None:
             delay = start + frame.t_s - pace_s()
             if delay > 0:
                 time.sleep(delay)
@@ -445,6 +446,8 @@ def run_emulator(
             if report is not None:
                 report.disconnects += 1
         target.send(payload)
+        if start is None:
+            start = pace_s() - frame.t_s
     return len(payloads)
 
 
