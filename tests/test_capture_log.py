@@ -16,6 +16,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uwbphase import _core
 from uwbphase.cli import main
@@ -219,3 +221,28 @@ def test_writer_marks_a_silence_and_closes_a_torn_frame_before_a_mark(tmp_path, 
     assert log.counters["log_headers"] == 3  # start, silence, reconnect
     assert log.n_captures == 2 and log.counters["truncated"] == 1
     assert all("host_time_unix_s" in h for h in [log.header])
+
+
+@given(st.binary(max_size=3000), st.integers(0, 5))
+@settings(max_examples=40)
+def test_any_bytes_after_a_log_header_read_without_raising(tail, n_good):
+    """Fuzz: a header, some intact frames, then anything: the reader never raises, keeps the
+    intact frames, and conversion either works or says in one line why it cannot."""
+    import tempfile
+    from pathlib import Path
+
+    frames = _frames(n_good, m=8)
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "f.uwbcap"
+        with CaptureLogWriter(path, source="fuzz") as w:
+            for _, f in frames:
+                w.write(_core.wire_cobs_encode(f))
+            w.write(b"\x00" + tail)
+        log = read_capture_log(path)
+        assert log.n_captures >= n_good
+        try:
+            rec, _ = capture_log_to_recording(log)
+        except CaptureLogError as exc:
+            assert str(exc).startswith(f"{path}: ")
+        else:
+            assert rec.n_captures >= n_good

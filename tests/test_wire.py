@@ -250,3 +250,20 @@ def test_encoder_refuses_what_the_format_cannot_carry():
         capture_frame(0, np.zeros(2000), fmt=3)
     with pytest.raises(ValueError, match="255"):
         _core.wire_encode_log_header(0, "x" * 300)
+
+
+def test_sequence_and_clock_are_followed_per_device():
+    """Two receivers interleaved on one link: each has its own sequence and clock."""
+    tick = 1.0 / (128 * 499.2e6)
+    frames = []
+    for k in range(6):
+        for dev, t0 in ((0, 1.0), (1, 9.0)):
+            ts = round((t0 + 0.008 * k) / tick)
+            frames.append(capture_frame(k, np.zeros(3, np.complex64), ts=ts, device_id=dev))
+    dec = FrameDecoder()
+    caps = dec.feed(stream_of(frames))
+    c = dec.counters()
+    assert len(caps) == 12 and c["seq_gaps"] == 0 and c["duplicates"] == 0
+    for dev in (0, 1):
+        t = [x.t_s for x in caps if x.device_id == dev]
+        np.testing.assert_allclose(t, 0.008 * np.arange(6), atol=1e-9)
