@@ -210,3 +210,21 @@ def test_record_command_reports_hello_and_writes_the_log(short_scene, tmp_path, 
     assert err.endswith("already exists (a capture log is never overwritten)")
     err = _error_of(["record", f"file:{out}", "-o", str(tmp_path / "o2.uwbcap")], capsys)
     assert err.endswith("record takes a live source (serial, tcp, udp)")
+
+
+def test_a_read_returns_within_its_timeout_while_the_device_is_away(tmp_path):
+    """While a port is gone, read(timeout) keeps returning (empty) within about its timeout,
+    so a live loop stays in control; the source ends once the reconnect timeout passes."""
+    from uwbphase.emulate import PtyTarget
+
+    target = PtyTarget(link=tmp_path / "tty", wait_s=5.0, settle_s=0.0)
+    src = open_source(f"serial:{tmp_path / 'tty'}", reconnect_timeout_s=1.0)
+    target.close()  # the device goes away
+    with src:
+        longest, start = 0.0, time.monotonic()
+        while not src.ended and time.monotonic() - start < 5.0:
+            t0 = time.monotonic()
+            assert src.read(0.05) == []
+            longest = max(longest, time.monotonic() - t0)
+        assert src.ended and longest < 0.5
+        assert src.counters["disconnects"] == 1 and src.counters["reconnects"] == 0

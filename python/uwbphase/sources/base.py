@@ -107,8 +107,9 @@ class Source(Iterator[Capture]):
 
 
 class Backoff:
-    """Reconnect delays: 0.05 s doubling up to ``max_s``; ``give_up_s`` after the first failure
-    (None: never)."""
+    """Reconnect delays: 0.05 s doubling up to ``max_s``; give up ``give_up_s`` after the first
+    failed attempt (None: never). It never sleeps itself: a source waits at most its read
+    timeout at a time, so a consumer keeps control while the device is away."""
 
     def __init__(self, max_s: float = 2.0, give_up_s: float | None = None) -> None:
         self.max_s, self.give_up_s = max_s, give_up_s
@@ -117,15 +118,20 @@ class Backoff:
     def reset(self) -> None:
         self.delay_s = 0.05
         self.since: float | None = None
+        self.next_at = 0.0
 
-    def wait(self) -> bool:
-        """Sleeps one delay; False when the source should give up."""
+    def remaining_s(self) -> float:
+        """Time until the next attempt is due."""
+        return max(0.0, self.next_at - time.monotonic())
+
+    def failed(self) -> bool:
+        """Records a failed attempt; False when the source should give up."""
         now = time.monotonic()
         if self.since is None:
             self.since = now
         if self.give_up_s is not None and now - self.since >= self.give_up_s:
             return False
-        time.sleep(self.delay_s)
+        self.next_at = now + self.delay_s
         self.delay_s = min(2 * self.delay_s, self.max_s)
         return True
 
@@ -150,9 +156,13 @@ class StreamSource(Source):
         self._connected = True
 
     def _poll(self, timeout_s: float) -> list[Capture]:
-        if not self._connected and not self._reconnect():
-            self.ended = True
-            return []
+        if not self._connected:
+            wait_s = self._backoff.remaining_s()
+            if wait_s > 0:
+                time.sleep(min(wait_s, timeout_s))
+                return []
+            if not self._reconnect():
+                return []
         try:
             data = self._recv(timeout_s)
         except OSError:
@@ -175,20 +185,19 @@ class StreamSource(Source):
         self._queue.extend(self.decoder.finish())
 
     def _reconnect(self) -> bool:
-        while not self._closed:
-            try:
-                self._connect()
-            except OSError:
-                if not self._backoff.wait():
-                    return False
-                continue
-            self._backoff.reset()
-            self._connected = True
-            self.stats["reconnects"] += 1
-            if self.record is not None:
-                self.record.mark()
-            return True
-        return False
+        """One attempt to reopen the link; the source ends when the backoff gives up."""
+        try:
+            self._connect()
+        except OSError:
+            if not self._backoff.failed():
+                self.ended = True
+            return False
+        self._backoff.reset()
+        self._connected = True
+        self.stats["reconnects"] += 1
+        if self.record is not None:
+            self.record.mark()
+        return True
 
     def _shutdown(self) -> None:
         if self._connected:
