@@ -11,7 +11,8 @@
 //! - C: [`reliability`] sigmoid confidence
 //! - D: [`filter`] particle filter
 //!
-//! [`pipeline::Ranger`] runs one capture through the stages.
+//! [`pipeline::Ranger`] runs one capture through the stages; [`wire`] decodes captures as a
+//! device sends them (wire format v1, `docs/wire-format.md`).
 
 pub mod cfar;
 pub mod filter;
@@ -25,6 +26,7 @@ pub mod reliability;
 pub mod spline;
 #[cfg(test)]
 mod testing;
+pub mod wire;
 
 #[cfg(feature = "python")]
 mod py;

@@ -15,6 +15,7 @@ mod kernels;
 mod ranger;
 mod ranger_params;
 mod testing;
+mod wire;
 
 use pyo3::prelude::*;
 
@@ -29,5 +30,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     isa::register(m)?;
     ranger::register(m)?;
     testing::register(m)?;
+    wire::register(m)?;
     Ok(())
 }

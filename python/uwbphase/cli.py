@@ -61,6 +61,18 @@ def _int_at_least(minimum: int, what: str):
 
 
 _positive_int = _int_at_least(1, "a positive integer")
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a rate in [0, 1], got {value}")
+    return value
+
+
 _seed = _int_at_least(0, "an integer seed >= 0")
 
 
@@ -233,6 +245,8 @@ def cmd_drift(args: argparse.Namespace) -> int:
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
+    if args.kind == "capture":
+        return cmd_convert_capture(args)
     from .io import read_decaranging, write_recording
 
     src = _existing(args.log)
@@ -254,6 +268,138 @@ def cmd_convert(args: argparse.Namespace) -> int:
             ],
         )
     return 0
+
+
+def cmd_convert_capture(args: argparse.Namespace) -> int:
+    from .io import write_recording
+    from .io.capture_log import capture_log_to_recording, read_capture_log
+
+    src = _existing(args.log)
+    log = read_capture_log(src)
+    for notice in log.notices:
+        print(f"note: {notice}", file=sys.stderr)
+    rec, skipped = capture_log_to_recording(log, device_id=args.device)
+    write_recording(args.output, rec)
+    c = log.counters
+    fault_keys = ("crc", "magic", "version", "kind", "length", "field", "truncated")
+    faults = ", ".join(f"{c[k]} {k}" for k in fault_keys if c[k]) or "none"
+    seq = ", ".join(
+        f"{c[k]} {k}" for k in ("frames_missing", "duplicates", "reordered", "restarts") if c[k]
+    )
+    left_out = ", ".join(f"{n} {why}" for why, n in skipped.items()) or "none"
+    print(
+        f"wrote {args.output}: {rec.n_captures} captures of {c['captures']} intact "
+        f"(faulty frames: {faults}; sequence: {seq or 'no gaps'}; left out: {left_out})"
+    )
+    return 0
+
+
+def cmd_emulate(args: argparse.Namespace) -> int:
+    from .emulate import check_target, inject_faults, open_target, run_emulator, scene_frames
+
+    check_target(args.to)
+    rec, source = _emulated_recording(args)
+    frames = scene_frames(rec, sample_format=args.format)
+    target = open_target(args.to, rec, source, link=args.link, wait_s=args.wait)
+    kinds = ["bitflip", "drop", "truncate", "duplicate"] + (["reorder"] if target.datagram else [])
+    payloads, report = inject_faults(
+        frames, args.faults, kinds=kinds, datagram=target.datagram, seed=args.seed or 0
+    )
+    print(f"emulate: {source} -> {target.describe}", flush=True)
+    try:
+        sent = run_emulator(
+            payloads,
+            target,
+            realtime=args.realtime,
+            disconnect_at_s=args.disconnect_at,
+            report=report,
+        )
+    except BaseException:
+        abort = getattr(target, "abort", target.close)
+        abort()
+        raise
+    target.close()
+    print(
+        f"emulate: sent {sent} frames ({rec.n_captures} captures, {rec.duration_s:.1f} s) "
+        f"to {target.describe}; faults: {report.summary()}"
+    )
+    return 0
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    import signal
+
+    from .io.capture_log import CaptureLogWriter
+    from .sources import open_source, parse_source
+
+    out = Path(args.output)
+    if out.exists():
+        raise CliError(f"{out}: already exists (a capture log is never overwritten)")
+    if parse_source(args.source).scheme == "file":
+        raise CliError(f"{args.source}: record takes a live source (serial, tcp, udp)")
+
+    def notice(text: str) -> None:
+        print(f"note: {text}", file=sys.stderr, flush=True)
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    src = open_source(args.source, on_notice=notice, reconnect_timeout_s=args.reconnect_timeout)
+    n = 0
+    try:
+        with (
+            src,
+            CaptureLogWriter(
+                out, source=args.source, tx_position_m=args.tx, rx_position_m=args.rx
+            ) as writer,
+        ):
+            src.record = writer
+            start = time.monotonic()
+            try:
+                while not src.ended:
+                    n += len(src.read(0.1))
+                    if args.duration is not None and time.monotonic() - start >= args.duration:
+                        break
+                    if args.count is not None and n >= args.count:
+                        break
+            except KeyboardInterrupt:
+                pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    c = src.counters
+    faults = sum(c[k] for k in ("crc", "magic", "version", "kind", "length", "field", "truncated"))
+    print(
+        f"wrote {out}: {n} captures, {faults} faulty frames, {c['frames_missing']} missing, "
+        f"{c['reconnects']} reconnects"
+    )
+    return 0
+
+
+def _position(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in metres, got {text!r}") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
+    return values
+
+
+def _emulated_recording(args: argparse.Namespace):
+    """The scene (or a recording file) to stream, cropped to --duration."""
+    from .io import read_recording
+    from .simulate import SCENES, simulate
+
+    if args.scene.endswith(".h5"):
+        rec = read_recording(_existing(args.scene))
+        if args.duration is not None:
+            rec = rec.select(rec.t_s - rec.t_s[0] <= args.duration)
+        return rec, f"emulate {Path(args.scene).name}"
+    if args.scene not in SCENES:
+        raise CliError(f"{args.scene}: unknown scene (known: {', '.join(SCENES)})")
+    rec = simulate(args.scene, args.seed, duration_s=args.duration)
+    return rec, f"emulate {args.scene} seed {args.seed if args.seed is not None else 'default'}"
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -485,11 +631,94 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
 
     p = add("convert", cmd_convert, "Convert a vendor log into a recording.")
-    p.add_argument("kind", choices=["decaranging"], help="log kind")
-    p.add_argument("log", help="input log")
+    p.add_argument("kind", choices=["decaranging", "capture"], help="log kind")
+    p.add_argument("log", help="input log (capture: a .uwbcap capture log)")
     p.add_argument("-o", "--output", required=True, help="output recording (.h5)")
     p.add_argument(
         "--channel", type=int, default=None, help="channel number (default: from the log header)"
+    )
+    p.add_argument(
+        "--device",
+        type=_int_at_least(0, "a device id >= 0"),
+        default=None,
+        help="capture: the device to keep (default: the device of the first capture)",
+    )
+
+    p = add(
+        "emulate",
+        cmd_emulate,
+        "A virtual device: stream a simulated scene as wire-format frames (pty, TCP, UDP, file).",
+    )
+    p.add_argument("scene", help="scene name (see simulate --list) or a recording (.h5)")
+    p.add_argument(
+        "--to",
+        required=True,
+        metavar="TARGET",
+        help="pty, tcp://HOST:PORT (listen), udp://HOST:PORT (send) or a .uwbcap file",
+    )
+    p.add_argument("--seed", type=_seed, default=None, help="scene and fault seed")
+    p.add_argument("--realtime", action="store_true", help="send at the scene's pace")
+    p.add_argument(
+        "--faults",
+        type=_fraction,
+        default=0.0,
+        metavar="RATE",
+        help="fraction of frames hit by a fault (bit flip, dropped byte, truncation, duplicate; "
+        "on UDP also reordering)",
+    )
+    p.add_argument(
+        "--disconnect-at",
+        type=float,
+        default=None,
+        metavar="S",
+        help="drop the link once at S seconds of device time and offer it again",
+    )
+    p.add_argument(
+        "--format",
+        choices=["int16", "int24", "float32"],
+        default="int24",
+        help="sample format (default int24, as the DW3000 accumulator)",
+    )
+    p.add_argument("--duration", type=float, default=None, help="crop the scene to S seconds")
+    p.add_argument("--link", default=None, help="pty: keep a symlink at this path to the device")
+    p.add_argument(
+        "--wait",
+        type=float,
+        default=30.0,
+        help="tcp: seconds to wait for a client (default 30)",
+    )
+
+    p = add(
+        "record",
+        cmd_record,
+        "Record a live source's raw frames to a capture log (.uwbcap), without tracking.",
+    )
+    p.add_argument(
+        "source",
+        metavar="SOURCE",
+        help="serial:PATH[?baud=N], tcp://HOST:PORT, udp://[HOST]:PORT or file:LOG.uwbcap",
+    )
+    p.add_argument("-o", "--output", required=True, help="output capture log (.uwbcap)")
+    p.add_argument("--duration", type=float, default=None, help="stop after S seconds")
+    p.add_argument("--count", type=_positive_int, default=None, help="stop after N captures")
+    p.add_argument(
+        "--reconnect-timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="give up after S seconds without the device (default: keep trying)",
+    )
+    p.add_argument(
+        "--tx",
+        type=_position,
+        default=[0.186, 0.0, 0.181],
+        help="transmitter antenna X,Y,Z in the radar frame, m (default: the paper's rover)",
+    )
+    p.add_argument(
+        "--rx",
+        type=_position,
+        default=[0.0, 0.0, 0.0],
+        help="receiver antenna X,Y,Z in the radar frame, m (default 0,0,0)",
     )
 
     p = add("info", cmd_info, "What a recording holds.")

@@ -39,6 +39,15 @@ class ConcurrentUseError(UwbPhaseError, RuntimeError):
     filter state of one capture stream: give each thread its own Ranger."""
 
 
+class SourceError(UwbPhaseError):
+    """A live source (serial port, socket, capture log) cannot be opened or read; the message
+    names the source and the problem."""
+
+
+class CaptureLogError(UwbPhaseError, ValueError):
+    """A file is not a capture log (``.uwbcap``), or a capture log cannot be converted."""
+
+
 __all__ = [
     "UwbPhaseError",
     "RecordingFormatError",
@@ -47,4 +56,6 @@ __all__ = [
     "InputError",
     "OutputError",
     "ConcurrentUseError",
+    "SourceError",
+    "CaptureLogError",
 ]
