@@ -121,7 +121,7 @@ def test_a_file_that_is_not_a_capture_log_is_refused_in_one_line(tmp_path, capsy
     assert err.startswith(f"error: {path}: not a capture log") and err.count("\n") == 1
     assert not out.exists()
     assert main(["convert", "capture", str(tmp_path / "missing.uwbcap"), "-o", str(out)]) == 2
-    assert "no such file" in capsys.readouterr().err
+    assert "file not found" in capsys.readouterr().err
 
 
 def test_writer_never_overwrites_and_fsyncs_within_half_a_second(tmp_path, monkeypatch):

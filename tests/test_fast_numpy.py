@@ -10,7 +10,7 @@ import numpy as np
 from uwbphase.bench import _fast_numpy_module
 from uwbphase.config import PipelineConfig
 from uwbphase.reference import ReferenceRanger
-from uwbphase.simulate import simulate
+from uwbphase import simulate
 
 
 def test_fast_numpy_matches_the_reference():

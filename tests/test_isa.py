@@ -15,7 +15,7 @@ import pytest
 from uwbphase import _core
 from uwbphase.config import PipelineConfig
 from uwbphase.io import write_recording
-from uwbphase.simulate import simulate
+from uwbphase import simulate
 
 
 def _run(args: list[str], isa: str) -> subprocess.CompletedProcess:

@@ -389,7 +389,7 @@ def _position(text: str) -> list[float]:
 def _emulated_recording(args: argparse.Namespace):
     """The scene (or a recording file) to stream, cropped to --duration."""
     from .io import read_recording
-    from .simulate import SCENES, simulate
+    from .simulator import SCENES, simulate
 
     if args.scene.endswith(".h5"):
         rec = read_recording(_existing(args.scene))
