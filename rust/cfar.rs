@@ -279,11 +279,17 @@ impl CfarWorkspace {
             if lag_end == lag_lo || lead_end == lead_lo {
                 continue; // one side only: CA already is that side
             }
-            let lag = ((p[lag_end] - p[lag_lo]) / (lag_end - lag_lo) as f64).max(0.0);
-            let lead = ((p[lead_end] - p[lead_lo]) / (lead_end - lead_lo) as f64).max(0.0);
-            let (lo, hi) = if lag < lead { (lag, lead) } else { (lead, lag) };
-            if hi > ratio * lo {
-                *noise = lo;
+            // means lag = S_lag / n_lag, lead = S_lead / n_lead; the test max > ratio min in
+            // cross-multiplied form (no division unless a side is chosen)
+            let (s_lag, n_lag) = ((p[lag_end] - p[lag_lo]).max(0.0), (lag_end - lag_lo) as f64);
+            let (s_lead, n_lead) = (
+                (p[lead_end] - p[lead_lo]).max(0.0),
+                (lead_end - lead_lo) as f64,
+            );
+            if s_lead * n_lag > ratio * s_lag * n_lead {
+                *noise = s_lag / n_lag;
+            } else if s_lag * n_lead > ratio * s_lead * n_lag {
+                *noise = s_lead / n_lead;
             }
         }
     }

@@ -67,6 +67,8 @@ impl RangeNoise {
         } else if self.dof == 3.0 {
             if k == 1 {
                 RangeKind::StudentT3Single
+            } else if k <= T3_FIXED_TERMS {
+                RangeKind::StudentT3Fixed
             } else {
                 RangeKind::StudentT3
             }
@@ -97,7 +99,13 @@ pub(crate) enum RangeKind {
     StudentT3Single = 3,
     StudentT3 = 4,
     StudentT = 5,
+    StudentT3Fixed = 6,
 }
+
+/// Up to this many candidates the Student-t (nu = 3) mixture runs a loop of fixed length (the
+/// unused terms have weight 0): a per-particle inner loop of run-time length keeps LLVM from
+/// vectorising across particles, which cost ~20 us per capture at K = 4.
+pub(crate) const T3_FIXED_TERMS: usize = 4;
 
 /// The [`RangeKind`]s as `u8` codes, the const-generic parameter of the monomorphised
 /// likelihood pass (rust/filter/mod.rs): one name per kind instead of bare numbers.
@@ -109,6 +117,7 @@ pub(crate) mod range_code {
     pub const STUDENT_T3_SINGLE: u8 = RangeKind::StudentT3Single as u8;
     pub const STUDENT_T3: u8 = RangeKind::StudentT3 as u8;
     pub const STUDENT_T: u8 = RangeKind::StudentT as u8;
+    pub const STUDENT_T3_FIXED: u8 = RangeKind::StudentT3Fixed as u8;
 }
 
 /// `log sum_k exp(l_k - m)` with `m = max_k l_k` (finite): the log-sum-exp tail, so that
@@ -305,6 +314,25 @@ impl RangeMixture {
         self.floored(self.noise.log_norm + ln_positive(s))
     }
 
+    /// [`log_t3`](Self::log_t3) for `k <= 4` over a fixed four terms (the unused ones have
+    /// `pi = 0`), so that the particle loop vectorises, and with one division instead of four:
+    /// with `Q_k = q_k^2`, `sum_k pi_k / Q_k = (Q_23 (pi_0 Q_1 + pi_1 Q_0) + Q_01 (pi_2 Q_3 +
+    /// pi_3 Q_2)) / (Q_01 Q_23)`, `Q_01 = Q_0 Q_1`, `Q_23 = Q_2 Q_3` (`1 <= q < 2e4` for
+    /// distances within 100 m: the product stays far from overflow).
+    #[inline(always)]
+    pub fn log_t3_fixed(&self, d_m: f64) -> f64 {
+        let mut big_q = [0.0; T3_FIXED_TERMS];
+        for (k, qk) in big_q.iter_mut().enumerate() {
+            let r = d_m - self.z_m[k];
+            let q = 1.0 + r * r * self.noise.inv_scale;
+            *qk = q * q;
+        }
+        let (q01, q23) = (big_q[0] * big_q[1], big_q[2] * big_q[3]);
+        let num = q23 * (self.pi[0] * big_q[1] + self.pi[1] * big_q[0])
+            + q01 * (self.pi[2] * big_q[3] + self.pi[3] * big_q[2]);
+        self.floored(self.noise.log_norm + ln_positive(num / (q01 * q23)))
+    }
+
     /// Student-t, any nu > 0, by log-sum-exp:
     /// `l_k = log pi_k - (nu + 1)/2 log(1 + (z_k - d)^2 / (nu sigma^2))`,
     /// `log p = log_norm + m + log sum_k exp(l_k - m)`.
@@ -322,6 +350,7 @@ impl RangeMixture {
             RangeKind::GaussianSingle => self.log_gaussian_single(d_m),
             RangeKind::GaussianMixture => self.log_gaussian_mixture(d_m),
             RangeKind::StudentT3 => self.log_t3(d_m),
+            RangeKind::StudentT3Fixed => self.log_t3_fixed(d_m),
             RangeKind::StudentT3Single => self.log_t3_single(d_m),
             RangeKind::StudentT => self.log_t(d_m),
         }

@@ -554,6 +554,9 @@ impl ParticleFilter {
                 self.update_pass::<{ c::STUDENT_T3_SINGLE }, PHASE, FRESH>(s, r, p)
             }
             RangeKind::StudentT3 => self.update_pass::<{ c::STUDENT_T3 }, PHASE, FRESH>(s, r, p),
+            RangeKind::StudentT3Fixed => {
+                self.update_pass::<{ c::STUDENT_T3_FIXED }, PHASE, FRESH>(s, r, p)
+            }
             RangeKind::StudentT => self.update_pass::<{ c::STUDENT_T }, PHASE, FRESH>(s, r, p),
         }
     }
@@ -729,6 +732,7 @@ impl<const RANGE: u8, const PHASE: bool, const FRESH: bool> Kernel
                 range_code::GAUSSIAN_MIXTURE => self.range.log_gaussian_mixture(d),
                 range_code::STUDENT_T3_SINGLE => self.range.log_t3_single(d),
                 range_code::STUDENT_T3 => self.range.log_t3(d),
+                range_code::STUDENT_T3_FIXED => self.range.log_t3_fixed(d),
                 range_code::STUDENT_T => self.range.log_t(d),
                 _ => 0.0,
             };
