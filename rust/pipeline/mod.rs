@@ -585,7 +585,11 @@ impl Ranger {
             Start::Fitted(fit) => {
                 let fp = pf.params();
                 // the fit's standard errors, widened: the filter refines what the fit gives
-                let sd = (2.0 * fit.d_std_m).clamp(0.25 * fp.range_std_m, fp.init_std_m);
+                // (max then min, not clamp: clamp panics when range_std_m / 4 > init_std_m, a
+                // valid configuration; init_std_m then wins)
+                let sd = (2.0 * fit.d_std_m)
+                    .max(0.25 * fp.range_std_m)
+                    .min(fp.init_std_m);
                 let sv =
                     (2.0 * fit.v_std_mps).clamp(MIN_START_SPEED_STD_MPS, MAX_START_SPEED_STD_MPS);
                 pf.initialize_with_spread(fit.d_m, fit.v_mps, sd, sv)?;
