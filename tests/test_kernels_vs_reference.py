@@ -98,6 +98,61 @@ def test_cfar_noise_matches_reference(mag, guard, ref):
     np.testing.assert_allclose(got[fin], expected[fin], rtol=1e-9, atol=1e-9)
 
 
+def brute_force_side_noise(a, g, r, ratio):
+    """CfarWorkspace::choose_sides cell by cell: with both windows present and one mean over
+    ratio x the other, the smaller mean; else the cell average (+inf without cells). Also
+    returns the least relative margin |hi - ratio lo| / hi of the test."""
+    n = a.size
+    out = np.empty(n)
+    margin = np.inf
+    for k in range(n):
+        lag = a[max(k - g - r, 0) : max(k - g, 0)]
+        lead = a[min(k + g + 1, n) : min(k + g + r + 1, n)]
+        both = np.concatenate([lag, lead])
+        out[k] = both.mean() if both.size else np.inf
+        if lag.size and lead.size:
+            lo, hi = sorted((lag.mean(), lead.mean()))
+            if hi > 0:
+                margin = min(margin, abs(hi - ratio * lo) / hi)
+            if hi > ratio * lo:
+                out[k] = lo
+    return out, margin
+
+
+@given(
+    arrays(np.float64, st.integers(1, 200), elements=st.floats(0, 1e4)),
+    st.integers(0, 8),
+    st.integers(1, 30),
+    st.floats(1.01, 20.0),
+)
+def test_cfar_side_test_is_the_mean_ratio_rule(mag, guard, ref, ratio):
+    expected, margin = brute_force_side_noise(mag, guard, ref, ratio)
+    # a mean ratio within rounding of the threshold may go either way: skip such draws
+    assume(margin > 1e-9)
+    got = reference.cfar_noise(mag, guard, ref, ratio)
+    fin = np.isfinite(expected)
+    assert np.array_equal(np.isfinite(got), fin)
+    np.testing.assert_allclose(got[fin], expected[fin], rtol=1e-9, atol=1e-6)
+    # off: 0 (the default), a ratio <= 1 or NaN is cell averaging, as the core's
+    ca = _testing.cfar_noise(mag, guard, ref)
+    for off in (0.0, 1.0, math.nan):
+        np.testing.assert_allclose(
+            reference.cfar_noise(mag, guard, ref, off)[fin], ca[fin], rtol=1e-9, atol=1e-9
+        )
+
+
+def test_cfar_side_test_unmasks_a_target_next_to_a_strong_peak():
+    # the LOS at cell 40, a target 3 bins (12 cells) after it, 40 times weaker
+    a = 1.0 + 0.1 * (np.arange(200) * 37 % 11)
+    a[40], a[52] = 500.0, 12.0
+    u = a.astype(np.complex128)
+    ca = reference.cfar_detect(u, 4, 1, 6, 1.7, 1)
+    side = reference.cfar_detect(u, 4, 1, 6, 1.7, 1, side_ratio=4.0)
+    assert 52 not in ca.index and 52 in side.index
+    # homogeneous noise far from the LOS: unchanged
+    assert reference.cfar_noise(a, 4, 24, 4.0)[150] == reference.cfar_noise(a, 4, 24)[150]
+
+
 @given(
     realistic_cirs(),
     st.sampled_from([1, 2, 4]),

@@ -9,8 +9,10 @@ linear operator, log-domain weights, no Python loop over particles or cells.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
@@ -84,8 +86,16 @@ def smooth(magnitude: np.ndarray, cells: int) -> np.ndarray:
     return (c[hi] - c[lo]) / (hi - lo)
 
 
-def cfar_noise(magnitude: np.ndarray, guard_cells: int, reference_cells: int) -> np.ndarray:
-    """n[k] = mean of a over [k-G-R, k-G-1] and [k+G+1, k+G+R], clipped; +inf if empty."""
+def cfar_noise(
+    magnitude: np.ndarray, guard_cells: int, reference_cells: int, side_ratio: float = 0.0
+) -> np.ndarray:
+    """n[k] = mean of a over [k-G-R, k-G-1] and [k+G+1, k+G+R], clipped; +inf if empty.
+
+    ``side_ratio > 1`` (masking; the mean-ratio test of variability-index CFAR, as
+    ``CfarWorkspace::choose_sides``): where both windows have cells and one window's mean
+    exceeds ``side_ratio`` times the other's, n[k] is the smaller mean alone. 0 (the default),
+    any ratio <= 1 or NaN: cell averaging, the paper.
+    """
     a = np.asarray(magnitude, dtype=np.float64)
     n = a.size
     c = np.concatenate([[0.0], np.cumsum(a)])
@@ -94,10 +104,19 @@ def cfar_noise(magnitude: np.ndarray, guard_cells: int, reference_cells: int) ->
     lag_hi = np.clip(k - guard_cells, 0, n)
     lead_lo = np.clip(k + guard_cells + 1, 0, n)
     lead_hi = np.clip(k + guard_cells + reference_cells + 1, 0, n)
-    total = (c[lag_hi] - c[lag_lo]) + (c[lead_hi] - c[lead_lo])
-    count = (lag_hi - lag_lo) + (lead_hi - lead_lo)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(count > 0, total / np.maximum(count, 1), np.inf)
+    lag_sum, lead_sum = c[lag_hi] - c[lag_lo], c[lead_hi] - c[lead_lo]
+    lag_n, lead_n = lag_hi - lag_lo, lead_hi - lead_lo
+    count = lag_n + lead_n
+    # n[k] = sum / count, clamped at 0 against prefix-sum rounding (as the core)
+    ca = np.where(count > 0, np.maximum((lag_sum + lead_sum) / np.maximum(count, 1), 0.0), np.inf)
+    if not side_ratio > 1.0:  # (NaN: off)
+        return ca
+    lag = np.maximum(lag_sum / np.maximum(lag_n, 1), 0.0)
+    lead = np.maximum(lead_sum / np.maximum(lead_n, 1), 0.0)
+    lo, hi = np.minimum(lag, lead), np.maximum(lag, lead)
+    # one side only: CA already is that side
+    masked = (lag_n > 0) & (lead_n > 0) & (hi > side_ratio * lo)
+    return np.where(masked, lo, ca)
 
 
 def parabolic_offset(a: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -122,11 +141,20 @@ def cfar_detect(
     reference_bins: int = 6,
     threshold: float = 1.7,
     smoothing: int = 1,
+    side_ratio: float = 0.0,
 ) -> Detections:
-    """Every local maximum of the (smoothed) magnitude above threshold x local noise."""
+    """Every local maximum of the (smoothed) magnitude above threshold x local noise (with the
+    side test of :func:`cfar_noise` when ``side_ratio > 1``)."""
     u = np.asarray(upsampled, dtype=np.complex128)
     a = smooth(np.abs(u), smoothing)
-    noise = cfar_noise(a, guard_bins * factor, reference_bins * factor)
+    noise = cfar_noise(a, guard_bins * factor, reference_bins * factor, side_ratio)
+    return local_maxima(u, a, noise, factor, threshold)
+
+
+def local_maxima(
+    u: np.ndarray, a: np.ndarray, noise: np.ndarray, factor: int, threshold: float
+) -> Detections:
+    """Candidates: a[k] >= a[k-1], a[k] > a[k+1], a[k] > threshold n[k]; parabola-refined."""
     k = np.arange(1, a.size - 1)
     is_peak = (a[k] >= a[k - 1]) & (a[k] > a[k + 1]) & (a[k] > threshold * noise[k])
     k = k[is_peak]
@@ -213,13 +241,27 @@ def range_log_norm(range_std_m: float, dof: float) -> float:
     return -math.log(range_std_m * math.sqrt(TWO_PI))
 
 
-def pf_log_likelihood_range(d, z_m, weights, range_std_m: float, dof: float) -> np.ndarray:
+def pf_log_likelihood_range(
+    d,
+    z_m,
+    weights,
+    range_std_m: float,
+    dof: float,
+    outlier_weight: float = 0.0,
+    outlier_density_per_m: float = 1.0,
+) -> np.ndarray:
     """log p(z | d) = log sum_k pi_k f(z_k - d; sigma), pi_k = c_k / sum_j c_j.
 
     f: Student-t, log t_nu(r) = log_norm - (nu+1)/2 log(1 + r^2 / (nu sigma^2)); nu = 0:
     Gaussian, -0.5 r^2 / sigma^2 - log(sigma sqrt(2 pi)). Log-sum-exp over the K terms.
-    No candidates: zeros.
+    With ``outlier_weight`` eps > 0, the max-mixture with a uniform density u (1/m):
+    max(log(1 - eps) + log sum_k .., log(eps u)) (``RangeMixture::with_outliers``).
+    No candidates: zeros (no outlier term either).
     """
+    if not 0.0 <= outlier_weight < 1.0:
+        raise ValueError(
+            f"range_outlier_weight: expected a fraction in [0, 1), got {outlier_weight}"
+        )
     d = np.asarray(d, float)
     z = np.atleast_1d(np.asarray(z_m, float))
     c = np.atleast_1d(np.asarray(weights, float))
@@ -232,7 +274,13 @@ def pf_log_likelihood_range(d, z_m, weights, range_std_m: float, dof: float) -> 
     else:
         terms = -0.5 * (r / range_std_m) ** 2
     lse = np.logaddexp.reduce(log_pi[None, :] + terms, axis=1)
-    return range_log_norm(range_std_m, dof) + lse
+    ll = range_log_norm(range_std_m, dof) + lse
+    if outlier_weight > 0:
+        if not outlier_density_per_m > 0:
+            raise ValueError(f"outlier density: expected > 0, got {outlier_density_per_m}")
+        floor = math.log(outlier_weight * outlier_density_per_m)
+        ll = np.maximum(math.log(1.0 - outlier_weight) + ll, floor)
+    return ll
 
 
 def pf_log_likelihood_phase(
@@ -244,12 +292,19 @@ def pf_log_likelihood_phase(
     tx,
     rx,
     target_normal=None,
+    inlier_probability: float = 1.0,
 ) -> np.ndarray:
     """-0.5 (wrap(dphi - dphi_pred)/sigma)^2 - log(sigma sqrt(2 pi)), dphi_pred = -2 pi dL / lambda.
 
     ``L`` is the mirror-image path for the plane with ``target_normal`` (None: +x), unchecked
     like the core's per-particle ``path_m``. Particles whose prev_d is NaN get 0 (no phase term).
+    Soft gating, ``inlier_probability`` p_in < 1 (``PhaseLikelihood::with_inlier_probability``):
+    the max-mixture max(log p_in + log N_w, log((1 - p_in) / (2 pi))).
     """
+    if not 0.0 < inlier_probability <= 1.0:
+        raise ValueError(
+            f"phase inlier probability: expected a number in (0, 1], got {inlier_probability}"
+        )
     d, prev_d = np.asarray(d, float), np.asarray(prev_d, float)
     valid = np.isfinite(prev_d)
     plane = plane_geometry(tx, rx, target_normal)
@@ -260,6 +315,9 @@ def pf_log_likelihood_phase(
     )
     r = wrap(dphi_rad - pred)
     ll = -0.5 * (r / phase_std_rad) ** 2 - math.log(phase_std_rad * math.sqrt(TWO_PI))
+    if inlier_probability < 1.0:
+        floor = math.log((1.0 - inlier_probability) / TWO_PI)
+        ll = np.maximum(ll + math.log(inlier_probability), floor)
     return np.where(valid, ll, 0.0)
 
 
@@ -295,6 +353,22 @@ def pf_systematic_resample(w, u0: float) -> np.ndarray:
     return np.minimum(idx, n - 1).astype(np.int64)
 
 
+@dataclass(frozen=True)
+class Outliers:
+    """The outlier components of one update (as ``filter::Outliers``)."""
+
+    #: eps: weight of the uniform range outlier term, in [0, 1)
+    range_weight: float = 0.0
+    #: u: its density, 1/m (one over the span of observable distances)
+    range_density_per_m: float = 1.0
+    #: p_in: probability that the phase belongs to the tracked reflection, in (0, 1]
+    phase_inlier_probability: float = 1.0
+
+
+#: no outlier components (the paper)
+NO_OUTLIERS = Outliers()
+
+
 @dataclass
 class ReferenceParticleFilter:
     """The filter of docs/architecture.md in numpy (PCG64; not draw-for-draw equal to Rust)."""
@@ -328,13 +402,34 @@ class ReferenceParticleFilter:
         self.ess = float(n)
 
     def initialize(self, distance_m: float, velocity_mps: float = 0.0) -> None:
+        """d ~ N(z, init_std_m^2), v ~ N(v0, init_std_mps^2), equal weights, prev_d = NaN."""
+        self.initialize_with_spread(distance_m, velocity_mps, self.init_std_m, self.init_std_mps)
+
+    def initialize_with_spread(
+        self, distance_m: float, velocity_mps: float, sd_m: float, sv_mps: float
+    ) -> None:
+        """d ~ N(d0, sd^2), v ~ N(v0, sv^2) (a start from a fitted line and its errors)."""
+        if not (math.isfinite(distance_m) and math.isfinite(velocity_mps)):
+            raise ValueError(f"start: expected finite numbers, got {distance_m}, {velocity_mps}")
+        if not (sd_m >= 0 and sv_mps >= 0):
+            raise ValueError(f"start spreads: expected numbers >= 0, got {sd_m}, {sv_mps}")
         n = self.n_particles
-        self.d = distance_m + self.init_std_m * self.rng.standard_normal(n)
-        self.v = velocity_mps + self.init_std_mps * self.rng.standard_normal(n)
+        self.d = distance_m + sd_m * self.rng.standard_normal(n)
+        self.v = velocity_mps + sv_mps * self.rng.standard_normal(n)
         self.prev_d[:] = np.nan
-        self.log_w[:] = -math.log(n)
+        self.log_w = np.full(n, -math.log(n))
         self.ess = float(n)
         self.initialized = True
+
+    def reset(self) -> None:
+        """Forgets the state (a time jump or a lost track) until the next initialisation."""
+        self.initialized = False
+        self.ess = math.nan
+
+    def constrain(self, d_min_m: float, d_max_m: float, v_max_mps: float) -> None:
+        """d into [d_min, d_max], |v| <= v_max (clamps; fmax/fmin ignore NaN as Rust's max)."""
+        self.d = np.fmin(np.fmax(self.d, d_min_m), np.fmax(d_max_m, d_min_m))
+        self.v = np.fmin(np.fmax(self.v, -v_max_mps), v_max_mps)
 
     def predict(self, dt_s: float) -> None:
         # e ~ N(0, (sigma sqrt(dt / ref_dt))^2)
@@ -351,10 +446,14 @@ class ReferenceParticleFilter:
             self.prev_d = self.prev_d + delta[:, None]
 
     def mean_d_m(self) -> float:
+        if not self.initialized:
+            return math.nan
         w = np.exp(self.log_w)
         return float(np.dot(w / w.sum(), self.d))
 
-    def update(self, slot: int, ranges_m, dphi_rad: float, range_weights=None) -> float:
+    def update(
+        self, slot: int, ranges_m, dphi_rad: float, range_weights=None, outliers=NO_OUTLIERS
+    ) -> float:
         """ranges_m: one range (NaN: none) or an array of candidates (empty: none)."""
         z = np.atleast_1d(np.asarray(ranges_m, float))
         if z.size == 1 and not np.isfinite(z[0]) and range_weights is None:
@@ -364,7 +463,22 @@ class ReferenceParticleFilter:
             if range_weights is None
             else np.atleast_1d(np.asarray(range_weights, float))
         )
-        ll = pf_log_likelihood_range(self.d, z, c, self.range_std_m, self.range_dof)
+        return self.update_robust(slot, z, c, dphi_rad, outliers)
+
+    def update_robust(
+        self, slot: int, ranges_m, range_weights, dphi_rad: float, outliers: Outliers
+    ) -> float:
+        """log w += the range max-mixture (K candidates and eps u) + the phase max-mixture
+        (p_in N_w and (1 - p_in) / 2 pi); prev_d[slot] = d; normalised. Returns the ESS."""
+        ll = pf_log_likelihood_range(
+            self.d,
+            ranges_m,
+            range_weights,
+            self.range_std_m,
+            self.range_dof,
+            outliers.range_weight,
+            outliers.range_density_per_m,
+        )
         if math.isfinite(dphi_rad):
             ll = ll + pf_log_likelihood_phase(
                 self.d,
@@ -375,6 +489,7 @@ class ReferenceParticleFilter:
                 self.tx_position_m,
                 self.rx_position_m,
                 self.target_normal,
+                outliers.phase_inlier_probability,
             )
         self.prev_d[:, slot] = self.d
         w, self.ess = pf_normalize(self.log_w + ll)
@@ -382,6 +497,8 @@ class ReferenceParticleFilter:
         return self.ess
 
     def estimate(self) -> tuple[float, float, float]:
+        if not self.initialized:
+            return math.nan, math.nan, math.nan
         w = np.exp(self.log_w)
         w /= w.sum()
         mean_d = float(np.dot(w, self.d))
@@ -390,7 +507,7 @@ class ReferenceParticleFilter:
         return mean_d, mean_v, std_d
 
     def resample_if_needed(self) -> bool:
-        if self.ess >= self.ess_threshold * self.n_particles:
+        if not self.initialized or self.ess >= self.ess_threshold * self.n_particles:
             return False
         w = np.exp(self.log_w)
         idx = pf_systematic_resample(w / w.sum(), float(self.rng.random()))
@@ -400,27 +517,443 @@ class ReferenceParticleFilter:
         return True
 
 
-def densest_value(z, radius: float) -> float:
-    """z* = the z_j with the most z_i within +-radius (ties: earliest); the median of the z_i
-    within +-radius of z* (NaN if z is empty)."""
-    z = np.asarray(z, float)
-    if z.size == 0:
-        return math.nan
-    counts = (np.abs(z[:, None] - z[None, :]) <= radius).sum(axis=1)
-    centre = z[int(np.argmax(counts))]
-    return float(np.median(z[np.abs(z - centre) <= radius]))
+# --------------------------------------------------------------------------------------------
+# D. Acquisition: Hough transform over velocity, then weighted least squares
+# (rust/pipeline/acquisition.rs, constant for constant)
+# --------------------------------------------------------------------------------------------
+
+
+def _as_usize(x: float) -> int:
+    """Rust's saturating ``f64 as usize`` for the sizes here: NaN and negatives 0."""
+    if not x > 0:
+        return 0
+    return int(x) if math.isfinite(x) else 2**63
+
+
+@dataclass(frozen=True)
+class AcquisitionParams:
+    """Window length (s), largest speed (m/s), inlier tolerance (m), least support."""
+
+    window_s: float
+    max_speed_mps: float
+    tol_m: float
+    min_support: float
+
+
+@dataclass(frozen=True)
+class Fit:
+    """A line d(t) = d_m + v_mps (t - t_now) fitted to the window (as ``acquisition::Fit``)."""
+
+    d_m: float
+    v_mps: float
+    d_std_m: float
+    v_std_mps: float
+    #: fraction of the window's captures with an inlier
+    support: float
+    #: mean SNR of the inliers, dB
+    snr_db: float
+
+
+class Acquisition:
+    """The recent captures' range candidates and the robust line fit over them."""
+
+    #: most points (16 candidates x 512 captures) and captures the window keeps
+    MAX_POINTS = 8192
+    MAX_CAPTURES = 1024
+    #: histogram bins (0.05 m bins up to ~100 m)
+    MAX_BINS = 2048
+
+    def __init__(self, params: AcquisitionParams) -> None:
+        self.p = params
+        self.points: deque[tuple[float, float, float, float, int]] = deque()  # t z w snr id
+        self.captures: deque[tuple[float, int]] = deque()
+        self.n_captures = 0
+
+    def clear(self) -> None:
+        self.points.clear()
+        self.captures.clear()
+
+    def push(self, t_s: float, candidates) -> None:
+        """One capture's candidates (distance m, weight, SNR dB); drops what left the window."""
+        cid = self.n_captures
+        self.n_captures = (self.n_captures + 1) % 2**32
+        t_min = t_s - self.p.window_s
+        caps, pts = self.captures, self.points
+        while caps and (caps[0][0] < t_min or len(caps) >= self.MAX_CAPTURES):
+            caps.popleft()
+        while pts and (pts[0][0] < t_min or len(pts) + len(candidates) > self.MAX_POINTS):
+            pts.popleft()
+        caps.append((t_s, cid))
+        pts.extend((t_s, z, w, s, cid) for z, w, s in candidates if math.isfinite(z) and w > 0)
+
+    def span_s(self) -> float:
+        """Time span of the window's captures (0 with fewer than two)."""
+        return self.captures[-1][0] - self.captures[0][0] if self.captures else 0.0
+
+    def fit(self, t_now: float, d_min_m: float, d_max_m: float) -> Fit | None:
+        """The best line at t_now over [d_min, d_max], or None without min_support."""
+        if len(self.captures) < 4 or not self.points:
+            return None
+        pts = np.array(self.points, dtype=np.float64).T  # rows t, z, w, snr, id
+        seed = self._hough(pts, t_now, d_min_m, d_max_m)
+        if seed is None:
+            return None
+        tol = self.p.tol_m
+        first = self._line_through(pts, t_now, seed[0], seed[1], 2.0 * tol)
+        if first is None:
+            return None
+        fit = self._line_through(pts, t_now, first.v_mps, first.d_m, 2.0 * tol)
+        if fit is None:
+            return None
+        in_range = d_min_m - tol <= fit.d_m <= d_max_m + tol
+        return fit if fit.support >= self.p.min_support and in_range else None
+
+    def _hough(self, pts, t_now: float, d_min_m: float, d_max_m: float):
+        """(v, a) of the grid velocity and histogram pair with the heaviest weight."""
+        p = self.p
+        t, z, w = pts[0], pts[1], pts[2]
+        span = max(self.span_s(), 1e-3)
+        # step: |dv| span / 2 <= tol / 2
+        n_steps = min(max(_as_usize(math.ceil(2.0 * p.max_speed_mps * span / p.tol_m)), 1), 400)
+        dv = 2.0 * p.max_speed_mps / n_steps
+        lo = d_min_m - p.tol_m
+        n_bins = min(max(_as_usize(math.ceil((d_max_m - lo) / p.tol_m)) + 2, 2), self.MAX_BINS)
+        v = -p.max_speed_mps + dv * np.arange(n_steps + 1, dtype=np.float64)
+        # a = z - v (t - t_now): every candidate carried to the present, per grid velocity
+        b = (z[None, :] - v[:, None] * (t - t_now)[None, :] - lo) / p.tol_m
+        ok = (b >= 0.0) & (b < n_bins - 1)
+        rows = np.broadcast_to(np.arange(n_steps + 1)[:, None], b.shape)
+        flat = rows[ok] * n_bins + b[ok].astype(np.int64)
+        # bincount adds in row-major order: the core's summation order, bin for bin
+        h = np.bincount(
+            flat, weights=np.broadcast_to(w, b.shape)[ok], minlength=(n_steps + 1) * n_bins
+        ).reshape(n_steps + 1, n_bins)
+        score = h[:, :-1] + h[:, 1:]
+        best = int(np.argmax(score))  # the first maximum, as the core's strict > scan
+        if not score.flat[best] > 0.0:
+            return None
+        s, cell = divmod(best, n_bins - 1)
+        return float(v[s]), lo + (cell + 1.0) * p.tol_m
+
+    @staticmethod
+    def _nearest_per_capture(pts, t_now: float, v: float, a: float, gate_m: float):
+        """Each capture's candidate nearest the line (first on ties), if within gate_m:
+        (indices, residuals z - (a + v (t - t_now)))."""
+        t, z, cap = pts[0], pts[1], pts[4]
+        r = z - (a + v * (t - t_now))
+        ar = np.abs(r)
+        starts = np.flatnonzero(np.r_[True, cap[1:] != cap[:-1]])  # a capture is contiguous
+        group = np.cumsum(np.r_[False, cap[1:] != cap[:-1]])
+        least = np.minimum.reduceat(ar, starts)
+        at_min = np.flatnonzero(ar == least[group])
+        _, first = np.unique(group[at_min], return_index=True)
+        chosen = at_min[first]
+        chosen = chosen[ar[chosen] <= gate_m]
+        return chosen, r[chosen]
+
+    def _line_through(self, pts, t_now: float, v: float, a: float, gate_m: float) -> Fit | None:
+        """Weighted least squares d = a + v (t - t_now) through each capture's candidate
+        nearest the line (v, a) within gate_m."""
+        idx, _ = self._nearest_per_capture(pts, t_now, v, a, gate_m)
+        x, y, w, snr = pts[0][idx] - t_now, pts[1][idx], pts[2][idx], pts[3][idx]
+        sw = w.sum()
+        if idx.size < 3 or not sw > 0:
+            return None
+        sx, sxx, sy, sxy = (w * x).sum(), (w * x * x).sum(), (w * y).sum(), (w * x * y).sum()
+        # normal equations: v = (sw sxy - sx sy) / (sw sxx - sx^2), a = (sy - v sx) / sw
+        det = sw * sxx - sx * sx
+        v_fit = (sw * sxy - sx * sy) / det if det > 1e-12 * sw * sw else 0.0
+        a_fit = (sy - v_fit * sx) / sw
+        resid_var = self._residual_var(pts, t_now, v_fit, a_fit, gate_m)
+        x_mean = sx / sw
+        sxx_c = max(sxx / sw - x_mean * x_mean, 1e-12)
+        n = float(idx.size)
+        vmax = self.p.max_speed_mps
+        return Fit(
+            d_m=float(a_fit),
+            v_mps=float(min(max(v_fit, -vmax), vmax)),
+            # var(a) = s^2 (1/n + x_mean^2 / (n sxx_c)), var(v) = s^2 / (n sxx_c)
+            d_std_m=float(math.sqrt(resid_var * (1.0 / n + x_mean * x_mean / (n * sxx_c)))),
+            v_std_mps=float(math.sqrt(resid_var / (n * sxx_c))),
+            support=n / len(self.captures),
+            snr_db=float((w * snr).sum() / sw),
+        )
+
+    def _residual_var(self, pts, t_now: float, v: float, a: float, gate_m: float) -> float:
+        """Mean squared residual (n - 2 dof) of the nearest inlier per capture about the line."""
+        _, r = self._nearest_per_capture(pts, t_now, v, a, gate_m)
+        return float((r * r).sum() / (r.size - 2)) if r.size > 2 else gate_m * gate_m
 
 
 # --------------------------------------------------------------------------------------------
-# The per-capture step, stages A-D
+# D. Track health (rust/pipeline/health.rs) and robot-fixed echoes (fixed_echoes.rs)
 # --------------------------------------------------------------------------------------------
+
+#: track states (the ``state`` column)
+ACQUIRING, TRACKING, COASTING, LOST = 0, 1, 2, 3
+
+
+class Health:
+    """Is the filter still on its reflection? Hits of the normalised coarse-range innovation
+    test per channel over ``lost_after_s``, and the tracked reflection's remembered strength."""
+
+    GATE_SIGMAS = 3.0
+    MIN_GATE_M = 0.15
+    STRENGTH_ALPHA = 0.02
+    STRENGTH_MARGIN_DB = 6.0
+    FORGET_STRENGTH_S = 3.0
+    FULL = 0.9
+    RECENT_CAPACITY = 1024
+    MAX_SLOTS = 8
+
+    def __init__(self, lost_after_s: float, min_support: float) -> None:
+        self.state = ACQUIRING
+        self.lost_after_s = lost_after_s
+        self.min_support = min_support
+        self.recent: deque[tuple[float, int, bool]] = deque()
+        self.last_hit_s = math.nan
+        self.lost_since_s = math.nan
+        self.strength_db = math.nan
+
+    @classmethod
+    def gate_m(cls, range_std_m: float, std_pred_m: float) -> float:
+        """gate = 3 sqrt(range_std^2 + std_pred^2), at least 0.15 m."""
+        return max(cls.GATE_SIGMAS * math.sqrt(range_std_m**2 + std_pred_m**2), cls.MIN_GATE_M)
+
+    def started(self, t_s: float, snr_db: float) -> None:
+        self.state = TRACKING
+        self.recent.clear()
+        self.last_hit_s = t_s
+        self.lost_since_s = math.nan
+        if math.isfinite(snr_db) and not math.isfinite(self.strength_db):
+            self.strength_db = snr_db
+
+    def observe(self, t_s: float, slot: int, hit_snr_db: float, recovery: bool) -> int:
+        """One capture of a running track (hit_snr_db NaN: no hit); returns the new state."""
+        hit = math.isfinite(hit_snr_db)
+        rec = self.recent
+        while rec and (rec[0][0] < t_s - self.lost_after_s or len(rec) >= self.RECENT_CAPACITY):
+            rec.popleft()
+        rec.append((t_s, slot, hit))
+        if recovery and self._support_too_low(t_s):
+            self.lose(t_s)
+            return self.state
+        if hit:
+            self.last_hit_s = t_s
+            # strength <- (1 - alpha) strength + alpha snr
+            a = self.STRENGTH_ALPHA
+            self.strength_db = (
+                (1.0 - a) * self.strength_db + a * hit_snr_db
+                if math.isfinite(self.strength_db)
+                else hit_snr_db
+            )
+            self.state = TRACKING
+        elif recovery and t_s - self.last_hit_s > self.lost_after_s:
+            self.lose(t_s)
+        else:
+            self.state = COASTING
+        return self.state
+
+    def _support_too_low(self, t_s: float) -> bool:
+        """Over a full window, fewer than min_support of every channel's captures were hits."""
+        if not (self.recent and t_s - self.recent[0][0] >= self.FULL * self.lost_after_s):
+            return False
+        recent = np.array(self.recent, dtype=np.float64)  # rows (t, slot, hit)
+        slots = np.minimum(recent[:, 1].astype(np.int64), self.MAX_SLOTS - 1)
+        n = np.bincount(slots, minlength=self.MAX_SLOTS)
+        h = np.bincount(slots, weights=recent[:, 2], minlength=self.MAX_SLOTS)
+        return not bool(np.any((n > 0) & (h >= self.min_support * n)))
+
+    def lose(self, t_s: float) -> None:
+        if self.state != LOST:
+            self.lost_since_s = t_s
+        self.state = ACQUIRING if self.state == ACQUIRING else LOST
+
+    def accepts(self, t_s: float, snr_db: float) -> bool:
+        """A re-acquisition on a reflection of snr_db is taken: no remembered strength (or
+        forgotten after 3 s lost), or at most 6 dB weaker than it."""
+        remembered = (
+            math.isfinite(self.strength_db)
+            and self.state == LOST
+            and t_s - self.lost_since_s < self.FORGET_STRENGTH_S
+        )
+        return not remembered or snr_db >= self.strength_db - self.STRENGTH_MARGIN_DB
+
+
+class FixedEchoes:
+    """Excess-delay cells that stay occupied while the track moves: echoes fixed to the robot.
+    o <- (1 - a) o + a hit per 0.25-bin cell (a = 1/250), fixed at o >= 0.4, free below 0.2."""
+
+    CELL_BINS = 0.25
+    N_CELLS = 32
+    MOVING_MPS = 0.2
+    MEMORY_CAPTURES = 250.0
+    MARK = 0.4
+    UNMARK = 0.2
+
+    def __init__(self) -> None:
+        self.occupancy = np.zeros(self.N_CELLS)
+        self.fixed = np.zeros(self.N_CELLS, dtype=bool)
+
+    def _cells(self, excess_bins) -> np.ndarray:
+        c = np.asarray(excess_bins, float) / self.CELL_BINS
+        return np.where((c >= 0) & (c < self.N_CELLS), c, -1.0).astype(np.int64)  # -1: none
+
+    def learn(self, excess_bins, track_speed_mps: float) -> None:
+        """One capture's candidates, counted only while the track moves (NaN: no track)."""
+        if math.isnan(track_speed_mps) or abs(track_speed_mps) < self.MOVING_MPS:
+            return
+        hit = np.zeros(self.N_CELLS + 2, dtype=bool)  # padded: cell c marks c-1, c, c+1
+        c = self._cells(excess_bins)
+        c = c[c >= 0]
+        hit[c] = hit[c + 1] = hit[c + 2] = True
+        a = 1.0 / self.MEMORY_CAPTURES
+        self.occupancy = (1.0 - a) * self.occupancy + np.where(hit[1:-1], a, 0.0)
+        self.fixed = (self.occupancy >= self.MARK) | (self.fixed & ~(self.occupancy < self.UNMARK))
+
+    def is_fixed(self, excess_bins) -> np.ndarray:
+        c = self._cells(excess_bins)
+        return (c >= 0) & self.fixed[np.maximum(c, 0)]
+
+
+# --------------------------------------------------------------------------------------------
+# A. Candidates: qualification, ranking, weights, fallback (rust/pipeline/candidates.rs)
+# --------------------------------------------------------------------------------------------
+
+
+class Target(NamedTuple):
+    """A target peak of one capture (NaN fields: none)."""
+
+    pos: float
+    value: complex
+    snr_db: float
+    coarse_m: float
+
+
+NO_TARGET = Target(math.nan, complex(math.nan, math.nan), math.nan, math.nan)
+
+
+def target_of_detection(det: Detections, i: int, coarse_m: float) -> Target:
+    return Target(
+        float(det.position_bins[i]), complex(det.value[i]), float(det.snr_db[i]), coarse_m
+    )
+
+
+class Candidates:
+    """The qualifying CFAR candidates of one capture and the ranked ones drawn from them."""
+
+    def qualify(self, det: Detections, los_pos: float, exclusion_bins: float, max_m, coarse):
+        """Qualifying: pos >= los_pos + exclusion_bins and d <= max_m (NaN: no limit)."""
+        idx = np.flatnonzero(det.position_bins >= los_pos + exclusion_bins)
+        d = coarse(det.position_bins[idx] - los_pos)
+        keep = ~(d > max_m)  # (false for NaN: no limit)
+        self.q_idx, self.q_d = idx[keep], d[keep]
+
+    def rank(self, det: Detections, k_max: int, k_range: int) -> None:
+        """The k_max highest-SNR qualifying candidates (ties: earlier first); the range term
+        takes the first k_range."""
+        order = np.argsort(-det.snr_db[self.q_idx], kind="stable")[:k_max]
+        self.r_idx, self.z_m = self.q_idx[order], self.q_d[order]
+        self.k_range = min(k_range, k_max)
+
+    def best(self) -> tuple[int, float] | None:
+        return (int(self.r_idx[0]), float(self.z_m[0])) if self.r_idx.size else None
+
+    def weigh(self, det, los_pos: float, slope: float, midpoint: float, fallback_m: float):
+        """c_k = confidence(snr_k); no candidate: the fallback distance with weight 1."""
+        self.snr_db = det.snr_db[self.r_idx]
+        self.excess_bins = det.position_bins[self.r_idx] - los_pos
+        self.w = confidence(self.snr_db, slope, midpoint)
+        self.fallback = self.r_idx.size == 0 and math.isfinite(fallback_m)
+        if self.fallback:
+            self.ranges_m, self.weights = np.array([fallback_m]), np.array([1.0])
+        else:
+            self.ranges_m, self.weights = self.z_m[: self.k_range], self.w[: self.k_range]
+
+    def ranked(self):
+        """Every ranked detection: distances, weights, SNRs, excess delays (fallback: none)."""
+        return self.z_m, self.w, self.snr_db, self.excess_bins
+
+    def nearest(self, to_m: float) -> tuple[int, float] | None:
+        """The qualifying candidate nearest to_m: (detection index, |d - to_m|)."""
+        if self.q_idx.size == 0:
+            return None
+        e = np.abs(self.q_d - to_m)
+        j = 0 if math.isnan(to_m) else int(np.argmin(e))
+        return int(self.q_idx[j]), float(e[j])
+
+
+# --------------------------------------------------------------------------------------------
+# The per-capture step, stages A-D (rust/pipeline/mod.rs, stage for stage)
+# --------------------------------------------------------------------------------------------
+
+#: candidates per capture the acquisition keeps
+ACQUISITION_CANDIDATES = 4
+#: a running track is kept while this fraction of the acquisition's support is met
+KEEP_SUPPORT = 0.75
+#: the acquisition window when init_window_s = 0 (re-acquisition only), s
+DEFAULT_ACQUISITION_WINDOW_S = 0.5
+#: the fit starts once the window spans this fraction of its length
+FULL_WINDOW = 0.9
+#: the fit's velocity grid covers at most this speed, m/s; its tolerance is at least MIN_FIT_TOL_M
+MAX_FIT_SPEED_MPS = 10.0
+MIN_FIT_TOL_M = 0.05
+#: start spreads of the velocity from a fit, m/s
+MIN_START_SPEED_STD_MPS = 0.1
+MAX_START_SPEED_STD_MPS = 0.4
+#: the uniform range outlier term spans at least this, m
+MIN_GATE_SPAN_M = 1.0
+#: soft gating keeps at least this inlier probability
+MIN_PHASE_INLIER = 0.05
+
+
+class PhaseOutcome(NamedTuple):
+    """Stage B and C's outcome: phase, its change, the confidence, dphi if used (else NaN)."""
+
+    phase_rad: float
+    dphi_rad: float
+    confidence: float
+    dphi_used: float
+
+
+def acquisition_window_s(p: dict) -> float:
+    """init_window_s, or DEFAULT_ACQUISITION_WINDOW_S when 0."""
+    return p["init_window_s"] if p["init_window_s"] > 0 else DEFAULT_ACQUISITION_WINDOW_S
+
+
+def empty_record(t_s: float, channel: int) -> dict:
+    """The capture record before the stages (the fields of ``_core.CAPTURE_FIELDS``)."""
+    nan = math.nan
+    return {
+        "t_s": t_s,
+        "channel": channel,
+        "los_position_bins": nan,
+        "target_position_bins": nan,
+        "detected": False,
+        "snr_db": nan,
+        "coarse_distance_m": nan,
+        "phase_rad": nan,
+        "dphi_rad": nan,
+        "confidence": nan,
+        "phase_used": False,
+        "distance_m": nan,
+        "velocity_mps": nan,
+        "std_m": nan,
+        "ess": nan,
+        "resampled": False,
+        "state": ACQUIRING,
+    }
 
 
 class ReferenceRanger:
-    """One capture at a time through stages A-D, as rust/pipeline.rs (numpy, for tests/bench).
+    """One capture at a time through stages A-D, as ``Ranger::process`` in rust/pipeline/.
 
-    ``params`` are the flattened keyword arguments of ``_core.Ranger``
-    (``PipelineConfig.core_kwargs``).
+    ``params`` are the flattened keyword arguments of ``_core.Ranger`` (the keys of
+    ``_core.RANGER_PARAMS``: ``PipelineConfig.core_kwargs``, with ``target_normal``). One
+    method per stage of the core: :meth:`_stage_a`, :meth:`_choose_candidates` (qualification,
+    ranking, fallback), :meth:`_remember` (acquisition window, fixed echoes),
+    :meth:`_health_association`, :meth:`_predict`, :meth:`_associate`,
+    :meth:`_phase_and_gate`, :meth:`_update_filter` (with :meth:`_start_filter`).
     """
 
     @classmethod
@@ -471,169 +1004,262 @@ class ReferenceRanger:
         self.baseline_m = float(np.linalg.norm(self.tx - self.rx))
         self.ts = float(cir_sample_period_s)
         self.stages = stages
-        self.p = params
+        self.p = p = params
         self.target_normal = params.get("target_normal")
         self.prev_phase = [math.nan] * len(channels)
         self.prev_excess_bins = [math.nan] * len(channels)
-        self.t_last = math.nan
-        self.init_z: list[float] = []
-        self.init_t0 = math.nan
-        self.pf = ReferenceParticleFilter(
-            n_particles=params["n_particles"],
-            wavelengths_m=self.wavelengths_m,
-            tx_position_m=self.tx,
-            rx_position_m=self.rx,
-            **{name: params[name] for name in PARTICLE_FILTER_PARAMS},
-            seed=seed,
-            target_normal=self.target_normal,
+        self.last_t_s = math.nan
+        self.candidates = Candidates()
+        self.acquisition = Acquisition(
+            AcquisitionParams(
+                window_s=acquisition_window_s(p),
+                max_speed_mps=min(p["max_speed_mps"], MAX_FIT_SPEED_MPS),
+                tol_m=max(p["range_std_m"], MIN_FIT_TOL_M),
+                min_support=p["acquisition_min_support"],
+            )
         )
+        self.health = Health(p["lost_after_s"], KEEP_SUPPORT * p["acquisition_min_support"])
+        self.fixed_echoes = FixedEchoes()
+        self.last_estimate = (math.nan, math.nan, math.nan)
+        # the plate cannot be nearer than the antennas: d(L) at L = |tx - rx|
+        self.d_min_m = float(self.coarse_distance_m(0.0))
+        self.d_max_m = math.inf
+        self.pf = None
+        if "D" in stages:
+            self.pf = ReferenceParticleFilter(
+                n_particles=p["n_particles"],
+                wavelengths_m=self.wavelengths_m,
+                tx_position_m=self.tx,
+                rx_position_m=self.rx,
+                **{name: p[name] for name in PARTICLE_FILTER_PARAMS},
+                seed=seed,
+                target_normal=self.target_normal,
+            )
 
-    def coarse_distance_m(self, target_pos_bins: float, los_pos_bins: float) -> float:
-        # L = |tx - rx| + c (tau_peak - tau_LOS); d = d(L)
-        path = self.baseline_m + SPEED_OF_LIGHT_AIR_MPS * (target_pos_bins - los_pos_bins) * self.ts
-        return float(distance_from_path_m(path, self.tx, self.rx, self.target_normal))
+    def coarse_distance_m(self, excess_bins):
+        """L = |tx - rx| + c_air excess Ts, then d(L) (scalar or array)."""
+        path = self.baseline_m + SPEED_OF_LIGHT_AIR_MPS * np.asarray(excess_bins, float) * self.ts
+        return distance_from_path_m(path, self.tx, self.rx, self.target_normal)
+
+    def _running(self) -> bool:
+        return self.pf is not None and self.pf.initialized
 
     def process(self, cir: np.ndarray, fp_index: float, channel: int, t_s: float) -> dict:
-        p = self.p
         slot = self.slots[int(channel)]
+        if not self.p["track_recovery"] and self._running() and t_s < self.last_t_s:
+            raise ValueError(f"t_s: expected a time >= the previous capture's, got {t_s}")
+        out = empty_record(t_s, channel)
+        # --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
+        los_cell, los_pos = self._stage_a(np.asarray(cir), fp_index)
+        self.d_max_m = self._window_end_m(len(cir), los_pos)
+        stage_a, detected = self._choose_candidates(slot, los_pos)
+        self._watch_time(t_s)
+        self._remember(t_s)
+        # --- D's prediction first: the phase association needs the predicted mean ---
+        hit_snr_db = self._health_association(t_s)
+        target = self._associate(stage_a, self._predict(t_s))
+        # --- B and C: LOS-referenced phase of the phase target, its gate ---
+        phase = self._phase_and_gate(slot, target, los_pos, self.u[los_cell])
+        out.update(
+            los_position_bins=los_pos,
+            target_position_bins=target.pos,
+            detected=detected,
+            snr_db=target.snr_db,
+            coarse_distance_m=stage_a.coarse_m,
+            phase_rad=phase.phase_rad,
+            dphi_rad=phase.dphi_rad,
+            confidence=phase.confidence,
+        )
+        # --- D: update (or acquisition), then the track's health ---
+        if self.pf is not None:
+            self._update_filter(slot, t_s, phase, hit_snr_db, out)
+        else:
+            out["distance_m"] = stage_a.coarse_m
+            out["state"] = TRACKING if detected else COASTING
+        return out
+
+    def _stage_a(self, cir: np.ndarray, fp_index: float) -> tuple[int, float]:
+        """Upsampling, the LOS peak, CFAR with the side test; returns the LOS cell, position."""
+        p = self.p
         f = p["upsample_factor"]
-        slope = p["confidence_slope_per_db"][slot]
-        mid = p["confidence_midpoint_db"][slot]
-        u = upsample(cir, f)
+        self.u = u = upsample(cir, f)
         los_cell, los_pos = find_los(
             u, f, fp_index, p["los_before_bins"], p["los_after_bins"], p["los_relative_threshold"]
         )
-        det = cfar_detect(
-            u,
-            f,
-            p["cfar_guard_bins"],
-            p["cfar_reference_bins"],
-            p["cfar_threshold"],
-            p["cfar_smoothing"],
+        self.amplitude = smooth(np.abs(u), p["cfar_smoothing"])
+        g, r = p["cfar_guard_bins"] * f, p["cfar_reference_bins"] * f
+        self.noise = cfar_noise(self.amplitude, g, r, p["cfar_side_ratio"])
+        self.det = local_maxima(u, self.amplitude, self.noise, f, p["cfar_threshold"])
+        return los_cell, los_pos
+
+    def _window_end_m(self, m: int, los_pos: float) -> float:
+        """The coarse distance of the last CIR sample, capped by max_distance_m."""
+        end = float(self.coarse_distance_m(m - 1.0 - los_pos))
+        return self.p["max_distance_m"] if self.p["max_distance_m"] < end else end
+
+    def _choose_candidates(self, slot: int, los_pos: float) -> tuple[Target, bool]:
+        """Qualification, ranking, the stage-A target (or the fallback) and the weights."""
+        p, det, c = self.p, self.det, self.candidates
+        c.qualify(
+            det, los_pos, p["los_exclusion_bins"], p["max_distance_m"], self.coarse_distance_m
         )
-        # qualifying candidates: beyond the LOS exclusion, within max_distance_m
-        idx = np.flatnonzero(det.position_bins >= los_pos + p["los_exclusion_bins"])
-        cand_d = np.array([self.coarse_distance_m(x, los_pos) for x in det.position_bins[idx]])
-        if math.isfinite(p["max_distance_m"]) and idx.size:
-            ok = cand_d <= p["max_distance_m"]
-            idx, cand_d = idx[ok], cand_d[ok]
-        out = {
-            "t_s": t_s,
-            "channel": channel,
-            "los_position_bins": los_pos,
-            "target_position_bins": math.nan,
-            "detected": False,
-            "snr_db": math.nan,
-            "coarse_distance_m": math.nan,
-            "phase_rad": math.nan,
-            "dphi_rad": math.nan,
-            "confidence": math.nan,
-            "phase_used": False,
-            "distance_m": math.nan,
-            "velocity_mps": math.nan,
-            "std_m": math.nan,
-            "ess": math.nan,
-            "resampled": False,
-        }
-        # stage-A target: highest SNR (first on ties); none: previous excess delay (fallback)
-        target = None  # (position_bins, value, snr_db)
-        if idx.size:
-            best = int(np.argmax(det.snr_db[idx]))
-            target = (
-                float(det.position_bins[idx[best]]),
-                det.value[idx[best]],
-                float(det.snr_db[idx[best]]),
-            )
-            out["detected"] = True
-            out["coarse_distance_m"] = float(cand_d[best])
-        elif math.isfinite(self.prev_excess_bins[slot]):
-            pos = los_pos + self.prev_excess_bins[slot]
-            cell = int(np.clip(_round_half_away(pos * f), 0, u.size - 1))
-            a = smooth(np.abs(u), p["cfar_smoothing"])
-            noise = cfar_noise(a, p["cfar_guard_bins"] * f, p["cfar_reference_bins"] * f)
-            with np.errstate(divide="ignore"):
-                snr = float(20.0 * np.log10(a[cell] / noise[cell]))
-            target = (pos, u[cell], snr)
-            out["coarse_distance_m"] = self.coarse_distance_m(pos, los_pos)
-        z = out["coarse_distance_m"]
+        k_range = p["range_candidates"]
+        c.rank(det, max(k_range, ACQUISITION_CANDIDATES), k_range)
+        best = c.best()
+        stage_a = target_of_detection(det, *best) if best else self._fallback(slot, los_pos)
+        slope, mid = p["confidence_slope_per_db"][slot], p["confidence_midpoint_db"][slot]
+        c.weigh(det, los_pos, slope, mid, stage_a.coarse_m)
+        return stage_a, best is not None
 
-        # range candidates: the K highest-SNR qualifying ones (stable: ties keep the earlier),
-        # weights c_k = confidence(snr_k); none: the fallback target with weight 1
-        order = np.argsort(-det.snr_db[idx], kind="stable")[: p["range_candidates"]]
-        ranges = cand_d[order]
-        range_w = confidence(det.snr_db[idx][order], slope, mid)
-        if ranges.size == 0 and math.isfinite(z):
-            ranges, range_w = np.array([z]), np.array([1.0])
+    def _fallback(self, slot: int, los_pos: float) -> Target:
+        """No qualifying candidate: the peak at the channel's previous excess delay."""
+        prev = self.prev_excess_bins[slot]
+        if math.isnan(prev):
+            return NO_TARGET
+        pos = los_pos + prev
+        cell = int(np.clip(_round_half_away(pos * self.p["upsample_factor"]), 0, self.u.size - 1))
+        with np.errstate(divide="ignore"):
+            # SNR = 20 log10(a / n)
+            snr = float(20.0 * np.log10(self.amplitude[cell] / self.noise[cell]))
+        return Target(pos, complex(self.u[cell]), snr, float(self.coarse_distance_m(prev)))
 
-        # D: predict first (the association needs the predicted mean)
-        running = "D" in self.stages and self.pf.initialized
-        predicted = math.nan
-        if running:
-            self.pf.predict(t_s - self.t_last)
-            predicted = self.pf.mean_d_m()
+    def _watch_time(self, t_s: float) -> None:
+        """With recovery: time going backwards or a gap over max_gap_s loses the track."""
+        gap = t_s - self.last_t_s
+        if self.p["track_recovery"] and (gap < 0 or gap > self.p["max_gap_s"]):
+            self.acquisition.clear()
+            self._lose_track(t_s)
 
-        # phase target: the qualifying candidate nearest the predicted mean within the gate
-        gate = p["phase_association_gate_m"]
-        if gate > 0 and math.isfinite(predicted) and idx.size:
-            j = int(np.argmin(np.abs(cand_d - predicted)))
-            if abs(cand_d[j] - predicted) <= gate:
-                target = (
-                    float(det.position_bins[idx[j]]),
-                    det.value[idx[j]],
-                    float(det.snr_db[idx[j]]),
-                )
+    def _lose_track(self, t_s: float) -> None:
+        self.health.lose(t_s)
+        if self.pf is not None:
+            self.pf.reset()
+        self.last_t_s = math.nan
 
-        continuous = True
-        if target is not None:
-            pos, value, snr = target
-            excess = pos - los_pos
-            # continuity: |excess - excess_prev| <= continuity_bins (NaN prev: continuous)
-            continuous = not (
-                abs(excess - self.prev_excess_bins[slot]) > p["phase_continuity_bins"]
-            )
+    def _remember(self, t_s: float) -> None:
+        """Ranked candidates into the acquisition window (less fixed echoes), and into the
+        fixed-echo map while the track moves."""
+        z, w, snr, excess = self.candidates.ranked()
+        speed = self.last_estimate[1] if self.health.state == TRACKING else math.nan
+        self.fixed_echoes.learn(excess, speed)
+        keep = ~self.fixed_echoes.is_fixed(excess)
+        self.acquisition.push(t_s, list(zip(z[keep], w[keep], snr[keep], strict=True)))
+
+    def _health_association(self, t_s: float) -> float:
+        """SNR of the qualifying candidate nearest d + v dt if within the innovation gate."""
+        d, v, std = self.last_estimate
+        if not self._running() or not math.isfinite(d):
+            return math.nan
+        predicted = d + v * (t_s - self.last_t_s)
+        gate = Health.gate_m(self.p["range_std_m"], std)
+        near = self.candidates.nearest(predicted)
+        return float(self.det.snr_db[near[0]]) if near and near[1] <= gate else math.nan
+
+    def _predict(self, t_s: float) -> float:
+        """D's prediction (kept observable with recovery); the predicted mean if the phase
+        association reads it, else NaN."""
+        if not self._running():
+            return math.nan
+        self.pf.predict(t_s - self.last_t_s)
+        if self.p["track_recovery"]:
+            self.pf.constrain(self.d_min_m, self.d_max_m, self.p["max_speed_mps"])
+        return self.pf.mean_d_m() if self.p["phase_association_gate_m"] > 0 else math.nan
+
+    def _associate(self, stage_a: Target, predicted_m: float) -> Target:
+        """With the gate and a prediction: the candidate nearest it within the gate, or none;
+        without (the paper): the stage-A target."""
+        gate = self.p["phase_association_gate_m"]
+        if not (gate > 0 and math.isfinite(predicted_m)):
+            return stage_a
+        near = self.candidates.nearest(predicted_m)
+        if near and near[1] <= gate:
+            return target_of_detection(self.det, near[0], math.nan)
+        return NO_TARGET
+
+    def _phase_and_gate(self, slot, target: Target, los_pos: float, los_value) -> PhaseOutcome:
+        """B: phi = angle(u_t conj(u_los)), dphi = wrap(phi - phi_prev); C: the sigmoid
+        confidence, its threshold and the continuity of the excess delay."""
+        p = self.p
+        excess = target.pos - los_pos
+        jump = abs(excess - self.prev_excess_bins[slot])
+        continuous = math.isnan(jump) or jump <= p["phase_continuity_bins"]
+        if math.isfinite(target.pos):
             self.prev_excess_bins[slot] = excess
-            out["target_position_bins"] = pos
-            out["snr_db"] = snr
-            # phi = angle(h_target conj(h_LOS)); dphi = wrap(phi - phi_prev) per channel
-            phi = float(np.angle(value * np.conj(u[los_cell])))
-            out["phase_rad"] = phi
-            if math.isfinite(self.prev_phase[slot]):
-                out["dphi_rad"] = float(wrap(phi - self.prev_phase[slot]))
+            phi = float(np.angle(target.value * np.conj(los_value)))
+            dphi = float(wrap(phi - self.prev_phase[slot]))
             self.prev_phase[slot] = phi
-            out["confidence"] = float(confidence(snr, slope, mid))
-        use_phase = (
-            "B" in self.stages
-            and math.isfinite(out["dphi_rad"])
-            and (
-                "C" not in self.stages
-                or (out["confidence"] >= p["confidence_threshold"] and continuous)
-            )
-        )
-        if "D" not in self.stages:
-            out["distance_m"] = z
-            return out
-        if running:
-            self.pf.update(slot, ranges, out["dphi_rad"] if use_phase else math.nan, range_w)
-            out["phase_used"] = bool(use_phase)
         else:
-            if p["init_window_s"] > 0:
-                # delayed initialisation: densest stage-A coarse range of the window
-                if out["detected"]:
-                    if not self.init_z:
-                        self.init_t0 = t_s
-                    self.init_z.append(z)
-                start = math.nan
-                if self.init_z and t_s - self.init_t0 >= p["init_window_s"]:
-                    start = densest_value(self.init_z, p["range_std_m"])
-            else:
-                start = z
-            if not math.isfinite(start):
-                return out
-            self.pf.initialize(start, 0.0)
-            self.pf.update(slot, math.nan, math.nan)
-            self.init_z = []
-        self.t_last = t_s
-        out["distance_m"], out["velocity_mps"], out["std_m"] = self.pf.estimate()
-        out["ess"] = self.pf.ess
+            # no phase target: the phase restarts on this channel
+            phi = dphi = self.prev_phase[slot] = math.nan
+        slope, mid = p["confidence_slope_per_db"][slot], p["confidence_midpoint_db"][slot]
+        # confidence = 1 / (1 + exp(-slope (snr - midpoint)))
+        conf = float(confidence(target.snr_db, slope, mid))
+        gate_open = "C" not in self.stages or (conf >= p["confidence_threshold"] and continuous)
+        use_phase = "B" in self.stages and gate_open
+        return PhaseOutcome(phi, dphi, conf, dphi if use_phase else math.nan)
+
+    def _update_filter(self, slot, t_s: float, phase: PhaseOutcome, hit_snr_db, out) -> None:
+        """D: the update of a running filter, or the acquisition; outputs and track state."""
+        running = self._running()
+        if running:
+            state = self.health.observe(t_s, slot, hit_snr_db, self.p["track_recovery"])
+            if state == LOST:
+                self._lose_track(t_s)
+                out["state"] = state
+                return
+        elif not self._start_filter(slot, t_s, out):
+            out["state"] = self.health.state
+            return
+        if running:
+            c = self.candidates
+            outliers = self._outliers(phase.confidence)
+            out["ess"] = self.pf.update_robust(
+                slot, c.ranges_m, c.weights, phase.dphi_used, outliers
+            )
+            out["phase_used"] = math.isfinite(phase.dphi_used)
+        self.last_t_s = t_s
+        self.last_estimate = self.pf.estimate()
+        out["distance_m"], out["velocity_mps"], out["std_m"] = self.last_estimate
         out["resampled"] = self.pf.resample_if_needed()
-        return out
+        out["state"] = self.health.state
+
+    def _outliers(self, confidence_: float) -> Outliers:
+        """eps and u = 1 / max(d_max - d_min, 1 m); p_in = (1 - w_out) max(confidence, 0.05)
+        with soft gating."""
+        p = self.p
+        span_m = max(self.d_max_m - self.d_min_m, MIN_GATE_SPAN_M)
+        p_in = 1.0 - p["phase_outlier_weight"]
+        if p["phase_soft_gating"] and math.isfinite(confidence_):
+            p_in *= max(confidence_, MIN_PHASE_INLIER)
+        return Outliers(p["range_outlier_weight"], 1.0 / span_m, p_in)
+
+    def _start_filter(self, slot: int, t_s: float, out: dict) -> bool:
+        """Starts the filter when the acquisition has a start (no weight from this capture,
+        but prev_d[slot] = d, the phase reference of the channel's next capture)."""
+        start = self._start_value(t_s, out["coarse_distance_m"])
+        if start is None:
+            return False
+        if isinstance(start, Fit):
+            fp = self.p
+            # the fit's standard errors, widened: the filter refines what the fit gives
+            sd = min(max(2.0 * start.d_std_m, 0.25 * fp["range_std_m"]), fp["init_std_m"])
+            sv = min(max(2.0 * start.v_std_mps, MIN_START_SPEED_STD_MPS), MAX_START_SPEED_STD_MPS)
+            self.pf.initialize_with_spread(start.d_m, start.v_mps, sd, sv)
+            snr = start.snr_db
+        else:
+            self.pf.initialize(start, 0.0)
+            snr = out["snr_db"]
+        out["ess"] = self.pf.update(slot, math.nan, math.nan)
+        self.health.started(t_s, snr)
+        return True
+
+    def _start_value(self, t_s: float, coarse_m: float) -> Fit | float | None:
+        """The paper (init_window_s = 0, first start): the capture's coarse distance; else the
+        acquisition's fit once its window is full, for a lost track only one as strong as the
+        lost reflection."""
+        if self.health.state == ACQUIRING and self.p["init_window_s"] <= 0:
+            return coarse_m if math.isfinite(coarse_m) else None
+        if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(self.p):
+            return None
+        fit = self.acquisition.fit(t_s, self.d_min_m, self.d_max_m)
+        return fit if fit is not None and self.health.accepts(t_s, fit.snr_db) else None

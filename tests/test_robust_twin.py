@@ -1,0 +1,178 @@
+"""Twin tests of robust tracking: the numpy reference (python/uwbphase/reference.py) against
+the compiled ranger (rust/pipeline/) piece by piece: the acquisition's fit, the track states
+through a loss, the CFAR side test, the outlier max-mixtures.
+
+The two filters draw from different generators (PCG64 and the core's), so whole-ranger
+comparisons hold to tolerances, never bit for bit; stage A and the acquisition's inputs are
+deterministic and compared exactly where the filter does not enter.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from synthetic import point_target_recording
+from uwbphase import _core, reference
+from uwbphase.config import CfarConfig, FilterConfig, PipelineConfig
+from uwbphase.pipeline import track
+from uwbphase.simulator.hard import simulate_hard
+
+
+def numpy_columns(rec, cfg=None, stages="ABCD", seed=1):
+    """The reference ranger's records of ``rec`` as columns."""
+    ranger = reference.ReferenceRanger.for_recording(rec, stages, cfg, seed=seed)
+    rows = ranger.process_recording(rec)
+    assert set(rows[0]) == set(_core.CAPTURE_FIELDS)
+    return {k: np.array([r[k] for r in rows]) for k in rows[0]}
+
+
+def first_estimate(distance_m):
+    return int(np.flatnonzero(np.isfinite(distance_m))[0])
+
+
+# --- the acquisition -------------------------------------------------------------------------
+
+
+def test_numpy_acquisition_recovers_what_the_core_unit_test_recovers():
+    # rust/pipeline/acquisition.rs, fit_recovers_distance_and_velocity_..., same data
+    params = reference.AcquisitionParams(0.5, 3.0, 0.1, 0.5)
+    for v_true in (-2.5, -0.8, 0.0, 1.0, 2.4):
+        acq = reference.Acquisition(params)
+        for i in range(63):
+            t = i * 0.008
+            d = 3.0 + v_true * t + 0.03 * ((i * 7919 % 13) / 6.0 - 1.0)
+            # a weaker static reflector, a false alarm, the target missing every third capture
+            cands = [(4.6, 0.4, 20.0), (1.0 + (i * 31 % 17) * 0.3, 0.5, 20.0)]
+            if i % 3 != 0:
+                cands.append((d, 0.9, 20.0))
+            acq.push(t, cands)
+        fit = acq.fit(t, 0.2, 10.0)
+        assert fit is not None, v_true
+        assert abs(fit.d_m - (3.0 + v_true * t)) < 0.05, (v_true, fit)
+        assert abs(fit.v_mps - v_true) < 0.2, (v_true, fit)
+        assert fit.support > 0.6
+    # scattered false alarms only: no fit; clear forgets
+    acq = reference.Acquisition(params)
+    for i in range(60):
+        acq.push(i * 0.008, [(0.5 + (i * 7 % 29) * 0.25, 1.0, 10.0)])
+    assert acq.fit(0.48, 0.2, 10.0) is None
+    acq.clear()
+    assert acq.span_s() == 0.0 and acq.fit(0.48, 0.2, 10.0) is None
+
+
+@pytest.mark.parametrize("v_mps", [-2.4, -0.8, 1.0])
+def test_both_rangers_start_on_the_same_fitted_line_at_speed(v_mps):
+    # tracking starts while the target already moves: the fit, not a v = 0 prior, starts it
+    d0 = 4.0 if v_mps < 0 else 1.5
+    rec = point_target_recording(lambda t: d0 + v_mps * np.asarray(t), duration_s=1.0, seed=4)
+    rust = track(rec, seed=1)
+    ref = numpy_columns(rec)
+    i = first_estimate(rust.distance_m)
+    assert first_estimate(ref["distance_m"]) == i
+    # the window is full (90 % of 0.5 s) at capture i
+    assert rec.t_s[i] - rec.t_s[0] >= 0.45 > rec.t_s[i - 1] - rec.t_s[0]
+    assert abs(rust.distance_m[i] - ref["distance_m"][i]) < 0.02
+    assert abs(rust.velocity_mps[i] - ref["velocity_mps"][i]) < 0.1
+    truth = d0 + v_mps * rec.t_s
+    for d, v in ((rust.distance_m, rust.velocity_mps), (ref["distance_m"], ref["velocity_mps"])):
+        assert abs(d[i] - truth[i]) < 0.05 and abs(v[i] - v_mps) < 0.2
+        # no velocity alias lock: still on the target at the end
+        assert abs(d[-1] - truth[-1]) < 0.05
+
+
+def test_a_start_spread_floor_above_init_std_is_no_error():
+    # range_std_m / 4 > init_std_m is a valid configuration (the start spread is init_std_m)
+    rec = point_target_recording(lambda t: 2.0 + 0.0 * np.asarray(t), duration_s=0.7, seed=1)
+    cfg = PipelineConfig(filter=FilterConfig(range_std_m=1.0, init_std_m=0.2))
+    rust = track(rec, cfg, seed=1)
+    ref = numpy_columns(rec, cfg)
+    assert first_estimate(rust.distance_m) == first_estimate(ref["distance_m"])
+
+
+# --- track health through a loss ---------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def occlusion():
+    rec, scene = simulate_hard("occlusion")
+    return rec.select(np.flatnonzero(rec.t_s < 10.0)), scene
+
+
+def transitions(state, t_s):
+    """(time, state) where the state turns lost, or tracking from acquiring or lost."""
+    s = np.asarray(state, int)
+    i = np.flatnonzero(np.diff(s) != 0) + 1
+    lost = s[i] == reference.LOST
+    regained = (s[i] == reference.TRACKING) & np.isin(
+        s[i - 1], (reference.ACQUIRING, reference.LOST)
+    )
+    return [(float(t_s[k]), int(s[k])) for k in i[lost | regained]]
+
+
+def test_state_sequences_agree_through_an_occlusion(occlusion):
+    rec, scene = occlusion
+    rust = transitions(track(rec, seed=1).state, rec.t_s)
+    ref = transitions(numpy_columns(rec)["state"], rec.t_s)
+    assert [s for _, s in rust] == [s for _, s in ref], (rust, ref)
+    assert any(s == reference.LOST for _, s in rust), "the scene loses the track"
+    for (tr, _), (tn, _) in zip(rust, ref, strict=True):
+        assert abs(tr - tn) <= 0.1, (rust, ref)
+    # every loss comes after an occlusion began, and each is followed by a re-acquisition
+    starts = [a for a, _ in scene.occlusions_s]
+    for k, (t, s) in enumerate(rust):
+        if s == reference.LOST:
+            assert any(t > a for a in starts)
+            assert k + 1 < len(rust) and rust[k + 1][1] == reference.TRACKING
+
+
+# --- the CFAR side test ------------------------------------------------------------------------
+
+
+def test_side_test_finds_the_near_target_in_both_stage_as_alike():
+    # a plate at 0.5-1.1 m: its echo 2-5 bins after the LOS, in the LOS's reference window
+    def dist(t):
+        return 0.8 + 0.3 * np.sin(np.pi * np.asarray(t))
+
+    rec = point_target_recording(dist, duration_s=1.2, seed=5, target_amplitude=0.2)
+    truth = dist(rec.t_s)
+    found = {}
+    for side in (CfarConfig().side_ratio, 0.0):
+        cfg = PipelineConfig(cfar=CfarConfig(side_ratio=side))
+        rust = track(rec, cfg, stages="A")
+        ref = numpy_columns(rec, cfg, stages="A")
+        for name in ("target_position_bins", "coarse_distance_m", "snr_db", "confidence"):
+            np.testing.assert_allclose(
+                getattr(rust, name), ref[name], rtol=1e-6, atol=1e-9, err_msg=name
+            )
+        np.testing.assert_array_equal(rust.detected, ref["detected"])
+        found[side] = np.mean(np.abs(rust.coarse_distance_m - truth) < 0.1)
+    # the side test is what finds it (cell averaging measures it against the LOS)
+    assert found[CfarConfig().side_ratio] > 0.8 > 0.3 > found[0.0], found
+
+
+# --- outlier max-mixtures ----------------------------------------------------------------------
+
+
+def test_range_and_phase_max_mixtures_floor_what_is_far_off():
+    d = np.array([2.0, 2.05, 6.0])
+    plain = reference.pf_log_likelihood_range(d, [2.0], [1.0], 0.07, 3.0)
+    eps, u = 0.05, 1.0 / 7.0
+    robust = reference.pf_log_likelihood_range(d, [2.0], [1.0], 0.07, 3.0, eps, u)
+    # max(log(1 - eps) + log sum, log(eps u))
+    np.testing.assert_allclose(robust[:2], math.log(1 - eps) + plain[:2], rtol=1e-12)
+    assert robust[2] == pytest.approx(math.log(eps * u), rel=1e-12) and plain[2] < robust[2]
+    np.testing.assert_array_equal(
+        reference.pf_log_likelihood_range(d, [], [], 0.07, 3.0, eps, u), 0.0
+    )
+    tx, rx = np.array([0.186, 0.0, 0.181]), np.zeros(3)
+    args = (np.array([2.0, 2.0]), np.array([2.0, np.nan]), 1.5, 0.0462, 0.04, tx, rx, None)
+    p_in = 0.95 * 0.6
+    phase = reference.pf_log_likelihood_phase(*args, inlier_probability=p_in)
+    # 1.5 rad off at sigma 0.04: the uniform term; no previous distance: no term
+    assert phase[0] == pytest.approx(math.log((1 - p_in) / (2 * math.pi)), rel=1e-12)
+    assert phase[1] == 0.0
+    with pytest.raises(ValueError):
+        reference.pf_log_likelihood_phase(*args, inlier_probability=0.0)
