@@ -292,5 +292,7 @@ fn a_near_target_masked_by_the_los_is_found_by_the_side_test() {
         r.process(&cir, 10.0, 5, 0.0).unwrap().coarse_distance_m
     };
     assert!((near(4.0) - 0.6).abs() < 0.05, "side test: {}", near(4.0));
-    assert!((near(0.0) - 0.6).abs() >= 0.05, "CA: {}", near(0.0));
+    // CA misses it: another distance, or none at all (NaN)
+    let ca_error = (near(0.0) - 0.6).abs();
+    assert!(ca_error.is_nan() || ca_error >= 0.05, "CA: {}", near(0.0));
 }
