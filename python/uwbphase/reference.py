@@ -1,9 +1,12 @@
 """Boring numpy twins of every compiled kernel, and of the whole per-capture step.
 
-They follow docs/architecture.md line by line and exist for two reasons: property tests
-compare the Rust core against them, and ``uwbphase bench`` measures the core against them.
+They follow the Rust core stage for stage (rust/cfar.rs, rust/filter/, rust/pipeline/: where
+docs/architecture.md lags behind, the core is the spec) and exist for two reasons: property
+tests compare the core against them, and ``uwbphase bench`` measures the core against them.
 They are a fair reference, not a straw man: vectorised numpy, the spline as a precomputed
-linear operator, log-domain weights, no Python loop over particles or cells.
+linear operator, log-domain weights, no Python loop over particles, cells or the
+acquisition's velocity grid. The filter draws from its own PCG64 (statistically equal to the
+core's generators, not draw for draw).
 """
 
 from __future__ import annotations
