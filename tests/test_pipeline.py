@@ -246,14 +246,11 @@ def test_acquisition_ignores_a_wrong_first_peak_and_starts_on_a_full_window():
     assert abs(paper.distance_m[0] - 3.7) < 0.3
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known: with the default CFAR side test the LOS's first sidelobe (a robot-fixed "
-    "echo at ~0.6 m, in every capture) outweighs a static target in the acquisition's fit; "
-    "the fixed-echo map learns only while a track moves",
-)
 @pytest.mark.parametrize("impl", ["rust", "numpy"])
 def test_default_acquisition_of_a_static_target_is_not_the_los_sidelobe(impl):
+    # with the default CFAR side test the LOS's first sidelobe (a robot-fixed echo at ~0.6 m,
+    # in every capture) outweighs the static target in the fit; a static line that near the
+    # LOS gives way to the supported line elsewhere (the fixed-echo map has not learnt yet)
     dm, _, _ = _first_estimates(_wrong_first_peak_recording(), PipelineConfig(), impl)
     first = int(np.flatnonzero(np.isfinite(dm))[0])
     assert abs(dm[first] - 2.5) < 0.05, dm[first]

@@ -533,6 +533,12 @@ def _as_usize(x: float) -> int:
     return int(x) if math.isfinite(x) else 2**63
 
 
+#: a fitted line slower than this is static, m/s (rust/pipeline/acquisition.rs)
+STATIC_MPS = 0.1
+#: the radar's own echoes lie within this many bins after the LOS (rust/pipeline/mod.rs)
+NEAR_ECHO_BINS = 3.0
+
+
 @dataclass(frozen=True)
 class AcquisitionParams:
     """Window length (s), largest speed (m/s), inlier tolerance (m), least support."""
@@ -593,11 +599,31 @@ class Acquisition:
         """Time span of the window's captures (0 with fewer than two)."""
         return self.captures[-1][0] - self.captures[0][0] if self.captures else 0.0
 
-    def fit(self, t_now: float, d_min_m: float, d_max_m: float) -> Fit | None:
-        """The best line at t_now over [d_min, d_max], or None without min_support."""
+    def fit(
+        self, t_now: float, d_min_m: float, d_max_m: float, d_near_m: float = -math.inf
+    ) -> Fit | None:
+        """The best line at t_now over [d_min, d_max], or None without min_support; a static
+        line nearer than d_near_m (the radar's own echoes) gives way to the best line
+        elsewhere when that one has the support too (rust/pipeline/acquisition.rs)."""
+        first = self._fit_line(t_now, d_min_m, d_max_m)
+        if first is not None and first.d_m < d_near_m and abs(first.v_mps) < STATIC_MPS:
+            other = self._fit_line(t_now, d_min_m, d_max_m, exclude_m=first.d_m)
+            if other is not None:
+                return other
+        return first
+
+    def _fit_line(
+        self, t_now: float, d_min_m: float, d_max_m: float, exclude_m: float = math.nan
+    ) -> Fit | None:
+        """fit() without the near-static preference; candidates within 2 tol of exclude_m are
+        left out."""
         if len(self.captures) < 4 or not self.points:
             return None
         pts = np.array(self.points, dtype=np.float64).T  # rows t, z, w, snr, id
+        if math.isfinite(exclude_m):
+            pts = pts[:, ~(np.abs(pts[1] - exclude_m) <= 2.0 * self.p.tol_m)]
+            if pts.shape[1] == 0:
+                return None
         seed = self._hough(pts, t_now, d_min_m, d_max_m)
         if seed is None:
             return None
@@ -1268,7 +1294,8 @@ class ReferenceRanger:
             return coarse_m if math.isfinite(coarse_m) else None
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(self.p):
             return None
-        fit = self.acquisition.fit(t_s, self.d_min_m, self.d_max_m)
+        d_near_m = float(self.coarse_distance_m(NEAR_ECHO_BINS))
+        fit = self.acquisition.fit(t_s, self.d_min_m, self.d_max_m, d_near_m)
         return fit if fit is not None and self.health.accepts(t_s, fit.snr_db) else None
 
 

@@ -50,6 +50,8 @@ pub struct Fit {
     pub snr_db: f64,
 }
 
+/// A fitted line slower than this is static, m/s.
+pub const STATIC_MPS: f64 = 0.1;
 /// Most points the window keeps (16 candidates x 512 captures: > 4 s at 125 captures/s).
 const MAX_POINTS: usize = 8192;
 /// Histogram bins (covers 0.05 m bins up to ~100 m; farther distances are clipped).
@@ -66,6 +68,8 @@ pub struct Acquisition {
     /// `(time, capture number)` of the captures in the window.
     captures: VecDeque<(f64, u32)>,
     histogram: Vec<f64>,
+    /// Candidates within `2 tol_m` of this distance are left out (NaN: none).
+    exclude_m: f64,
 }
 
 impl Acquisition {
@@ -76,6 +80,7 @@ impl Acquisition {
             n_captures: 0,
             captures: VecDeque::with_capacity(1024),
             histogram: vec![0.0; MAX_BINS],
+            exclude_m: f64::NAN,
         }
     }
 
@@ -122,8 +127,31 @@ impl Acquisition {
     }
 
     /// The best line at `t_now` over distances in `[d_min, d_max]`, or None when no line
-    /// gathers `min_support` of the window's captures.
-    pub fn fit(&mut self, t_now: f64, d_min_m: f64, d_max_m: f64) -> Option<Fit> {
+    /// gathers `min_support` of the window's captures. A static line nearer than `d_near_m`
+    /// (a few bins after the LOS: where the radar's own floor bounce and mount echoes sit, in
+    /// every capture, static whatever the robot does) gives way to the best line elsewhere
+    /// when that one has the support too: at the start nothing tells a static target there
+    /// from the radar's own echo, and a target farther out is the likelier thing to track.
+    pub fn fit(&mut self, t_now: f64, d_min_m: f64, d_max_m: f64, d_near_m: f64) -> Option<Fit> {
+        let first = self.fit_line(t_now, d_min_m, d_max_m)?;
+        if first.d_m < d_near_m && first.v_mps.abs() < STATIC_MPS {
+            self.exclude_m = first.d_m;
+            let other = self.fit_line(t_now, d_min_m, d_max_m);
+            self.exclude_m = f64::NAN;
+            if other.is_some() {
+                return other;
+            }
+        }
+        Some(first)
+    }
+
+    /// Whether a candidate is left out of this fit (near the excluded static line).
+    fn excluded(&self, z_m: f64) -> bool {
+        (z_m - self.exclude_m).abs() <= 2.0 * self.params.tol_m // false for NaN: none
+    }
+
+    /// [`fit`](Self::fit) without the near-static preference.
+    fn fit_line(&mut self, t_now: f64, d_min_m: f64, d_max_m: f64) -> Option<Fit> {
         let n_capt = self.captures.len();
         if n_capt < 4 || self.points.is_empty() {
             return None;
@@ -155,7 +183,13 @@ impl Acquisition {
             let v = -p.max_speed_mps + dv * s as f64;
             let h = &mut self.histogram[..n_bins];
             h.fill(0.0);
-            for q in &self.points {
+            // (NaN: none; `excluded` borrows self, so the test is spelled out here)
+            let (ex, ex_gate) = (self.exclude_m, 2.0 * p.tol_m);
+            for q in self
+                .points
+                .iter()
+                .filter(|q| ex.is_nan() || (q.z_m - ex).abs() > ex_gate)
+            {
                 // a = z - v (t - t_now): the candidate carried to the present
                 let b = (q.z_m - v * (q.t_s - t_now) - lo) / p.tol_m;
                 if b >= 0.0 && b < (n_bins - 1) as f64 {
@@ -187,7 +221,7 @@ impl Acquisition {
             while k < pts.len() && pts[k].capture == id {
                 let q = pts[k];
                 let r = (q.z_m - (a + v * (q.t_s - t_now))).abs();
-                if r <= gate_m && nearest.is_none_or(|(r0, _)| r < r0) {
+                if r <= gate_m && !self.excluded(q.z_m) && nearest.is_none_or(|(r0, _)| r < r0) {
                     nearest = Some((r, q));
                 }
                 k += 1;
@@ -239,7 +273,7 @@ impl Acquisition {
             let mut best = f64::INFINITY;
             while k < pts.len() && pts[k].capture == id {
                 let r = pts[k].z_m - (a + v * (pts[k].t_s - t_now));
-                if r.abs() < best.abs() {
+                if r.abs() < best.abs() && !self.excluded(pts[k].z_m) {
                     best = r;
                 }
                 k += 1;
@@ -291,7 +325,7 @@ mod tests {
                     z.iter().zip(&w).map(|(&z, &w)| (z, w, 20.0)).collect();
                 acq.push(t, &c);
             }
-            let fit = acq.fit(t, 0.2, 10.0).expect("a fit");
+            let fit = acq.fit(t, 0.2, 10.0, 0.0).expect("a fit");
             let d_now = 3.0 + v_true * t;
             assert!((fit.d_m - d_now).abs() < 0.05, "v {v_true}: {fit:?}");
             assert!((fit.v_mps - v_true).abs() < 0.2, "v {v_true}: {fit:?}");
@@ -308,9 +342,9 @@ mod tests {
             let z = [0.5 + (i * 7 % 29) as f64 * 0.25];
             acq.push(t, &[(z[0], 1.0, 10.0)]);
         }
-        assert!(acq.fit(0.48, 0.2, 10.0).is_none());
+        assert!(acq.fit(0.48, 0.2, 10.0, 0.0).is_none());
         acq.clear();
         assert_eq!(acq.span_s(), 0.0);
-        assert!(acq.fit(0.48, 0.2, 10.0).is_none());
+        assert!(acq.fit(0.48, 0.2, 10.0, 0.0).is_none());
     }
 }

@@ -68,6 +68,9 @@ const ACQUISITION_CANDIDATES: usize = 4;
 /// A running track is kept while this fraction of the acquisition's support is met (hysteresis:
 /// harder to acquire than to keep).
 const KEEP_SUPPORT: f64 = 0.75;
+/// The radar's own echoes (the LOS's floor bounce and sidelobes, the mount) lie within this many
+/// bins after the LOS (a 25 cm mount height puts the floor bounce ~1.5 bins late).
+const NEAR_ECHO_BINS: f64 = 3.0;
 /// The acquisition window when `init_window_s = 0` (re-acquisition only), s.
 const DEFAULT_ACQUISITION_WINDOW_S: f64 = 0.5;
 /// The fit starts once the window spans this fraction of its length.
@@ -617,7 +620,11 @@ impl Ranger {
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(&self.params) {
             return None;
         }
-        let fit = self.acquisition.fit(t_s, self.d_min_m, self.d_max_m)?;
+        // the radar's own echoes sit within a few bins of the LOS
+        let d_near_m = self.scale.coarse_distance_m(NEAR_ECHO_BINS);
+        let fit = self
+            .acquisition
+            .fit(t_s, self.d_min_m, self.d_max_m, d_near_m)?;
         self.health
             .accepts(t_s, fit.snr_db)
             .then_some(Start::Fitted(fit))
