@@ -27,7 +27,20 @@ import numpy as np
 
 from uwbphase.config import PARTICLE_FILTER_PARAMS
 from uwbphase.constants import SPEED_OF_LIGHT_AIR_MPS
-from uwbphase.reference import densest_value, spline_operator
+from uwbphase.reference import spline_operator
+
+
+def densest_value(z, radius: float) -> float:
+    """The delayed initialisation's start of the pre-robustness pipeline, which this bench
+    keeps: z* = the z_j with the most z_i within +-radius (ties: earliest), then the median
+    of the z_i within +-radius of z* (NaN if z is empty)."""
+    z = np.asarray(z, float)
+    z = z[np.isfinite(z)]
+    if z.size == 0:
+        return math.nan
+    counts = (np.abs(z[:, None] - z[None, :]) <= radius).sum(axis=1)
+    centre = z[int(np.argmax(counts))]
+    return float(np.median(z[np.abs(z - centre) <= radius]))
 
 TWO_PI = 2.0 * math.pi
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from uwbphase.bench import _fast_numpy_module
-from uwbphase.config import PipelineConfig
+from uwbphase.config import CfarConfig, PipelineConfig
 from uwbphase.reference import ReferenceRanger
 from uwbphase import simulate
 
@@ -26,7 +26,9 @@ def test_fast_numpy_matches_the_reference():
         rec.cir_sample_period_s,
         "ABCD",
     )
-    kwargs = PipelineConfig().core_kwargs(channels)
+    # the fast version is the cell-averaging pipeline before the robustness work (the bench
+    # compares the cost of the same kind of work): compare it on the CA-CFAR
+    kwargs = PipelineConfig(cfar=CfarConfig(side_ratio=0.0)).core_kwargs(channels)
     fast = fast_numpy.FastNumpyRanger(*args, seed=1, **kwargs)
     ref = ReferenceRanger(*args, seed=1, **kwargs)
     z_fast, z_ref, d_fast, d_ref = [], [], [], []

@@ -300,7 +300,9 @@ def test_reference_ranger_and_core_agree_on_a_tilted_wall():
     # and the normal matters: taken as +x the coarse ranges move by d_x(L) - d_n(L)
     flat_cfg = PipelineConfig(radar=RadarConfig((1.0, 0.0, 0.0)))
     shift = track(rec, flat_cfg, stages="A").coarse_distance_m - trk.coarse_distance_m
-    ok = np.isfinite(shift)
+    # (the wall's ranges at 3-6 m; the side-test CFAR's strongest peak is at times the radar's
+    # own floor bounce at ~0.55 m, where the shift is another)
+    ok = np.isfinite(shift) & (trk.coarse_distance_m > 2.0)
     assert ok.any()
     n = rec.target_normal
     path = bistatic_path_m(np.array([3.0]), rec.tx_position_m, rec.rx_position_m, n)
