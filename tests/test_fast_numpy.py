@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from uwbphase import simulate
 from uwbphase.bench import _fast_numpy_module
 from uwbphase.config import CfarConfig, PipelineConfig
 from uwbphase.reference import ReferenceRanger
-from uwbphase import simulate
 
 
 def test_fast_numpy_matches_the_reference():

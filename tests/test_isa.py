@@ -12,10 +12,9 @@ import sys
 
 import pytest
 
-from uwbphase import _core
+from uwbphase import _core, simulate
 from uwbphase.config import PipelineConfig
 from uwbphase.io import write_recording
-from uwbphase import simulate
 
 
 def _run(args: list[str], isa: str) -> subprocess.CompletedProcess:

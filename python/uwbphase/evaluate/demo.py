@@ -32,6 +32,10 @@ from .staging import DemoResult, finish, progress_fn, staging_for
 QUICK_DURATION_S = 10.0
 QUICK_RUNS = 2
 STATIC_SCENE = "static"
+#: the robustness section: hard scenes of a quick run, and start moments per trajectory
+QUICK_HARD_SCENES = ("fast-start", "occlusion", "close-range")
+START_OFFSETS = 20
+QUICK_OFFSETS = 3
 
 
 def _simulate_job(job: tuple[str, int | None, float | None, str]) -> str:
@@ -66,7 +70,9 @@ def run_demo(
     from ..drift import analyze_drift
     from ..io import open_recording, read_recording
     from ..simulator import SCENES
+    from ..simulator.hard import HARD_SCENES
     from .plots import all_figures
+    from .robustness import robustness_summary
 
     t0 = time.perf_counter()
     if runs is None:
@@ -122,6 +128,14 @@ def run_demo(
             figures = all_figures(staging, results, drift, heat, truth)
             del heat
             timings["figures"] = time.perf_counter() - t
+            # 5. robustness: the hard scenes and tracking started at any moment
+            t = time.perf_counter()
+            robustness = robustness_summary(
+                [read_recording(p) for p in traj_paths if "fine-motion" not in p],
+                QUICK_HARD_SCENES if quick else list(HARD_SCENES),
+                QUICK_OFFSETS if quick else START_OFFSETS,
+            )
+            timings["robustness"] = time.perf_counter() - t
         settings = {
             "command": "demo",
             "source": "the built-in simulator (uwbphase.simulate)",
@@ -140,6 +154,7 @@ def run_demo(
             "workers": workers or os.cpu_count(),
             "package_version": package_version(),
             "python": sys.version.split()[0],
+            "robustness": robustness,
         }
         return finish(staging, out, results, drift, settings, figures, t0, timings, echo)
     finally:

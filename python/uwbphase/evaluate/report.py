@@ -286,6 +286,44 @@ def _recording_rows(results: ExperimentResults) -> list[list[str]]:
     ]
 
 
+def _robustness_section(robustness: Mapping[str, Any] | None) -> list[str]:
+    """The hard scenes and the start-anywhere crops (docs/robustness.md), if the run had them."""
+    if not robustness:
+        return []
+    rows = [
+        [
+            r["scene"],
+            str(r["n_samples"]),
+            _f(r["medae_cm"]),
+            _f(r["ae90_cm"]),
+            _f(r["off_percent"]),
+            "never" if r["reacquire_s"] is None else f"{r['reacquire_s']:.2f}",
+        ]
+        for r in robustness["rows"]
+    ]
+    cov = robustness.get("coverage_1645")
+    return [
+        "## Robustness",
+        "",
+        "The default configuration on the hard scenes of `uwbphase.simulator.hard` and with "
+        "tracking started at evenly spread moments of every trajectory but fine motion "
+        "(docs/robustness.md). Errors from one second after the start and outside each "
+        "occlusion plus one second; a missing estimate counts as off; the re-acquisition time "
+        "is the worst over the start and the occlusions' ends until the estimate stays within "
+        "20 cm for a second.",
+        "",
+        _md_table(["scene", "samples", "MedAE", "AE90", "% > 20 cm", "(re)acquire (s)"], rows),
+        "",
+        (
+            f"Uncertainty: {100 * cov:.1f} % of the estimates lie within +-1.645 std_m of "
+            "the truth (90 % if std_m is honest), trajectories tracked from their start."
+            if cov is not None
+            else ""
+        ),
+        "",
+    ]
+
+
 def render_markdown(
     results: ExperimentResults,
     drift: Any = None,
@@ -523,6 +561,7 @@ def render_markdown(
         md += [f"![{Path(f).stem}]({Path(f).name})" for f in figures]
         md.append("")
     md += ["## Run settings", "", "```", json.dumps(_jsonable(settings), indent=2), "```", ""]
+    md += _robustness_section(settings.get("robustness"))
     return "\n".join(md)
 
 

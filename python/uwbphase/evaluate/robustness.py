@@ -16,7 +16,18 @@ import numpy as np
 
 from ..io import Recording
 
-__all__ = ["RobustnessRow", "OFF_M", "evaluation_mask", "acquire_time_s", "row_for", "crops"]
+__all__ = [
+    "OFF_M",
+    "RobustnessRow",
+    "acquire_time_s",
+    "coverage",
+    "crops",
+    "evaluation_mask",
+    "hard_scene_row",
+    "robustness_summary",
+    "row_for",
+    "start_anywhere_row",
+]
 
 #: A sample farther than this from the truth is off target.
 OFF_M = 0.20
@@ -104,3 +115,56 @@ def run_cropped(
     est = track(sub)
     truth = sub.ground_truth.distance_at(sub.t_s)
     return sub.t_s, est, truth, start_s, ()
+
+
+def hard_scene_row(name: str, config=None, seed: int = 0) -> RobustnessRow:
+    """One hard scene (uwbphase.simulator.hard) tracked with ``config``: its table row."""
+    from ..pipeline import track
+    from ..simulator.hard import simulate_hard
+
+    rec, scene = simulate_hard(name)
+    trk = track(rec, config, seed=seed)
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    return row_for(name, [(rec.t_s, trk.distance_m, truth, float(rec.t_s[0]), scene.occlusions_s)])
+
+
+def start_anywhere_row(
+    recordings: Sequence[Recording], n_offsets: int = 20, config=None
+) -> RobustnessRow:
+    """Tracking started at ``n_offsets`` moments of every recording, pooled into one row."""
+    from ..pipeline import track
+
+    def run(rec: Recording) -> np.ndarray:
+        return track(rec, config, seed=0).distance_m
+
+    runs = [run_cropped(rec, s, run) for rec in recordings for s in crops(rec, n_offsets)]
+    return row_for(f"start at {n_offsets} moments of {len(recordings)} trajectories", runs)
+
+
+def coverage(recordings: Sequence[Recording], config=None) -> float:
+    """Fraction of estimates within +-1.645 std_m of the truth (90 % if std_m is honest),
+    after the first second, over ``recordings`` tracked from their start."""
+    from ..pipeline import track
+
+    inside, total = 0, 0
+    for rec in recordings:
+        trk = track(rec, config, seed=0)
+        truth = rec.ground_truth.distance_at(trk.t_s)
+        ok = (trk.t_s >= trk.t_s[0] + SETTLE_S) & np.isfinite(trk.distance_m) & np.isfinite(truth)
+        inside += int(np.sum(np.abs(trk.distance_m - truth)[ok] <= 1.645 * trk.std_m[ok]))
+        total += int(np.sum(ok))
+    return inside / total if total else float("nan")
+
+
+def robustness_summary(
+    recordings: Sequence[Recording], scenes: Sequence[str], n_offsets: int, config=None
+) -> dict:
+    """The demo report's robustness section: rows of the hard scenes and of the start-anywhere
+    crops, and the coverage of std_m."""
+    rows = [hard_scene_row(n, config) for n in scenes]
+    if recordings:
+        rows.append(start_anywhere_row(recordings, n_offsets, config))
+    return {
+        "rows": [r.to_dict() for r in rows],
+        "coverage_1645": coverage(recordings, config) if recordings else None,
+    }
