@@ -31,6 +31,8 @@ __all__ = [
 
 #: A sample farther than this from the truth is off target.
 OFF_M = 0.20
+#: The error a missing estimate counts as, m (off; finite, so that quantiles stay defined).
+MISSING_M = 1e3
 #: Seconds after the start (and after each occlusion) left out of the error statistics.
 SETTLE_S = 1.0
 
@@ -85,7 +87,7 @@ def row_for(
     for t, est, truth, start, occl in runs:
         e = np.abs(est - truth)
         m = evaluation_mask(t, start, occl)
-        errs.append(np.where(np.isfinite(e[m]), e[m], np.inf))
+        errs.append(np.where(np.isfinite(e[m]), e[m], MISSING_M))
         for t0 in (start, *[off for _, off in occl]):
             worst = max(worst, acquire_time_s(t, e, t0))
     e = np.concatenate(errs) if errs else np.zeros(0)

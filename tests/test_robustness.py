@@ -1,0 +1,101 @@
+"""Robust tracking (docs/robustness.md): hard scenes end to end, the track state, time jumps,
+calibration, and the evaluation's own bookkeeping."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+
+import numpy as np
+import pytest
+
+import uwbphase
+from uwbphase import _core
+from uwbphase.calibrate import channel_offsets
+from uwbphase.cli import main
+from uwbphase.config import CalibrationConfig, PipelineConfig
+from uwbphase.evaluate.robustness import (
+    acquire_time_s,
+    evaluation_mask,
+    hard_scene_row,
+    row_for,
+)
+from uwbphase.io import write_recording
+from uwbphase.pipeline import TRACK_COLUMNS, TrackState
+
+
+def test_evaluation_bookkeeping():
+    t = np.arange(0, 5, 0.01)
+    # a second after the start, and outside the occlusion plus a second
+    m = evaluation_mask(t, 0.0, [(2.0, 2.5)])
+    assert not m[t < 1.0].any() and not m[(t >= 2.0) & (t < 3.5)].any() and m[t >= 3.5].all()
+    err = np.where(t < 0.7, 1.0, 0.01)
+    assert acquire_time_s(t, err, 0.0) == pytest.approx(0.7, abs=0.011)
+    assert acquire_time_s(t, np.full_like(t, 1.0), 0.0) == np.inf
+    est = np.where(t < 4.0, 2.0, np.nan)  # no estimate after 4 s: off, not forgiven
+    row = row_for("x", [(t, est, np.full_like(t, 2.0), 0.0, ())])
+    assert row.off_percent == pytest.approx(100 * np.mean(t[t >= 1.0] >= 4.0), abs=0.5)
+    assert row.medae_cm == 0.0
+
+
+@pytest.mark.parametrize("scene", ["fast-start", "occlusion"])
+def test_hard_scenes_track_without_staying_lost(scene):
+    # the issue's bar: at most 0.5 % of the scored samples off by more than 20 cm, and the
+    # target (re-)acquired within about 0.5 s
+    row = hard_scene_row(scene)
+    assert row.off_percent <= 0.5, row
+    assert row.reacquire_s <= 0.6, row
+    assert row.medae_cm <= 1.5, row
+
+
+def test_the_state_column_and_enum_follow_the_core():
+    assert "state" in _core.CAPTURE_FIELDS and "state" in TRACK_COLUMNS
+    assert [s.value for s in TrackState] == [0, 1, 2, 3]
+    rec = uwbphase.simulate("traj4-shuttle", duration_s=2.0)
+    trk = uwbphase.track(rec)
+    assert trk.state[0] == TrackState.ACQUIRING and trk.state[-1] == TrackState.TRACKING
+    # no estimate while acquiring
+    assert np.all(np.isnan(trk.distance_m[trk.state == TrackState.ACQUIRING]))
+
+
+def test_a_time_gap_re_acquires_instead_of_extrapolating():
+    rec = uwbphase.simulate("traj1-approach", duration_s=6.0)
+    # 10 s of nothing after 3 s (issue: a 10 s gap sent the filter to 12 m for ever)
+    t = np.where(rec.t_s > 3.0, rec.t_s + 10.0, rec.t_s)
+    gap = dataclasses.replace(rec, t_s=t)
+    trk = uwbphase.track(gap)
+    after = np.flatnonzero(trk.t_s > 13.0)
+    assert trk.state[after[0]] == TrackState.LOST and np.isnan(trk.distance_m[after[0]])
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    late = after[trk.t_s[after] > 13.0 + 1.0]
+    assert np.nanmax(np.abs(trk.distance_m[late] - truth[late])) < 0.1
+    # the paper's filter (no recovery) extrapolates, as before: reported, not hidden
+    paper = uwbphase.track(gap, PipelineConfig.paper())
+    assert not np.any(paper.state == TrackState.LOST)
+
+
+def test_calibration_measures_and_removes_the_range_bias(tmp_path):
+    rec = uwbphase.simulate("static", duration_s=4.0)
+    d = float(np.median(rec.ground_truth.distance_m))
+    offsets = {o.channel: o for o in channel_offsets(rec, d)}
+    assert set(offsets) == {5, 9} and all(o.n > 100 for o in offsets.values())
+    cal = PipelineConfig(calibration=CalibrationConfig({c: o.offset_m for c, o in offsets.items()}))
+    for cfg, worst in ((PipelineConfig(cfar=cal.cfar), None), (cal, 0.005)):
+        trk = uwbphase.track(
+            rec, cfg.replace(cfar=dataclasses.replace(cfg.cfar, side_ratio=0)), stages="A"
+        )
+        for c in (5, 9):
+            z = trk.coarse_distance_m[(trk.channel == c) & trk.detected]
+            bias = abs(float(np.median(z)) - d)
+            if worst is not None:
+                assert bias < worst, (c, bias)
+    # the command writes a fragment that --config takes
+    path = tmp_path / "static.h5"
+    write_recording(path, rec)
+    out = tmp_path / "cal.toml"
+    assert main(["calibrate", str(path), "--distance", str(d), "-o", str(out), "-q"]) == 0
+    loaded = uwbphase.load_config(out)
+    assert loaded.calibration.range_offset_m.keys() == {5, 9}
+    assert tomllib.loads(out.read_text())["calibration"]["range_offset_m"]
+    # a wrong distance is a one-line error naming the file
+    assert main(["calibrate", str(path), "--distance", "9.5", "-o", str(out), "-q"]) == 2
