@@ -132,6 +132,19 @@ BAD_CALLS: dict[str, list[Callable]] = {
     "LosConfig": [lambda r, p: uwbphase.LosConfig(relative_threshold=2.0)],
     "PhaseConfig": [lambda r, p: uwbphase.PhaseConfig(association_gate_m=-1.0)],
     "ReliabilityConfig": [lambda r, p: uwbphase.ReliabilityConfig(threshold=2.0)],
+    "TrackingConfig": [
+        lambda r, p: uwbphase.TrackingConfig(min_support=1.5),
+        lambda r, p: uwbphase.TrackingConfig(recovery=1),
+        lambda r, p: uwbphase.TrackingConfig(max_speed_mps=-1.0),
+    ],
+    "CalibrationConfig": [
+        lambda r, p: uwbphase.CalibrationConfig({5: 3.0}),
+        lambda r, p: uwbphase.CalibrationConfig({"five": 0.01}),
+        lambda r, p: uwbphase.CalibrationConfig([0.01]),
+    ],
+    "CalibrationConfig.offset_m": [lambda r, p: uwbphase.CalibrationConfig().offset_m("x")],
+    # the core's states as an enum: a value record, nothing to check
+    "TrackState": [],
     "UpsampleConfig": [
         lambda r, p: uwbphase.UpsampleConfig(factor=0),
         lambda r, p: uwbphase.UpsampleConfig(factor="4"),

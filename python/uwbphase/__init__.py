@@ -32,6 +32,8 @@ _EXPORTS: dict[str, str] = {
             "PhaseConfig",
             "PipelineConfig",
             "ReliabilityConfig",
+            "TrackingConfig",
+            "CalibrationConfig",
             "UpsampleConfig",
             "load_config",
         ],
@@ -64,7 +66,7 @@ _EXPORTS: dict[str, str] = {
         ],
         "io",
     ),
-    **dict.fromkeys(["Estimate", "Ranger", "Track", "track"], "pipeline"),
+    **dict.fromkeys(["Estimate", "Ranger", "Track", "TrackState", "track"], "pipeline"),
     "confidence": "reliability",
     **dict.fromkeys(["Detections", "cfar_detect", "find_los", "upsample"], "signal"),
     "simulate": "simulator",
@@ -73,12 +75,14 @@ _EXPORTS: dict[str, str] = {
 if TYPE_CHECKING:
     from .config import (
         STAGES,
+        CalibrationConfig,
         CfarConfig,
         FilterConfig,
         LosConfig,
         PhaseConfig,
         PipelineConfig,
         ReliabilityConfig,
+        TrackingConfig,
         UpsampleConfig,
         load_config,
     )
@@ -103,7 +107,7 @@ if TYPE_CHECKING:
         write_recording,
         write_track_csv,
     )
-    from .pipeline import Estimate, Ranger, Track, track
+    from .pipeline import Estimate, Ranger, Track, TrackState, track
     from .reliability import confidence
     from .signal import Detections, cfar_detect, find_los, upsample
     from .simulator import simulate
@@ -164,6 +168,9 @@ __all__ = [
     "RecordingFormatError",
     "ReliabilityConfig",
     "Track",
+    "TrackState",
+    "TrackingConfig",
+    "CalibrationConfig",
     "UpsampleConfig",
     "UwbPhaseError",
     "bistatic_path_m",

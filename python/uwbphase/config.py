@@ -400,6 +400,8 @@ class CalibrationConfig:
 
     def offset_m(self, channel: int) -> float:
         """The channel's offset (0 when not calibrated)."""
+        if not _is_int(channel):
+            raise ConfigError(f"calibration: expected a channel number, got {channel!r}")
         return self.range_offset_m.get(int(channel), 0.0)
 
 
