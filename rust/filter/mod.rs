@@ -377,13 +377,13 @@ impl ParticleFilter {
     /// Keeps every particle inside the observable state: `d` in `[d_min, d_max]`, `|v| <=
     /// v_max` (clamps: a particle pushed past a bound waits there for the measurements).
     pub fn constrain(&mut self, d_min_m: f64, d_max_m: f64, v_max_mps: f64) {
-        // max/min, not clamp: no panic on NaN or crossed bounds
-        for d in &mut self.d_m {
-            *d = d.max(d_min_m).min(d_max_m.max(d_min_m));
-        }
-        for v in &mut self.v_mps {
-            *v = v.max(-v_max_mps).min(v_max_mps);
-        }
+        let n = self.n;
+        self.isa.run(Constrain {
+            d_m: &mut self.d_m[..n],
+            v_mps: &mut self.v_mps[..n],
+            d_bounds: (d_min_m, d_max_m),
+            v_max_mps,
+        });
     }
 
     fn reset_weights(&mut self) {
@@ -651,6 +651,33 @@ impl ParticleFilter {
             d_m: &self.d_m[..n],
             v_mps: &self.v_mps[..n],
         })
+    }
+}
+
+/// Operands of [`ParticleFilter::constrain`].
+struct Constrain<'a> {
+    d_m: &'a mut [f64],
+    v_mps: &'a mut [f64],
+    d_bounds: (f64, f64),
+    v_max_mps: f64,
+}
+
+impl Kernel for Constrain<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        // selects, not f64::clamp (no panic on crossed or NaN bounds: a NaN bound or a bound
+        // below the lower one changes nothing) and not max/min (their NaN rules cost blends)
+        let (lo, hi) = self.d_bounds;
+        for d in self.d_m.iter_mut() {
+            let x = if *d < lo { lo } else { *d };
+            *d = if x > hi && hi >= lo { hi } else { x };
+        }
+        let vm = self.v_max_mps;
+        for v in self.v_mps.iter_mut() {
+            let x = if *v < -vm { -vm } else { *v };
+            *v = if x > vm { vm } else { x };
+        }
     }
 }
 
