@@ -99,3 +99,39 @@ def test_calibration_measures_and_removes_the_range_bias(tmp_path):
     assert tomllib.loads(out.read_text())["calibration"]["range_offset_m"]
     # a wrong distance is a one-line error naming the file
     assert main(["calibrate", str(path), "--distance", "9.5", "-o", str(out), "-q"]) == 2
+
+
+def test_the_ranger_parameters_are_listed_once():
+    # the core's table (rust/py/ranger_params.rs) is what config.py fills, key for key
+    keys = set(PipelineConfig().core_kwargs([5, 9]))
+    assert keys == set(_core.RANGER_PARAMS)
+    assert keys == set(PipelineConfig.paper().core_kwargs([5]))
+    with pytest.raises(uwbphase.InputError, match="unknown key"):
+        _core.Ranger(
+            [5],
+            [6.4896e9],
+            [0.186, 0, 0.181],
+            [0, 0, 0],
+            1e-9,
+            "ABCD",
+            {**PipelineConfig().core_kwargs([5]), "nonsense": 1},
+            seed=0,
+        )
+    params = PipelineConfig().core_kwargs([5])
+    del params["max_gap_s"]
+    with pytest.raises(uwbphase.InputError, match="missing max_gap_s"):
+        _core.Ranger([5], [6.4896e9], [0.186, 0, 0.181], [0, 0, 0], 1e-9, "ABCD", params, seed=0)
+
+
+def test_a_bad_row_in_a_batch_leaves_the_state_untouched():
+    rec = uwbphase.simulate("traj1-approach", duration_s=1.0)
+    ranger = uwbphase.Ranger.for_recording(rec)
+    cir = rec.cir.astype(np.complex128)
+    cir[50, 3] = np.nan
+    with pytest.raises(uwbphase.InputError, match="row 50"):
+        ranger.process_batch(cir, rec.fp_index, rec.channel, rec.t_s)
+    # nothing ran: the same ranger then gives what a fresh one gives
+    fresh = uwbphase.Ranger.for_recording(rec)
+    a = ranger.process_batch(rec.cir[:10], rec.fp_index[:10], rec.channel[:10], rec.t_s[:10])
+    b = fresh.process_batch(rec.cir[:10], rec.fp_index[:10], rec.channel[:10], rec.t_s[:10])
+    np.testing.assert_array_equal(a["distance_m"], b["distance_m"])

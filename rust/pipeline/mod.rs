@@ -656,6 +656,18 @@ impl Ranger {
         if let Some(&fp) = fp_index.iter().find(|x| x.is_infinite()) {
             return Err(CoreError::invalid("fp_index", "finite numbers or NaN", fp));
         }
+        // every sample before any capture runs: a bad row must not leave the state advanced
+        // through the rows before it with their outputs lost
+        if let Some(k) = cir.iter().position(|s| {
+            let z = s.to_c64();
+            !(z.re.is_finite() && z.im.is_finite())
+        }) {
+            return Err(CoreError::invalid(
+                "cir",
+                "finite samples",
+                format!("{} at row {}, sample {}", cir[k].to_c64(), k / m, k % m),
+            ));
+        }
         if self.stages.uses_filter() {
             if let Some(i) = (1..n).find(|&i| t_s[i] < t_s[i - 1]) {
                 return Err(CoreError::invalid(

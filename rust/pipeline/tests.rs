@@ -120,6 +120,11 @@ fn batch_equals_streaming_and_rejects_bad_input() {
     assert!(r.process(&cirs[..m], 10.0, 7, 0.0).is_err());
     assert!(r.process(&cirs[..1], 10.0, 5, 0.0).is_err());
     assert!(r.process(&cirs[..m], f64::INFINITY, 5, 0.0).is_err());
+    // a NaN sample in row 15: refused before row 0 runs
+    let mut nan_row = cirs.clone();
+    nan_row[15 * m + 3] = Complex64::new(f64::NAN, 0.0);
+    let err = r.process_batch(&nan_row, m, &fp, &chans, &ts).unwrap_err();
+    assert!(err.to_string().contains("row 15"), "{err}");
     // nothing was processed by the failed calls: the filter is still uninitialised
     assert!(!r.filter().unwrap().is_initialized());
 }
