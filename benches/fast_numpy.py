@@ -42,6 +42,7 @@ def densest_value(z, radius: float) -> float:
     centre = z[int(np.argmax(counts))]
     return float(np.median(z[np.abs(z - centre) <= radius]))
 
+
 TWO_PI = 2.0 * math.pi
 
 

@@ -12,7 +12,7 @@ The names with a leading underscore exist only here, for typing.
 """
 
 from collections.abc import Mapping
-from typing import Final, TypedDict, final
+from typing import Any, Final, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
@@ -27,11 +27,20 @@ __all__ = [
     "ParticleFilter",
     "Ranger",
     "SPEED_OF_LIGHT_AIR_MPS",
+    "WIRE_MAX_FRAME_LEN",
+    "WireDecoder",
+    "available_isas",
     "cfar_detect",
     "confidence",
     "find_los",
     "float_repr",
+    "isa",
     "upsample",
+    "wire_cobs_encode",
+    "wire_encode_capture",
+    "wire_encode_hello",
+    "wire_encode_log_header",
+    "wire_encode_status",
 ]
 
 #: Speed of light in air, m/s: 299_792_458 / 1.0003.
@@ -224,10 +233,9 @@ class Ranger:
 # Wire format v1 (rust/wire/, rust/py/wire.rs; docs/wire-format.md)
 # ---------------------------------------------------------------------------------------------
 
-from typing import Any  # noqa: E402  (kept with the section it serves)
-
 WIRE_MAX_FRAME_LEN: int
 
+@final
 class WireDecoder:
     """Streaming decoder of wire format v1: stream bytes or datagrams in, captures out.
 
