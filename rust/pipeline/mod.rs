@@ -62,8 +62,8 @@ enum Start {
     Fitted(Fit),
 }
 
-/// Candidates per capture the acquisition keeps (more than the range term's K = 1: the target
-/// is not the strongest echo in every capture).
+/// Candidates per capture the acquisition keeps (at least: the range term may take more; the
+/// target is not the strongest echo in every capture).
 const ACQUISITION_CANDIDATES: usize = 4;
 /// A running track is kept while this fraction of the acquisition's support is met (hysteresis:
 /// harder to acquire than to keep).
@@ -85,7 +85,7 @@ const MIN_FIT_TOL_M: f64 = 0.05;
 const MIN_START_SPEED_STD_MPS: f64 = 0.1;
 const MAX_START_SPEED_STD_MPS: f64 = 0.4;
 /// The uniform range outlier term spans at least this, m.
-const MIN_GATE_SPAN_M: f64 = 1.0;
+const MIN_OUTLIER_SPAN_M: f64 = 1.0;
 /// Soft gating keeps at least this inlier probability (the hard gate has passed).
 const MIN_PHASE_INLIER: f64 = 0.05;
 
@@ -563,7 +563,7 @@ impl Ranger {
     /// target's confidence).
     fn outliers(&self, confidence: f64) -> Outliers {
         let p = &self.params;
-        let span_m = (self.d_max_m - self.d_min_m).max(MIN_GATE_SPAN_M);
+        let span_m = (self.d_max_m - self.d_min_m).max(MIN_OUTLIER_SPAN_M);
         let mut p_in = 1.0 - p.phase_outlier_weight;
         if p.phase_soft_gating && confidence.is_finite() {
             p_in *= confidence.max(MIN_PHASE_INLIER);
@@ -594,8 +594,13 @@ impl Ranger {
                 let sd = (2.0 * fit.d_std_m)
                     .min(fp.init_std_m)
                     .max(0.25 * fp.range_std_m);
-                let sv =
-                    (2.0 * fit.v_std_mps).clamp(MIN_START_SPEED_STD_MPS, MAX_START_SPEED_STD_MPS);
+                // (a NaN standard error gives the widest spread, not NaN)
+                let se_v = 2.0 * fit.v_std_mps;
+                let sv = if se_v.is_finite() {
+                    se_v.clamp(MIN_START_SPEED_STD_MPS, MAX_START_SPEED_STD_MPS)
+                } else {
+                    MAX_START_SPEED_STD_MPS
+                };
                 pf.initialize_with_spread(fit.d_m, fit.v_mps, sd, sv)?;
             }
         }
