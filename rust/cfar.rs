@@ -106,6 +106,20 @@ pub fn smooth_into(a: &[f64], s: usize, prefix: &mut Vec<f64>, out: &mut Vec<f64
     }));
 }
 
+/// Cell `k`'s lagging `[k-G-R, k-G)` and leading `[k+G+1, k+G+R]` reference windows as
+/// half-open index ranges clipped to `[0, n)`: `(lag_lo, lag_end, lead_lo, lead_end)`.
+#[inline(always)]
+fn windows(k: usize, g: usize, r: usize, n: usize) -> (usize, usize, usize, usize) {
+    let (lag_lo, lag_end) = (k.saturating_sub(g.saturating_add(r)), k.saturating_sub(g));
+    let lead_lo = k.saturating_add(g).saturating_add(1).min(n);
+    let lead_end = k
+        .saturating_add(g)
+        .saturating_add(r)
+        .saturating_add(1)
+        .min(n);
+    (lag_lo, lag_end, lead_lo, lead_end)
+}
+
 /// CA-CFAR noise: `n[k]` = mean of `a` over `[k-G-R, k-G-1]` and `[k+G+1, k+G+R]`, each clipped
 /// to `[0, M-1]`, over all cells present; `+inf` if none. `prefix` is scratch.
 pub fn noise_into(
@@ -124,13 +138,7 @@ pub fn noise_into(
     for (k, o) in out.iter_mut().enumerate() {
         // lagging window [k-G-R, k-G-1] and leading [k+G+1, k+G+R], as half-open index
         // ranges clipped to [0, M)
-        let (lag_lo, lag_end) = (k.saturating_sub(g.saturating_add(r)), k.saturating_sub(g));
-        let lead_lo = k.saturating_add(g).saturating_add(1).min(n);
-        let lead_end = k
-            .saturating_add(g)
-            .saturating_add(r)
-            .saturating_add(1)
-            .min(n);
+        let (lag_lo, lag_end, lead_lo, lead_end) = windows(k, g, r, n);
         let sum = (prefix[lag_end] - prefix[lag_lo]) + (prefix[lead_end] - prefix[lead_lo]);
         let count = (lag_end - lag_lo) + (lead_end - lead_lo);
         // n[k] = sum / count (clamped at 0 against prefix-sum rounding); +inf without cells
@@ -269,13 +277,7 @@ impl CfarWorkspace {
         let p = &self.prefix;
         for (k, noise) in self.noise.iter_mut().enumerate() {
             // lagging [k-G-R, k-G) and leading [k+G+1, k+G+R] windows, clipped to [0, M)
-            let (lag_lo, lag_end) = (k.saturating_sub(g.saturating_add(r)), k.saturating_sub(g));
-            let lead_lo = k.saturating_add(g).saturating_add(1).min(n);
-            let lead_end = k
-                .saturating_add(g)
-                .saturating_add(r)
-                .saturating_add(1)
-                .min(n);
+            let (lag_lo, lag_end, lead_lo, lead_end) = windows(k, g, r, n);
             if lag_end == lag_lo || lead_end == lead_lo {
                 continue; // one side only: CA already is that side
             }
