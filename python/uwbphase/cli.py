@@ -376,6 +376,74 @@ def cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_live(args: argparse.Namespace) -> int:
+    from .config import PipelineConfig, load_config
+    from .live import CsvSink, JsonLinesSink, LiveSession, UdpSink
+    from .live.sinks import parse_host_port
+
+    cfg = load_config(_existing(args.config)) if args.config else PipelineConfig()
+    udp = parse_host_port(args.udp) if args.udp else None
+    if args.record and Path(args.record).exists():
+        raise CliError(f"{args.record}: already exists (a capture log is never overwritten)")
+    stopping = False
+
+    def stop(signum, frame):
+        nonlocal stopping
+        if not stopping:  # (a second signal during the shutdown is not an error)
+            stopping = True
+            raise KeyboardInterrupt
+
+    def notice(text: str) -> None:
+        print(f"note: {text}", file=sys.stderr, flush=True)
+
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        session = LiveSession(
+            args.source,
+            cfg,
+            record=args.record,
+            realtime=args.realtime,
+            reconnect_timeout_s=args.reconnect_timeout,
+            queue_size=args.queue,
+            seed=args.seed,
+            on_notice=notice,
+        )
+        try:
+            if args.output:
+                session.sinks.sinks.append(CsvSink(args.output))
+            if args.jsonl:
+                session.sinks.sinks.append(JsonLinesSink())
+            if udp is not None:
+                session.sinks.sinks.append(UdpSink(*udp))
+            _live_loop(session, args.duration, sys.stderr.isatty())
+        finally:
+            session.close()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    print(session.stats.summary_line(), file=sys.stderr, flush=True)
+    return 0
+
+
+def _live_loop(session, duration_s: float | None, status: bool) -> None:
+    """Tracks until the source ends, ``duration_s`` passes or a signal stops it; a status
+    line about once a second on a terminal."""
+    start = last = time.monotonic()
+    try:
+        while not session.ended:
+            now = time.monotonic()
+            if duration_s is not None and now - start >= duration_s:
+                break
+            session.poll(0.1)
+            if status and now - last >= 1.0:
+                last = now
+                print(f"\r{session.stats.status_line()}\x1b[K", end="", file=sys.stderr, flush=True)
+    except KeyboardInterrupt:
+        pass
+    if status:
+        print(file=sys.stderr)
+
+
 def _position(text: str) -> list[float]:
     try:
         values = [float(x) for x in text.split(",")]
@@ -720,6 +788,35 @@ def build_parser() -> argparse.ArgumentParser:
         default=[0.0, 0.0, 0.0],
         help="receiver antenna X,Y,Z in the radar frame, m (default 0,0,0)",
     )
+
+    p = add(
+        "live",
+        cmd_live,
+        "Track in real time from a device (or a capture log) and publish every estimate.",
+    )
+    p.add_argument(
+        "source",
+        metavar="SOURCE",
+        help="serial:PATH[?baud=N], tcp://HOST:PORT, udp://[HOST]:PORT or file:LOG.uwbcap",
+    )
+    p.add_argument("-o", "--output", default=None, help="track CSV, one row flushed per estimate")
+    p.add_argument("--record", default=None, metavar="LOG", help="record the raw frames (.uwbcap)")
+    p.add_argument("--jsonl", action="store_true", help="JSON lines on stdout")
+    p.add_argument("--udp", default=None, metavar="HOST:PORT", help="a JSON datagram per estimate")
+    p.add_argument("--config", help="pipeline configuration (.toml); [radar] holds the geometry")
+    p.add_argument("--duration", type=float, default=None, help="stop after S seconds")
+    p.add_argument("--realtime", action="store_true", help="file: replay at the recorded pace")
+    p.add_argument(
+        "--reconnect-timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="give up after S seconds without the device (default: keep trying)",
+    )
+    p.add_argument(
+        "--queue", type=_positive_int, default=256, help="captures queued at most (default 256)"
+    )
+    p.add_argument("--seed", type=_seed, default=0, help="particle filter seed (default 0)")
 
     p = add("info", cmd_info, "What a recording holds.")
     p.add_argument("recording", help="input recording (.h5)")

@@ -413,8 +413,14 @@ class RadarConfig:
     +x (the plane perpendicular to x, the paper's geometry) without one."""
 
     target_normal: tuple[float, float, float] | None = None
+    #: the antennas' positions in the radar frame, m (``uwbphase live``: a device does not
+    #: send them; None: from the capture log's header)
+    tx_position_m: tuple[float, float, float] | None = None
+    rx_position_m: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
+        for key in ("tx_position_m", "rx_position_m"):
+            _check_position(self, key)
         n = self.target_normal
         if n is None:
             return
@@ -440,13 +446,38 @@ class RadarConfig:
         return (1.0, 0.0, 0.0)
 
 
+def _check_position(radar: RadarConfig, key: str) -> None:
+    """An antenna position: three finite numbers within the recording format's bound."""
+    from .io.recording import MAX_ANTENNA_COORDINATE_M
+
+    p = getattr(radar, key)
+    if p is None:
+        return
+    ok = (
+        isinstance(p, (list, tuple))
+        and len(p) == 3
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in p)
+        and all(math.isfinite(x) for x in p)
+    )
+    _check(ok, f"radar.{key}", f"expected three finite numbers, got {p!r}")
+    _check(
+        all(abs(x) <= MAX_ANTENNA_COORDINATE_M for x in p),
+        f"radar.{key}",
+        f"expected coordinates within {MAX_ANTENNA_COORDINATE_M:g} m of the origin, got {p!r}",
+    )
+    object.__setattr__(radar, key, tuple(float(x) for x in p))
+
+
+_RADAR_KEYS = ("target_normal", "tx_position_m", "rx_position_m")
+
+
 def _radar_from_toml(value: Any, source: str) -> RadarConfig:
     if not isinstance(value, Mapping):
         raise ConfigError(f"{source}: [radar] must be a table")
-    unknown = set(value) - {"target_normal"}
+    unknown = set(value) - set(_RADAR_KEYS)
     if unknown:
         raise ConfigError(
-            f"{source}: unknown key radar.{sorted(unknown)[0]} (known: target_normal)"
+            f"{source}: unknown key radar.{sorted(unknown)[0]} (known: {', '.join(_RADAR_KEYS)})"
         )
     try:
         return RadarConfig(**value)
@@ -604,8 +635,9 @@ class PipelineConfig:
                 if not section["channel"]:
                     del section["channel"]
             out[name] = section
-        if self.radar.target_normal is not None:
-            out["radar"] = {"target_normal": list(self.radar.target_normal)}
+        radar = {k: list(getattr(self.radar, k)) for k in _RADAR_KEYS if getattr(self.radar, k)}
+        if radar:
+            out["radar"] = radar
         return out
 
     def to_toml(self) -> str:
@@ -625,8 +657,9 @@ class PipelineConfig:
                 lines.append(f"[{name}.channel.{ch}]")
                 lines.extend(f"{k} = {_toml_value(v)}" for k, v in values.items())
         if "radar" in data:
-            normal = ", ".join(_toml_value(x) for x in data["radar"]["target_normal"])
-            lines += ["", "[radar]", f"target_normal = [{normal}]"]
+            lines += ["", "[radar]"]
+            for key, vector in data["radar"].items():
+                lines.append(f"{key} = [{', '.join(_toml_value(x) for x in vector)}]")
         return "\n".join(lines) + "\n"
 
 

@@ -1,0 +1,369 @@
+"""The live loop: a source thread, a bounded queue, one tracker per device, the sinks.
+
+The source thread reads captures and puts them in a bounded queue; the capture log, if one is
+recorded, is written by the source itself as the bytes arrive, before anything is queued, so it
+holds every frame even when the tracker falls behind. When the queue is full the oldest capture
+is dropped and counted (``dropped_backpressure``): a late estimate is worth less than a fresh
+one. The consumer (the caller's thread: an iterator or a callback loop) runs one
+:class:`~uwbphase.Ranger` per device id, built at the device's first capture with the radar
+geometry, and hands every estimate to the sinks.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import queue
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..config import PipelineConfig
+from ..constants import CHANNEL_CENTER_FREQUENCY_HZ, DW_CIR_SAMPLE_PERIOD_S
+from ..errors import ConfigError, InputError, SourceError
+from ..pipeline import Estimate, Ranger
+from .sinks import CallbackSink, Sink, SinkSet
+from .status import LiveStats
+
+#: The DW3000's channels: every device's tracker knows both (captures interleave them).
+DW3000_CHANNELS = (5, 9)
+#: Captures the queue holds before the oldest is dropped (~2 s at 125 captures/s).
+DEFAULT_QUEUE_SIZE = 256
+
+
+class LiveEstimate(NamedTuple):
+    """An :class:`~uwbphase.Estimate` and where it came from: ``device_id``, and
+    ``arrival_s`` (host Unix time the capture's bytes arrived; NaN for a fast replay)."""
+
+    t_s: float
+    channel: int
+    los_position_bins: float
+    target_position_bins: float
+    detected: bool
+    snr_db: float
+    coarse_distance_m: float
+    phase_rad: float
+    dphi_rad: float
+    confidence: float
+    phase_used: bool
+    distance_m: float
+    velocity_mps: float
+    std_m: float
+    ess: float
+    resampled: bool
+    state: int
+    stages: str
+    device_id: int
+    arrival_s: float
+
+    @property
+    def estimate(self) -> Estimate:
+        return Estimate(*self[: len(Estimate._fields)])
+
+
+class _SafeRecorder:
+    """The capture log as the source writes it: a failure (disk full) is reported once and the
+    log stops; the source and the tracking go on."""
+
+    def __init__(self, writer: Any, warn: Callable[[str], None]) -> None:
+        self.writer, self.warn, self.failed = writer, warn, False
+
+    def _guard(self, fn: Callable[..., None], *a: Any) -> None:
+        if self.failed:
+            return
+        try:
+            fn(*a)
+        except OSError as exc:
+            self.failed = True
+            what = exc.strerror or exc
+            self.warn(f"{self.writer.path}: {what}; recording stopped, tracking goes on")
+
+    def write(self, data: bytes) -> None:
+        self._guard(self.writer.write, data)
+
+    def write_frame(self, frame: bytes) -> None:
+        self._guard(self.writer.write_frame, frame)
+
+    def mark(self) -> None:
+        self._guard(self.writer.mark)
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.writer.close()
+
+
+def _warn_stderr(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr, flush=True)
+
+
+def radar_geometry(src: Any, config: PipelineConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The antenna positions: the config's ``[radar]`` table, else the source's own (a capture
+    log's header, a recording's attributes); SourceError naming the source otherwise."""
+    radar = config.radar
+    if radar.tx_position_m is not None and radar.rx_position_m is not None:
+        return np.array(radar.tx_position_m), np.array(radar.rx_position_m)
+    header = getattr(src, "header", None)
+    recording = getattr(src, "recording", None)
+    if recording is not None:
+        return np.asarray(recording.tx_position_m), np.asarray(recording.rx_position_m)
+    if isinstance(header, dict) and "tx_position_m" in header and "rx_position_m" in header:
+        try:
+            tx = np.asarray(header["tx_position_m"], dtype=np.float64)
+            rx = np.asarray(header["rx_position_m"], dtype=np.float64)
+        except (TypeError, ValueError):
+            tx = rx = np.zeros(0)
+        if tx.shape == (3,) and rx.shape == (3,) and np.isfinite([tx, rx]).all():
+            return tx, rx
+        raise SourceError(f"{src.name}: the log header's antenna positions are not 3 numbers")
+    if radar.tx_position_m is not None or radar.rx_position_m is not None:
+        raise ConfigError("[radar]: give both tx_position_m and rx_position_m")
+    raise SourceError(
+        f"{src.name}: no radar geometry (a device does not send it): set tx_position_m and "
+        "rx_position_m in the config's [radar] table (--config)"
+    )
+
+
+class LiveSession(Iterator[LiveEstimate]):
+    """One live run. Iterate it for estimates (it ends with the source, or :meth:`close`);
+    use it as a context manager so that files are flushed and closed."""
+
+    def __init__(
+        self,
+        source: Any,
+        config: PipelineConfig | None = None,
+        *,
+        sinks: list[Sink] | None = None,
+        record: str | Path | None = None,
+        realtime: bool = False,
+        reconnect_timeout_s: float | None = None,
+        queue_size: int = DEFAULT_QUEUE_SIZE,
+        lossless: bool | None = None,
+        seed: int | None = 0,
+        warn: Callable[[str], None] = _warn_stderr,
+        on_notice: Callable[[str], None] | None = None,
+    ) -> None:
+        from ..sources import Source, open_source
+
+        self.config = config or PipelineConfig()
+        self.warn = warn
+        self.seed = seed
+        self.stats = LiveStats()
+        if isinstance(source, Source):
+            self.source = source
+        else:
+            self.source = open_source(
+                str(source),
+                realtime=realtime,
+                on_notice=on_notice,
+                reconnect_timeout_s=reconnect_timeout_s,
+            )
+        # a file replayed as fast as possible waits for the tracker (nothing is lost by
+        # waiting); a device (or a paced replay) does not wait: the oldest capture goes
+        if lossless is None:
+            lossless = getattr(self.source, "_pacer", False) is None
+        self.lossless = bool(lossless)
+        self.recorder: _SafeRecorder | None = None
+        try:
+            self.tx_m, self.rx_m = radar_geometry(self.source, self.config)
+            if record is not None:
+                self._open_record(Path(record), str(getattr(self.source, "name", source)))
+        except BaseException:
+            self.source.close()
+            raise
+        self.sinks = SinkSet(sinks or [], warn)
+        self.rangers: dict[int, Ranger] = {}
+        self._queue: queue.Queue[Any] = queue.Queue(maxsize=max(1, int(queue_size)))
+        self._stop = threading.Event()
+        self._source_done = threading.Event()
+        self._error: BaseException | None = None
+        self._ended = False
+        self._closed = False
+        self._thread = threading.Thread(target=self._produce, name="uwbphase-live-source")
+        self._thread.daemon = True
+        self._thread.start()
+
+    def _open_record(self, path: Path, name: str) -> None:
+        from ..io.capture_log import CaptureLogWriter
+        from ..sources.replay import CaptureLogReplay, RecordingReplay
+
+        if isinstance(self.source, (CaptureLogReplay, RecordingReplay)):
+            raise InputError(f"{name}: record takes a live source (serial, tcp, udp), not a file")
+        if path.exists():
+            raise InputError(f"{path}: already exists (a capture log is never overwritten)")
+        writer = CaptureLogWriter(
+            path, source=name, tx_position_m=self.tx_m, rx_position_m=self.rx_m
+        )
+        self.recorder = _SafeRecorder(writer, self.warn)
+        self.source.record = self.recorder
+
+    # ------------------------------------------------------------------------- source thread
+
+    def _put(self, item: Any) -> None:
+        """Queues ``item``; a full queue loses its oldest capture (counted), never the new,
+        unless the run is lossless (then it waits)."""
+        while self.lossless and not self._stop.is_set():
+            try:
+                self._queue.put(item, timeout=0.1)
+                return
+            except queue.Full:
+                pass
+        while True:
+            try:
+                self._queue.put_nowait(item)
+                return
+            except queue.Full:
+                with contextlib.suppress(queue.Empty):
+                    self._queue.get_nowait()
+                    self.stats.dropped_backpressure += 1
+
+    def _produce(self) -> None:
+        src = self.source
+        try:
+            while not self._stop.is_set() and not src.ended:
+                captures = src.read(0.05)
+                queued_s = time.time()
+                # (the counters are read here, by the thread that feeds the decoder)
+                self.stats.source = src.counters
+                for c in captures:
+                    self._put((c, queued_s))
+        except BaseException as exc:  # reported by the consumer, after what came before
+            self._error = exc
+        finally:
+            with contextlib.suppress(Exception):
+                self.stats.source = src.counters
+            self._source_done.set()
+
+    # ------------------------------------------------------------------------------ consumer
+
+    def _ranger(self, device_id: int) -> Ranger:
+        ranger = self.rangers.get(device_id)
+        if ranger is None:
+            channels = {c: CHANNEL_CENTER_FREQUENCY_HZ[c] for c in DW3000_CHANNELS}
+            ranger = Ranger(
+                channels, self.tx_m, self.rx_m, DW_CIR_SAMPLE_PERIOD_S, self.config, seed=self.seed
+            )
+            self.rangers[device_id] = ranger
+        return ranger
+
+    def _track(self, capture: Any, queued_s: float) -> LiveEstimate | None:
+        try:
+            est = self._ranger(capture.device_id).process(
+                capture.cir, capture.fp_index, capture.channel, capture.t_s
+            )
+        except InputError:
+            self.stats.rejected += 1  # a channel the DW3000 has not, non-finite samples
+            return None
+        live = LiveEstimate(*est, capture.device_id, capture.arrival_s)
+        self.sinks.write(live)
+        start = capture.arrival_s if math.isfinite(capture.arrival_s) else queued_s
+        self.stats.record(live, time.time() - start)
+        return live
+
+    def poll(self, timeout_s: float = 0.1) -> list[LiveEstimate]:
+        """The estimates of every capture queued now (waiting up to ``timeout_s`` for one);
+        empty and :attr:`ended` once the source ended and the queue is drained."""
+        out: list[LiveEstimate] = []
+        if self._ended:
+            return out
+        # (the source is done before its last capture is taken: then the queue is final)
+        done = self._source_done.is_set()
+        try:
+            item = self._queue.get(timeout=0.0 if done else timeout_s)
+        except queue.Empty:
+            self._ended = done
+            item = None
+        while item is not None:
+            est = self._track(*item)
+            if est is not None:
+                out.append(est)
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                item = None
+        self.stats.queue_depth = self._queue.qsize()
+        if self._ended and self._error is not None:
+            err, self._error = self._error, None
+            raise err
+        return out
+
+    @property
+    def ended(self) -> bool:
+        return self._ended
+
+    def __iter__(self) -> LiveSession:
+        return self
+
+    def __next__(self) -> LiveEstimate:
+        while True:
+            pending = getattr(self, "_pending", None)
+            if pending:
+                return pending.pop(0)
+            if self._ended:
+                raise StopIteration
+            self._pending = self.poll(0.1)
+
+    def close(self) -> None:
+        """Stops the source, tracks what is still queued, flushes and closes every file."""
+        if self._closed:
+            return
+        self._closed = True
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        try:
+            while not self._ended:
+                self.poll(0.0)
+                if not self._source_done.is_set() and self._queue.empty():
+                    break  # (a source stuck in a read: what it queued is tracked)
+        finally:
+            self.source.close()
+            if self.recorder is not None:
+                self.recorder.close()
+            self.sinks.close()
+
+    def __enter__(self) -> LiveSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open(source: Any, config: PipelineConfig | None = None, **options: Any) -> LiveSession:  # noqa: A001
+    """A live run on ``source`` (a SOURCE string of the command line, or an open
+    :class:`~uwbphase.sources.Source`): an iterator of :class:`LiveEstimate`, one per capture.
+
+    ``options``: ``sinks`` (a list of :mod:`uwbphase.live.sinks` objects), ``record`` (a
+    capture log path), ``realtime``, ``reconnect_timeout_s``, ``queue_size``, ``seed``,
+    ``warn``, ``on_notice``.
+    """
+    return LiveSession(source, config, **options)
+
+
+def run(
+    source: Any,
+    on_estimate: Callable[[LiveEstimate], Any],
+    config: PipelineConfig | None = None,
+    duration_s: float | None = None,
+    **options: Any,
+) -> LiveStats:
+    """Calls ``on_estimate(estimate)`` for every capture until the source ends, ``duration_s``
+    passed or ``on_estimate`` returns False; returns the run's counters."""
+    stop = threading.Event()
+
+    def call(est: LiveEstimate) -> None:
+        # (after a False the callback hears nothing more; the other sinks get the rest)
+        if not stop.is_set() and on_estimate(est) is False:
+            stop.set()
+
+    sinks = [*options.pop("sinks", []), CallbackSink(call)]
+    deadline = None if duration_s is None else time.monotonic() + float(duration_s)
+    with LiveSession(source, config, sinks=sinks, **options) as session:
+        while not session.ended and not stop.is_set():
+            if deadline is not None and time.monotonic() >= deadline:
+                break
+            session.poll(0.05)
+    return session.stats

@@ -1,0 +1,184 @@
+"""Where live estimates go: a track CSV, JSON lines, UDP datagrams, a Python callback.
+
+Every sink takes one :class:`~uwbphase.live.loop.LiveEstimate` at a time. A sink that fails
+(disk full, UDP unreachable) is reported once and, unless it may recover by itself (UDP: the
+listener may come later), not called again; the other sinks go on (:class:`SinkSet`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+from ..errors import InputError
+from ..pipeline import TRACK_COLUMNS
+
+#: The live track CSV's columns: ``uwbphase track``'s, then the device id.
+LIVE_TRACK_COLUMNS = (*TRACK_COLUMNS, "device_id")
+
+
+def _cell(value: Any) -> str:
+    """A CSV cell as ``write_track_csv`` writes it: booleans 0/1, integers as integers, floats
+    as the shortest text that reads back to the same float64 (``repr``: nan, inf)."""
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, int):
+        return str(value)
+    return repr(float(value))
+
+
+def _json_value(value: Any) -> Any:
+    # JSON has no NaN or infinity: a value that does not exist is null
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def estimate_dict(est: Any) -> dict[str, Any]:
+    """An estimate as a JSON-ready dict (the track CSV's columns, then ``arrival_s``)."""
+    out = {name: _json_value(getattr(est, name)) for name in LIVE_TRACK_COLUMNS}
+    out["arrival_s"] = _json_value(est.arrival_s)
+    return out
+
+
+class Sink:
+    """One output. ``recovers``: keep calling :meth:`write` after a failure."""
+
+    name = "sink"
+    recovers = False
+
+    def write(self, est: Any) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class CsvSink(Sink):
+    """A track CSV written as the estimates come: the header, then one row per estimate, each
+    row one ``os.write`` (no buffer to lose): a killed process leaves every complete row.
+    A live file is never renamed into place (readers may follow it while it grows)."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        self.name = str(self.path)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o666)
+        self._put(",".join(LIVE_TRACK_COLUMNS) + "\n")
+
+    def _put(self, text: str) -> None:
+        view = memoryview(text.encode())
+        while view:
+            view = view[os.write(self._fd, view) :]
+
+    def write(self, est: Any) -> None:
+        self._put(",".join(_cell(getattr(est, n)) for n in LIVE_TRACK_COLUMNS) + "\n")
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            try:
+                os.fsync(self._fd)
+            except OSError:
+                pass
+            os.close(self._fd)
+            self._fd = -1
+
+
+class JsonLinesSink(Sink):
+    """One JSON object per line on a text stream (stdout), flushed per estimate."""
+
+    def __init__(self, stream: IO[str] | None = None) -> None:
+        self.stream = stream or sys.stdout
+        self.name = "stdout" if stream is None else getattr(stream, "name", "stream")
+
+    def write(self, est: Any) -> None:
+        self.stream.write(json.dumps(estimate_dict(est), separators=(",", ":")) + "\n")
+        self.stream.flush()
+
+
+def parse_host_port(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` (``[::1]:PORT`` for IPv6) of ``--udp``; InputError if malformed."""
+    host, sep, port = text.rpartition(":")
+    host = host.strip("[]")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(f"{text}: expected HOST:PORT (port 1..65535)")
+    return host, int(port)
+
+
+class UdpSink(Sink):
+    """One datagram per estimate (one JSON object, UTF-8) to HOST:PORT. The socket is
+    connected, so an unreachable port is reported (ICMP); sending goes on, since a listener
+    (a ROS node) may start later."""
+
+    recovers = True
+
+    def __init__(self, host: str, port: int) -> None:
+        self.name = f"udp {host}:{port}"
+        try:
+            info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
+        except socket.gaierror as exc:
+            raise InputError(f"{host}:{port}: unknown host ({exc.strerror})") from None
+        self._sock = socket.socket(info[0], socket.SOCK_DGRAM)
+        self._sock.connect(info[4])
+
+    def write(self, est: Any) -> None:
+        self._sock.send(json.dumps(estimate_dict(est), separators=(",", ":")).encode())
+
+    def close(self) -> None:
+        self._sock.close()
+
+
+class CallbackSink(Sink):
+    """Calls ``fn(estimate)``; an exception in it is the caller's (it propagates)."""
+
+    def __init__(self, fn: Callable[[Any], Any]) -> None:
+        self.fn = fn
+        self.name = getattr(fn, "__name__", "callback")
+
+    def write(self, est: Any) -> None:
+        self.fn(est)
+
+
+class SinkSet:
+    """Every sink of a run; a failing one is reported once (``warn``) and the rest go on."""
+
+    def __init__(self, sinks: list[Sink], warn: Callable[[str], None]) -> None:
+        self.sinks = list(sinks)
+        self.warn = warn
+        self.failures: dict[str, int] = {}
+        self._dead: set[int] = set()
+
+    def write(self, est: Any) -> None:
+        for k, sink in enumerate(self.sinks):
+            if k in self._dead:
+                continue
+            if isinstance(sink, CallbackSink):
+                sink.write(est)  # the application's own code: its errors are its own
+                continue
+            try:
+                sink.write(est)
+            except (OSError, ValueError) as exc:
+                self._failed(k, sink, exc)
+
+    def _failed(self, k: int, sink: Sink, exc: Exception) -> None:
+        n = self.failures.get(sink.name, 0)
+        self.failures[sink.name] = n + 1
+        if n == 0:
+            what = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+            then = "will keep trying" if sink.recovers else "no more output there"
+            self.warn(f"{sink.name}: {what}; tracking goes on with the other outputs ({then})")
+        if not sink.recovers:
+            self._dead.add(k)
+
+    def close(self) -> None:
+        for k, sink in enumerate(self.sinks):
+            try:
+                sink.close()
+            except OSError as exc:
+                if k not in self._dead:
+                    self._failed(k, sink, exc)

@@ -1,0 +1,327 @@
+"""``uwbphase live`` and ``uwbphase.live`` with the virtual device (python/uwbphase/emulate.py).
+
+Every source is a file, a pseudo-terminal or a loopback socket; every wait is bounded. A scene
+through live gives the offline track of the same captures; with 1 % faults live counts them and
+keeps its accuracy; a 2 s unplug loses the track and re-acquires it; SIGTERM and SIGKILL leave
+a valid CSV and capture log; a failing sink does not stop the others.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import uwbphase
+import uwbphase.live
+from uwbphase.cli import main
+from uwbphase.config import PipelineConfig, RadarConfig, config_from_dict
+from uwbphase.emulate import (
+    FileTarget,
+    PtyTarget,
+    TcpTarget,
+    inject_faults,
+    run_emulator,
+    scene_frames,
+)
+from uwbphase.errors import ConfigError
+from uwbphase.evaluate.metrics import truth_at
+from uwbphase.io import read_track_csv
+from uwbphase.io.capture_log import capture_log_to_recording, read_capture_log
+from uwbphase.live import CsvSink, UdpSink
+from uwbphase.pipeline import TRACK_COLUMNS, TrackState, track
+
+FAULT_KEYS = ("crc", "magic", "version", "kind", "length", "field", "truncated")
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return uwbphase.simulate("traj1-approach", 0, duration_s=4.0)
+
+
+@pytest.fixture(scope="module")
+def frames(scene):
+    return scene_frames(scene)
+
+
+def _log(tmp_path, scene, frames, rate=0.0, name="scene.uwbcap"):
+    """The virtual device's stream (with faults at ``rate``) in a capture log."""
+    payloads, report = inject_faults(frames, rate, seed=21)
+    target = FileTarget(tmp_path / name, "test", scene)
+    run_emulator(payloads, target)
+    target.close()
+    return tmp_path / name, report
+
+
+def _emulate_in_thread(payloads, target, **kw):
+    errors: list[BaseException] = []
+
+    def body():
+        try:
+            run_emulator(payloads, target, **kw)
+            target.close()
+        except BaseException as exc:  # (reported by the test)
+            errors.append(exc)
+
+    t = threading.Thread(target=body, daemon=True)
+    t.start()
+    return t, errors
+
+
+def _medae_mm(scene, t_live_s, d_m) -> float:
+    """Median absolute error against the scene's truth (live time: from the first capture)."""
+    gt = scene.ground_truth
+    truth = truth_at(np.asarray(t_live_s) + scene.t_s[0], gt.t_s, gt.distance_m)
+    err = np.abs(np.asarray(d_m) - truth)
+    return 1e3 * float(np.median(err[np.isfinite(err)]))
+
+
+def test_live_on_a_capture_log_is_the_offline_track_of_its_captures(tmp_path, scene, frames):
+    log, _ = _log(tmp_path, scene, frames)
+    csv = tmp_path / "live.csv"
+    with uwbphase.live.open(f"file:{log}", sinks=[CsvSink(csv)]) as live:
+        got = list(live)
+    rec, _ = capture_log_to_recording(read_capture_log(log))
+    offline = track(rec, PipelineConfig(), seed=0)
+    assert len(got) == len(offline) == scene.n_captures
+    assert {e.device_id for e in got} == {0}
+    np.testing.assert_array_equal([e.distance_m for e in got], offline.distance_m)
+    np.testing.assert_array_equal([e.state for e in got], offline.state)
+    cols = read_track_csv(csv)
+    assert tuple(cols) == (*TRACK_COLUMNS, "device_id")
+    np.testing.assert_array_equal(cols["distance_m"], offline.distance_m)
+    np.testing.assert_array_equal(cols["state"], offline.state)
+    assert live.stats.dropped_backpressure == 0 and live.stats.corrupt == 0
+
+
+def test_one_percent_faults_over_a_pty_are_counted_and_cost_no_accuracy(scene, frames):
+    payloads, report = inject_faults(frames, 0.01, seed=12)
+    assert report.corrupted
+    target = PtyTarget(wait_s=10.0, settle_s=0.2)
+    cfg = PipelineConfig(
+        radar=RadarConfig(
+            tx_position_m=tuple(scene.tx_position_m), rx_position_m=tuple(scene.rx_position_m)
+        )
+    )
+    t, errors = _emulate_in_thread(payloads, target)
+    got = []
+    with uwbphase.live.open(f"serial:{target.path}", cfg, queue_size=100_000) as live:
+        deadline = time.monotonic() + 15.0
+        while t.is_alive() and time.monotonic() < deadline:
+            got += live.poll(0.05)
+        t.join(5)
+        time.sleep(0.3)
+        got += live.poll(0.2)
+    assert not errors
+    counters = live.stats.source
+    assert sum(counters[k] for k in FAULT_KEYS) == len(report.corrupted)
+    assert live.stats.corrupt == len(report.corrupted)
+    lost = len(report.corrupted)
+    assert len(got) == scene.n_captures - lost
+    offline = track(scene, PipelineConfig(), seed=0)
+    live_mm = _medae_mm(scene, [e.t_s for e in got], [e.distance_m for e in got])
+    off_mm = _medae_mm(scene, scene.t_s - scene.t_s[0], offline.distance_m)
+    assert live_mm < off_mm + 3.0, (live_mm, off_mm)
+
+
+def test_an_unplugged_device_loses_the_track_then_tracks_again(tmp_path, scene, frames):
+    """The device is away from 1.5 s to 3.5 s of its time (its captures then are lost): the
+    serial source reopens the port, the state goes lost (no estimate while the core
+    re-acquires: docs/robustness.md, Recovery), then tracking again."""
+    sc = uwbphase.simulate("traj1-approach", 0, duration_s=6.0)
+    payloads, report = inject_faults(scene_frames(sc), 0.0)
+    payloads = [(f, p) for f, p in payloads if not 1.5 <= f.t_s < 3.5]
+    link = tmp_path / "ttyUWB"
+    target = PtyTarget(link=link, wait_s=10.0, settle_s=0.2)
+    cfg = PipelineConfig(
+        radar=RadarConfig(
+            tx_position_m=tuple(sc.tx_position_m), rx_position_m=tuple(sc.rx_position_m)
+        )
+    )
+    t, errors = _emulate_in_thread(payloads, target, disconnect_at_s=1.5, report=report)
+    csv = tmp_path / "live.csv"
+    states = []
+    with uwbphase.live.open(
+        f"serial:{link}", cfg, sinks=[CsvSink(csv)], queue_size=100_000, reconnect_timeout_s=5.0
+    ) as live:
+        deadline = time.monotonic() + 15.0
+        while t.is_alive() and time.monotonic() < deadline:
+            states += [e.state for e in live.poll(0.05)]
+        t.join(5)
+        time.sleep(0.3)
+        states += [e.state for e in live.poll(0.2)]
+    assert not errors and report.disconnects == 1
+    assert live.stats.source["reconnects"] == 1
+    runs = [s for k, s in enumerate(states) if k == 0 or s != states[k - 1]]
+    lost_at = runs.index(TrackState.LOST)
+    assert TrackState.TRACKING in runs[:lost_at]
+    assert runs[-1] == TrackState.TRACKING
+    cols = read_track_csv(csv)
+    assert cols["t_s"].size == len(states)
+    lost = cols["state"] == TrackState.LOST
+    assert np.isnan(cols["distance_m"][lost]).all()
+    # the track is lost right at the gap, and re-acquired within a second after it
+    first_lost = cols["t_s"][np.argmax(lost)]
+    assert 1.4 <= first_lost <= 3.6, first_lost
+    last_lost = cols["t_s"][np.flatnonzero(lost)[-1]]
+    assert last_lost < 4.5, last_lost
+
+
+def _live_process(tmp_path, scene, frames, *extra):
+    payloads, _ = inject_faults(frames, 0.0)
+    target = TcpTarget("127.0.0.1", 0, wait_s=10.0)
+    t, errors = _emulate_in_thread(payloads, target, realtime=True)
+    cfg = tmp_path / "radar.toml"
+    tx = ", ".join(map(repr, scene.tx_position_m.tolist()))
+    rx = ", ".join(map(repr, scene.rx_position_m.tolist()))
+    cfg.write_text(f"[radar]\ntx_position_m = [{tx}]\nrx_position_m = [{rx}]\n")
+    csv, log = tmp_path / "live.csv", tmp_path / "live.uwbcap"
+    cmd = [sys.executable, "-m", "uwbphase", "live", f"tcp://127.0.0.1:{target.port}"]
+    cmd += ["-o", str(csv), "--record", str(log), "--config", str(cfg), *extra]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if csv.exists() and csv.read_text().count("\n") > 61:  # header + 60 rows
+            break
+        time.sleep(0.05)
+    return proc, csv, log, _Emulator(t, target)
+
+
+class _Emulator:
+    """The emulator thread and its target: ``stop`` closes the listening socket, so that the
+    thread does not wait for a client that will not come back."""
+
+    def __init__(self, thread, target):
+        self.thread, self.target = thread, target
+
+    def join(self, timeout_s):
+        import contextlib
+        import socket
+
+        with contextlib.suppress(OSError):  # (wakes a thread blocked in accept, on Linux)
+            self.target._server.shutdown(socket.SHUT_RDWR)
+        self.target._server.close()
+        self.thread.join(timeout_s)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_signal_leaves_a_valid_csv_and_capture_log(tmp_path, scene, frames, sig):
+    proc, csv, log, t = _live_process(tmp_path, scene, frames)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=10)
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 0, err
+        assert "live: " in err and "captures" in err
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    cols = read_track_csv(csv)
+    assert cols["t_s"].size > 60 and np.isfinite(cols["t_s"]).all()
+    conv = tmp_path / "conv.h5"
+    assert main(["convert", "capture", str(log), "-o", str(conv)]) == 0
+    assert uwbphase.io.read_recording(conv).n_captures >= cols["t_s"].size
+    t.join(10)
+
+
+def test_duration_stops_cleanly_with_a_summary(tmp_path, scene, frames):
+    proc, csv, log, t = _live_process(tmp_path, scene, frames, "--duration", "1.0")
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    assert "dropped 0 (backpressure)" in err
+    assert read_track_csv(csv)["t_s"].size > 0
+    t.join(10)
+
+
+def test_a_failing_udp_sink_does_not_stop_the_csv(tmp_path, scene, frames):
+    import socket
+
+    log, _ = _log(tmp_path, scene, frames)
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # nobody listens there: the datagrams are refused
+    warnings: list[str] = []
+    csv = tmp_path / "t.csv"
+    sinks = [UdpSink("127.0.0.1", port), CsvSink(csv)]
+    with uwbphase.live.open(f"file:{log}", sinks=sinks, warn=warnings.append) as live:
+        n = sum(1 for _ in live)
+    assert n == scene.n_captures
+    assert read_track_csv(csv)["t_s"].size == n
+    assert len(warnings) == 1 and "refused" in warnings[0].lower()
+
+
+def test_a_failing_csv_sink_is_reported_once(tmp_path, scene, frames):
+    log, _ = _log(tmp_path, scene, frames)
+    warnings: list[str] = []
+    bad = CsvSink(tmp_path / "t.csv")
+    os.close(bad._fd)  # as if the disk went away: every write fails
+    bad._fd = os.open(os.devnull, os.O_RDONLY)
+    got = []
+    with uwbphase.live.open(f"file:{log}", sinks=[bad], warn=warnings.append) as live:
+        got = list(live)
+    assert len(got) == scene.n_captures and len(warnings) == 1
+
+
+def test_the_callback_form_stops_when_told(tmp_path, scene, frames):
+    log, _ = _log(tmp_path, scene, frames)
+    seen = []
+
+    def on_estimate(est):
+        seen.append(est)
+        return not (est.state == TrackState.TRACKING and len(seen) > 200)
+
+    stats = uwbphase.live.run(f"file:{log}", on_estimate)
+    assert 200 < len(seen) < scene.n_captures
+    assert stats.estimates >= len(seen)  # (the queued rest still goes to the other sinks)
+    assert math.isfinite(seen[-1].distance_m)
+
+
+def test_backpressure_drops_the_oldest_and_counts_it(tmp_path, scene, frames):
+    log, _ = _log(tmp_path, scene, frames)
+
+    def slow(est):
+        time.sleep(0.002)
+
+    stats = uwbphase.live.run(f"file:{log}", slow, queue_size=8, lossless=False)
+    assert stats.dropped_backpressure > 0
+    assert stats.estimates + stats.dropped_backpressure == scene.n_captures
+
+
+def test_no_geometry_is_a_one_line_error(capsys):
+    target = TcpTarget("127.0.0.1", 0, wait_s=1.0)
+    try:
+        assert main(["live", f"tcp://127.0.0.1:{target.port}", "--duration", "1"]) == 2
+    finally:
+        target.close()
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: tcp://127.0.0.1:{target.port}: no radar geometry")
+    assert "\n" not in err
+
+
+def test_a_bad_source_is_a_one_line_error(tmp_path, capsys):
+    assert main(["live", f"file:{tmp_path / 'none.uwbcap'}"]) == 2
+    assert (
+        capsys.readouterr().err.strip() == f"error: file:{tmp_path / 'none.uwbcap'}: no such file"
+    )
+    assert main(["live", "carrier-pigeon:1"]) == 2
+    assert "malformed source" in capsys.readouterr().err
+
+
+def test_radar_positions_in_the_config():
+    cfg = config_from_dict(
+        {"radar": {"tx_position_m": [0.186, 0, 0.181], "rx_position_m": [0, 0, 0]}}
+    )
+    assert cfg.radar.tx_position_m == (0.186, 0.0, 0.181)
+    import tomllib
+
+    assert config_from_dict(tomllib.loads(cfg.to_toml())) == cfg
+    for bad in ([1, 2], [0, 0, math.inf], [0, 0, 1e3], "x"):
+        with pytest.raises(ConfigError, match="radar.tx_position_m"):
+            config_from_dict({"radar": {"tx_position_m": bad}})
