@@ -325,3 +325,25 @@ def test_radar_positions_in_the_config():
     for bad in ([1, 2], [0, 0, math.inf], [0, 0, 1e3], "x"):
         with pytest.raises(ConfigError, match="radar.tx_position_m"):
             config_from_dict({"radar": {"tx_position_m": bad}})
+
+
+def test_one_tracker_per_device_on_a_shared_link(tmp_path, scene, frames):
+    """Two radars on one link (device ids 0 and 7, different scenes): each device's estimates
+    are those of its own stream alone."""
+    other = scene_frames(uwbphase.simulate("traj2-recede", 0, duration_s=4.0), device_id=7)
+
+    def live_of(name, stream):
+        payloads, _ = inject_faults(sorted(stream, key=lambda f: f.t_s), 0.0)
+        target = FileTarget(tmp_path / name, "test", scene)
+        run_emulator(payloads, target)
+        target.close()
+        with uwbphase.live.open(f"file:{tmp_path / name}") as live:
+            return list(live), live
+
+    got, live = live_of("two.uwbcap", frames + other)
+    assert set(live.rangers) == {0, 7}
+    for device, stream in ((0, frames), (7, other)):
+        alone, _ = live_of(f"{device}.uwbcap", stream)
+        mine = [e.distance_m for e in got if e.device_id == device]
+        assert len(mine) == len(alone) > 400
+        np.testing.assert_array_equal(mine, [e.distance_m for e in alone])

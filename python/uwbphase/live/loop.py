@@ -34,6 +34,8 @@ from .status import LiveStats
 DW3000_CHANNELS = (5, 9)
 #: Captures the queue holds before the oldest is dropped (~2 s at 125 captures/s).
 DEFAULT_QUEUE_SIZE = 256
+#: The source thread copies the source's counters this often, s.
+COUNTERS_INTERVAL_S = 0.25
 
 
 class LiveEstimate(NamedTuple):
@@ -170,6 +172,8 @@ class LiveSession(Iterator[LiveEstimate]):
         self.recorder: _SafeRecorder | None = None
         try:
             self.tx_m, self.rx_m = radar_geometry(self.source, self.config)
+            # (built now: a geometry the tracker refuses is an error before the first capture)
+            self._spare: Ranger | None = self._new_ranger()
             if record is not None:
                 self._open_record(Path(record), str(getattr(self.source, "name", source)))
         except BaseException:
@@ -223,12 +227,16 @@ class LiveSession(Iterator[LiveEstimate]):
 
     def _produce(self) -> None:
         src = self.source
+        counted_s = 0.0
         try:
             while not self._stop.is_set() and not src.ended:
                 captures = src.read(0.05)
                 queued_s = time.time()
-                # (the counters are read here, by the thread that feeds the decoder)
-                self.stats.source = src.counters
+                # the counters are read here, by the thread that feeds the decoder; four times
+                # a second is enough for a status line (reading them costs ~2 % of a core at
+                # two reads per capture)
+                if queued_s - counted_s >= COUNTERS_INTERVAL_S:
+                    self.stats.source, counted_s = src.counters, queued_s
                 for c in captures:
                     self._put((c, queued_s))
         except BaseException as exc:  # reported by the consumer, after what came before
@@ -240,21 +248,24 @@ class LiveSession(Iterator[LiveEstimate]):
 
     # ------------------------------------------------------------------------------ consumer
 
+    def _new_ranger(self) -> Ranger:
+        channels = {c: CHANNEL_CENTER_FREQUENCY_HZ[c] for c in DW3000_CHANNELS}
+        return Ranger(
+            channels, self.tx_m, self.rx_m, DW_CIR_SAMPLE_PERIOD_S, self.config, seed=self.seed
+        )
+
     def _ranger(self, device_id: int) -> Ranger:
         ranger = self.rangers.get(device_id)
         if ranger is None:
-            channels = {c: CHANNEL_CENTER_FREQUENCY_HZ[c] for c in DW3000_CHANNELS}
-            ranger = Ranger(
-                channels, self.tx_m, self.rx_m, DW_CIR_SAMPLE_PERIOD_S, self.config, seed=self.seed
-            )
+            # the first device takes the tracker built (and so checked) at the start
+            ranger, self._spare = self._spare or self._new_ranger(), None
             self.rangers[device_id] = ranger
         return ranger
 
     def _track(self, capture: Any, queued_s: float) -> LiveEstimate | None:
+        ranger = self._ranger(capture.device_id)
         try:
-            est = self._ranger(capture.device_id).process(
-                capture.cir, capture.fp_index, capture.channel, capture.t_s
-            )
+            est = ranger.process(capture.cir, capture.fp_index, capture.channel, capture.t_s)
         except InputError:
             self.stats.rejected += 1  # a channel the DW3000 has not, non-finite samples
             return None
