@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -56,15 +57,17 @@ def main() -> None:
         listener.bind(("127.0.0.1", 0))
         sinks = [CsvSink(Path(tmp) / "live.csv"), UdpSink("127.0.0.1", listener.getsockname()[1])]
         latencies: list[float] = []
-        wall0, cpu0 = time.monotonic(), time.process_time()
+        wall0, cpu0, main0 = time.monotonic(), time.process_time(), time.thread_time()
         source = f"serial:{link}"
         with uwbphase.live.open(source, cfg, sinks=sinks, reconnect_timeout_s=1.0) as live:
+            live.stats.latency_s = deque()  # every capture's, not the status line's window
             while emu.poll() is None or not live.ended:
                 live.poll(0.1)
                 if emu.poll() is not None and live.stats.queue_depth == 0:
                     break
             latencies = list(live.stats.latency_s)
         wall, cpu = time.monotonic() - wall0, time.process_time() - cpu0
+        tracker_cpu = time.thread_time() - main0
         listener.close()
     lat_ms = 1e3 * np.asarray(latencies)
     n = live.stats.estimates
@@ -76,9 +79,13 @@ def main() -> None:
     print(
         f"latency (last byte read -> estimate out of the CSV and UDP sinks): "
         f"p50 {np.percentile(lat_ms, 50):.3f} ms, p99 {np.percentile(lat_ms, 99):.3f} ms, "
-        f"max {lat_ms.max():.3f} ms (last {lat_ms.size} captures)"
+        f"max {lat_ms.max():.3f} ms ({lat_ms.size} captures)"
     )
-    print(f"CPU: {100 * cpu / wall:.1f} % of one core ({cpu:.2f} s over {wall:.1f} s)")
+    print(
+        f"CPU: {100 * cpu / wall:.1f} % of one core ({cpu:.2f} s over {wall:.1f} s), of which "
+        f"the tracking thread (tracker and sinks) {100 * tracker_cpu / wall:.1f} %, the source "
+        f"thread (serial reads, decoding) and the rest {100 * (cpu - tracker_cpu) / wall:.1f} %"
+    )
 
 
 if __name__ == "__main__":
