@@ -347,3 +347,23 @@ def test_one_tracker_per_device_on_a_shared_link(tmp_path, scene, frames):
         mine = [e.distance_m for e in got if e.device_id == device]
         assert len(mine) == len(alone) > 400
         np.testing.assert_array_equal(mine, [e.distance_m for e in alone])
+
+
+def test_mcap_holds_a_range_and_an_estimate_per_capture(tmp_path, scene, frames):
+    pytest.importorskip("mcap_ros2", reason="the [ros] extra (mcap, mcap-ros2-support)")
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    log, _ = _log(tmp_path, scene, frames)
+    bag = tmp_path / "live.mcap"
+    assert main(["live", f"file:{log}", "--mcap", str(bag)]) == 0
+    with open(bag, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        msgs = [(s.name, c.topic, m) for s, c, _, m in reader.iter_decoded_messages()]
+    ranges = [m for name, _, m in msgs if name == "sensor_msgs/msg/Range"]
+    ests = [m for _, topic, m in msgs if topic == "/uwbphase/device0/estimate"]
+    assert len(ranges) == len(ests) == scene.n_captures
+    assert {e.state for e in ests} >= {TrackState.ACQUIRING, TrackState.TRACKING}
+    last = ests[-1]
+    assert math.isfinite(last.distance_m) and last.channel in (5, 9)
+    assert abs(ranges[-1].range - last.distance_m) < 1e-6

@@ -415,6 +415,10 @@ def cmd_live(args: argparse.Namespace) -> int:
                 session.sinks.sinks.append(JsonLinesSink())
             if udp is not None:
                 session.sinks.sinks.append(UdpSink(*udp))
+            if args.mcap:
+                from .live.mcap_sink import McapSink
+
+                session.sinks.sinks.append(McapSink(args.mcap, cfg.max_distance_m))
             _live_loop(session, args.duration, sys.stderr.isatty())
         finally:
             session.close()
@@ -803,6 +807,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", default=None, metavar="LOG", help="record the raw frames (.uwbcap)")
     p.add_argument("--jsonl", action="store_true", help="JSON lines on stdout")
     p.add_argument("--udp", default=None, metavar="HOST:PORT", help="a JSON datagram per estimate")
+    p.add_argument(
+        "--mcap", default=None, metavar="F", help="a ROS 2 bag (.mcap; needs the [ros] extra)"
+    )
     p.add_argument("--config", help="pipeline configuration (.toml); [radar] holds the geometry")
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     p.add_argument("--realtime", action="store_true", help="file: replay at the recorded pace")

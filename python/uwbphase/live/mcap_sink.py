@@ -1,0 +1,100 @@
+"""The MCAP sink (``--mcap``): a ROS 2 bag (profile ``ros2``, CDR messages) that Foxglove and
+``ros2 bag`` open, written with the ``mcap`` and ``mcap-ros2-support`` packages (extra
+``[ros]``); no ROS installation is needed.
+
+Per device two topics: ``/uwbphase/device<N>/range`` (``sensor_msgs/msg/Range``: the distance,
+NaN while there is no estimate, as REP 117 asks for an invalid reading) and
+``/uwbphase/device<N>/estimate`` (``uwbphase_msgs/msg/RangeEstimate``: what ``Range`` cannot
+carry: velocity, std, track state, channel and stage A's coarse distance). Stamps are the host
+time the capture arrived (the time it was tracked for a fast replay). Chunks are small (64 kB)
+so that a killed process loses little; the file's index is written on close.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from ..extras import require
+from .sinks import Sink
+
+_TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+_HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+_SEP = "=" * 80 + "\n"
+#: sensor_msgs/msg/Range (ROS 2 Humble) with its dependencies, as ros2 bag stores it.
+RANGE_MSGDEF = (
+    "std_msgs/Header header\n"
+    "uint8 ULTRASOUND=0\nuint8 INFRARED=1\nuint8 radiation_type\n"
+    "float32 field_of_view\nfloat32 min_range\nfloat32 max_range\nfloat32 range\n"
+    + _SEP
+    + _HEADER
+    + _SEP
+    + _TIME
+)
+#: What Range cannot carry.
+ESTIMATE_MSGDEF = (
+    "std_msgs/Header header\n"
+    "float64 distance_m\nfloat64 velocity_mps\nfloat64 std_m\n"
+    "uint8 ACQUIRING=0\nuint8 TRACKING=1\nuint8 COASTING=2\nuint8 LOST=3\nuint8 state\n"
+    "uint8 channel\nuint32 device_id\nfloat64 coarse_distance_m\nfloat64 snr_db\n"
+    "bool phase_used\n" + _SEP + _HEADER + _SEP + _TIME
+)
+
+
+class McapSink(Sink):
+    """Writes every estimate as a Range and a RangeEstimate message."""
+
+    def __init__(self, path: str | Path, max_range_m: float | None = None) -> None:
+        require("ros", "--mcap")
+        from mcap_ros2.writer import Writer
+
+        self.path = Path(path)
+        self.name = str(self.path)
+        self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        self._writer = Writer(self._file, chunk_size=64 * 1024)
+        self._range = self._writer.register_msgdef("sensor_msgs/msg/Range", RANGE_MSGDEF)
+        self._estimate = self._writer.register_msgdef(
+            "uwbphase_msgs/msg/RangeEstimate", ESTIMATE_MSGDEF
+        )
+        self.max_range_m = float(max_range_m) if max_range_m else math.inf
+
+    def write(self, est: Any) -> None:
+        stamp_s = est.arrival_s if math.isfinite(est.arrival_s) else time.time()
+        ns = int(stamp_s * 1e9)
+        header = {
+            "stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000},
+            "frame_id": f"uwb_radar_{est.device_id}",
+        }
+        topic = f"/uwbphase/device{est.device_id}"
+        range_msg = {
+            "header": header,
+            "radiation_type": 0,  # (Range knows no radar; 0 is its first constant)
+            "field_of_view": 0.0,  # (the antennas' beam is not known here)
+            "min_range": 0.0,
+            "max_range": self.max_range_m,
+            "range": est.distance_m,
+        }
+        self._writer.write_message(f"{topic}/range", self._range, range_msg, log_time=ns)
+        estimate_msg = {
+            "header": header,
+            "distance_m": est.distance_m,
+            "velocity_mps": est.velocity_mps,
+            "std_m": est.std_m,
+            "state": int(est.state),
+            "channel": int(est.channel),
+            "device_id": int(est.device_id),
+            "coarse_distance_m": est.coarse_distance_m,
+            "snr_db": est.snr_db,
+            "phase_used": bool(est.phase_used),
+        }
+        self._writer.write_message(f"{topic}/estimate", self._estimate, estimate_msg, log_time=ns)
+
+    def close(self) -> None:
+        if self._file.closed:
+            return
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
