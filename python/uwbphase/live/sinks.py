@@ -7,6 +7,7 @@ listener may come later), not called again; the other sinks go on (:class:`SinkS
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -97,8 +98,18 @@ class JsonLinesSink(Sink):
         self.name = "stdout" if stream is None else getattr(stream, "name", "stream")
 
     def write(self, est: Any) -> None:
-        self.stream.write(json.dumps(estimate_dict(est), separators=(",", ":")) + "\n")
-        self.stream.flush()
+        try:
+            self.stream.write(json.dumps(estimate_dict(est), separators=(",", ":")) + "\n")
+            self.stream.flush()
+        except BrokenPipeError:
+            # the reader went away (`| head`): stdout goes to /dev/null, so that the final
+            # flush at exit stays quiet; the other sinks go on
+            if self.stream is sys.stdout:
+                with contextlib.suppress(OSError, ValueError):
+                    devnull = os.open(os.devnull, os.O_WRONLY)
+                    os.dup2(devnull, sys.stdout.fileno())
+                    os.close(devnull)
+            raise
 
 
 def parse_host_port(text: str) -> tuple[str, int]:
