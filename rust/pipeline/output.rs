@@ -73,7 +73,7 @@ macro_rules! capture_record {
 
         impl CaptureOutput {
             /// The values in [`CAPTURE_FIELDS`] order.
-            pub fn values(&self) -> impl Iterator<Item = Value> {
+            pub fn values(&self) -> impl ExactSizeIterator<Item = Value> {
                 [$( Field::value(self.$name) ),+].into_iter()
             }
         }
@@ -88,7 +88,7 @@ macro_rules! capture_record {
             }
 
             /// The columns in [`CAPTURE_FIELDS`] order.
-            pub fn columns(&self) -> impl Iterator<Item = Column<'_>> {
+            pub fn columns(&self) -> impl ExactSizeIterator<Item = Column<'_>> {
                 [$( <$ty as Field>::column(&self.$name) ),+].into_iter()
             }
         }

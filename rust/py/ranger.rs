@@ -19,15 +19,25 @@ struct PyRanger {
 /// One capture's values as a tuple in `CAPTURE_FIELDS` order (a tuple, not a dict: the
 /// streaming call is made 125 times a second, and a tuple costs no key strings or hashing).
 fn capture_tuple<'py>(py: Python<'py>, o: &CaptureOutput) -> PyResult<Bound<'py, PyTuple>> {
-    let items = o
-        .values()
-        .map(|v| match v {
+    // (straight from the record's fixed-size iterator: no intermediate Vec per capture)
+    PyTuple::new(py, o.values().map(PyValue))
+}
+
+/// A record value as a Python object (float, int or bool).
+struct PyValue(Value);
+
+impl<'py> IntoPyObject<'py> for PyValue {
+    type Target = PyAny;
+    type Output = Bound<'py, PyAny>;
+    type Error = PyErr;
+
+    fn into_pyobject(self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        match self.0 {
             Value::F64(x) => x.into_bound_py_any(py),
             Value::U8(x) => x.into_bound_py_any(py),
             Value::Bool(x) => x.into_bound_py_any(py),
-        })
-        .collect::<PyResult<Vec<_>>>()?;
-    PyTuple::new(py, items)
+        }
+    }
 }
 
 /// A batch's columns as a dict of arrays keyed by `CAPTURE_FIELDS`.

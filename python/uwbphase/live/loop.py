@@ -38,30 +38,18 @@ DEFAULT_QUEUE_SIZE = 256
 COUNTERS_INTERVAL_S = 0.25
 
 
-class LiveEstimate(NamedTuple):
+#: Estimate's fields (one definition: pipeline.Estimate), then where the capture came from
+_LiveFields = NamedTuple(
+    "_LiveFields",
+    [*Estimate.__annotations__.items(), ("device_id", int), ("arrival_s", float)],
+)
+
+
+class LiveEstimate(_LiveFields):
     """An :class:`~uwbphase.Estimate` and where it came from: ``device_id``, and
     ``arrival_s`` (host Unix time the capture's bytes arrived; NaN for a fast replay)."""
 
-    t_s: float
-    channel: int
-    los_position_bins: float
-    target_position_bins: float
-    detected: bool
-    snr_db: float
-    coarse_distance_m: float
-    phase_rad: float
-    dphi_rad: float
-    confidence: float
-    phase_used: bool
-    distance_m: float
-    velocity_mps: float
-    std_m: float
-    ess: float
-    resampled: bool
-    state: int
-    stages: str
-    device_id: int
-    arrival_s: float
+    __slots__ = ()
 
     @property
     def estimate(self) -> Estimate:
