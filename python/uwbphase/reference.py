@@ -1083,8 +1083,9 @@ class ReferenceRanger:
         out = empty_record(t_s, channel)
         # --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
         los_cell, los_pos = self._stage_a(np.asarray(cir), fp_index)
-        self.d_max_m = self._window_end_m(len(cir), los_pos)
         stage_a, detected = self._choose_candidates(slot, los_pos)
+        # (after the candidates: the channel's offset is this capture's now)
+        self.d_max_m = self._window_end_m(len(cir), los_pos)
         self._watch_time(t_s)
         self._remember(t_s)
         # --- D's prediction first: the phase association needs the predicted mean ---

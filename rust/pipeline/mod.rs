@@ -256,8 +256,9 @@ impl Ranger {
         // --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
         let (los_cell, los_pos) = self.stage_a(cir, fp_index)?;
         let los_value = self.upsampled[los_cell];
-        self.d_max_m = self.window_end_m(cir.len(), los_pos);
         let (stage_a, detected) = self.choose_candidates(slot, los_pos);
+        // (after the candidates: the scale carries this capture's channel offset now)
+        self.d_max_m = self.window_end_m(cir.len(), los_pos);
         self.watch_time(t_s);
         self.remember(t_s);
         // --- D's prediction first: the phase association needs the predicted mean ---
