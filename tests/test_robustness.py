@@ -80,15 +80,18 @@ def test_calibration_measures_and_removes_the_range_bias(tmp_path):
     offsets = {o.channel: o for o in channel_offsets(rec, d)}
     assert set(offsets) == {5, 9} and all(o.n > 100 for o in offsets.values())
     cal = PipelineConfig(calibration=CalibrationConfig({c: o.offset_m for c, o in offsets.items()}))
-    for cfg, worst in ((PipelineConfig(cfar=cal.cfar), None), (cal, 0.005)):
-        trk = uwbphase.track(
-            rec, cfg.replace(cfar=dataclasses.replace(cfg.cfar, side_ratio=0)), stages="A"
-        )
-        for c in (5, 9):
-            z = trk.coarse_distance_m[(trk.channel == c) & trk.detected]
-            bias = abs(float(np.median(z)) - d)
-            if worst is not None:
-                assert bias < worst, (c, bias)
+
+    def stage_a_bias_m(cfg: PipelineConfig, channel: int) -> float:
+        cfg = cfg.replace(cfar=dataclasses.replace(cfg.cfar, side_ratio=0))
+        trk = uwbphase.track(rec, cfg, stages="A")
+        z = trk.coarse_distance_m[(trk.channel == channel) & trk.detected]
+        return abs(float(np.median(z)) - d)
+
+    # channel 9's coarse ranges are biased by centimetres (6 cm on this scene); calibrated,
+    # both channels are within 5 mm
+    assert stage_a_bias_m(PipelineConfig(), 9) > 0.02
+    for c in (5, 9):
+        assert stage_a_bias_m(cal, c) < 0.005, c
     # the command writes a fragment that --config takes
     path = tmp_path / "static.h5"
     write_recording(path, rec)

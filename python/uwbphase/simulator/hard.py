@@ -173,15 +173,16 @@ def _build() -> dict[str, HardScene]:
         ),
         HardScene(
             "reflector-elsewhere",
-            "Approach 5.2 -> 1.6 m at 0.5 m/s; for 3 s a reflector 1.1-2.3x stronger than the "
-            "plate shows up 0.8 m in front of it, beside the lane (a cart pushed into view).",
+            "Approach 5.2 -> 1.6 m at 0.5 m/s; for 3 s a reflector shows up 0.8 m in front of the "
+            "plate, beside the lane (a cart pushed into view), placed to be about 1-2x the "
+            "plate's echo (point-scatterer vs plate spreading, antenna gains left out).",
             approach,
             reflectors=(Reflector((plate_x - 0.8, 0.5, 0.4), 1.0, on_s=4.0, off_s=7.0),),
         ),
         HardScene(
             "reflector-30cm-front",
-            "Approach 5.2 -> 1.6 m at 0.5 m/s; for 3 s a reflector 1.0-1.8x stronger than the "
-            "plate stands 30 cm in front of it.",
+            "Approach 5.2 -> 1.6 m at 0.5 m/s; for 3 s a reflector stands 30 cm in front of the "
+            "plate, placed to be about 1-2x the plate's echo (spreading only, as above).",
             approach,
             reflectors=(Reflector((plate_x - 0.3, 0.3, 0.45), 1.3, on_s=4.0, off_s=7.0),),
         ),
