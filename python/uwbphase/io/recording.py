@@ -337,6 +337,16 @@ def _check_times(name: str, label: str, t: np.ndarray) -> None:
         )
 
 
+def _check_no_inf(name: str, label: str, x: np.ndarray, unit: str, nan_means: str) -> None:
+    """Infinity is never valid in these fields; NaN is (it marks ``nan_means``)."""
+    inf = np.isinf(x)
+    if inf.any():
+        raise _fail(
+            name,
+            f"{label} holds infinite values (first at {unit} {_first(inf)}); NaN marks {nan_means}",
+        )
+
+
 def _check_channels(name: str, numbers: np.ndarray, freqs: np.ndarray) -> None:
     _check_dtype(name, "/channels/number", numbers.dtype, "uint8")
     _check_dtype(name, "/channels/center_frequency_hz", freqs.dtype, "float64")
@@ -405,13 +415,7 @@ def _check_captures(
             f"({MAX_CIR_LENGTH})",
         )
     _check_times(name, "/captures/t_s", t)
-    inf = np.isinf(fp)
-    if inf.any():
-        raise _fail(
-            name,
-            f"/captures/fp_index holds infinite values (first at capture "
-            f"{_first(inf)}); NaN marks unknown",
-        )
+    _check_no_inf(name, "/captures/fp_index", fp, "capture", "unknown")
     with np.errstate(invalid="ignore"):
         outside = (fp < 0) | (fp >= m)
     if outside.any():
@@ -449,13 +453,7 @@ def _check_ground_truth(name: str, t: np.ndarray, d: np.ndarray) -> None:
             f"{d.shape}, expected equal 1-D",
         )
     _check_times(name, "/ground_truth/t_s", t)
-    inf = np.isinf(d)
-    if inf.any():
-        raise _fail(
-            name,
-            f"/ground_truth/distance_m holds infinite values (first at index "
-            f"{_first(inf)}); NaN marks lost",
-        )
+    _check_no_inf(name, "/ground_truth/distance_m", d, "index", "lost")
 
 
 # ---------------------------------------------------------------------------------------------
