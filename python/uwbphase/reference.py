@@ -537,6 +537,8 @@ def _as_usize(x: float) -> int:
 STATIC_MPS = 0.1
 #: the radar's own echoes lie within this many bins after the LOS (rust/pipeline/mod.rs)
 NEAR_ECHO_BINS = 3.0
+RANGE_GATE_SIGMAS = 5.0  # the range term's validation gate, sigmas
+MIN_RANGE_GATE_M = 0.25
 
 
 @dataclass(frozen=True)
@@ -1245,17 +1247,28 @@ class ReferenceRanger:
             out["state"] = self.health.state
             return
         if running:
-            c = self.candidates
             outliers = self._outliers(phase.confidence)
-            out["ess"] = self.pf.update_robust(
-                slot, c.ranges_m, c.weights, phase.dphi_used, outliers
-            )
+            z, w = self._gated_ranges(t_s, outliers.range_weight)
+            out["ess"] = self.pf.update_robust(slot, z, w, phase.dphi_used, outliers)
             out["phase_used"] = math.isfinite(phase.dphi_used)
         self.last_t_s = t_s
         self.last_estimate = self.pf.estimate()
         out["distance_m"], out["velocity_mps"], out["std_m"] = self.last_estimate
         out["resampled"] = self.pf.resample_if_needed()
         out["state"] = self.health.state
+
+    def _gated_ranges(self, t_s: float, outlier_weight: float):
+        """The range term's candidates; with an outlier component only those with
+        |z - (d + v dt)| <= max(5 sqrt(range_std^2 + std^2), 0.25 m)."""
+        z, w = self.candidates.ranges_m, self.candidates.weights
+        d, v, std = self.last_estimate
+        predicted = d + v * (t_s - self.last_t_s)
+        s = math.hypot(self.p["range_std_m"], std)
+        gate = max(RANGE_GATE_SIGMAS * s, MIN_RANGE_GATE_M)
+        if not (outlier_weight > 0 and math.isfinite(predicted) and math.isfinite(s)):
+            return z, w
+        keep = np.abs(z - predicted) <= gate
+        return z[keep], w[keep]
 
     def _outliers(self, confidence_: float) -> Outliers:
         """eps and u = 1 / max(d_max - d_min, 1 m); p_in = (1 - w_out) max(confidence, 0.05)

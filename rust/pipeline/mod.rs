@@ -71,6 +71,10 @@ const KEEP_SUPPORT: f64 = 0.75;
 /// The radar's own echoes (the LOS's floor bounce and sidelobes, the mount) lie within this many
 /// bins after the LOS (a 25 cm mount height puts the floor bounce ~1.5 bins late).
 const NEAR_ECHO_BINS: f64 = 3.0;
+/// The range term's validation gate, in standard deviations of the predicted range.
+const RANGE_GATE_SIGMAS: f64 = 5.0;
+/// The validation gate is at least this wide, m (about 1.7 CIR bins of distance).
+const MIN_RANGE_GATE_M: f64 = 0.25;
 /// The acquisition window when `init_window_s = 0` (re-acquisition only), s.
 const DEFAULT_ACQUISITION_WINDOW_S: f64 = 0.5;
 /// The fit starts once the window spans this fraction of its length.
@@ -539,13 +543,12 @@ impl Ranger {
             return Ok(()); // nothing to start the filter from yet
         }
         let outliers = self.outliers(phase.confidence);
+        let (z, w, n) = self.gated_ranges(t_s, outliers.range_weight);
         let Some(pf) = self.filter.as_mut() else {
             return Ok(());
         };
         if running {
-            let c = &self.candidates;
-            let (z, w) = (c.ranges_m(), c.weights());
-            out.ess = pf.update_robust(slot, z, w, phase.dphi_used, outliers)?;
+            out.ess = pf.update_robust(slot, &z[..n], &w[..n], phase.dphi_used, outliers)?;
             out.phase_used = phase.dphi_used.is_finite();
         }
         self.last_t_s = t_s;
@@ -557,6 +560,38 @@ impl Ranger {
         out.resampled = pf.resample_if_needed();
         out.state = self.health.state() as u8;
         Ok(())
+    }
+
+    /// The range term's candidates. With an outlier component, those outside the validation
+    /// gate `|z - (d + v dt)| <= RANGE_GATE_SIGMAS sqrt(range_std^2 + std^2)` (at least
+    /// [`MIN_RANGE_GATE_M`]) are left to it: a heavy-tailed kernel around an echo half a metre
+    /// off still pulls the cloud, capture after capture, while the target's own echo is missed.
+    fn gated_ranges(
+        &self,
+        t_s: f64,
+        outlier_weight: f64,
+    ) -> (
+        [f64; MAX_RANGE_CANDIDATES],
+        [f64; MAX_RANGE_CANDIDATES],
+        usize,
+    ) {
+        let c = &self.candidates;
+        let (z, w) = (c.ranges_m(), c.weights());
+        let (mut zs, mut ws) = ([0.0; MAX_RANGE_CANDIDATES], [0.0; MAX_RANGE_CANDIDATES]);
+        let (d, v, std) = self.last_estimate;
+        let predicted = d + v * (t_s - self.last_t_s);
+        let s = self.params.filter.range_std_m.hypot(std);
+        let gate = (RANGE_GATE_SIGMAS * s).max(MIN_RANGE_GATE_M);
+        let gating = outlier_weight > 0.0 && predicted.is_finite() && s.is_finite();
+        let mut n = 0;
+        for (&zk, &wk) in z.iter().zip(w) {
+            if !gating || (zk - predicted).abs() <= gate {
+                zs[n] = zk;
+                ws[n] = wk;
+                n += 1;
+            }
+        }
+        (zs, ws, n)
     }
 
     /// The outlier components of this capture's update: the uniform range term over the

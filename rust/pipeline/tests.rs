@@ -301,3 +301,42 @@ fn a_near_target_masked_by_the_los_is_found_by_the_side_test() {
     let ca = near(0.0);
     assert!(ca.is_nan() || (ca - 0.6).abs() >= 0.05, "CA: {ca}");
 }
+
+#[test]
+fn an_echo_outside_the_validation_gate_does_not_pull_a_coasting_track() {
+    // a static target at 2.0 m, tracked; a weaker static echo appears at 2.45 m (3 bins of
+    // path later); the target's echo then fades and the track coasts (looked at 0.2 s in,
+    // before the health gives it up)
+    let echo = |d: f64, step: usize| {
+        let (with, _, _) = capture_at(d, step);
+        let (without, _, _) = capture_at(f64::NAN, step);
+        with.iter()
+            .zip(&without)
+            .map(|(a, b)| a - b)
+            .collect::<Vec<_>>()
+    };
+    let mut r = defaults();
+    let mut last = None;
+    for step in 0..216 {
+        let (los, ch, t) = capture_at(f64::NAN, step);
+        let faded = step >= 190;
+        let target = echo(2.0, step);
+        let other = echo(2.45, step);
+        let cir: Vec<Complex64> = (0..los.len())
+            .map(|k| {
+                let side = if step >= 120 {
+                    0.6 * other[k]
+                } else {
+                    0.0 * other[k]
+                };
+                los[k] + side + if faded { 0.0 * target[k] } else { target[k] }
+            })
+            .collect();
+        let o = r.process(&cir, 10.0, ch, t).unwrap();
+        if step == 215 {
+            last = Some(o);
+        }
+    }
+    let o = last.unwrap();
+    assert!((o.distance_m - 2.0).abs() < 0.03, "{}", o.distance_m);
+}
