@@ -736,6 +736,11 @@ class Health:
     FULL = 0.9
     RECENT_CAPACITY = 1024
     MAX_SLOTS = 8
+    PROVISIONAL_MARGIN_DB = 3.0
+    PROVISIONAL_S = 3.0
+    PROVISIONAL_CHECK_S = 0.25
+    STRENGTH_DECAY_DB_PER_S = 2.0
+    PROVISIONAL_JUMP_M = 0.5
 
     def __init__(self, lost_after_s: float, min_support: float) -> None:
         self.state = ACQUIRING
@@ -745,19 +750,43 @@ class Health:
         self.last_hit_s = math.nan
         self.lost_since_s = math.nan
         self.strength_db = math.nan
+        self.peak = (math.nan, math.nan)  # peak-hold of the strength, dB, and its time
+        self.lost_db = math.nan  # the hold when last lost
+        self.lost_track = (math.nan, math.nan, math.nan)  # its last (d, v, t); NaN: unknown
+        # a provisional track: its reflection's strength, until when it looks and when next
+        # (None: not provisional)
+        self.provisional: dict | None = None
 
     @classmethod
     def gate_m(cls, range_std_m: float, std_pred_m: float) -> float:
         """gate = 3 sqrt(range_std^2 + std_pred^2), at least 0.15 m."""
         return max(cls.GATE_SIGMAS * math.sqrt(range_std_m**2 + std_pred_m**2), cls.MIN_GATE_M)
 
-    def started(self, t_s: float, snr_db: float) -> None:
+    def started(self, t_s: float, snr_db: float, d_m: float) -> None:
+        """A re-acquisition over 3 dB weaker than the lost strength, or over 0.5 m from the
+        lost track's prediction, is provisional."""
+        weaker = math.isfinite(self.lost_db) and snr_db < self.lost_db - self.PROVISIONAL_MARGIN_DB
+        far = abs(d_m - self._lost_prediction_m(t_s)) > self.PROVISIONAL_JUMP_M
+        self.provisional = (
+            dict(
+                start_db=snr_db,
+                until_s=t_s + self.PROVISIONAL_S,
+                next_check_s=t_s + self.PROVISIONAL_CHECK_S,
+            )
+            if weaker or far
+            else None
+        )
         self.state = TRACKING
         self.recent.clear()
         self.last_hit_s = t_s
         self.lost_since_s = math.nan
+        self.peak = (snr_db, t_s)
         if math.isfinite(snr_db) and not math.isfinite(self.strength_db):
             self.strength_db = snr_db
+
+    def _held_strength_db(self, t_s: float) -> float:
+        """The peak-hold at t_s: peak - 2 dB/s (t_s - t_peak)."""
+        return self.peak[0] - self.STRENGTH_DECAY_DB_PER_S * (t_s - self.peak[1])
 
     def observe(self, t_s: float, slot: int, hit_snr_db: float, recovery: bool) -> int:
         """One capture of a running track (hit_snr_db NaN: no hit); returns the new state."""
@@ -778,6 +807,9 @@ class Health:
                 if math.isfinite(self.strength_db)
                 else hit_snr_db
             )
+            held = self._held_strength_db(t_s)
+            if math.isnan(held) or held < self.strength_db:
+                self.peak = (self.strength_db, t_s)
             self.state = TRACKING
         elif recovery and t_s - self.last_hit_s > self.lost_after_s:
             self.lose(t_s)
@@ -795,9 +827,49 @@ class Health:
         h = np.bincount(slots, weights=recent[:, 2], minlength=self.MAX_SLOTS)
         return not bool(np.any((n > 0) & (h >= self.min_support * n)))
 
+    def looks(self, t_s: float) -> bool:
+        """A provisional track looks for the lost target every 0.25 s, for 3 s."""
+        p = self.provisional
+        if p is None:
+            return False
+        if t_s > p["until_s"]:
+            self.provisional = None
+            return False
+        if t_s < p["next_check_s"]:
+            return False
+        p["next_check_s"] = t_s + self.PROVISIONAL_CHECK_S
+        return True
+
+    def _lost_prediction_m(self, t_s: float) -> float:
+        """d + v (t_s - t_lost) of the lost track's last estimate (NaN: unknown)."""
+        d, v, t = self.lost_track
+        return d + v * (t_s - t)
+
+    def takes_over(self, t_s: float, snr_db: float, d_m: float, track_m: float) -> bool:
+        """Within 6 dB of the lost target, and either 3 dB stronger than the provisional
+        reflection or nearer the lost track's prediction than the track (by 0.15 m) and not
+        3 dB weaker."""
+        p = self.provisional
+        if p is None:
+            return False
+        strong_enough = math.isnan(self.lost_db) or snr_db >= self.lost_db - self.STRENGTH_MARGIN_DB
+        stronger = snr_db >= p["start_db"] + self.PROVISIONAL_MARGIN_DB
+        pred = self._lost_prediction_m(t_s)
+        nearer = (
+            abs(d_m - pred) + self.MIN_GATE_M < abs(track_m - pred)
+            and snr_db >= p["start_db"] - self.PROVISIONAL_MARGIN_DB
+        )
+        return strong_enough and (stronger or nearer)
+
+    def remember_lost_track(self, d_m: float, v_mps: float, t_s: float) -> None:
+        self.lost_track = (d_m, v_mps, t_s)
+
     def lose(self, t_s: float) -> None:
+        self.provisional = None
         if self.state != LOST:
             self.lost_since_s = t_s
+            self.lost_db = self._held_strength_db(t_s)
+            self.lost_track = (math.nan, math.nan, math.nan)
         self.state = ACQUIRING if self.state == ACQUIRING else LOST
 
     def accepts(self, t_s: float, snr_db: float) -> bool:
@@ -1240,9 +1312,15 @@ class ReferenceRanger:
         if running:
             state = self.health.observe(t_s, slot, hit_snr_db, self.p["track_recovery"])
             if state == LOST:
+                d, v, _ = self.last_estimate
+                self.health.remember_lost_track(d, v, self.last_t_s)
                 self._lose_track(t_s)
                 out["state"] = state
                 return
+            fit = self._takeover(t_s)
+            if fit is not None:
+                self._begin(slot, t_s, fit, out)
+                running = False  # this capture started the filter: no update
         elif not self._start_filter(slot, t_s, out):
             out["state"] = self.health.state
             return
@@ -1286,19 +1364,39 @@ class ReferenceRanger:
         start = self._start_value(t_s, out["coarse_distance_m"])
         if start is None:
             return False
+        self._begin(slot, t_s, start, out)
+        return True
+
+    def _takeover(self, t_s: float) -> Fit | None:
+        """A provisional track's look: the window's best line if it lies outside the track's
+        gate and is strong enough to take the track over."""
+        if not self.p["track_recovery"] or not self.health.looks(t_s):
+            return None
+        d_near_m = float(self.coarse_distance_m(NEAR_ECHO_BINS))
+        fit = self.acquisition.fit(t_s, self.d_min_m, self.d_max_m, d_near_m)
+        if fit is None:
+            return None
+        d, v, std = self.last_estimate
+        # d_pred = d + v dt
+        predicted = d + v * (t_s - self.last_t_s)
+        elsewhere = abs(fit.d_m - predicted) > Health.gate_m(self.p["range_std_m"], std)
+        takes_over = self.health.takes_over(t_s, fit.snr_db, fit.d_m, predicted)
+        return fit if elsewhere and takes_over else None
+
+    def _begin(self, slot: int, t_s: float, start: Fit | float, out: dict) -> None:
+        """(Re)starts the filter at ``start``."""
         if isinstance(start, Fit):
             fp = self.p
             # the fit's standard errors, widened: the filter refines what the fit gives
             sd = min(max(2.0 * start.d_std_m, 0.25 * fp["range_std_m"]), fp["init_std_m"])
             sv = min(max(2.0 * start.v_std_mps, MIN_START_SPEED_STD_MPS), MAX_START_SPEED_STD_MPS)
             self.pf.initialize_with_spread(start.d_m, start.v_mps, sd, sv)
-            snr = start.snr_db
+            snr, d = start.snr_db, start.d_m
         else:
             self.pf.initialize(start, 0.0)
-            snr = out["snr_db"]
+            snr, d = out["snr_db"], start
         out["ess"] = self.pf.update(slot, math.nan, math.nan)
-        self.health.started(t_s, snr)
-        return True
+        self.health.started(t_s, snr, d)
 
     def _start_value(self, t_s: float, coarse_m: float) -> Fit | float | None:
         """The paper (init_window_s = 0, first start): the capture's coarse distance; else the

@@ -18,6 +18,19 @@
 //! occlusion the clutter that remains is weaker than the target, and the tracker waits for
 //! the target instead of settling on clutter. After [`FORGET_STRENGTH_S`] lost, any
 //! reflection with enough support is taken (the scene may have changed).
+//!
+//! A re-acquisition on a reflection more than [`PROVISIONAL_MARGIN_DB`] weaker than the lost
+//! one is provisional for [`PROVISIONAL_S`]: it may be clutter that was left when the target
+//! was hidden. So is one that starts over [`PROVISIONAL_JUMP_M`] from where the lost track's
+//! last estimate predicts it (`d + v (t - t_lost)`): it may be another reflector that took
+//! the stage while the target was out of sight. A look's line takes over when it is as strong
+//! as the lost target (within [`STRENGTH_MARGIN_DB`]) and either [`PROVISIONAL_MARGIN_DB`]
+//! stronger than the provisional reflection, or nearer that prediction than the track is (and
+//! not [`PROVISIONAL_MARGIN_DB`] weaker). The lost one's strength here is a peak-hold of the average that decays by
+//! [`STRENGTH_DECAY_DB_PER_S`] (the average itself follows the target into a fade or behind
+//! an occluder before the loss is declared, and would forget how strong it was). Every [`PROVISIONAL_CHECK_S`] the ranger fits the window again, and a line
+//! elsewhere that is that much stronger than the provisional one (and as strong as the lost
+//! target, within [`STRENGTH_MARGIN_DB`]) takes the track over: the target is back.
 
 /// The state a capture leaves the track in (the `state` column).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -43,6 +56,18 @@ const STRENGTH_ALPHA: f64 = 0.02;
 pub const STRENGTH_MARGIN_DB: f64 = 6.0;
 /// Lost this long, the remembered strength is forgotten, s.
 pub const FORGET_STRENGTH_S: f64 = 3.0;
+/// A re-acquired reflection this much weaker than the lost one is provisional, dB.
+pub const PROVISIONAL_MARGIN_DB: f64 = 3.0;
+/// A re-acquisition this far from the lost track's prediction is provisional, m (about three
+/// CIR bins of distance).
+pub const PROVISIONAL_JUMP_M: f64 = 0.5;
+/// How long a provisional track keeps looking for the lost target, s.
+pub const PROVISIONAL_S: f64 = 3.0;
+/// How often a provisional track looks, s.
+pub const PROVISIONAL_CHECK_S: f64 = 0.25;
+/// The peak-hold of the strength decays this fast, dB/s (spreading alone changes a target
+/// at 2 m moving at 1 m/s by ~3.5 dB/s; the hold only needs to outlast a fade).
+pub const STRENGTH_DECAY_DB_PER_S: f64 = 2.0;
 /// The support test waits until the window spans this fraction of `lost_after_s`.
 const FULL: f64 = 0.9;
 /// Most captures the support window keeps.
@@ -65,6 +90,25 @@ pub struct Health {
     lost_since_s: f64,
     /// Average SNR of the tracked reflection's hits, dB (NaN: none yet).
     strength_db: f64,
+    /// Peak-hold of the average (dB) and when it was set (s).
+    peak: (f64, f64),
+    /// The peak-hold when the track was last lost, dB (NaN: never lost).
+    lost_db: f64,
+    /// The lost track's last estimate: distance (m), velocity (m/s), time (s); NaN: unknown
+    /// (never lost, or lost to a time jump).
+    lost_track: (f64, f64, f64),
+    /// A provisional track (None: the track is not provisional).
+    provisional: Option<Provisional>,
+}
+
+/// What a provisional track remembers.
+#[derive(Debug, Clone, Copy)]
+struct Provisional {
+    /// Strength of the reflection it started on, dB.
+    start_db: f64,
+    /// It looks until then, s; next at `next_check_s`.
+    until_s: f64,
+    next_check_s: f64,
 }
 
 impl Health {
@@ -77,6 +121,10 @@ impl Health {
             last_hit_s: f64::NAN,
             lost_since_s: f64::NAN,
             strength_db: f64::NAN,
+            peak: (f64::NAN, f64::NAN),
+            lost_db: f64::NAN,
+            lost_track: (f64::NAN, f64::NAN, f64::NAN),
+            provisional: None,
         }
     }
 
@@ -90,15 +138,77 @@ impl Health {
         (GATE_SIGMAS * s).max(MIN_GATE_M)
     }
 
-    /// The filter (re)started at `t_s` on a reflection of strength `snr_db`.
-    pub fn started(&mut self, t_s: f64, snr_db: f64) {
+    /// The filter (re)started at `t_s` on a reflection of strength `snr_db` at `d_m`. A
+    /// re-acquisition over [`PROVISIONAL_MARGIN_DB`] weaker than the lost one, or over
+    /// [`PROVISIONAL_JUMP_M`] from the lost track's prediction, is provisional.
+    pub fn started(&mut self, t_s: f64, snr_db: f64, d_m: f64) {
+        // (after a takeover too: the lost strength and track stay the reference)
+        let weaker = self.lost_db.is_finite() && snr_db < self.lost_db - PROVISIONAL_MARGIN_DB;
+        let far = (d_m - self.lost_prediction_m(t_s)).abs() > PROVISIONAL_JUMP_M;
+        self.provisional = (weaker || far).then_some(Provisional {
+            start_db: snr_db,
+            until_s: t_s + PROVISIONAL_S,
+            next_check_s: t_s + PROVISIONAL_CHECK_S,
+        });
         self.state = TrackState::Tracking;
         self.recent.clear();
         self.last_hit_s = t_s;
         self.lost_since_s = f64::NAN;
+        self.peak = (snr_db, t_s);
         if snr_db.is_finite() && !self.strength_db.is_finite() {
             self.strength_db = snr_db;
         }
+    }
+
+    /// The peak-hold at `t_s`: `peak - STRENGTH_DECAY_DB_PER_S (t_s - t_peak)` (NaN: none).
+    fn held_strength_db(&self, t_s: f64) -> f64 {
+        self.peak.0 - STRENGTH_DECAY_DB_PER_S * (t_s - self.peak.1)
+    }
+
+    /// Whether a provisional track looks for the lost target at `t_s` (every
+    /// [`PROVISIONAL_CHECK_S`], for [`PROVISIONAL_S`]).
+    pub fn looks(&mut self, t_s: f64) -> bool {
+        let Some(p) = self.provisional.as_mut() else {
+            return false;
+        };
+        if t_s > p.until_s {
+            self.provisional = None;
+            return false;
+        }
+        if t_s < p.next_check_s {
+            return false;
+        }
+        p.next_check_s = t_s + PROVISIONAL_CHECK_S;
+        true
+    }
+
+    /// Where the lost track's last estimate puts the target at `t_s`: `d + v (t_s - t_lost)`
+    /// (NaN: unknown).
+    fn lost_prediction_m(&self, t_s: f64) -> f64 {
+        let (d, v, t) = self.lost_track;
+        d + v * (t_s - t)
+    }
+
+    /// Whether a line (strength `snr_db`, at `d_m`) takes a provisional track (now at
+    /// `track_m`) over at `t_s`: as strong as the lost target, and either stronger than the
+    /// provisional reflection or nearer the lost track's prediction (see the module's text).
+    pub fn takes_over(&self, t_s: f64, snr_db: f64, d_m: f64, track_m: f64) -> bool {
+        let Some(p) = self.provisional else {
+            return false;
+        };
+        // (no lost strength: any)
+        let strong_enough = self.lost_db.is_nan() || snr_db >= self.lost_db - STRENGTH_MARGIN_DB;
+        let stronger = snr_db >= p.start_db + PROVISIONAL_MARGIN_DB;
+        let pred = self.lost_prediction_m(t_s);
+        let nearer = (d_m - pred).abs() + MIN_GATE_M < (track_m - pred).abs()
+            && snr_db >= p.start_db - PROVISIONAL_MARGIN_DB;
+        strong_enough && (stronger || nearer)
+    }
+
+    /// The lost track's last estimate (distance, velocity at `t_s`): what a provisional
+    /// re-acquisition is compared with.
+    pub fn remember_lost_track(&mut self, d_m: f64, v_mps: f64, t_s: f64) {
+        self.lost_track = (d_m, v_mps, t_s);
     }
 
     /// One capture of a running track: `hit_snr_db` is the SNR of the associated candidate
@@ -132,6 +242,11 @@ impl Health {
             } else {
                 hit_snr_db
             };
+            // (a NaN hold is replaced)
+            let held = self.held_strength_db(t_s);
+            if held.is_nan() || held < self.strength_db {
+                self.peak = (self.strength_db, t_s);
+            }
             self.state = TrackState::Tracking;
         } else if recovery && t_s - self.last_hit_s > self.lost_after_s {
             self.lose(t_s);
@@ -164,8 +279,11 @@ impl Health {
 
     /// Declares the track lost at `t_s`.
     pub fn lose(&mut self, t_s: f64) {
+        self.provisional = None;
         if self.state != TrackState::Lost {
             self.lost_since_s = t_s;
+            self.lost_db = self.held_strength_db(t_s);
+            self.lost_track = (f64::NAN, f64::NAN, f64::NAN);
         }
         self.state = match self.state {
             TrackState::Acquiring => TrackState::Acquiring,
@@ -190,7 +308,7 @@ mod tests {
     fn hits_track_misses_coast_then_lose() {
         let mut h = Health::new(0.5, 0.3);
         assert_eq!(h.state(), TrackState::Acquiring);
-        h.started(0.0, 20.0);
+        h.started(0.0, 20.0, f64::NAN);
         assert_eq!(h.observe(0.1, 0, 21.0, true), TrackState::Tracking);
         assert_eq!(h.observe(0.4, 0, f64::NAN, true), TrackState::Coasting);
         assert_eq!(h.observe(0.45, 0, 21.0, true), TrackState::Tracking);
@@ -199,14 +317,14 @@ mod tests {
         assert_eq!(h.observe(0.9, 0, f64::NAN, true), TrackState::Lost);
         // without recovery (the paper) it coasts for ever
         let mut p = Health::new(0.5, 0.3);
-        p.started(0.0, 20.0);
+        p.started(0.0, 20.0, f64::NAN);
         assert_eq!(p.observe(10.0, 0, f64::NAN, false), TrackState::Coasting);
     }
 
     #[test]
     fn occasional_hits_of_clutter_do_not_keep_a_wrong_track_alive() {
         let mut h = Health::new(0.5, 0.3);
-        h.started(0.0, 20.0);
+        h.started(0.0, 20.0, f64::NAN);
         let mut state = TrackState::Tracking;
         // one hit in four captures (junk falling into the gate) for a second
         for i in 0..125 {
@@ -223,7 +341,7 @@ mod tests {
         assert_eq!(state, TrackState::Lost);
         // a detected target (3 hits in 4) stays tracked
         let mut h = Health::new(0.5, 0.3);
-        h.started(0.0, 20.0);
+        h.started(0.0, 20.0, f64::NAN);
         for i in 0..250 {
             let snr = if i % 4 != 0 { 20.0 } else { f64::NAN };
             assert_ne!(h.observe(0.008 * i as f64, 0, snr, true), TrackState::Lost);
@@ -234,7 +352,7 @@ mod tests {
     fn one_channel_in_a_fade_keeps_the_track() {
         // channel 0 detects the target in every capture, channel 1 never (a fade)
         let mut h = Health::new(0.5, 0.45);
-        h.started(0.0, 20.0);
+        h.started(0.0, 20.0, f64::NAN);
         for i in 0..250 {
             let (slot, snr) = if i % 2 == 0 { (0, 20.0) } else { (1, f64::NAN) };
             assert_ne!(
@@ -244,7 +362,7 @@ mod tests {
         }
         // junk on both channels at 40 %: lost
         let mut h = Health::new(0.5, 0.45);
-        h.started(0.0, 20.0);
+        h.started(0.0, 20.0, f64::NAN);
         let lost = (0..250).any(|i| {
             let snr = if i % 5 < 2 { 12.0 } else { f64::NAN };
             h.observe(0.008 * i as f64, i % 2, snr, true) == TrackState::Lost
@@ -255,7 +373,7 @@ mod tests {
     #[test]
     fn a_lost_track_waits_for_a_reflection_as_strong_as_before_then_forgets() {
         let mut h = Health::new(0.5, 0.3);
-        h.started(0.0, 20.0);
+        h.started(0.0, 20.0, f64::NAN);
         h.observe(0.1, 0, 20.0, true);
         h.lose(1.0);
         assert!(!h.accepts(1.2, 10.0)); // 10 dB weaker: clutter
@@ -263,5 +381,43 @@ mod tests {
         assert!(h.accepts(1.0 + FORGET_STRENGTH_S + 0.1, 10.0));
         assert!((Health::gate_m(0.07, 0.0) - 0.21).abs() < 1e-12);
         assert_eq!(Health::gate_m(0.01, 0.0), MIN_GATE_M);
+    }
+
+    #[test]
+    fn a_weaker_re_acquisition_is_provisional_and_a_target_as_strong_as_before_takes_it_over() {
+        let mut h = Health::new(0.5, 0.3);
+        h.started(0.0, 20.0, f64::NAN);
+        assert!(!h.looks(0.3)); // the first start is not provisional
+        h.observe(0.1, 0, 20.0, true);
+        // the target fades (weak hits) before the loss: the peak-hold remembers 20 dB
+        for k in 0..20 {
+            h.observe(0.2 + 0.02 * k as f64, 0, 8.0, true);
+        }
+        h.lose(1.0); // held: 20 - 2 dB/s x 0.9 s = 18.2 dB
+        assert!((h.lost_db - 18.2).abs() < 1e-9, "{}", h.lost_db);
+        h.started(1.2, 14.0, f64::NAN); // clutter, over 3 dB weaker
+        assert!(!h.looks(1.3) && h.looks(1.2 + PROVISIONAL_CHECK_S));
+        assert!(!h.looks(1.2 + PROVISIONAL_CHECK_S + 0.1));
+        assert!(!h.takes_over(0.0, 16.5, f64::NAN, f64::NAN)); // not clearly stronger than the clutter
+        assert!(h.takes_over(0.0, 17.5, f64::NAN, f64::NAN));
+        // the takeover's start is as strong as the lost target: not provisional
+        h.started(1.5, 17.5, f64::NAN);
+        assert!(!h.looks(2.0) && !h.takes_over(0.0, 25.0, f64::NAN, f64::NAN));
+        // a provisional track stops looking after PROVISIONAL_S
+        h.lose(1.6); // held: 17.5 - 0.2
+        h.started(1.7, 12.0, f64::NAN);
+        assert!(h.looks(1.7 + PROVISIONAL_S - 0.01));
+        assert!(
+            !h.looks(1.7 + PROVISIONAL_S + 0.01) && !h.takes_over(0.0, 20.0, f64::NAN, f64::NAN)
+        );
+        // as strong, but a metre from where the lost track (2 m, static) would be: provisional;
+        // a line back near 2 m takes over even a little weaker, one near the track does not
+        h.lose(5.0);
+        h.remember_lost_track(2.0, 0.0, 5.0);
+        h.started(5.1, 17.0, 2.95);
+        assert!(h.looks(5.1 + PROVISIONAL_CHECK_S));
+        assert!(h.takes_over(5.4, 15.5, 2.02, 2.95));
+        assert!(!h.takes_over(5.4, 17.0, 2.85, 2.95));
+        assert!(!h.takes_over(5.4, 13.5, 2.02, 2.95)); // over 3 dB weaker than the track
     }
 }

@@ -528,15 +528,21 @@ impl Ranger {
         hit_snr_db: f64,
         out: &mut CaptureOutput,
     ) -> CoreResult<()> {
-        let running = self.filter_initialized();
+        let mut running = self.filter_initialized();
         if running {
             let state = self
                 .health
                 .observe(t_s, slot, hit_snr_db, self.params.track_recovery);
             if state == TrackState::Lost {
+                let (d, v, _) = self.last_estimate;
+                self.health.remember_lost_track(d, v, self.last_t_s);
                 self.lose_track(t_s);
                 out.state = state as u8;
                 return Ok(());
+            }
+            if let Some(fit) = self.takeover(t_s) {
+                self.begin(slot, t_s, Start::Fitted(fit), out)?;
+                running = false; // this capture started the filter: no update
             }
         } else if !self.start_filter(slot, t_s, out)? {
             out.state = self.health.state() as u8;
@@ -618,6 +624,36 @@ impl Ranger {
         let Some(start) = self.start_value(t_s, out.coarse_distance_m) else {
             return Ok(false);
         };
+        self.begin(slot, t_s, start, out)
+    }
+
+    /// A provisional track's look ([`Health::looks`]): the window's best line, if it lies
+    /// outside the track's gate and is strong enough to take the track over.
+    fn takeover(&mut self, t_s: f64) -> Option<Fit> {
+        if !self.params.track_recovery || !self.health.looks(t_s) {
+            return None;
+        }
+        let d_near_m = self.scale.coarse_distance_m(NEAR_ECHO_BINS);
+        let fit = self
+            .acquisition
+            .fit(t_s, self.d_min_m, self.d_max_m, d_near_m)?;
+        let (d, v, std) = self.last_estimate;
+        // d_pred = d + v dt
+        let predicted = d + v * (t_s - self.last_t_s);
+        let gate = Health::gate_m(self.params.filter.range_std_m, std);
+        let elsewhere = (fit.d_m - predicted).abs() > gate;
+        let takes_over = self.health.takes_over(t_s, fit.snr_db, fit.d_m, predicted);
+        (elsewhere && takes_over).then_some(fit)
+    }
+
+    /// Starts (or restarts) the filter at `start`; returns whether it started.
+    fn begin(
+        &mut self,
+        slot: usize,
+        t_s: f64,
+        start: Start,
+        out: &mut CaptureOutput,
+    ) -> CoreResult<bool> {
         let Some(pf) = self.filter.as_mut() else {
             return Ok(false);
         };
@@ -641,11 +677,11 @@ impl Ranger {
             }
         }
         out.ess = pf.update(slot, f64::NAN, f64::NAN)?;
-        let snr = match start {
-            Start::Fitted(fit) => fit.snr_db,
-            Start::Fixed(_) => out.snr_db,
+        let (snr, d) = match start {
+            Start::Fitted(fit) => (fit.snr_db, fit.d_m),
+            Start::Fixed(d) => (out.snr_db, d),
         };
-        self.health.started(t_s, snr);
+        self.health.started(t_s, snr, d);
         Ok(true)
     }
 

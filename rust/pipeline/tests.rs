@@ -340,3 +340,40 @@ fn an_echo_outside_the_validation_gate_does_not_pull_a_coasting_track() {
     let o = last.unwrap();
     assert!((o.distance_m - 2.0).abs() < 0.03, "{}", o.distance_m);
 }
+
+#[test]
+fn a_re_acquisition_on_clutter_while_the_target_is_hidden_gives_way_when_it_returns() {
+    // a static target at 2.0 m beside a static clutter echo at 3.0 m of about the same
+    // strength; the target is hidden from 1.0 s to 2.5 s: the track is lost and re-acquired on
+    // the clutter (the only reflection left), provisionally; the target comes back
+    let echo = |d: f64, step: usize| {
+        let (with, _, _) = capture_at(d, step);
+        let (without, _, _) = capture_at(f64::NAN, step);
+        with.iter()
+            .zip(&without)
+            .map(|(a, b)| a - b)
+            .collect::<Vec<_>>()
+    };
+    let mut r = defaults();
+    let mut track = Vec::new();
+    for step in 0..625 {
+        let (los, ch, t) = capture_at(f64::NAN, step);
+        let hidden = (1.0..2.5).contains(&t);
+        let (target, clutter) = (echo(2.0, step), echo(3.0, step));
+        let cir: Vec<Complex64> = (0..los.len())
+            .map(|k| los[k] + 0.9 * clutter[k] + if hidden { 0.0 * target[k] } else { target[k] })
+            .collect();
+        let o = r.process(&cir, 10.0, ch, t).unwrap();
+        track.push((t, o.distance_m));
+    }
+    let at = |t0: f64| track.iter().find(|p| p.0 >= t0).unwrap().1;
+    assert!((at(0.9) - 2.0).abs() < 0.05, "before: {}", at(0.9));
+    assert!((at(2.4) - 3.0).abs() < 0.05, "hidden: {}", at(2.4));
+    // back on the target within a second of its return, and it stays
+    let back = track
+        .iter()
+        .find(|p| p.0 > 2.5 && (p.1 - 2.0).abs() < 0.05)
+        .map(|p| p.0);
+    assert!(back.is_some_and(|t| t < 3.5), "back at {back:?}");
+    assert!((at(4.9) - 2.0).abs() < 0.05, "end: {}", at(4.9));
+}
