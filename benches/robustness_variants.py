@@ -1,0 +1,91 @@
+"""Hard scenes the suite does not contain: other seeds, speeds, reflector placements, stops.
+
+    .venv/bin/python benches/robustness_variants.py [seeds] [variants]
+
+The demo's robustness table runs each hard scene of `uwbphase.simulator.hard` once, with its
+default seed. A tracker can pass that table by luck, so this program asks what a different
+realisation of the noise and the capture times (``seeds``), or a scene of the same kind that
+nobody tuned anything on (``variants``: faster shuttles, shorter stops, a longer occlusion
+while moving fast, 3x the noise, persistent reflectors beside the plate, docking at 0.5-0.8 m,
+tracking started while standing still near a wall), does. Scored as the demo scores (errors
+from one second after the start, outside each occlusion plus one second; a missing estimate
+is off). A program, not a test: it prints what it measures.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+
+from uwbphase.evaluate.robustness import row_for
+from uwbphase.pipeline import track
+from uwbphase.simulator.hard import HARD_SCENES, HardScene, Reflector, simulate_hard
+from uwbphase.simulator.scenes import HALL
+from uwbphase.simulator.trajectories import Hold, Move, Trajectory
+
+#: Seeds besides each scene's default.
+OTHER_SEEDS = (7, 21)
+
+
+def shuttle(a_m: float, b_m: float, speed_mps: float, legs: int) -> Trajectory:
+    return Trajectory(
+        a_m, tuple(Move(b_m if k % 2 == 0 else a_m, speed_mps) for k in range(legs)), 1.0
+    )
+
+
+def variants() -> list[tuple[str, HardScene]]:
+    """Scenes of the suite's kinds, with other numbers (reflectors in world coordinates: the
+    plate's plane is x = HALL.plate.x_m, so `px - f` stands `f` in front of it)."""
+    px = HALL.plate.x_m
+    steps = tuple(x for k in range(8) for x in (Move(4.8 - 0.4 * (k + 1), 0.8), Hold(0.25)))
+    beside = Trajectory(1.3, (Move(2.0, 0.3), Move(1.3, 0.3), Move(2.0, 0.5)), 1.0)
+    scenes = [
+        ("shuttle at 1.5 m/s", HardScene("v", "", shuttle(2.5, 4.5, 1.5, 6), start_s=1.7)),
+        ("shuttle at 2.2 m/s", HardScene("v", "", shuttle(2.0, 4.8, 2.2, 6), start_s=1.9)),
+        ("0.4 m steps, 0.25 s stops", HardScene("v", "", Trajectory(4.8, steps, 1.0), start_s=0.3)),
+        (
+            "hidden 1.2 and 0.6 s at 1.4 m/s",
+            HardScene("v", "", shuttle(2.0, 4.8, 1.4, 5), occlusions_s=((2.5, 3.7), (6.0, 6.6))),
+        ),
+        ("3x the receiver noise", replace(HARD_SCENES["noise-2x"], noise_scale=3.0)),
+    ]
+    for lateral, front, rho in ((1.0, 0.3, 1.0), (1.5, -0.5, 1.0), (2.0, 1.0, 1.5)):
+        refl = (Reflector((px - front, lateral, 0.3), rho),)
+        label = f"reflector {lateral} m beside, {front} m in front, always"
+        scenes.append((label, HardScene("v", "", beside, reflectors=refl)))
+    for stop_m in (0.5, 0.65, 0.8):
+        dock = Trajectory(2.5, (Move(stop_m, 0.5), Hold(2.0), Move(1.5, 0.5)), 1.0)
+        scenes.append((f"docking: stop 2 s at {stop_m} m", HardScene("v", "", dock)))
+    for start_m in (0.6, 0.8):
+        near = Trajectory(start_m, (Hold(0.5), Move(1.0, 0.3), Move(0.55, 0.2)), 1.0)
+        scenes.append((f"started standing at {start_m} m", HardScene("v", "", near)))
+    return scenes
+
+
+def score(label: str, scene: HardScene | str, seed: int) -> None:
+    rec, sc = simulate_hard(scene, seed)
+    trk = track(rec, None, seed=seed)
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    r = row_for(label, [(rec.t_s, trk.distance_m, truth, float(rec.t_s[0]), sc.occlusions_s)])
+    print(
+        f"| {label} | {seed} | {r.medae_cm:.2f} | {r.ae90_cm:.2f} | {r.off_percent:.2f} | "
+        f"{r.reacquire_s:.2f} |",
+        flush=True,
+    )
+
+
+def main(argv: list[str]) -> None:
+    which = set(argv) or {"seeds", "variants"}
+    print("| scene | seed | MedAE (cm) | AE90 (cm) | % > 20 cm | (re)acquire (s) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    if "seeds" in which:
+        for name in HARD_SCENES:
+            for seed in OTHER_SEEDS:
+                score(name, name, seed)
+    if "variants" in which:
+        for label, scene in variants():
+            score(label, scene, 3)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
