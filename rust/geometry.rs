@@ -144,7 +144,18 @@ impl Geometry {
         (self.sum_n_m + (path_m * path_m - self.b2_m2).max(0.0).sqrt()) / 2.0
     }
 
-    /// `dL/dd = 2 (2d - n . (tx + rx)) / L(d)` (about 2).
+    /// `dL/dd = 2 (2d - n . (tx + rx)) / L(d) = 2 cos(beta)` (about 2), `beta` the angle
+    /// between the image ray `tx' - rx` and the normal.
+    ///
+    /// From `L^2 = (2d - n . (tx + rx))^2 + b^2`: `2 L dL = 2 (2d - n . (tx + rx)) 2 dd`. The
+    /// image ray is `tx' - rx = (2d - n . (tx + rx)) n + a_perp`, so its component along the
+    /// normal over its length is `cos(beta)`. Moving the plane by `dd` along its normal moves the
+    /// image by `2 dd n`, which lengthens the ray by its projection `2 cos(beta) dd`. Positive
+    /// for every plane beyond both antennas (`2d > n . (tx + rx)`), whatever the tilt: the
+    /// tilt enters only through `n . (tx + rx)` and `b`, not through a `cos(tilt)` factor (the
+    /// distance is measured along the normal). The carrier phase `-2 pi L / lambda` then turns
+    /// by `dphi = -(4 pi / lambda) cos(beta) dd`; the filter uses the exact difference
+    /// `L(d) - L(prev_d)` rather than this slope.
     #[inline]
     pub fn path_derivative(&self, distance_m: f64) -> f64 {
         2.0 * (2.0 * distance_m - self.sum_n_m) / self.path_m(distance_m)
@@ -304,6 +315,41 @@ mod tests {
         assert!((g.path_m(other) - l).abs() < 1e-12, "both roots give L");
         assert!(other < g.nearest_plane_m() - 0.1);
         assert!(g.distance_m(l) > g.nearest_plane_m());
+    }
+
+    #[test]
+    fn slope_is_twice_the_cosine_of_the_image_ray_and_turns_the_phase() {
+        // dL/dd = 2 cos(beta), beta between tx' - rx and n; positive; phase -(4 pi / lambda)
+        // cos(beta) dd for a small move, against central differences of -2 pi L / lambda
+        let lambda = 0.0462;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(15);
+        for _ in 0..2000 {
+            let n = random_normal(&mut rng, 60.0);
+            let (t, r) = (random_point(&mut rng, 0.3), random_point(&mut rng, 0.3));
+            let g = Geometry::with_normal(t, r, n).unwrap();
+            let d = g.nearest_plane_m() + 0.05 + 10.0 * rng.random::<f64>();
+            let ray = g.image_of_tx(d) - g.rx_m;
+            let cos_beta = g.normal().dot(&ray) / ray.norm();
+            let slope = g.path_derivative(d);
+            assert!(slope > 0.0 && cos_beta > 0.0);
+            assert!((slope - 2.0 * cos_beta).abs() < 1e-12, "d = {d}");
+            let h = 1e-5;
+            let phase = |x: f64| -2.0 * std::f64::consts::PI * g.path_m(x) / lambda;
+            let numeric = (phase(d + h) - phase(d - h)) / (2.0 * h);
+            let expect = -4.0 * std::f64::consts::PI / lambda * cos_beta;
+            assert!((numeric - expect).abs() < 1e-5 * expect.abs(), "d = {d}");
+        }
+        // the rover facing a wall turned 15 degrees about z: 2 cos(beta) stays within 0.3 %
+        // of 2 from 1.29 m on (the perpendicular wall: within 0.3 % too)
+        let tilt = 15f64.to_radians();
+        let wall =
+            Geometry::with_normal([0.186, 0.0, 0.181], [0.0; 3], [tilt.cos(), tilt.sin(), 0.0])
+                .unwrap();
+        for g in [wall, rover()] {
+            for &d in &[1.29, 3.0, 5.65] {
+                assert!((g.path_derivative(d) - 2.0).abs() < 0.0065, "d = {d}");
+            }
+        }
     }
 
     #[test]
