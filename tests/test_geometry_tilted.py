@@ -10,10 +10,10 @@ import h5py
 import numpy as np
 import pytest
 
-from uwbphase import _core
+from uwbphase import _core, reference
 from uwbphase.config import PipelineConfig, RadarConfig, config_from_dict
 from uwbphase.errors import ConfigError, RecordingFormatError
-from uwbphase.evaluate.metrics import truth_at
+from uwbphase.evaluate.metrics import ErrorStats, track_errors, truth_at
 from uwbphase.geometry import (
     bistatic_path_m,
     distance_from_path_m,
@@ -24,7 +24,16 @@ from uwbphase.geometry import (
 )
 from uwbphase.io import read_recording, write_recording
 from uwbphase.pipeline import Ranger, track
-from uwbphase.simulator import EXTRA_SCENES, SCENES, propagation_paths, simulate, tilted
+from uwbphase.simulator import (
+    EXTRA_SCENES,
+    SCENES,
+    WALL_PANEL,
+    RadarModel,
+    propagation_paths,
+    simulate,
+    specular_echo_amplitude,
+    tilted,
+)
 from uwbphase.simulator.environment import PATH_PLATE, PATH_TARGET_SCATTERER
 
 ROVER_TX = np.array([0.186, 0.0, 0.181])
@@ -88,6 +97,10 @@ def test_tilted_planes_core_twin_image_and_fermat_agree_to_1e12():
         h = 1e-6
         numeric = (twin - float(bistatic_path_m(np.array([d - h]), tx, rx, normal)[0])) / h
         assert abs(float(path_slope(d - h / 2, tx, rx, normal)) - numeric) < 1e-6
+        # ... which is 2 cos(beta), beta between the image ray and the normal (positive)
+        cos_beta = n @ (image - rx) / brute
+        assert cos_beta > 0
+        assert abs(float(path_slope(d, tx, rx, normal)) - 2.0 * cos_beta) < 1e-12
 
 
 def test_many_distances_core_vs_twin():
@@ -243,16 +256,70 @@ def test_untilted_plate_paths_are_unchanged_bit_for_bit():
 # --- tracking a wall met at 15 degrees -------------------------------------------------------
 
 
-def _errors_m(trk, rec, skip_s: float = 1.0) -> tuple[float, float]:
-    """(MAE, mean signed error) of the track against the ground truth, after ``skip_s``."""
-    truth = truth_at(trk.t_s, rec.ground_truth.t_s, rec.ground_truth.distance_m)
-    err = trk.distance_m - truth
-    keep = np.isfinite(err) & (trk.t_s >= skip_s)
-    return float(np.mean(np.abs(err[keep]))), float(np.mean(err[keep]))
+def _errors_m(trk, rec) -> np.ndarray:
+    """The track's signed errors as the evaluation counts them (first moving second out)."""
+    gt = rec.ground_truth
+    return track_errors(trk.t_s, trk.distance_m, gt.t_s, gt.distance_m).valid_error_m
 
 
-def test_a_wall_at_15_degrees_tracks_as_well_as_a_perpendicular_one_when_the_normal_is_named():
-    duration = 8.0  # 3 s still at 5.6 m, then the approach at 0.5 m/s
+#: Plate, floor bounces and receiver noise only: no clutter, diffuse scatterers or plate edges,
+#: so a tilted and a perpendicular scene differ in their geometry alone.
+BARE = dataclasses.replace(
+    RadarModel(), static_clutter=False, diffuse_count=0, target_scatterers=False
+)
+
+
+def _bare_pair(seed: int, duration_s: float = 8.0):
+    """traj1-approach (3 s at 5.6 m, then 0.5 m/s) in the bare room: the 4 m wall panel turned
+    15 degrees, and the panel perpendicular with its reflectivity scaled to the turned panel's
+    echo (antenna gains off-axis: about -0.5 dB), same radar seed: the same echo SNR."""
+    spec = SCENES["traj1-approach"]
+    wall = tilted(spec, 15.0)
+    d = spec.distance_m(np.linspace(0.0, duration_s, 50))
+    ratio = np.mean(specular_echo_amplitude(d, BARE, wall.environment)) / np.mean(
+        specular_echo_amplitude(d, BARE, tilted(spec, 0.0).environment)
+    )
+    assert -0.6 < 20.0 * np.log10(ratio) < -0.4  # g(cos 15 deg)^2 of the forward antennas
+    panel = dataclasses.replace(WALL_PANEL, reflectivity=WALL_PANEL.reflectivity * ratio)
+    flat = simulate(tilted(spec, 0.0, panel), seed, duration_s=duration_s, radar=BARE)
+    return flat, simulate(wall, seed, duration_s=duration_s, radar=BARE)
+
+
+def test_a_wall_at_15_degrees_tracks_as_the_perpendicular_one_when_the_normal_is_named():
+    """Geometry alone, at matched echo SNR, pooled over three radar seeds: the turned wall
+    with its normal named tracks within 1.5 mm MAE and 2 mm bias of the perpendicular one
+    (their per-seed spread is ~1 mm); taken as +x it is biased by d_x(L) - d_n(L) (+3.2 mm of
+    coarse range) and its MAE grows by more than 2 mm: the test fails if the normal is lost."""
+    flat_e, named_e, plus_x_e = [], [], []
+    for seed in (1, 2, 3):
+        rec_flat, rec_wall = _bare_pair(seed)
+        unnamed = dataclasses.replace(rec_wall, target_normal=None)
+        named = PipelineConfig(radar=RadarConfig(tuple(rec_wall.target_normal)))
+        flat_e.append(_errors_m(track(rec_flat, seed=0), rec_flat))
+        named_e.append(_errors_m(track(unnamed, named, seed=0), rec_wall))
+        plus_x_e.append(_errors_m(track(unnamed, seed=0), rec_wall))
+    flat, named, plus_x = (
+        ErrorStats.from_errors(np.concatenate(e)) for e in (flat_e, named_e, plus_x_e)
+    )
+    print(
+        f"MAE/AE90/bias: perpendicular {flat.mae_cm:.2f}/{flat.ae90_cm:.2f}/{flat.bias_cm:+.2f} cm,"
+        f" 15 deg named {named.mae_cm:.2f}/{named.ae90_cm:.2f}/{named.bias_cm:+.2f} cm, "
+        f"taken as +x {plus_x.mae_cm:.2f}/{plus_x.ae90_cm:.2f}/{plus_x.bias_cm:+.2f} cm"
+    )
+    assert flat.mae_cm < 1.0 and named.mae_cm < 1.0
+    assert abs(named.mae_cm - flat.mae_cm) < 0.15
+    assert abs(named.ae90_cm - flat.ae90_cm) < 0.3
+    assert abs(named.bias_cm - flat.bias_cm) < 0.2
+    assert plus_x.mae_cm > named.mae_cm + 0.2
+    assert 0.25 < plus_x.bias_cm - named.bias_cm < 0.6
+
+
+def test_a_wall_at_15_degrees_in_the_benchmark_hall_and_where_the_normal_comes_from():
+    """In the benchmark hall the turned wall puts the robot elsewhere among the diffuse
+    scatterers (x = 7 - d / cos 15), so its multipath is another draw (benches/tilted_wall.py
+    pools several halls); here: same accuracy class, the recording's normal is used, a
+    config naming +x overrides it and is worse."""
+    duration = 8.0
     wall = EXTRA_SCENES["tilted-wall"]
     flat = tilted(SCENES["traj1-approach"], 0.0)  # the same wall panel, perpendicular to x
     rec_flat = simulate(flat, wall.default_seed, duration_s=duration)
@@ -262,35 +329,66 @@ def test_a_wall_at_15_degrees_tracks_as_well_as_a_perpendicular_one_when_the_nor
     unnamed = dataclasses.replace(rec_wall, target_normal=None)
     named = PipelineConfig(radar=RadarConfig(n))
 
-    mae_flat, bias_flat = _errors_m(track(rec_flat, seed=0), rec_flat)
+    flat_s = ErrorStats.from_errors(_errors_m(track(rec_flat, seed=0), rec_flat))
     trk_named = track(unnamed, named, seed=0)
     trk_plus_x = track(unnamed, seed=0)
-    mae_named, bias_named = _errors_m(trk_named, rec_wall)
-    mae_plus_x, bias_plus_x = _errors_m(trk_plus_x, rec_wall)
-    # the recording's own attribute gives the same track as the config naming it, and a config
-    # naming +x overrides the recording's attribute
+    named_s = ErrorStats.from_errors(_errors_m(trk_named, rec_wall))
+    plus_x_s = ErrorStats.from_errors(_errors_m(trk_plus_x, rec_wall))
     np.testing.assert_array_equal(track(rec_wall, seed=0).distance_m, trk_named.distance_m)
     plus_x = PipelineConfig(radar=RadarConfig((1.0, 0.0, 0.0)))
     np.testing.assert_array_equal(track(rec_wall, plus_x, seed=0).distance_m, trk_plus_x.distance_m)
+    assert named_s.mae_cm < 2.0 and flat_s.mae_cm < 2.0
+    assert plus_x_s.mae_cm > named_s.mae_cm
+    assert plus_x_s.bias_cm - named_s.bias_cm > 0.2
 
-    print(
-        f"MAE perpendicular {mae_flat * 100:.2f} cm (bias {bias_flat * 1000:+.1f} mm), "
-        f"15 deg named {mae_named * 100:.2f} cm (bias {bias_named * 1000:+.1f} mm), "
-        f"15 deg taken as +x {mae_plus_x * 100:.2f} cm (bias {bias_plus_x * 1000:+.1f} mm)"
+
+def test_tilted_takes_another_hall_and_keeps_the_benchmark_hall_by_default():
+    spec = SCENES["traj1-approach"]
+    default, other = tilted(spec, 15.0), tilted(spec, 15.0, hall_seed=3)
+    assert (
+        default.environment.name == "hall(seed=2025)" and other.environment.name == "hall(seed=3)"
     )
-    # same accuracy class as the perpendicular wall (its multipath differs: the robot stands
-    # elsewhere in the hall, the near edge is nearer the specular point) ...
-    assert mae_named < 0.02
-    assert mae_named < mae_flat + 0.0075
-    # ... and worse without the normal: the geometry alone biases every coarse range by
-    # d_x(L) - d_n(L) (about +3.2 mm here), and the track follows
-    assert mae_plus_x > mae_named
-    assert bias_plus_x - bias_named > 0.002
+    np.testing.assert_array_equal(default.environment.clutter_m, other.environment.clutter_m)
+    assert not np.array_equal(default.environment.diffuse_m, other.environment.diffuse_m)
+    assert other.environment.plate == default.environment.plate
+    assert default.name == "traj1-approach-tilt15deg" and other.name.endswith("-hall3")
+
+
+def test_phase_likelihood_core_and_twin_agree_on_tilted_planes():
+    """The filter's phase term -2 pi (L(d) - L(prev_d)) / lambda with the plane's own L."""
+    rng = np.random.default_rng(15)
+    d = rng.uniform(1.0, 6.0, 400)
+    prev = d + rng.normal(0.0, 0.004, 400)
+    prev[::7] = np.nan
+    for tilt_deg in (0.0, 15.0, -40.0):
+        t = math.radians(tilt_deg)
+        n = [math.cos(t), math.sin(t), 0.1]
+        args = (d, prev, 0.7, 0.0462, 0.3, ROVER_TX, ROVER_RX)
+        got = _core._testing.pf_log_likelihood_phase(*args, n)
+        want = reference.pf_log_likelihood_phase(*args, n)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    # the normal reaches it: a tilted plane's phase term differs from +x's
+    plus_x = _core._testing.pf_log_likelihood_phase(*args)
+    assert np.max(np.abs(plus_x - got)) > 1e-3
+
+
+def test_numpy_reference_tracks_the_bare_tilted_wall_like_the_core():
+    """The numpy twin, given the normal by the recording, tracks the turned wall as the core
+    does (different generators: compared by their statistics)."""
+    _, rec = _bare_pair(1, duration_s=3.0)  # 3 s still at 5.6 m
+    ref = reference.ReferenceRanger.for_recording(rec, "ABCD", seed=1)
+    est = np.array([row["distance_m"] for row in ref.process_recording(rec)])
+    gt = rec.ground_truth
+    keep = rec.t_s >= 1.0
+    truth = truth_at(rec.t_s, gt.t_s, gt.distance_m)[keep]
+    ref_s = ErrorStats.from_errors(est[keep] - truth)
+    core_s = ErrorStats.from_errors(track(rec, seed=0).distance_m[keep] - truth)
+    assert ref_s.mae_cm < 1.0 and core_s.mae_cm < 1.0
+    assert abs(ref_s.bias_cm - core_s.bias_cm) < 0.2  # (the normal dropped: ~0.3 cm)
+    assert abs(ref_s.mae_cm - core_s.mae_cm) < 0.15
 
 
 def test_reference_ranger_and_core_agree_on_a_tilted_wall():
-    from uwbphase import reference
-
     rec = simulate("tilted-wall", duration_s=0.8)
     trk = track(rec, stages="A")
     rows = reference.ReferenceRanger.for_recording(rec, "A").process_recording(rec)

@@ -138,7 +138,13 @@ def path_from_excess_delay_m(excess_delay_s, tx_position_m, rx_position_m) -> np
 
 
 def path_slope(distance_m, tx_position_m, rx_position_m, target_normal=None) -> np.ndarray:
-    """dL/dd = 2 (2d - n . (tx + rx)) / L(d): about 2, the bistatic factor."""
+    """dL/dd = 2 (2d - n . (tx + rx)) / L(d) = 2 cos(beta): about 2, the bistatic factor.
+
+    ``beta`` is the angle between the image ray ``tx' - rx = (2d - n . (tx + rx)) n + a_perp``
+    and the normal: moving the plane by ``dd`` moves the image by ``2 dd n``. No ``cos(tilt)``
+    factor: ``d`` is measured along the normal. The phase turns by
+    ``-(4 pi / lambda) cos(beta) dd``.
+    """
     plane = plane_geometry(tx_position_m, rx_position_m, target_normal)
     d = np.asarray(distance_m, dtype=np.float64)
     return 2.0 * (2.0 * d - plane.sum_n_m) / path_of_plane_m(d, plane)

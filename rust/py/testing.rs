@@ -5,7 +5,7 @@
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::conversions::{data, geometry_of, position, to_usize};
+use super::conversions::{data, position, to_usize};
 use crate::cfar;
 use crate::filter::{likelihood, motion, resample, weights};
 use crate::geometry::{self, Geometry};
@@ -105,8 +105,11 @@ fn pf_log_likelihood_range<'py>(
     Ok(PyArray1::from_vec(py, out))
 }
 
-/// Wrapped-Gaussian phase-change log-likelihood per particle (0 where `prev_d` is NaN).
+/// Wrapped-Gaussian phase-change log-likelihood per particle (0 where `prev_d` is NaN), for
+/// the plane `n . p = d` (default `n = +x`).
 #[pyfunction]
+#[pyo3(signature = (d, prev_d, dphi_rad, wavelength_m, phase_std_rad, tx_position_m,
+    rx_position_m, target_normal=None))]
 #[allow(clippy::too_many_arguments)]
 fn pf_log_likelihood_phase<'py>(
     py: Python<'py>,
@@ -117,8 +120,9 @@ fn pf_log_likelihood_phase<'py>(
     phase_std_rad: f64,
     tx_position_m: Vec<f64>,
     rx_position_m: Vec<f64>,
+    target_normal: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let g = geometry_of(&tx_position_m, &rx_position_m)?;
+    let g = geometry_with(&tx_position_m, &rx_position_m, target_normal)?;
     let (d, p) = (data(&d), data(&prev_d));
     let out = py.detach(|| {
         likelihood::phase_log_likelihood(&d, &p, dphi_rad, wavelength_m, phase_std_rad, &g)

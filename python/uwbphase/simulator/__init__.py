@@ -13,7 +13,13 @@ from __future__ import annotations
 
 from .environment import Environment, PathSet, Plate, hall, propagation_paths
 from .pulse import pulse
-from .radar import RadarModel, antenna_gain, capture_schedule, simulate_plate
+from .radar import (
+    RadarModel,
+    antenna_gain,
+    capture_schedule,
+    simulate_plate,
+    specular_echo_amplitude,
+)
 from .scenes import (
     EXTRA_SCENES,
     SCENES,
@@ -49,4 +55,5 @@ __all__ = [
     "pulse",
     "simulate",
     "simulate_plate",
+    "specular_echo_amplitude",
 ]

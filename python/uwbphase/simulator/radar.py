@@ -38,10 +38,16 @@ from ..constants import (
     SPEED_OF_LIGHT_AIR_MPS,
 )
 from ..io import GroundTruth, Recording
-from .environment import PATH_LOS, Environment, PathSet, hall, propagation_paths
+from .environment import PATH_LOS, PATH_PLATE, Environment, PathSet, hall, propagation_paths
 from .pulse import noise_colouring_kernel, pulse
 
-__all__ = ["RadarModel", "antenna_gain", "capture_schedule", "simulate_plate"]
+__all__ = [
+    "RadarModel",
+    "antenna_gain",
+    "capture_schedule",
+    "simulate_plate",
+    "specular_echo_amplitude",
+]
 
 #: Captures synthesised per vectorised block (bounds memory to ~ chunk x paths x bins floats).
 CHUNK_CAPTURES = 192
@@ -138,6 +144,32 @@ class RadarModel:
 def antenna_gain(cos_theta: np.ndarray, back_gain: float, exponent: float) -> np.ndarray:
     """Amplitude pattern g(u) = b + (1 - b) ((1 + u) / 2)^q of an antenna looking along +x."""
     return back_gain + (1.0 - back_gain) * (0.5 * (1.0 + cos_theta)) ** exponent
+
+
+def specular_echo_amplitude(
+    distance_m: np.ndarray, radar: RadarModel | None = None, environment: Environment | None = None
+) -> np.ndarray:
+    """Amplitude of the plate's specular echo at each distance along its normal, as the CIR
+    carries it before the AGC: ``|Gamma_p| / L(d) g(cos dep) g(cos arr)`` (spreading over the
+    true image path, both antenna gains). A turned plate's echo leaves and enters the
+    forward-looking antennas off their axis, so at the same distance it is weaker."""
+    radar = radar or RadarModel()
+    paths = propagation_paths(
+        environment or hall(),
+        np.asarray(distance_m, dtype=np.float64),
+        tx_position_m=np.asarray(radar.tx_position_m, dtype=np.float64),
+        rx_position_m=np.asarray(radar.rx_position_m, dtype=np.float64),
+        mount_height_m=radar.mount_height_m,
+        floor_bounces=False,
+        target_scatterers=False,
+        static_clutter=False,
+    )
+    k = paths.kind == PATH_PLATE
+    b, q = radar.antenna_back_gain, radar.antenna_pattern_exponent
+    gain = antenna_gain(paths.cos_departure[:, k], b, q) * antenna_gain(
+        paths.cos_arrival[:, k], b, q
+    )
+    return (np.abs(paths.amplitude[:, k]) * gain)[:, 0]
 
 
 def capture_schedule(

@@ -204,15 +204,26 @@ WALL_PANEL = Plate(
 )
 
 
-def tilted(spec: SceneSpec, tilt_deg: float, plate: Plate | None = None) -> SceneSpec:
+def tilted(
+    spec: SceneSpec, tilt_deg: float, plate: Plate | None = None, *, hall_seed: int = 2025
+) -> SceneSpec:
     """``spec`` with its plate (default: :data:`WALL_PANEL`) turned by ``tilt_deg`` about the
-    vertical axis, in the same hall; the trajectory is the distance along the plate's normal."""
+    vertical axis; the trajectory is the distance along the plate's normal.
+
+    ``hall_seed`` draws the hall's diffuse scatterers (:func:`.environment.hall`; 2025: the
+    benchmark hall). For the same distance along the normal a turned plate puts the robot at
+    another place in the hall (``x = plate.x_m - d / cos(tilt)``), so its echo meets other
+    diffuse scatterers; comparing tilts fairly means averaging over several halls.
+    """
     panel = dataclasses.replace(plate or WALL_PANEL, tilt_deg=float(tilt_deg))
+    seed = as_int("hall_seed", hall_seed)
+    hall_note = "" if seed == 2025 else f" Hall seed {seed}."
     return dataclasses.replace(
         spec,
-        name=f"{spec.name}-tilt{tilt_deg:g}deg",
-        description=f"{spec.description} Plate turned {tilt_deg:g} deg about the vertical.",
-        environment=hall(2025, plate=panel),
+        name=f"{spec.name}-tilt{tilt_deg:g}deg" + ("" if seed == 2025 else f"-hall{seed}"),
+        description=f"{spec.description} Plate turned {tilt_deg:g} deg about the vertical."
+        + hall_note,
+        environment=hall(seed, plate=panel),
     )
 
 
