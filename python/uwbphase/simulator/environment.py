@@ -12,7 +12,10 @@ radar frame it is the plane ``n . p = d`` with the true distance along the norma
 Paths (radar frame; ``tx``, ``rx`` the antennas; mirror in the plate ``M_p(p) = p - 2 (n . p -
 d) n`` (tilt 0: ``(2d - x, y, z)``), mirror in the floor ``M_f(x, y, z) = (x, y, -2H - z)``).
 The face is treated as an infinite mirror; the specular point lies ``d tan(t)`` beside the
-plate's centre line, so a tilted plate must be wide enough to hold it. An image path of
+plate's centre line, so a tilted plate must be wide enough to hold it. Not modelled: the
+plate's shadow (point scatterers behind the face stay visible; behind the 4 m wall panel 13-23
+of the benchmark hall's 200 diffuse scatterers are shadowed from the radar between 1.5 and
+5.6 m, those within 1.5 m of the echo's path at -15 to -30 dB of it, for either tilt). An image path of
 length ``L = |tx_image - rx|`` has spreading ``1/L``; a point scatterer ``s`` has
 ``L = |s - tx| + |s - rx|`` and spreading ``rho / (|s - tx| |s - rx|)`` (``rho = sqrt(RCS /
 4 pi)``, metres). The amplitude returned here excludes the antenna gains (applied by the radar
