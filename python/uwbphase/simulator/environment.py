@@ -15,8 +15,8 @@ The face is treated as an infinite mirror; the specular point lies ``d tan(t)`` 
 plate's centre line, so a tilted plate must be wide enough to hold it. Not modelled: the
 plate's shadow (point scatterers behind the face stay visible; behind the 4 m wall panel 13-23
 of the benchmark hall's 200 diffuse scatterers are shadowed from the radar between 1.5 and
-5.6 m, those within 1.5 m of the echo's path at -15 to -30 dB of it, for either tilt). An image path of
-length ``L = |tx_image - rx|`` has spreading ``1/L``; a point scatterer ``s`` has
+5.6 m, those within 1.5 m of the echo's path at -15 to -30 dB of it, for either tilt). An
+image path of length ``L = |tx_image - rx|`` has spreading ``1/L``; a point scatterer ``s`` has
 ``L = |s - tx| + |s - rx|`` and spreading ``rho / (|s - tx| |s - rx|)`` (``rho = sqrt(RCS /
 4 pi)``, metres). The amplitude returned here excludes the antenna gains (applied by the radar
 model from the departure / arrival direction cosines returned alongside).
