@@ -318,6 +318,29 @@ mod tests {
     }
 
     #[test]
+    fn the_direct_path_maps_to_the_nearest_plane_for_any_normal() {
+        // the observable interval starts at d(|tx - rx|) (the ranger's d_min): with
+        // |a|^2 - b^2 = (n . a)^2 it is (n . (tx + rx) + |n . a|) / 2 = max(n . tx, n . rx),
+        // the nearest plane with both antennas on the radar side; the direct path does not
+        // depend on the normal
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(16);
+        for _ in 0..2000 {
+            let n = random_normal(&mut rng, 60.0);
+            let (t, r) = (random_point(&mut rng, 0.3), random_point(&mut rng, 0.3));
+            let g = Geometry::with_normal(t, r, n).unwrap();
+            let direct = [0, 1, 2]
+                .map(|i| (t[i] - r[i]).powi(2))
+                .iter()
+                .sum::<f64>()
+                .sqrt();
+            assert!((g.direct_path_m() - direct).abs() < 1e-15);
+            let d_min = g.distance_m(g.direct_path_m());
+            assert!((d_min - g.nearest_plane_m()).abs() < 1e-7, "{d_min}");
+            assert!((g.path_m(g.nearest_plane_m()) - direct).abs() < 1e-12);
+        }
+    }
+
+    #[test]
     fn slope_is_twice_the_cosine_of_the_image_ray_and_turns_the_phase() {
         // dL/dd = 2 cos(beta), beta between tx' - rx and n; positive; phase -(4 pi / lambda)
         // cos(beta) dd for a small move, against central differences of -2 pi L / lambda

@@ -289,15 +289,23 @@ def test_a_wall_at_15_degrees_tracks_as_the_perpendicular_one_when_the_normal_is
     """Geometry alone, at matched echo SNR, pooled over three radar seeds: the turned wall
     with its normal named tracks within 1.5 mm MAE and 2 mm bias of the perpendicular one
     (their per-seed spread is ~1 mm); taken as +x it is biased by d_x(L) - d_n(L) (+3.2 mm of
-    coarse range) and its MAE grows by more than 2 mm: the test fails if the normal is lost."""
+    coarse range) and its MAE grows by more than 2 mm: the test fails if the normal is lost.
+    The velocity is the rate along the normal (0.5 m/s), not the robot's speed along x
+    (0.5 / cos 15 = 0.518 m/s)."""
     flat_e, named_e, plus_x_e = [], [], []
+    spec = SCENES["traj1-approach"]
     for seed in (1, 2, 3):
         rec_flat, rec_wall = _bare_pair(seed)
         unnamed = dataclasses.replace(rec_wall, target_normal=None)
         named = PipelineConfig(radar=RadarConfig(tuple(rec_wall.target_normal)))
         flat_e.append(_errors_m(track(rec_flat, seed=0), rec_flat))
-        named_e.append(_errors_m(track(unnamed, named, seed=0), rec_wall))
+        trk_named = track(unnamed, named, seed=0)
+        named_e.append(_errors_m(trk_named, rec_wall))
         plus_x_e.append(_errors_m(track(unnamed, seed=0), rec_wall))
+        moving = (trk_named.t_s > 4.0) & (trk_named.t_s < 7.9)  # at 0.5 m/s from 3.33 s on
+        v_true = spec.velocity_mps(trk_named.t_s[moving])
+        assert np.all(np.abs(v_true + 0.5) < 1e-9)
+        assert abs(np.mean(trk_named.velocity_mps[moving]) + 0.5) < 0.005
     flat, named, plus_x = (
         ErrorStats.from_errors(np.concatenate(e)) for e in (flat_e, named_e, plus_x_e)
     )
