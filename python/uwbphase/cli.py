@@ -76,6 +76,16 @@ def _fraction(text: str) -> float:
 _seed = _int_at_least(0, "an integer seed >= 0")
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {value}")
+    return value
+
+
 class _Terminated(BaseException):
     """SIGTERM, raised in the main thread so that every ``finally`` (temporary files) runs."""
 
@@ -379,10 +389,15 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_live(args: argparse.Namespace) -> int:
     from .config import PipelineConfig, load_config
     from .live import CsvSink, JsonLinesSink, LiveSession, UdpSink
+    from .live.cir_datagram import cir_sink_for
     from .live.sinks import parse_host_port
 
     cfg = load_config(_existing(args.config)) if args.config else PipelineConfig()
     udp = parse_host_port(args.udp) if args.udp else None
+    if args.udp_cir and udp is None:
+        raise CliError("--udp-cir: sends to --udp HOST:PORT, which is not given")
+    if args.plot_save and not args.plot:
+        raise CliError(f"{args.plot_save}: --plot-save goes with --plot")
     if args.record and Path(args.record).exists():
         raise CliError(f"{args.record}: already exists (a capture log is never overwritten)")
     stopping = False
@@ -396,6 +411,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     def notice(text: str) -> None:
         print(f"note: {text}", file=sys.stderr, flush=True)
 
+    viewer = _start_viewer(args) if args.plot else None
     previous = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         session = LiveSession(
@@ -415,6 +431,11 @@ def cmd_live(args: argparse.Namespace) -> int:
                 session.sinks.sinks.append(JsonLinesSink())
             if udp is not None:
                 session.sinks.sinks.append(UdpSink(*udp))
+                if args.udp_cir:
+                    session.capture_sinks.sinks.append(cir_sink_for(session, *udp))
+            if viewer is not None:
+                session.sinks.sinks.append(UdpSink("127.0.0.1", viewer.port))
+                session.capture_sinks.sinks.append(cir_sink_for(session, "127.0.0.1", viewer.port))
             if args.mcap:
                 from .live.mcap_sink import McapSink
 
@@ -425,7 +446,38 @@ def cmd_live(args: argparse.Namespace) -> int:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+        if viewer is not None:
+            last = viewer.stop()
+            if last:
+                print(f"note: {last}", file=sys.stderr, flush=True)
     print(session.stats.summary_line(), file=sys.stderr, flush=True)
+    return 0
+
+
+def _start_viewer(args: argparse.Namespace):
+    """``live --plot``: the view in its own process, listening on a free loopback port."""
+    from .extras import require
+    from .live.view import ViewerProcess
+
+    require("plot", "uwbphase live --plot")
+    if args.plot_save:
+        _output(args.plot_save)
+    return ViewerProcess(args.plot_window, save=args.plot_save)
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from .live.view import run_view
+
+    if args.after is not None and args.save is None:
+        raise CliError("--after: goes with --save PNG")
+    run_view(
+        args.listen,
+        window_s=args.window,
+        device=args.device,
+        save=args.save,
+        after_s=args.after,
+        rate_hz=args.rate,
+    )
     return 0
 
 
@@ -606,6 +658,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"error: {self.prog}: {message} (see --help)\n")
 
 
+def _source_argument(p: argparse.ArgumentParser) -> None:
+    """The SOURCE of ``record`` and ``live`` (cli.md)."""
+    p.add_argument(
+        "source",
+        metavar="SOURCE",
+        help="serial:PATH[?baud=N], tcp://HOST:PORT, udp://[HOST]:PORT or file:LOG.uwbcap",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="uwbphase",
@@ -765,11 +826,7 @@ def build_parser() -> argparse.ArgumentParser:
         cmd_record,
         "Record a live source's raw frames to a capture log (.uwbcap), without tracking.",
     )
-    p.add_argument(
-        "source",
-        metavar="SOURCE",
-        help="serial:PATH[?baud=N], tcp://HOST:PORT, udp://[HOST]:PORT or file:LOG.uwbcap",
-    )
+    _source_argument(p)
     p.add_argument("-o", "--output", required=True, help="output capture log (.uwbcap)")
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     p.add_argument("--count", type=_positive_int, default=None, help="stop after N captures")
@@ -798,11 +855,7 @@ def build_parser() -> argparse.ArgumentParser:
         cmd_live,
         "Track in real time from a device (or a capture log) and publish every estimate.",
     )
-    p.add_argument(
-        "source",
-        metavar="SOURCE",
-        help="serial:PATH[?baud=N], tcp://HOST:PORT, udp://[HOST]:PORT or file:LOG.uwbcap",
-    )
+    _source_argument(p)
     p.add_argument("-o", "--output", default=None, help="track CSV, one row flushed per estimate")
     p.add_argument("--record", default=None, metavar="LOG", help="record the raw frames (.uwbcap)")
     p.add_argument("--jsonl", action="store_true", help="JSON lines on stdout")
@@ -824,6 +877,51 @@ def build_parser() -> argparse.ArgumentParser:
         "--queue", type=_positive_int, default=256, help="captures queued at most (default 256)"
     )
     p.add_argument("--seed", type=_seed, default=0, help="particle filter seed (default 0)")
+    p.add_argument(
+        "--udp-cir",
+        action="store_true",
+        help="also send each capture's |CIR| to --udp (the live view's heatmap; docs/live-view.md)",
+    )
+    p.add_argument(
+        "--plot",
+        action="store_true",
+        help="show the live view (uwbphase view, its own process; needs the [plot] extra)",
+    )
+    p.add_argument(
+        "--plot-window", type=_positive_float, default=10.0, metavar="S",
+        help="--plot: seconds of track shown (default 10)",
+    )  # fmt: skip
+    p.add_argument(
+        "--plot-save", default=None, metavar="PNG",
+        help="--plot: no window; the view's last picture to PNG when live stops",
+    )  # fmt: skip
+
+    p = add(
+        "view",
+        cmd_view,
+        "The live view: distance track and |CIR| range-time heatmap from live's UDP stream.",
+    )
+    p.add_argument("listen", metavar="udp://[HOST]:PORT", help="where to listen (no host: all)")
+    p.add_argument(
+        "--window", type=_positive_float, default=10.0, metavar="S",
+        help="seconds of device time shown (default 10)",
+    )  # fmt: skip
+    p.add_argument(
+        "--device", type=_int_at_least(0, "a device id >= 0"), default=None,
+        help="the device to show (default: the first heard)",
+    )  # fmt: skip
+    p.add_argument(
+        "--save", default=None, metavar="PNG",
+        help="no window: write the picture to PNG after --after S, or when stopped",
+    )  # fmt: skip
+    p.add_argument(
+        "--after", type=_positive_float, default=None, metavar="S",
+        help="--save: write the snapshot after S seconds and exit (default: when stopped)",
+    )  # fmt: skip
+    p.add_argument(
+        "--rate", type=_positive_float, default=10.0, metavar="HZ",
+        help="window redraws per second (default 10)",
+    )  # fmt: skip
 
     p = add("info", cmd_info, "What a recording holds.")
     p.add_argument("recording", help="input recording (.h5)")

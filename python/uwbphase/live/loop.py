@@ -128,6 +128,7 @@ class LiveSession(Iterator[LiveEstimate]):
         config: PipelineConfig | None = None,
         *,
         sinks: list[Sink] | None = None,
+        capture_sinks: list[Sink] | None = None,
         record: str | Path | None = None,
         realtime: bool = False,
         reconnect_timeout_s: float | None = None,
@@ -168,6 +169,8 @@ class LiveSession(Iterator[LiveEstimate]):
             self.source.close()
             raise
         self.sinks = SinkSet(sinks or [], warn)
+        #: sinks of ``(capture, estimate)`` pairs (the CIR datagrams of the live view)
+        self.capture_sinks = SinkSet(capture_sinks or [], warn)
         self.rangers: dict[int, Ranger] = {}
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=max(1, int(queue_size)))
         self._stop = threading.Event()
@@ -259,6 +262,8 @@ class LiveSession(Iterator[LiveEstimate]):
             return None
         live = LiveEstimate(*est, capture.device_id, capture.arrival_s)
         self.sinks.write(live)
+        if self.capture_sinks.sinks:
+            self.capture_sinks.write((capture, live))
         start = capture.arrival_s if math.isfinite(capture.arrival_s) else queued_s
         self.stats.record(live, time.time() - start)
         return live
@@ -323,6 +328,7 @@ class LiveSession(Iterator[LiveEstimate]):
             if self.recorder is not None:
                 self.recorder.close()
             self.sinks.close()
+            self.capture_sinks.close()
 
     def __enter__(self) -> LiveSession:
         return self
@@ -335,7 +341,8 @@ def open(source: Any, config: PipelineConfig | None = None, **options: Any) -> L
     """A live run on ``source`` (a SOURCE string of the command line, or an open
     :class:`~uwbphase.sources.Source`): an iterator of :class:`LiveEstimate`, one per capture.
 
-    ``options``: ``sinks`` (a list of :mod:`uwbphase.live.sinks` objects), ``record`` (a
+    ``options``: ``sinks`` (a list of :mod:`uwbphase.live.sinks` objects), ``capture_sinks``
+    (sinks of ``(capture, estimate)`` pairs: :class:`~.cir_datagram.CirUdpSink`), ``record`` (a
     capture log path), ``realtime``, ``reconnect_timeout_s``, ``queue_size``, ``seed``,
     ``warn``, ``on_notice``.
     """

@@ -1,0 +1,283 @@
+"""The live view (python/uwbphase/live/view.py) and its CIR datagram (live/cir_datagram.py).
+
+The datagram puts CIR bins at the pipeline's own distances; the view's artists hold the
+estimates and CIRs it was sent (Agg canvas, no window); garbage datagrams are counted and
+ignored; ``live --plot`` runs the viewer in its own process and stops it at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import struct
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import uwbphase
+from uwbphase.cli import main
+from uwbphase.constants import DW_CIR_SAMPLE_PERIOD_S
+from uwbphase.emulate import FileTarget, inject_faults, run_emulator, scene_frames
+from uwbphase.live import SinkSet
+from uwbphase.live.cir_datagram import (
+    HEADER_BYTES,
+    MAGIC,
+    STEP_DB,
+    CirUdpSink,
+    cir_geometry,
+    decode_cir_datagram,
+    encode_cir_datagram,
+)
+from uwbphase.pipeline import Ranger
+
+TX = (0.186, 0.0, 0.181)
+RX = (0.0, 0.0, 0.0)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return uwbphase.simulate("traj1-approach", 0, duration_s=2.0)
+
+
+def _estimates(scene, n):
+    ranger = Ranger.for_recording(scene)
+    for k in range(n):
+        cir, ch, t = scene.cir[k], int(scene.channel[k]), float(scene.t_s[k])
+        yield k, ranger.process(cir, float(scene.fp_index[k]), ch, t)
+
+
+def test_cir_datagram_puts_bins_at_the_pipelines_distances(scene):
+    geo = cir_geometry(scene.tx_position_m, scene.rx_position_m, scene.cir_sample_period_s)
+    checked = 0
+    for k, est in _estimates(scene, 200):
+        if not (est.detected and math.isfinite(est.coarse_distance_m)):
+            continue
+        cir = scene.cir[k]
+        data = encode_cir_datagram(
+            cir, est.los_position_bins, est.channel, 3, est.t_s, geo, n_after=60
+        )
+        frame = decode_cir_datagram(data)
+        assert (frame.channel, frame.device_id, frame.t_s) == (est.channel, 3, est.t_s)
+        # where the phase target (target_position_bins) is the stage-A target, its CIR index
+        # lands at the pipeline's coarse distance (to f32 rounding of the header)
+        d = float(frame.distance_at(est.target_position_bins))
+        if abs(d - est.coarse_distance_m) > 0.3:
+            continue  # (another reflection: the phase target is the tracked one)
+        assert d == pytest.approx(est.coarse_distance_m, abs=1e-4)
+        # the magnitudes, quantised to STEP_DB below the window's peak
+        mag_db = 20 * np.log10(np.abs(cir[frame.first_bin : frame.first_bin + frame.db.size]))
+        kept = mag_db >= frame.peak_db - 255 * STEP_DB
+        assert np.abs(frame.db - mag_db)[kept].max() <= STEP_DB / 2 + 1e-3
+        assert len(data) == HEADER_BYTES + frame.db.size
+        checked += 1
+    assert checked > 50
+
+
+def test_cir_datagram_skips_a_capture_without_los():
+    geo = cir_geometry(TX, RX, DW_CIR_SAMPLE_PERIOD_S)
+    cir = np.ones(64, np.complex64)
+    assert encode_cir_datagram(cir, math.nan, 5, 0, 0.0, geo, n_after=10) is None
+    assert encode_cir_datagram(cir, 80.0, 5, 0, 0.0, geo, n_after=10) is None  # beyond the CIR
+
+
+@given(st.binary(max_size=120))
+def test_decoder_refuses_garbage_with_value_error(data):
+    try:
+        frame = decode_cir_datagram(MAGIC + data)
+    except ValueError:
+        return
+    assert frame.db.size == len(data) + 4 - HEADER_BYTES
+    assert np.isfinite(frame.db).all()
+
+
+def test_cir_sink_to_nobody_is_reported_once_and_keeps_going(scene):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed again: nobody listens there
+    warnings: list[str] = []
+    sink = CirUdpSink("127.0.0.1", port, TX, RX, DW_CIR_SAMPLE_PERIOD_S)
+    sinks = SinkSet([sink], warnings.append)
+    for k, est in _estimates(scene, 20):
+        cap = _Capture(scene.cir[k], est.channel, est.t_s, float(scene.fp_index[k]))
+        sinks.write((cap, est))
+    sinks.close()
+    assert len(warnings) == 1 and "(CIR)" in warnings[0] and "keep trying" in warnings[0]
+    assert sinks.failures[sink.name] >= 2
+
+
+class _Capture:
+    def __init__(self, cir, channel, t_s, fp_index, device_id=0):
+        self.cir, self.channel, self.t_s, self.fp_index = cir, channel, t_s, fp_index
+        self.device_id = device_id
+
+
+# ------------------------------------------------------------------------------ the view
+
+
+def _synthetic_stream(n=400, rate_hz=125.0, d0=2.0, v=0.2):
+    """Estimates (JSON) and CIR datagrams of a plate moving away at ``v``: the track, the
+    state (acquiring 0.4 s, then tracking, coasting 0.2 s at 2 s), a CIR peak at the plate."""
+    geo = cir_geometry(TX, RX, DW_CIR_SAMPLE_PERIOD_S)
+    out, truth = [], []
+    for k in range(n):
+        t = k / rate_hz
+        d = d0 + v * t
+        state = 0 if t < 0.4 else (2 if 2.0 <= t < 2.2 else 1)
+        ch = 5 if k % 2 == 0 else 9
+        est = {
+            "t_s": t, "distance_m": None if state == 0 else d, "std_m": 0.01,
+            "coarse_distance_m": d + 0.02, "channel": ch, "state": state, "device_id": 0,
+        }  # fmt: skip
+        out.append(json.dumps(est).encode())
+        # a CIR: the LOS at bin 20, the plate's bin by the geometry, noise elsewhere
+        los = 20.0
+        path = float(uwbphase.bistatic_path_m(d, TX, RX))
+        target = los + (path - geo.baseline_m) / (299_792_458 / 1.0003 * DW_CIR_SAMPLE_PERIOD_S)
+        idx = np.arange(128)
+        mag = 0.01 + np.exp(-0.5 * (idx - los) ** 2) + 0.3 * np.exp(-0.5 * (idx - target) ** 2)
+        data = encode_cir_datagram(mag.astype(np.complex64), los, ch, 0, t, geo, n_after=80)
+        out.append(data)
+        truth.append((t, d, state))
+    return out, np.array(truth)
+
+
+def test_view_artists_hold_the_stream(tmp_path):
+    pytest.importorskip("matplotlib")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from uwbphase.live.view import BAND_SIGMAS, LiveView, ViewData, save_png
+
+    datagrams, truth = _synthetic_stream()
+    data = ViewData(window_s=5.0)
+    for dg in [b"garbage", b"{not json", b'{"t_s": "x"}', b"[1, 2]", *datagrams, MAGIC + b"x"]:
+        data.ingest(dg)
+    assert data.ignored == 5 and data.n_estimates == len(truth) and data.n_cirs == len(truth)
+    fig = Figure(figsize=(11, 7.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    view = LiveView(fig)
+    view.update(data, "test")
+
+    t, d, state = truth.T
+    x, y = view.line.get_data()
+    np.testing.assert_allclose(x, t)
+    np.testing.assert_allclose(np.asarray(y)[state == 1], d[state == 1])
+    assert np.isnan(np.asarray(y)[state != 1]).all()
+    _, y_other = view.line_other.get_data()
+    np.testing.assert_allclose(np.asarray(y_other)[state == 2], d[state == 2])
+    # the band: one polygon per tracked stretch (acquiring has no distance), +-1.645 std
+    polys = view.band.get_paths()
+    assert len(polys) == 1
+    verts = polys[0].vertices
+    assert verts[:, 1].max() == pytest.approx(d.max() + BAND_SIGMAS * 0.01, abs=1e-9)
+    # the heatmap's ridge (away from the LOS) at the plate's distance, in the last columns
+    heat = view.heat_img.get_array()
+    y0, y1 = view.heat_img.get_extent()[2:]
+    grid = np.linspace(y0, y1, heat.shape[0])
+    last = np.asarray(heat)[:, -3]
+    far = grid > 1.0
+    assert grid[far][np.nanargmax(last[far])] == pytest.approx(d[-1], abs=0.1)
+    # the state strip's latest column is "tracking", and its extent ends at the latest time
+    states = np.asarray(view.state_img.get_array())
+    assert states[0, -1] == 1 and view.state_img.get_extent()[1] >= t[-1]
+    assert view.ax_track.get_xlim() == pytest.approx((t[-1] - 5.0, t[-1]))
+    png = save_png(fig, tmp_path / "view.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_view_restarts_when_device_time_goes_back():
+    pytest.importorskip("matplotlib")
+    from uwbphase.live.view import ViewData
+
+    data = ViewData(window_s=5.0)
+    for t in (10.0, 10.5, 0.1):
+        data.ingest(json.dumps({"t_s": t, "distance_m": 1.0, "state": 1}).encode())
+    assert data.restarts == 1 and len(data.estimates) == 1 and data.t_now_s == 0.1
+
+
+@given(st.lists(st.binary(max_size=80), max_size=20))
+def test_view_data_survives_any_datagram(datagrams):
+    from uwbphase.live.view import ViewData
+
+    data = ViewData()
+    for dg in datagrams:
+        data.ingest(dg)
+        data.ingest(b"{" + dg)
+        data.ingest(MAGIC + struct.pack("<B", 1) + dg)
+    data.track()
+
+
+def test_view_process_snapshot_from_udp(tmp_path):
+    """``run_view`` with --save: listens, survives garbage, writes the PNG after --after."""
+    pytest.importorskip("matplotlib")
+    from uwbphase.live.view import run_view
+
+    lines: list[str] = []
+    ready = threading.Event()
+
+    def say(text):
+        lines.append(text)
+        ready.set()
+
+    result = {}
+
+    def body():
+        result["data"] = run_view(
+            "udp://127.0.0.1:0", window_s=5.0, save=tmp_path / "v.png", after_s=2.0, out=say
+        )
+
+    th = threading.Thread(target=body, daemon=True)
+    th.start()
+    assert ready.wait(30)
+    port = int(lines[0].rsplit(":", 1)[1])
+    datagrams, truth = _synthetic_stream(n=200)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for dg in [b"\x00garbage", *datagrams]:
+            s.sendto(dg, ("127.0.0.1", port))
+    th.join(60)
+    data = result["data"]
+    assert (data.n_estimates, data.n_cirs, data.ignored) == (200, 200, 1)
+    assert (tmp_path / "v.png").stat().st_size > 10_000
+    assert lines[-1].endswith(f"wrote {tmp_path / 'v.png'}")
+
+
+def test_live_plot_runs_the_view_in_its_own_process(tmp_path, scene, capsys):
+    pytest.importorskip("matplotlib")
+    target = FileTarget(tmp_path / "s.uwbcap", "test", scene)
+    run_emulator(inject_faults(scene_frames(scene), 0.0, seed=0)[0], target)
+    target.close()
+    png = tmp_path / "live.png"
+    rc = main(
+        ["live", f"file:{tmp_path / 's.uwbcap'}", "--plot", "--plot-save", str(png),
+         "--plot-window", "3"]
+    )  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    # the viewer's own summary, relayed: it heard estimates and CIRs, nothing else
+    note = next(x for x in err.splitlines() if x.startswith("note: view:"))
+    n_est, n_cir, ignored = (int(w) for w in note.split() if w.isdigit())
+    assert n_est > 0 and n_cir > 0 and ignored == 0
+    assert png.stat().st_size > 10_000
+
+
+def test_view_needs_a_display_or_save(capsys):
+    pytest.importorskip("matplotlib")
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    r = subprocess.run(
+        [sys.executable, "-m", "uwbphase", "view", "udp://127.0.0.1:0"],
+        env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 2
+    assert r.stderr.startswith("error: udp://127.0.0.1:0: no display") and r.stderr.count("\n") == 1
+
+
+def test_udp_cir_needs_udp(capsys):
+    assert main(["live", "file:nothing.uwbcap", "--udp-cir"]) == 2
+    assert "--udp-cir" in capsys.readouterr().err
