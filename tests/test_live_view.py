@@ -167,7 +167,7 @@ def test_view_artists_hold_the_stream(tmp_path):
 
     t, d, state = truth.T
     x, y = view.line.get_data()
-    np.testing.assert_allclose(x, t)
+    np.testing.assert_allclose(x, t - t[-1])  # seconds before the latest estimate
     np.testing.assert_allclose(np.asarray(y)[state == 1], d[state == 1])
     assert np.isnan(np.asarray(y)[state != 1]).all()
     _, y_other = view.line_other.get_data()
@@ -186,8 +186,12 @@ def test_view_artists_hold_the_stream(tmp_path):
     assert grid[far][np.nanargmax(last[far])] == pytest.approx(d[-1], abs=0.1)
     # the state strip's latest column is "tracking", and its extent ends at the latest time
     states = np.asarray(view.state_img.get_array())
-    assert states[0, -1] == 1 and view.state_img.get_extent()[1] >= t[-1]
-    assert view.ax_track.get_xlim() == pytest.approx((t[-1] - 5.0, t[-1]))
+    assert states[0, -1] == 1 and view.state_img.get_extent()[1] >= 0.0
+    assert view.ax_track.get_xlim() == pytest.approx((-5.0, 0.0))
+    # the track panel's range holds the band, and keeps still while the track stays inside
+    lo, hi = view.ax_track.get_ylim()
+    assert lo < d[state == 1].min() and d.max() + BAND_SIGMAS * 0.01 < hi
+    assert not view.update(data, "again")
     png = save_png(fig, tmp_path / "view.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -281,3 +285,29 @@ def test_view_needs_a_display_or_save(capsys):
 def test_udp_cir_needs_udp(capsys):
     assert main(["live", "file:nothing.uwbcap", "--udp-cir"]) == 2
     assert "--udp-cir" in capsys.readouterr().err
+
+
+def test_blitted_frames_draw_the_animated_artists_only():
+    pytest.importorskip("matplotlib")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from uwbphase.live.view import Blitter, LiveView, ViewData
+
+    datagrams, _ = _synthetic_stream(n=300)
+    data = ViewData(window_s=5.0)
+    for dg in datagrams[:560]:
+        data.ingest(dg)
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    FigureCanvasAgg(fig)
+    view = LiveView(fig)
+    blitter = Blitter(fig, view.animated)
+    blitter.frame(view.update(data))
+    still = np.asarray(fig.canvas.buffer_rgba()).copy()
+    assert blitter.background is not None
+    for dg in datagrams[560:]:  # (0.16 s more: 3 cm, inside the track panel's range)
+        data.ingest(dg)
+    full = view.update(data)
+    blitter.frame(full)
+    moved = np.asarray(fig.canvas.buffer_rgba())
+    assert not full and (moved != still).any()  # the new data drawn over the same background

@@ -40,8 +40,8 @@ from .cir_datagram import MAGIC, CirFrame, decode_cir_datagram
 DEFAULT_WINDOW_S = 10.0
 DEFAULT_RATE_HZ = 10.0
 #: columns of the heatmap and of the state strip over the window; rows of the heatmap
-N_COLUMNS = 400
-N_ROWS = 256
+N_COLUMNS = 300
+N_ROWS = 128
 #: the heatmap's colour scale, dB below each capture's peak
 HEATMAP_FLOOR_DB = -40.0
 #: a device time this far behind the latest starts a new picture (a new run, a replay)
@@ -230,7 +230,10 @@ class ViewData:
         if ok.sum() < 2:
             return
         if self.grid_m is None:
-            self.grid_m = np.linspace(d[ok][0], d[ok][-1], N_ROWS)
+            # (up to a few bins short of the window's end: the next captures' LOS moves by a
+            # fraction of a bin, and the top rows would be empty in some columns)
+            far = d[ok][-4] if ok.sum() > 8 else d[ok][-1]
+            self.grid_m = np.linspace(d[ok][0], far, N_ROWS)
         rel_db = frame.db[ok] - frame.peak_db
         self.heat.put(frame.t_s, np.interp(self.grid_m, d[ok], rel_db, left=np.nan, right=np.nan))
         self.n_cirs += 1
@@ -271,7 +274,8 @@ class LiveView:
             ax.set_axis_off()
 
         ax = self.ax_track
-        self.band = PolyCollection([], facecolor="#4e79a7", alpha=0.25, edgecolor="none")
+        self.band = PolyCollection([], facecolor="#4e79a7", alpha=0.3, edgecolor="#4e79a7")
+        self.band.set_linewidth(0.4)
         self.band.set_label(f"±{BAND_SIGMAS} std (90 %)")
         ax.add_collection(self.band)
         self.coarse = {
@@ -284,9 +288,14 @@ class LiveView:
         )
         ax.set_ylabel("distance, m")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8, ncol=3, framealpha=0.8)
+        # (legends above the panels: the data may be anywhere in them)
+        ax.legend(
+            loc="lower left", bbox_to_anchor=(0.0, 1.0), fontsize=8, ncol=5, frameon=False,
+            borderaxespad=0.2, handlelength=1.5, markerscale=3.0,
+        )  # fmt: skip
         ax.tick_params(labelbottom=False)
-        self.status = ax.set_title(title, loc="left", fontsize=10)
+        self.status = fig.suptitle(title, x=0.01, ha="left", fontsize=10)
+        ax.set_xlim(-1.0, 0.0)
 
         cmap = ListedColormap(STATE_COLORS).with_extremes(bad="#ffffff")
         self.state_img = self.ax_state.imshow(
@@ -298,8 +307,8 @@ class LiveView:
         self.ax_state.tick_params(labelbottom=False)
         patches = [Patch(color=c, label=n) for n, c in zip(STATE_NAMES, STATE_COLORS, strict=True)]
         self.ax_state.legend(
-            handles=patches, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7,
-            frameon=False, ncol=1, handlelength=1.0,
+            handles=patches, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=7,
+            frameon=False, ncol=4, handlelength=1.0, borderaxespad=0.1,
         )  # fmt: skip
 
         self.heat_img = self.ax_heat.imshow(
@@ -308,14 +317,25 @@ class LiveView:
         )  # fmt: skip
         fig.colorbar(self.heat_img, cax=cax, label="|CIR|, dB below the capture's peak")
         (self.heat_track,) = self.ax_heat.plot([], [], "-", lw=1.2, color="#7fdbff", label="track")
-        self.ax_heat.set_xlabel("device time, s")
+        self.ax_heat.set_xlabel("time before the latest estimate, s (device clock)")
         self.ax_heat.set_ylabel("distance, m (CIR bins via the geometry)")
         self.ax_heat.legend(loc="upper right", fontsize=8, framealpha=0.8)
 
-    def update(self, data: ViewData, status: str = "") -> None:
-        t_now = data.t_now_s if math.isfinite(data.t_now_s) else data.window_s
+    @property
+    def animated(self) -> list[Any]:
+        """The artists that change every frame (blitted over a still background)."""
+        return [
+            self.band, *self.coarse.values(), self.line, self.line_other, self.state_img,
+            self.heat_img, self.heat_track, self.status,
+        ]  # fmt: skip
+
+    def update(self, data: ViewData, status: str = "") -> bool:
+        """Puts ``data`` on the artists; True when the background changed too (an axis range:
+        the whole figure must be drawn, not only the animated artists)."""
+        t_now = data.t_now_s if math.isfinite(data.t_now_s) else 0.0
         trk = data.track()
-        t, d, std, state = trk["t_s"], trk["distance_m"], trk["std_m"], trk["state"]
+        # time axis: seconds before the latest estimate (still limits: the background stays)
+        t, d, std, state = trk["t_s"] - t_now, trk["distance_m"], trk["std_m"], trk["state"]
         tracking = state == 1
         self.line.set_data(t, np.where(tracking, d, np.nan))
         self.line_other.set_data(t, np.where(tracking, np.nan, d))
@@ -325,19 +345,38 @@ class LiveView:
             mine = trk["channel"] == ch
             artist.set_data(t[mine], trk["coarse_distance_m"][mine])
         self.heat_track.set_data(t, d)
-        self.ax_track.set_xlim(t_now - data.window_s, t_now)
-        self.ax_track.set_ylim(*_track_limits(d, half, trk["coarse_distance_m"]))
+        changed = self._set_limits(self.ax_track, "x", (-data.window_s, 0.0), exact=True)
+        wanted = _track_limits(d, half, trk["coarse_distance_m"])
+        changed |= self._set_limits(self.ax_track, "y", wanted, exact=False)
 
         states, span = data.states.window(t_now)
         self.state_img.set_data(states)
-        self.state_img.set_extent((span[0], span[1], 0.0, 1.0))
+        self.state_img.set_extent((span[0] - t_now, span[1] - t_now, 0.0, 1.0))
         heat, span = data.heat.window(t_now)
         self.heat_img.set_data(heat)
         if data.grid_m is not None:
-            extent = (span[0], span[1], float(data.grid_m[0]), float(data.grid_m[-1]))
-            self.heat_img.set_extent(extent)
-            self.ax_heat.set_ylim(extent[2], extent[3])
+            y0, y1 = float(data.grid_m[0]), float(data.grid_m[-1])
+            self.heat_img.set_extent((span[0] - t_now, span[1] - t_now, y0, y1))
+            changed |= self._set_limits(self.ax_heat, "y", (y0, y1), exact=True)
         self.status.set_text(status or self.title)
+        return changed
+
+    @staticmethod
+    def _set_limits(ax: Any, which: str, wanted: tuple[float, float], exact: bool) -> bool:
+        """Sets an axis range when it must change: ``exact``, to ``wanted``; else only when the
+        data left the range or fill less than a third of it (a still background between)."""
+        get, put = (ax.get_xlim, ax.set_xlim) if which == "x" else (ax.get_ylim, ax.set_ylim)
+        lo, hi = get()
+        if exact:
+            if (lo, hi) == tuple(wanted):
+                return False
+        elif lo <= wanted[0] and wanted[1] <= hi and (wanted[1] - wanted[0]) > (hi - lo) / 3:
+            return False
+        else:  # (room to move on both sides: the next frames keep this range)
+            room = 0.25 * (wanted[1] - wanted[0])
+            wanted = (wanted[0] - room, wanted[1] + room)
+        put(*wanted)
+        return True
 
 
 def _track_limits(d: np.ndarray, half: np.ndarray, coarse: np.ndarray) -> tuple[float, float]:
@@ -359,13 +398,15 @@ def status_line(data: ViewData, address: str, rates: tuple[float, float]) -> str
     parts = [f"uwbphase view {address}"]
     if data.device is not None:
         parts.append(f"device {data.device}")
+    if math.isfinite(data.t_now_s):
+        parts.append(f"t = {data.t_now_s:.2f} s")
     parts.append(f"{rates[0]:.0f} estimates/s, {rates[1]:.0f} CIRs/s")
     if data.estimates:
         last = data.estimates[-1]
         state = int(last[5]) if math.isfinite(last[5]) and 0 <= last[5] < 4 else None
         parts.append(STATE_NAMES[state] if state is not None else "state ?")
         if math.isfinite(last[1]):
-            parts.append(f"d = {last[1]:.3f} m ± {100 * BAND_SIGMAS * last[2]:.1f} cm")
+            parts.append(f"d = {last[1]:.3f} m ± {100 * BAND_SIGMAS * last[2]:.1f} cm (90 %)")
     if data.ignored:
         parts.append(f"{data.ignored} datagrams ignored")
     return " · ".join(parts)
@@ -476,13 +517,13 @@ def run_view(
             view = LiveView(fig)
             rates = _Rates()
 
-            def refresh() -> None:
+            def refresh() -> bool:
                 for datagram in receiver.drain():
                     data.ingest(datagram)
-                view.update(data, status_line(data, receiver.address, rates.update(data)))
+                return view.update(data, status_line(data, receiver.address, rates.update(data)))
 
             if save is None:
-                _interactive(fig, refresh, stop, rate_hz)
+                _interactive(fig, view.animated, refresh, stop, rate_hz)
             else:
                 deadline = math.inf if after_s is None else time.monotonic() + after_s
                 while not stop.set and time.monotonic() < deadline:
@@ -501,16 +542,52 @@ def run_view(
     return data
 
 
-def _interactive(fig: Any, refresh: Any, stop: _StopFlag, rate_hz: float) -> None:
-    """A window redrawn ``rate_hz`` times a second until closed or stopped."""
+class Blitter:
+    """Redraws only the animated artists over a saved background (matplotlib's blitting);
+    the whole figure when the background changed (an axis range, a resized window)."""
+
+    def __init__(self, fig: Any, artists: list[Any]) -> None:
+        self.fig, self.artists = fig, artists
+        self.background: Any = None
+        for a in artists:
+            a.set_animated(True)
+        fig.canvas.mpl_connect("draw_event", self._on_draw)
+
+    def _on_draw(self, event: Any) -> None:
+        canvas = self.fig.canvas
+        self.background = canvas.copy_from_bbox(self.fig.bbox)
+        for a in self.artists:
+            self.fig.draw_artist(a)
+
+    def frame(self, full: bool) -> None:
+        canvas = self.fig.canvas
+        if full or self.background is None:
+            canvas.draw()  # (its draw_event saves the new background)
+        else:
+            canvas.restore_region(self.background)
+            for a in self.artists:
+                self.fig.draw_artist(a)
+            canvas.blit(self.fig.bbox)
+        canvas.flush_events()
+
+
+def _interactive(
+    fig: Any, animated: list[Any], refresh: Any, stop: _StopFlag, rate_hz: float
+) -> None:
+    """A window redrawn ``rate_hz`` times a second (blitted) until closed or stopped."""
     import matplotlib.pyplot as plt
+
+    blitter: list[Blitter] = []
 
     def tick() -> None:
         if stop.set:
             plt.close(fig)
             return
-        refresh()
-        fig.canvas.draw_idle()
+        full = refresh()
+        if not blitter:
+            blitter.append(Blitter(fig, animated))
+            full = True
+        blitter[0].frame(full)
 
     timer = fig.canvas.new_timer(interval=max(int(1000.0 / rate_hz), 10))
     timer.add_callback(tick)
