@@ -206,6 +206,22 @@ def test_view_restarts_when_device_time_goes_back():
     assert data.restarts == 1 and len(data.estimates) == 1 and data.t_now_s == 0.1
 
 
+def test_view_shows_one_device_and_refuses_absurd_numbers():
+    from uwbphase.live.view import ViewData
+
+    data = ViewData(window_s=5.0, device=2)
+    for dev, t in ((1, 0.0), (2, 0.1), (1, 0.2), (2, 0.3)):
+        row = {"t_s": t, "distance_m": 1.0, "state": 1, "device_id": dev}
+        data.ingest(json.dumps(row).encode())
+    for t in (b"1e300", b"1e400", b"9" * 400):
+        data.ingest(b'{"device_id": 2, "t_s": ' + t + b"}")
+    data.ingest(b'{"device_id": 2, "t_s": 0.4, "distance_m": 1e300, "std_m": ' + b"9" * 40 + b"}")
+    assert data.other_devices == 2 and data.ignored == 3 and data.t_now_s == 0.4
+    trk = data.track()
+    np.testing.assert_array_equal(trk["t_s"], [0.1, 0.3, 0.4])
+    assert np.isnan(trk["distance_m"][-1]) and np.isnan(trk["std_m"][-1])
+
+
 @given(st.lists(st.binary(max_size=80), max_size=20))
 def test_view_data_survives_any_datagram(datagrams):
     from uwbphase.live.view import ViewData

@@ -46,6 +46,8 @@ N_ROWS = 128
 HEATMAP_FLOOR_DB = -40.0
 #: a device time this far behind the latest starts a new picture (a new run, a replay)
 RESTART_BACKSTEP_S = 1.0
+#: a CIR datagram reaching beyond this is garbage (the sender stops at 512 bins, ~77 m)
+MAX_VIEW_DISTANCE_M = 1000.0
 #: the band drawn around the track: 1.645 std_m holds 90 % of a normal error
 BAND_SIGMAS = 1.645
 
@@ -147,10 +149,19 @@ class Columns:
         return out, ((c_now - n + 1) * self.dt_s, (c_now + 1) * self.dt_s)
 
 
+#: numbers beyond this size in a datagram are garbage (no distance, time or state is so large)
+_LARGEST = 1e9
+
+
 def _number(value: Any) -> float:
-    """A JSON number as a float; anything else (null, text, true) NaN."""
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    return float(value) if ok else math.nan
+    """A JSON number as a float; anything else (null, text, true, 1e400, 10**400) NaN."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return math.nan
+    try:
+        x = float(value)
+    except OverflowError:
+        return math.nan
+    return x if abs(x) <= _LARGEST else math.nan
 
 
 class ViewData:
@@ -192,8 +203,8 @@ class ViewData:
 
     def _advance(self, t_s: float) -> bool:
         """Moves "now" to ``t_s``; a step back of more than a second starts a new picture."""
-        if not math.isfinite(t_s):
-            raise ValueError("t_s is not a number")
+        if not abs(t_s) <= _LARGEST:
+            raise ValueError("t_s is not a time")
         if math.isfinite(self.t_now_s) and t_s < self.t_now_s - RESTART_BACKSTEP_S:
             self.estimates.clear()
             self.heat.clear()
@@ -229,6 +240,8 @@ class ViewData:
         ok = np.isfinite(d)
         if ok.sum() < 2:
             return
+        if not (0.0 <= d[ok][0] and d[ok][-1] <= MAX_VIEW_DISTANCE_M):
+            raise ValueError("CIR datagram with distances no radar sees")
         if self.grid_m is None:
             # (up to a few bins short of the window's end: the next captures' LOS moves by a
             # fraction of a bin, and the top rows would be empty in some columns)
@@ -613,7 +626,13 @@ class ViewerProcess:
         self.proc = subprocess.Popen(
             cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True
         )
-        self.port = self._listening(wait_s)
+        try:
+            self.port = self._listening(wait_s)
+        except BaseException:  # (Ctrl-C while it starts: no viewer left behind)
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+            raise
 
     def _listening(self, wait_s: float) -> int:
         assert self.proc.stdout is not None
