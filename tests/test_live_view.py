@@ -327,3 +327,34 @@ def test_blitted_frames_draw_the_animated_artists_only():
     blitter.frame(full)
     moved = np.asarray(fig.canvas.buffer_rgba())
     assert not full and (moved != still).any()  # the new data drawn over the same background
+
+
+def test_plot_draws_a_track_csv_with_its_recording(tmp_path, scene, capsys):
+    pytest.importorskip("matplotlib")
+    from uwbphase.io import read_track_csv, write_recording
+    from uwbphase.live.track_figure import track_view
+
+    rec_path, csv = tmp_path / "s.h5", tmp_path / "s.csv"
+    write_recording(rec_path, scene)
+    assert main(["track", str(rec_path), "-o", str(csv), "-q"]) == 0
+    png = tmp_path / "s.png"
+    assert main(["plot", str(csv), "--recording", str(rec_path), "-o", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    _, view, data = track_view(csv, recording=rec_path)
+    trk = read_track_csv(csv)
+    x, y = view.line.get_data()
+    np.testing.assert_array_equal(x, trk["t_s"])  # absolute time: the whole track
+    tracking = trk["state"] == 1
+    np.testing.assert_array_equal(np.asarray(y)[tracking], trk["distance_m"][tracking])
+    assert data.n_cirs == scene.n_captures and data.n_estimates == len(x)
+    truth = [ln for ln in view.ax_track.get_lines() if ln.get_label() == "ground truth"]
+    np.testing.assert_array_equal(truth[0].get_ydata(), scene.ground_truth.distance_m)
+    # the heatmap's brightest row away from the LOS follows the truth (the plate)
+    heat = np.asarray(view.heat_img.get_array())
+    y0, y1 = view.heat_img.get_extent()[2:]
+    grid = np.linspace(y0, y1, heat.shape[0])
+    col = heat[:, heat.shape[1] // 2]
+    far = grid > 1.0
+    t_mid = np.mean(view.heat_img.get_extent()[:2])
+    d_mid = np.interp(t_mid, scene.ground_truth.t_s, scene.ground_truth.distance_m)
+    assert grid[far][np.nanargmax(col[far])] == pytest.approx(d_mid, abs=0.15)

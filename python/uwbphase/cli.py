@@ -465,6 +465,22 @@ def _start_viewer(args: argparse.Namespace):
     return ViewerProcess(args.plot_window, save=args.plot_save)
 
 
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .config import PipelineConfig, load_config
+    from .extras import require
+
+    require("plot", "uwbphase plot")
+    track = _existing(args.track)
+    rec = _recording(args.recording) if args.recording else None
+    cfg = load_config(_existing(args.config)) if args.config else PipelineConfig()
+    out = _output(args.output, track, rec, args.config)
+    from .live.track_figure import plot_track_file
+
+    plot_track_file(track, out, recording=rec, config=cfg)
+    print(f"wrote {out}")
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from .live.view import run_view
 
@@ -922,6 +938,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--rate", type=_positive_float, default=10.0, metavar="HZ",
         help="window redraws per second (default 10)",
     )  # fmt: skip
+
+    p = add(
+        "plot",
+        cmd_plot,
+        "The live view's picture of a whole track CSV (and a recording's |CIR| and truth).",
+    )
+    p.add_argument("track", help="a track CSV (uwbphase track, or live -o)")
+    p.add_argument("-o", "--output", required=True, help="output picture (.png)")
+    p.add_argument(
+        "--recording", default=None, metavar="REC.h5",
+        help="the recording of the same captures: the |CIR| heatmap, and its ground truth",
+    )  # fmt: skip
+    p.add_argument("--config", help="pipeline configuration (.toml): calibration, target normal")
 
     p = add("info", cmd_info, "What a recording holds.")
     p.add_argument("recording", help="input recording (.h5)")

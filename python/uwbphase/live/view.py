@@ -170,8 +170,12 @@ class ViewData:
 
     FIELDS = ("t_s", "distance_m", "std_m", "coarse_distance_m", "channel", "state")
 
-    def __init__(self, window_s: float = DEFAULT_WINDOW_S, device: int | None = None) -> None:
+    def __init__(
+        self, window_s: float = DEFAULT_WINDOW_S, device: int | None = None, restart: bool = True
+    ) -> None:
         self.window_s = float(window_s)
+        #: a step back in time starts a new picture (live); off for a whole track at once
+        self.restart_on_backstep = restart
         self.device = device
         dt = self.window_s / N_COLUMNS
         self.heat = Columns(N_ROWS, N_COLUMNS, dt, "max")
@@ -185,9 +189,9 @@ class ViewData:
     def ingest(self, data: bytes) -> None:
         try:
             if data[:1] == b"{":
-                self._estimate(json.loads(data))
+                self.add_estimate(json.loads(data))
             elif data[:4] == MAGIC:
-                self._cir(decode_cir_datagram(data))
+                self.add_cir(decode_cir_datagram(data))
             else:
                 self.ignored += 1
         except (ValueError, TypeError, KeyError, AttributeError, RecursionError):
@@ -205,7 +209,8 @@ class ViewData:
         """Moves "now" to ``t_s``; a step back of more than a second starts a new picture."""
         if not abs(t_s) <= _LARGEST:
             raise ValueError("t_s is not a time")
-        if math.isfinite(self.t_now_s) and t_s < self.t_now_s - RESTART_BACKSTEP_S:
+        back = math.isfinite(self.t_now_s) and t_s < self.t_now_s - RESTART_BACKSTEP_S
+        if back and self.restart_on_backstep:
             self.estimates.clear()
             self.heat.clear()
             self.states.clear()
@@ -216,7 +221,8 @@ class ViewData:
             self.t_now_s = t_s
         return True
 
-    def _estimate(self, obj: dict[str, Any]) -> None:
+    def add_estimate(self, obj: dict[str, Any]) -> None:
+        """One estimate (the JSON datagram's object); ValueError/TypeError if it has no time."""
         if not isinstance(obj, dict):
             raise TypeError("not an object")
         device = obj.get("device_id", 0)
@@ -232,7 +238,8 @@ class ViewData:
         while self.estimates and self.estimates[0][0] < self.t_now_s - self.window_s:
             self.estimates.popleft()
 
-    def _cir(self, frame: CirFrame) -> None:
+    def add_cir(self, frame: CirFrame) -> None:
+        """One capture's CIR into the heatmap (ValueError for distances no radar sees)."""
         if not self._mine(frame.device_id):
             return
         self._advance(frame.t_s)
@@ -272,12 +279,14 @@ def _segments(t: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]
 class LiveView:
     """The figure and its artists; :meth:`update` puts a :class:`ViewData` on them."""
 
-    def __init__(self, fig: Any, title: str = "uwbphase live view") -> None:
+    def __init__(
+        self, fig: Any, title: str = "uwbphase live view", relative_time: bool = True
+    ) -> None:
         from matplotlib.collections import PolyCollection
         from matplotlib.colors import ListedColormap
         from matplotlib.patches import Patch
 
-        self.fig, self.title = fig, title
+        self.fig, self.title, self.relative_time = fig, title, relative_time
         gs = fig.add_gridspec(3, 2, height_ratios=[3.0, 0.22, 3.0], width_ratios=[60, 1])
         self.ax_track = fig.add_subplot(gs[0, 0])
         self.ax_state = fig.add_subplot(gs[1, 0], sharex=self.ax_track)
@@ -301,11 +310,7 @@ class LiveView:
         )
         ax.set_ylabel("distance, m")
         ax.grid(True, alpha=0.3)
-        # (legends above the panels: the data may be anywhere in them)
-        ax.legend(
-            loc="lower left", bbox_to_anchor=(0.0, 1.0), fontsize=8, ncol=5, frameon=False,
-            borderaxespad=0.2, handlelength=1.5, markerscale=3.0,
-        )  # fmt: skip
+        self._track_legend()
         ax.tick_params(labelbottom=False)
         self.status = fig.suptitle(title, x=0.01, ha="left", fontsize=10)
         ax.set_xlim(-1.0, 0.0)
@@ -330,8 +335,25 @@ class LiveView:
         )  # fmt: skip
         fig.colorbar(self.heat_img, cax=cax, label="|CIR|, dB below the capture's peak")
         (self.heat_track,) = self.ax_heat.plot([], [], "-", lw=1.2, color="#7fdbff", label="track")
-        self.ax_heat.set_xlabel("time before the latest estimate, s (device clock)")
+        self.ax_heat.set_xlabel(
+            "time before the latest estimate, s (device clock)" if relative_time else "time, s"
+        )
         self.ax_heat.set_ylabel("distance, m (CIR bins via the geometry)")
+        self.ax_heat.legend(loc="upper right", fontsize=8, framealpha=0.8)
+
+    def _track_legend(self) -> None:
+        # (above the panel: the data may be anywhere in it)
+        self.ax_track.legend(
+            loc="lower left", bbox_to_anchor=(0.0, 1.0), fontsize=8, ncol=6, frameon=False,
+            borderaxespad=0.2, handlelength=1.5, markerscale=3.0,
+        )  # fmt: skip
+
+    def add_truth(self, t_s: Any, distance_m: Any) -> None:
+        """The ground truth (a simulated recording's) on both panels, dashed black."""
+        kw = {"lw": 1.0, "ls": (0, (4, 2)), "color": "k"}
+        self.ax_track.plot(t_s, distance_m, label="ground truth", zorder=1, **kw)
+        self.ax_heat.plot(t_s, distance_m, label="ground truth", **{**kw, "color": "w"})
+        self._track_legend()
         self.ax_heat.legend(loc="upper right", fontsize=8, framealpha=0.8)
 
     @property
@@ -347,8 +369,10 @@ class LiveView:
         the whole figure must be drawn, not only the animated artists)."""
         t_now = data.t_now_s if math.isfinite(data.t_now_s) else 0.0
         trk = data.track()
-        # time axis: seconds before the latest estimate (still limits: the background stays)
-        t, d, std, state = trk["t_s"] - t_now, trk["distance_m"], trk["std_m"], trk["state"]
+        # time axis: seconds before the latest estimate (still limits: the background stays),
+        # or the device time itself (a whole track at once)
+        t0 = t_now if self.relative_time else 0.0
+        t, d, std, state = trk["t_s"] - t0, trk["distance_m"], trk["std_m"], trk["state"]
         tracking = state == 1
         self.line.set_data(t, np.where(tracking, d, np.nan))
         self.line_other.set_data(t, np.where(tracking, np.nan, d))
@@ -358,18 +382,19 @@ class LiveView:
             mine = trk["channel"] == ch
             artist.set_data(t[mine], trk["coarse_distance_m"][mine])
         self.heat_track.set_data(t, d)
-        changed = self._set_limits(self.ax_track, "x", (-data.window_s, 0.0), exact=True)
+        span_x = (t_now - t0 - data.window_s, t_now - t0)
+        changed = self._set_limits(self.ax_track, "x", span_x, exact=True)
         wanted = _track_limits(d, half, trk["coarse_distance_m"])
         changed |= self._set_limits(self.ax_track, "y", wanted, exact=False)
 
         states, span = data.states.window(t_now)
         self.state_img.set_data(states)
-        self.state_img.set_extent((span[0] - t_now, span[1] - t_now, 0.0, 1.0))
+        self.state_img.set_extent((span[0] - t0, span[1] - t0, 0.0, 1.0))
         heat, span = data.heat.window(t_now)
         self.heat_img.set_data(heat)
         if data.grid_m is not None:
             y0, y1 = float(data.grid_m[0]), float(data.grid_m[-1])
-            self.heat_img.set_extent((span[0] - t_now, span[1] - t_now, y0, y1))
+            self.heat_img.set_extent((span[0] - t0, span[1] - t0, y0, y1))
             changed |= self._set_limits(self.ax_heat, "y", (y0, y1), exact=True)
         self.status.set_text(status or self.title)
         return changed
