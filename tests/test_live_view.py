@@ -196,6 +196,17 @@ def test_view_artists_hold_the_stream(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_columns_keep_the_latest_window_and_ignore_late_captures():
+    from uwbphase.live.view import Columns
+
+    cols = Columns(1, 4, 1.0, "max")
+    for t, v in ((-2.5, 1.0), (0.2, 2.0), (0.7, 5.0), (3.1, 3.0), (-1.5, 9.0)):
+        cols.put(t, v)  # (-2.5 s and -1.5 s: older than the last 4 columns, not shown)
+    img, span = cols.window(3.5)
+    np.testing.assert_array_equal(img[0], [5.0, np.nan, np.nan, 3.0])  # columns 0..3
+    assert span == (0.0, 4.0)
+
+
 def test_view_restarts_when_device_time_goes_back():
     pytest.importorskip("matplotlib")
     from uwbphase.live.view import ViewData

@@ -262,10 +262,10 @@ class LiveSession(Iterator[LiveEstimate]):
             return None
         live = LiveEstimate(*est, capture.device_id, capture.arrival_s)
         self.sinks.write(live)
-        if self.capture_sinks.sinks:
-            self.capture_sinks.write((capture, live))
         start = capture.arrival_s if math.isfinite(capture.arrival_s) else queued_s
         self.stats.record(live, time.time() - start)
+        if self.capture_sinks.sinks:  # (after the estimate's latency: it has left already)
+            self.capture_sinks.write((capture, live))
         return live
 
     def poll(self, timeout_s: float = 0.1) -> list[LiveEstimate]:

@@ -9,7 +9,8 @@ cir_datagram.py) and draws, over a rolling window of device time:
   with the track drawn over it.
 
 A thread reads the socket into a queue, so a slow redraw never stops the reading; the window
-redraws at ``rate_hz`` by ``set_data`` on the artists. Datagrams that are neither an estimate
+redraws at ``rate_hz``: ``set_data`` on the artists, blitted over a saved background (a full
+redraw only when an axis range changes). Datagrams that are neither an estimate
 nor a CIR are counted and ignored. ``save``: no window; the snapshot goes to a PNG after
 ``after_s`` seconds or when stopped (SIGTERM, Ctrl-C). matplotlib is the ``[plot]`` extra and
 is imported only here.
@@ -113,6 +114,9 @@ class Receiver:
         self._sock.close()
 
 
+_NO_COLUMN = np.iinfo(np.int64).min  # (a ring slot no capture has filled)
+
+
 class Columns:
     """A ring of image columns over time: column ``c`` holds the captures with
     ``floor(t / dt) == c``; only the last ``n`` columns are kept."""
@@ -120,15 +124,17 @@ class Columns:
     def __init__(self, n_rows: int, n_cols: int, dt_s: float, combine: str = "max") -> None:
         self.dt_s, self.combine = dt_s, combine
         self.img = np.full((n_rows, n_cols), np.nan, dtype=np.float32)
-        self.col = np.full(n_cols, -1, dtype=np.int64)
+        self.col = np.full(n_cols, _NO_COLUMN, dtype=np.int64)
 
     def clear(self) -> None:
         self.img[:] = np.nan
-        self.col[:] = -1
+        self.col[:] = _NO_COLUMN
 
     def put(self, t_s: float, values: Any) -> None:
         c = math.floor(t_s / self.dt_s)
         k = c % self.col.size
+        if self.col[k] > c:
+            return  # (a late datagram: its column has already scrolled out)
         if self.col[k] != c:
             self.col[k] = c
             self.img[:, k] = values
@@ -205,7 +211,7 @@ class ViewData:
             return False
         return True
 
-    def _advance(self, t_s: float) -> bool:
+    def _advance(self, t_s: float) -> None:
         """Moves "now" to ``t_s``; a step back of more than a second starts a new picture."""
         if not abs(t_s) <= _LARGEST:
             raise ValueError("t_s is not a time")
@@ -219,7 +225,6 @@ class ViewData:
             self.t_now_s = t_s
         elif not t_s <= self.t_now_s:
             self.t_now_s = t_s
-        return True
 
     def add_estimate(self, obj: dict[str, Any]) -> None:
         """One estimate (the JSON datagram's object); ValueError/TypeError if it has no time."""
