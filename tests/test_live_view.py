@@ -205,6 +205,10 @@ def test_columns_keep_the_latest_window_and_ignore_late_captures():
     img, span = cols.window(3.5)
     np.testing.assert_array_equal(img[0], [5.0, np.nan, np.nan, 3.0])  # columns 0..3
     assert span == (0.0, 4.0)
+    cols.put(7.0, 4.0)
+    cols.put(3.2, 8.0)  # (a late datagram for column 3, whose slot column 7 holds now)
+    img, _ = cols.window(7.5)
+    np.testing.assert_array_equal(img[0], [np.nan, np.nan, np.nan, 4.0])  # columns 4..7
 
 
 def test_view_restarts_when_device_time_goes_back():
