@@ -249,6 +249,60 @@ def test_view_data_survives_any_datagram(datagrams):
     data.track()
 
 
+_ANY_VALUE = st.one_of(
+    st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=3),
+    st.lists(st.integers(), max_size=2),
+)  # fmt: skip
+_FIELDS = ("t_s", "distance_m", "std_m", "coarse_distance_m", "channel", "state", "device_id")
+_SMALL_VIEW: list = []
+
+
+def _small_view():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from uwbphase.live.view import LiveView
+
+    if not _SMALL_VIEW:
+        fig = Figure(figsize=(11, 7.5), dpi=20, layout="constrained")
+        FigureCanvasAgg(fig)
+        _SMALL_VIEW.append((fig, LiveView(fig)))
+    return _SMALL_VIEW[0]
+
+
+@given(st.lists(st.dictionaries(st.sampled_from(_FIELDS), _ANY_VALUE), max_size=12))
+def test_view_takes_any_estimate_objects(objects):
+    """JSON objects with any values in the fields: ingested or ignored, put on the artists."""
+    pytest.importorskip("matplotlib")
+    from uwbphase.live.view import ViewData
+
+    data = ViewData(window_s=2.0)
+    for obj in objects:
+        data.ingest(json.dumps(obj).encode())  # (json writes NaN and Infinity: they parse back)
+    assert data.n_estimates + data.ignored + data.other_devices == len(objects)
+    _small_view()[1].update(data, "fuzz")
+
+
+def test_view_draws_edge_values():
+    """One drawing (a draw costs ~0.3 s here) of the values at the edges of what is drawn."""
+    pytest.importorskip("matplotlib")
+    from uwbphase.live.view import ViewData
+
+    fig, view = _small_view()
+    for objects in (
+        [],
+        [{"t_s": 0.0, "distance_m": 1e9, "std_m": 1e9, "state": 1}],
+        [{"t_s": 0.0, "distance_m": -3.0, "std_m": 0.0, "state": 7, "channel": 5}],
+        [{"t_s": t, "distance_m": None, "coarse_distance_m": 2.0, "state": 0} for t in (0, 1)],
+        [{"t_s": 0.0, "distance_m": 1.0, "std_m": float("nan"), "state": float("inf")}],
+    ):
+        data = ViewData(window_s=2.0)
+        for obj in objects:
+            data.ingest(json.dumps(obj).encode())
+        view.update(data, "edges")
+        fig.canvas.draw()
+
+
 def test_view_process_snapshot_from_udp(tmp_path):
     """``run_view`` with --save: listens, survives garbage, writes the PNG after --after."""
     pytest.importorskip("matplotlib")

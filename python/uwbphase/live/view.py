@@ -231,9 +231,13 @@ class ViewData:
         if not isinstance(obj, dict):
             raise TypeError("not an object")
         device = obj.get("device_id", 0)
-        if not isinstance(device, int) or not self._mine(device):
+        if not isinstance(device, int) or isinstance(device, bool):
+            raise TypeError("device_id is not an integer")
+        if not self._mine(device):
             return
         row = tuple(_number(obj.get(name)) for name in self.FIELDS)
+        if row[5] not in (0.0, 1.0, 2.0, 3.0):  # (a state this host does not know: none)
+            row = (*row[:5], math.nan)
         self._advance(row[0])
         self.estimates.append(row)
         self.n_estimates += 1
