@@ -427,3 +427,35 @@ def test_plot_draws_a_track_csv_with_its_recording(tmp_path, scene, capsys):
     t_mid = np.mean(view.heat_img.get_extent()[:2])
     d_mid = np.interp(t_mid, scene.ground_truth.t_s, scene.ground_truth.distance_m)
     assert grid[far][np.nanargmax(col[far])] == pytest.approx(d_mid, abs=0.15)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"\x89HDF\r\n", "not a track CSV (not UTF-8 text)"),
+        (b"a,b\n1,2\n", "not a track CSV (no column 't_s')"),
+        (b"t_s,distance_m,std_m,state\n", "no estimates in the track"),
+        (b"t_s,distance_m,std_m,state\nnan,1,0.1,1\n", "no estimate has a time"),
+    ],
+)
+def test_plot_refuses_what_is_not_a_track_in_one_line(tmp_path, capsys, content, message):
+    pytest.importorskip("matplotlib")
+    bad = tmp_path / "bad.csv"
+    bad.write_bytes(content)
+    assert main(["plot", str(bad), "-o", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {bad}: {message}") and err.count("\n") == 1
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_plot_draws_a_live_track_csv_alone(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    from uwbphase.live.track_figure import track_view
+
+    csv = tmp_path / "live.csv"
+    rows = ["t_s,distance_m,std_m,state,device_id"]
+    rows += [f"{k / 100},{2 + k / 1000},0.01,1,4" for k in range(200)]
+    csv.write_text("\n".join(rows) + "\n")
+    _, view, data = track_view(csv)
+    assert data.device == 4 and data.n_estimates == 200 and data.n_cirs == 0
+    assert view.ax_track.get_xlim() == pytest.approx((0.0 - 0.01 * 1.99, 1.99), abs=1e-6)

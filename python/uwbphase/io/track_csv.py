@@ -93,6 +93,8 @@ def read_track_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(f"{name}: file not found") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{name}: not a track CSV (not UTF-8 text)") from None
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()

@@ -74,7 +74,10 @@ def track_view(
     if not rows:
         raise InputError(f"{track_csv}: no estimates in the track")
     t = np.asarray(track["t_s"], dtype=np.float64)
-    span_s = max(float(np.nanmax(t) - np.nanmin(t)), 1e-3)
+    t = t[np.isfinite(t)]
+    if t.size == 0:
+        raise InputError(f"{track_csv}: no estimate has a time (t_s)")
+    span_s = max(float(t.max() - t.min()), 1e-3)
     data = ViewData(span_s * 1.01, device=rows[0].get("device_id", 0), restart=False)
     for row in rows:
         data.add_estimate(row)

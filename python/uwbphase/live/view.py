@@ -543,6 +543,7 @@ def run_view(
     from ..extras import require
 
     require("plot", "uwbphase view")
+    address = parse_listen(listen)
     say = out or (lambda text: print(text, flush=True))
     if save is not None:
         from ..io.atomic import check_output_target
@@ -557,7 +558,7 @@ def run_view(
         )
     data = ViewData(window_s, device)
     with _StopFlag() as stop:
-        receiver = Receiver(*parse_listen(listen))
+        receiver = Receiver(*address)
         say(f"view: listening on {receiver.address}")
         try:
             fig = _figure(interactive=save is None)
