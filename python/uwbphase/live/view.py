@@ -456,6 +456,8 @@ def status_line(data: ViewData, address: str, rates: tuple[float, float]) -> str
             parts.append(f"d = {last[1]:.3f} m ± {100 * BAND_SIGMAS * last[2]:.1f} cm (90 %)")
     if data.ignored:
         parts.append(f"{data.ignored} datagrams ignored")
+    if data.other_devices:
+        parts.append(f"{data.other_devices} from other devices (--device)")
     return " · ".join(parts)
 
 
