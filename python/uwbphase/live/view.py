@@ -291,18 +291,20 @@ class LiveView:
     def __init__(
         self, fig: Any, title: str = "uwbphase live view", relative_time: bool = True
     ) -> None:
-        from matplotlib.collections import PolyCollection
-        from matplotlib.colors import ListedColormap
-        from matplotlib.patches import Patch
-
         self.fig, self.title, self.relative_time = fig, title, relative_time
         gs = fig.add_gridspec(3, 2, height_ratios=[3.0, 0.22, 3.0], width_ratios=[60, 1])
         self.ax_track = fig.add_subplot(gs[0, 0])
         self.ax_state = fig.add_subplot(gs[1, 0], sharex=self.ax_track)
         self.ax_heat = fig.add_subplot(gs[2, 0], sharex=self.ax_track)
-        cax = fig.add_subplot(gs[2, 1])
         for ax in (fig.add_subplot(gs[0, 1]), fig.add_subplot(gs[1, 1])):
             ax.set_axis_off()
+        self.status = fig.suptitle(title, x=0.01, ha="left", fontsize=10)
+        self._track_panel()
+        self._state_panel()
+        self._heat_panel(fig.add_subplot(gs[2, 1]))
+
+    def _track_panel(self) -> None:
+        from matplotlib.collections import PolyCollection
 
         ax = self.ax_track
         self.band = PolyCollection([], facecolor="#4e79a7", alpha=0.3, edgecolor="#4e79a7")
@@ -321,34 +323,40 @@ class LiveView:
         ax.grid(True, alpha=0.3)
         self._track_legend()
         ax.tick_params(labelbottom=False)
-        self.status = fig.suptitle(title, x=0.01, ha="left", fontsize=10)
         ax.set_xlim(-1.0, 0.0)
 
+    def _state_panel(self) -> None:
+        from matplotlib.colors import ListedColormap
+        from matplotlib.patches import Patch
+
+        ax = self.ax_state
         cmap = ListedColormap(STATE_COLORS).with_extremes(bad="#ffffff")
-        self.state_img = self.ax_state.imshow(
+        self.state_img = ax.imshow(
             np.full((1, 2), np.nan), aspect="auto", cmap=cmap, vmin=-0.5, vmax=3.5,
             extent=(0, 1, 0, 1), interpolation="nearest",
         )  # fmt: skip
-        self.ax_state.set_yticks([])
-        self.ax_state.set_ylabel("state", rotation=0, ha="right", va="center", fontsize=9)
-        self.ax_state.tick_params(labelbottom=False)
+        ax.set_yticks([])
+        ax.set_ylabel("state", rotation=0, ha="right", va="center", fontsize=9)
+        ax.tick_params(labelbottom=False)
         patches = [Patch(color=c, label=n) for n, c in zip(STATE_NAMES, STATE_COLORS, strict=True)]
-        self.ax_state.legend(
+        ax.legend(
             handles=patches, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=7,
             frameon=False, ncol=4, handlelength=1.0, borderaxespad=0.1,
         )  # fmt: skip
 
-        self.heat_img = self.ax_heat.imshow(
+    def _heat_panel(self, cax: Any) -> None:
+        ax = self.ax_heat
+        self.heat_img = ax.imshow(
             np.full((2, 2), np.nan), aspect="auto", origin="lower", cmap="magma",
             vmin=HEATMAP_FLOOR_DB, vmax=0.0, extent=(0, 1, 0, 1), interpolation="nearest",
         )  # fmt: skip
-        fig.colorbar(self.heat_img, cax=cax, label="|CIR|, dB below the capture's peak")
-        (self.heat_track,) = self.ax_heat.plot([], [], "-", lw=1.2, color="#7fdbff", label="track")
-        self.ax_heat.set_xlabel(
-            "time before the latest estimate, s (device clock)" if relative_time else "time, s"
+        self.fig.colorbar(self.heat_img, cax=cax, label="|CIR|, dB below the capture's peak")
+        (self.heat_track,) = ax.plot([], [], "-", lw=1.2, color="#7fdbff", label="track")
+        ax.set_xlabel(
+            "time before the latest estimate, s (device clock)" if self.relative_time else "time, s"
         )
-        self.ax_heat.set_ylabel("distance, m (CIR bins via the geometry)")
-        self.ax_heat.legend(loc="upper right", fontsize=8, framealpha=0.8)
+        ax.set_ylabel("distance, m (CIR bins via the geometry)")
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
 
     def _track_legend(self) -> None:
         # (above the panel: the data may be anywhere in it)
@@ -575,11 +583,7 @@ def run_view(
             if save is None:
                 _interactive(fig, view.animated, refresh, stop, rate_hz)
             else:
-                deadline = math.inf if after_s is None else time.monotonic() + after_s
-                while not stop.set and time.monotonic() < deadline:
-                    time.sleep(min(1.0 / rate_hz, max(deadline - time.monotonic(), 0.0)))
-                    for datagram in receiver.drain():
-                        data.ingest(datagram)
+                _wait(receiver, data, stop, after_s, rate_hz)
                 refresh()
                 save_png(fig, save)
         finally:
@@ -619,6 +623,15 @@ class Blitter:
                 self.fig.draw_artist(a)
             canvas.blit(self.fig.bbox)
         canvas.flush_events()
+
+
+def _wait(receiver: Receiver, data: ViewData, stop: _StopFlag, after_s: Any, rate_hz: float):
+    """No window: takes what comes for ``after_s`` seconds (None: until stopped)."""
+    deadline = math.inf if after_s is None else time.monotonic() + after_s
+    while not stop.set and time.monotonic() < deadline:
+        time.sleep(min(1.0 / rate_hz, max(deadline - time.monotonic(), 0.0)))
+        for datagram in receiver.drain():
+            data.ingest(datagram)
 
 
 def _interactive(
