@@ -493,6 +493,7 @@ def cmd_view(args: argparse.Namespace) -> int:
         save=args.save,
         after_s=args.after,
         rate_hz=args.rate,
+        out=(lambda text: None) if args.quiet else None,
     )
     return 0
 

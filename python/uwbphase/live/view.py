@@ -324,6 +324,10 @@ class LiveView:
         self._track_legend()
         ax.tick_params(labelbottom=False)
         ax.set_xlim(-1.0, 0.0)
+        self.waiting = ax.text(
+            0.5, 0.5, "waiting for estimates", transform=ax.transAxes, ha="center",
+            va="center", color="0.4", fontsize=12,
+        )  # fmt: skip
 
     def _state_panel(self) -> None:
         from matplotlib.colors import ListedColormap
@@ -378,7 +382,7 @@ class LiveView:
         """The artists that change every frame (blitted over a still background)."""
         return [
             self.band, *self.coarse.values(), self.line, self.line_other, self.state_img,
-            self.heat_img, self.heat_track, self.status,
+            self.heat_img, self.heat_track, self.status, self.waiting,
         ]  # fmt: skip
 
     def update(self, data: ViewData, status: str = "") -> bool:
@@ -414,6 +418,7 @@ class LiveView:
             self.heat_img.set_extent((span[0] - t0, span[1] - t0, y0, y1))
             changed |= self._set_limits(self.ax_heat, "y", (y0, y1), exact=True)
         self.status.set_text(status or self.title)
+        self.waiting.set_visible(not data.estimates)
         return changed
 
     @staticmethod
