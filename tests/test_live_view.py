@@ -15,6 +15,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -328,8 +329,10 @@ def test_view_process_snapshot_from_udp(tmp_path):
     port = int(lines[0].rsplit(":", 1)[1])
     datagrams, truth = _synthetic_stream(n=200)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        for dg in [b"\x00garbage", *datagrams]:
+        for k, dg in enumerate([b"\x00garbage", *datagrams]):
             s.sendto(dg, ("127.0.0.1", port))
+            if k % 20 == 19:
+                time.sleep(0.005)  # (paced: a host's default receive buffer holds ~200)
     th.join(60)
     data = result["data"]
     assert (data.n_estimates, data.n_cirs, data.ignored) == (200, 200, 1)
