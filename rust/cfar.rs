@@ -3,6 +3,7 @@
 //! Noise level by prefix sums (O(M) for any window size), candidates are local maxima above
 //! `threshold * noise`, refined to sub-cell position by a parabola through the neighbours.
 
+use crate::isa::{Isa, Kernel};
 use crate::peak::parabolic_offset;
 use crate::{check_finite, CoreError, CoreResult};
 use num_complex::Complex64;
@@ -106,6 +107,17 @@ pub fn smooth_into(a: &[f64], s: usize, prefix: &mut Vec<f64>, out: &mut Vec<f64
     }));
 }
 
+/// The cells `[lo, hi)` whose two reference windows lie whole inside `[0, n)`: `k >= G + R`
+/// and `k + G + R < n` (`lo >= hi`: none).
+#[inline]
+fn interior(g: usize, r: usize, n: usize) -> (usize, usize) {
+    if r == 0 {
+        return (0, 0); // no reference cells: the edge loop's rule (count 0: +inf)
+    }
+    let reach = g.saturating_add(r);
+    (reach, n.saturating_sub(reach))
+}
+
 /// Cell `k`'s lagging `[k-G-R, k-G)` and leading `[k+G+1, k+G+R]` reference windows as
 /// half-open index ranges clipped to `[0, n)`: `(lag_lo, lag_end, lead_lo, lead_end)`.
 #[inline(always)]
@@ -134,16 +146,27 @@ pub fn noise_into(
     out.resize(n, 0.0);
     let prefix = &prefix[..=n];
     let (g, r) = (guard_cells, reference_cells);
-    // branch-free: empty windows have equal ends (sum 0, count 0)
-    for (k, o) in out.iter_mut().enumerate() {
-        // lagging window [k-G-R, k-G-1] and leading [k+G+1, k+G+R], as half-open index
-        // ranges clipped to [0, M)
+    // cells with both windows whole: straight-line loads, vectorised (the same expressions as
+    // the edge loop below, so the same bits)
+    let (lo, hi) = interior(g, r, n);
+    if lo < hi {
+        let (lag_lo, lag_end, lead_lo, lead_end) = windows(lo, g, r, n);
+        let len = hi - lo;
+        let ends = [lag_lo, lag_end, lead_lo, lead_end].map(|at| &prefix[at..at + len]);
+        isa().run(InteriorNoise {
+            ends,
+            count: (2 * r) as f64,
+            out: &mut out[lo..hi],
+        });
+    }
+    for k in (0..lo.min(n)).chain(hi.max(lo)..n) {
         let (lag_lo, lag_end, lead_lo, lead_end) = windows(k, g, r, n);
+        // mean = (P[lag_end] - P[lag_lo] + P[lead_end] - P[lead_lo]) / count (rounding can
+        // leave a tiny negative: clipped at 0)
         let sum = (prefix[lag_end] - prefix[lag_lo]) + (prefix[lead_end] - prefix[lead_lo]);
         let count = (lag_end - lag_lo) + (lead_end - lead_lo);
-        // n[k] = sum / count (clamped at 0 against prefix-sum rounding); +inf without cells
         let mean = (sum / count as f64).max(0.0);
-        *o = if count == 0 { f64::INFINITY } else { mean };
+        out[k] = if count == 0 { f64::INFINITY } else { mean };
     }
 }
 
@@ -274,25 +297,36 @@ impl CfarWorkspace {
         }
         let n = self.noise.len();
         let (g, r) = (self.guard_cells, self.reference_cells);
-        let p = &self.prefix;
-        for (k, noise) in self.noise.iter_mut().enumerate() {
-            // lagging [k-G-R, k-G) and leading [k+G+1, k+G+R] windows, clipped to [0, M)
+        // (the prefix sums of the amplitude prepare left; none before prepare)
+        let Some(p) = self.prefix.get(..=n) else {
+            return;
+        };
+        // cells with both windows whole: straight-line loads and selects, vectorised (the
+        // same expressions as `side_noise`, so the same bits)
+        let (lo, hi) = interior(g, r, n);
+        if lo < hi {
+            let (lag_lo, lag_end, lead_lo, lead_end) = windows(lo, g, r, n);
+            let len = hi - lo;
+            let ends = [lag_lo, lag_end, lead_lo, lead_end].map(|at| &p[at..at + len]);
+            isa().run(InteriorSides {
+                ends,
+                count: r as f64,
+                ratio,
+                noise: &mut self.noise[lo..hi],
+            });
+        }
+        for k in (0..lo.min(n)).chain(hi.max(lo)..n) {
             let (lag_lo, lag_end, lead_lo, lead_end) = windows(k, g, r, n);
             if lag_end == lag_lo || lead_end == lead_lo {
                 continue; // one side only: CA already is that side
             }
-            // means lag = S_lag / n_lag, lead = S_lead / n_lead; the test max > ratio min in
-            // cross-multiplied form (no division unless a side is chosen)
-            let (s_lag, n_lag) = ((p[lag_end] - p[lag_lo]).max(0.0), (lag_end - lag_lo) as f64);
-            let (s_lead, n_lead) = (
+            // window sums from the prefix sums (clamped at 0 against rounding), and sizes
+            let lag = ((p[lag_end] - p[lag_lo]).max(0.0), (lag_end - lag_lo) as f64);
+            let lead = (
                 (p[lead_end] - p[lead_lo]).max(0.0),
                 (lead_end - lead_lo) as f64,
             );
-            if s_lead * n_lag > ratio * s_lag * n_lead {
-                *noise = s_lag / n_lag;
-            } else if s_lag * n_lead > ratio * s_lead * n_lag {
-                *noise = s_lead / n_lead;
-            }
+            self.noise[k] = side_noise(self.noise[k], ratio, lag, lead);
         }
     }
 
@@ -323,6 +357,76 @@ impl CfarWorkspace {
                 det.snr_db.push(20.0 * (centre / self.noise[k]).log10());
             }
         }
+    }
+}
+
+/// The instruction-set path of the interior loops: the process's (rust/isa.rs; every path
+/// gives the same bits), the baseline if `UWBPHASE_ISA` is invalid (the filter reports that).
+fn isa() -> Isa {
+    Isa::selected().unwrap_or(Isa::Baseline)
+}
+
+/// The interior cells' noise: `n[k] = max((P[lag_end] - P[lag_lo] + P[lead_end] -
+/// P[lead_lo]) / count, 0)`, `ends` the four prefix-sum slices aligned with `out`.
+struct InteriorNoise<'a> {
+    ends: [&'a [f64]; 4],
+    count: f64,
+    out: &'a mut [f64],
+}
+
+impl Kernel for InteriorNoise<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let n = self.out.len();
+        let [a, b, c, d] = self.ends.map(|e| &e[..n]);
+        for (i, o) in self.out.iter_mut().enumerate() {
+            let sum = (b[i] - a[i]) + (d[i] - c[i]);
+            *o = (sum / self.count).max(0.0);
+        }
+    }
+}
+
+/// The interior cells' side test ([`side_noise`], both windows of `count` cells).
+struct InteriorSides<'a> {
+    ends: [&'a [f64]; 4],
+    count: f64,
+    ratio: f64,
+    noise: &'a mut [f64],
+}
+
+impl Kernel for InteriorSides<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let n = self.noise.len();
+        let [a, b, c, d] = self.ends.map(|e| &e[..n]);
+        let (count, ratio) = (self.count, self.ratio);
+        for (i, noise) in self.noise.iter_mut().enumerate() {
+            let s_lag = (b[i] - a[i]).max(0.0);
+            let s_lead = (d[i] - c[i]).max(0.0);
+            *noise = side_noise(*noise, ratio, (s_lag, count), (s_lead, count));
+        }
+    }
+}
+
+/// The side test of [`CfarWorkspace::choose_sides`] for one cell with both windows non-empty,
+/// `(sum, size)` each: the means compared as `S_lead n_lag > ratio S_lag n_lead` (no
+/// division): a heavy leading side gives the lagging mean, the mirror test the leading one,
+/// otherwise the cell average `ca` stays. Selects, not branches, so the interior loop
+/// vectorises.
+#[inline(always)]
+fn side_noise(ca: f64, ratio: f64, lag: (f64, f64), lead: (f64, f64)) -> f64 {
+    let ((s_lag, n_lag), (s_lead, n_lead)) = (lag, lead);
+    let lead_heavy = s_lead * n_lag > ratio * s_lag * n_lead;
+    let lag_heavy = s_lag * n_lead > ratio * s_lead * n_lag;
+    let (lag_mean, lead_mean) = (s_lag / n_lag, s_lead / n_lead);
+    if lead_heavy {
+        lag_mean
+    } else if lag_heavy {
+        lead_mean
+    } else {
+        ca
     }
 }
 
@@ -415,6 +519,84 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The per-cell loops of the noise and the side test as they were before the interior
+    /// fast paths (every cell through `windows`).
+    fn per_cell_noise_and_sides(a: &[f64], g: usize, r: usize, ratio: f64) -> Vec<f64> {
+        let n = a.len();
+        let mut p = vec![0.0; n + 1];
+        for k in 0..n {
+            p[k + 1] = p[k] + a[k];
+        }
+        (0..n)
+            .map(|k| {
+                let (lag_lo, lag_end, lead_lo, lead_end) = windows(k, g, r, n);
+                let sum = (p[lag_end] - p[lag_lo]) + (p[lead_end] - p[lead_lo]);
+                let count = (lag_end - lag_lo) + (lead_end - lead_lo);
+                let ca = if count == 0 {
+                    f64::INFINITY
+                } else {
+                    (sum / count as f64).max(0.0)
+                };
+                if lag_end == lag_lo || lead_end == lead_lo || !(ratio > 1.0) {
+                    return ca;
+                }
+                let (s_lag, n_lag) = ((p[lag_end] - p[lag_lo]).max(0.0), (lag_end - lag_lo) as f64);
+                let (s_lead, n_lead) = (
+                    (p[lead_end] - p[lead_lo]).max(0.0),
+                    (lead_end - lead_lo) as f64,
+                );
+                if s_lead * n_lag > ratio * s_lag * n_lead {
+                    s_lag / n_lag
+                } else if s_lag * n_lead > ratio * s_lead * n_lag {
+                    s_lead / n_lead
+                } else {
+                    ca
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn interior_fast_paths_give_the_per_cell_bits() {
+        for n in [0, 1, 7, 40, 61, 200, 333] {
+            // a floor with strong echoes, so that both sides get chosen somewhere
+            let a: Vec<f64> = (0..n)
+                .map(|k| {
+                    let x = k as f64;
+                    0.3 + (x * 0.61).sin().abs() + if k % 37 == 5 { 80.0 } else { 0.0 }
+                })
+                .collect();
+            let u: Vec<Complex64> = a.iter().map(|&x| Complex64::new(0.0, x)).collect();
+            for (guard, reference) in [(1, 6), (0, 1), (2, 0), (0, 0), (3, 40), (30, 30)] {
+                for ratio in [0.0, 1.5, 4.0] {
+                    let params = CfarParams {
+                        guard_bins: guard,
+                        reference_bins: reference,
+                        threshold: 1.7,
+                        smoothing: 1,
+                    };
+                    let mut ws = CfarWorkspace::new();
+                    ws.prepare(&u, 4, &params).unwrap();
+                    ws.choose_sides(ratio);
+                    let magnitude = ws.magnitude().to_vec();
+                    let expect =
+                        per_cell_noise_and_sides(&magnitude, 4 * guard, 4 * reference, ratio);
+                    let same = ws
+                        .noise()
+                        .iter()
+                        .zip(&expect)
+                        .all(|(x, y)| x.to_bits() == y.to_bits());
+                    assert!(
+                        same && ws.noise().len() == n,
+                        "n {n} g {guard} r {reference} ratio {ratio}"
+                    );
+                }
+            }
+        }
+        // before prepare: nothing to do, no panic
+        CfarWorkspace::new().choose_sides(4.0);
     }
 
     #[test]
