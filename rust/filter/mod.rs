@@ -26,6 +26,7 @@ use crate::geometry::Geometry;
 use crate::isa::{Isa, Kernel};
 use crate::{check_finite, check_non_negative, check_positive, CoreError, CoreResult};
 use likelihood::{range_code, PhaseLikelihood, RangeKind, RangeMixture, RangeNoise};
+pub use motion::StateBounds;
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -381,8 +382,11 @@ impl ParticleFilter {
         self.isa.run(Constrain {
             d_m: &mut self.d_m[..n],
             v_mps: &mut self.v_mps[..n],
-            d_bounds: (d_min_m, d_max_m),
-            v_max_mps,
+            bounds: StateBounds {
+                d_min_m,
+                d_max_m,
+                v_max_mps,
+            },
         });
     }
 
@@ -410,6 +414,12 @@ impl ParticleFilter {
     /// slot, `delta ~ N(0, (offset_std_m sqrt(dt / ref_dt))^2)`. The draws come from the bulk
     /// normal stream block by block (see [`motion::predict_drawing`]).
     pub fn predict(&mut self, dt_s: f64) -> CoreResult<()> {
+        self.predict_within(dt_s, None)
+    }
+
+    /// [`predict`](Self::predict), then [`constrain`](Self::constrain) into `bounds` (none:
+    /// no constraint) in the same pass (the same bits as the two calls).
+    pub fn predict_within(&mut self, dt_s: f64, bounds: Option<StateBounds>) -> CoreResult<()> {
         self.check_initialized("predict")?;
         check_non_negative("dt_s", dt_s)?;
         let ref_dt = self.params.process_noise_ref_dt_s;
@@ -418,7 +428,7 @@ impl ParticleFilter {
             v_mps: motion::scaled_process_std(self.params.process_std_mps, dt_s, ref_dt),
             offset_m: motion::scaled_process_std(self.params.offset_std_m, dt_s, ref_dt),
         };
-        motion::predict_drawing(
+        motion::predict_drawing_within(
             self.isa,
             &mut self.normals,
             &mut self.d_m,
@@ -426,6 +436,7 @@ impl ParticleFilter {
             &mut self.prev_d_m,
             dt_s,
             noise,
+            bounds,
         )
     }
 
@@ -434,7 +445,8 @@ impl ParticleFilter {
         if !self.initialized {
             return f64::NAN;
         }
-        weights::dot_lanes(&self.w, &self.d_m)
+        let n = self.n;
+        self.isa.run(Dot(&self.w[..n], &self.d_m[..n]))
     }
 
     /// Measurement update for channel `slot` with one coarse range `range_m` (NaN: no range
@@ -658,26 +670,25 @@ impl ParticleFilter {
 struct Constrain<'a> {
     d_m: &'a mut [f64],
     v_mps: &'a mut [f64],
-    d_bounds: (f64, f64),
-    v_max_mps: f64,
+    bounds: StateBounds,
 }
 
 impl Kernel for Constrain<'_> {
     type Output = ();
     #[inline(always)]
     fn run(self) {
-        // selects, not f64::clamp (no panic on crossed or NaN bounds: a NaN bound or a bound
-        // below the lower one changes nothing) and not max/min (their NaN rules cost blends)
-        let (lo, hi) = self.d_bounds;
-        for d in self.d_m.iter_mut() {
-            let x = if *d < lo { lo } else { *d };
-            *d = if x > hi && hi >= lo { hi } else { x };
-        }
-        let vm = self.v_max_mps;
-        for v in self.v_mps.iter_mut() {
-            let x = if *v < -vm { -vm } else { *v };
-            *v = if x > vm { vm } else { x };
-        }
+        motion::clamp_state(self.d_m, self.v_mps, self.bounds);
+    }
+}
+
+/// Operands of `sum x y` (`weights::dot_lanes`).
+struct Dot<'a>(&'a [f64], &'a [f64]);
+
+impl Kernel for Dot<'_> {
+    type Output = f64;
+    #[inline(always)]
+    fn run(self) -> f64 {
+        weights::dot_lanes(self.0, self.1)
     }
 }
 
@@ -799,42 +810,56 @@ struct Gathered<'a> {
     prev_path: Option<(&'a [f64], &'a mut [f64])>,
 }
 
-impl Kernel for Gathered<'_> {
+impl<'a> Kernel for Gathered<'a> {
     type Output = ();
 
     /// Systematic indices (rust/filter/resample.rs), then `copy[j] = particles[idx[j]]` for
-    /// every array.
+    /// every array, four arrays per pass (one index load for four copies).
     #[inline(always)]
-    fn run(mut self) {
+    fn run(self) {
         resample::systematic_unchecked(self.w, self.u0, self.marks, self.idx);
         let idx = &*self.idx;
-        gather(self.d.0, idx, self.d.1);
-        gather(self.v.0, idx, self.v.1);
         let n = idx.len();
-        for (src, out) in self
-            .prev_d
-            .0
-            .chunks_exact(n)
-            .zip(self.prev_d.1.chunks_exact_mut(n))
-        {
-            gather(src, idx, out);
-        }
-        if let Some((paths, out)) = self.prev_path.as_mut() {
-            for (src, o) in paths.chunks_exact(n).zip(out.chunks_exact_mut(n)) {
-                gather(src, idx, o);
-            }
-        }
+        let rows = |(src, out): (&'a [f64], &'a mut [f64])| {
+            src.chunks_exact(n).zip(out.chunks_exact_mut(n))
+        };
+        let arrays = std::iter::once(self.d)
+            .chain(std::iter::once(self.v))
+            .chain(rows(self.prev_d))
+            .chain(self.prev_path.into_iter().flat_map(rows));
+        gather_all(idx, arrays);
     }
 }
 
-/// `out[j] = src[idx[j]]` for `j < idx.len()` (indices are below `idx.len()` by construction;
-/// the clamp lets the compiler drop the bounds checks and vectorise the gather).
+/// [`gather`] of every `(src, out)` pair of `arrays`, up to four per pass.
 #[inline(always)]
-fn gather(src: &[f64], idx: &[u32], out: &mut [f64]) {
+fn gather_all<'a>(idx: &[u32], mut arrays: impl Iterator<Item = (&'a [f64], &'a mut [f64])>) {
+    while let Some(a) = arrays.next() {
+        let Some(b) = arrays.next() else {
+            return gather(idx, [a.0], [a.1]);
+        };
+        let Some(c) = arrays.next() else {
+            return gather(idx, [a.0, b.0], [a.1, b.1]);
+        };
+        let Some(d) = arrays.next() else {
+            return gather(idx, [a.0, b.0, c.0], [a.1, b.1, c.1]);
+        };
+        gather(idx, [a.0, b.0, c.0, d.0], [a.1, b.1, c.1, d.1]);
+    }
+}
+
+/// `out[k][j] = src[k][idx[j]]` for `j < idx.len()` and each of the `K` arrays (indices are
+/// below `idx.len()` by construction; the clamp lets the compiler drop the bounds checks).
+#[inline(always)]
+fn gather<const K: usize>(idx: &[u32], src: [&[f64]; K], out: [&mut [f64]; K]) {
     let n = idx.len();
-    let (src, out) = (&src[..n], &mut out[..n]);
-    for (o, &i) in out.iter_mut().zip(idx) {
-        *o = src[(i as usize).min(n - 1)];
+    let src = src.map(|s| &s[..n]);
+    let out = out.map(|o| &mut o[..n]);
+    for (j, &i) in idx.iter().enumerate() {
+        let i = (i as usize).min(n - 1);
+        for k in 0..K {
+            out[k][j] = src[k][i];
+        }
     }
 }
 

@@ -77,6 +77,32 @@ pub struct StepNoise {
     pub offset_m: f64,
 }
 
+/// The observable state: `d` in `[d_min_m, d_max_m]`, `|v| <= v_max_mps`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateBounds {
+    pub d_min_m: f64,
+    pub d_max_m: f64,
+    pub v_max_mps: f64,
+}
+
+/// Clamps `d` and `v` into `bounds` (a particle pushed past a bound waits there for the
+/// measurements). Selects, not `f64::clamp` (no panic on crossed or NaN bounds: a NaN bound or
+/// an upper bound below the lower one changes nothing) and not max/min (their NaN rules cost
+/// blends).
+#[inline(always)]
+pub(crate) fn clamp_state(d: &mut [f64], v: &mut [f64], bounds: StateBounds) {
+    let (lo, hi) = (bounds.d_min_m, bounds.d_max_m);
+    for x in d.iter_mut() {
+        let y = if *x < lo { lo } else { *x };
+        *x = if y > hi && hi >= lo { hi } else { y };
+    }
+    let vm = bounds.v_max_mps;
+    for u in v.iter_mut() {
+        let y = if *u < -vm { -vm } else { *u };
+        *u = if y > vm { vm } else { y };
+    }
+}
+
 /// [`predict`] and then, with `noise.offset_m > 0`, [`diffuse_offset`], drawing the noise
 /// from `normals` block by block instead of reading it from arrays: for each block of
 /// [`BLOCK`] particles, one block of draws for `e_d`, one for `e_v`, then one for `delta`
@@ -92,6 +118,22 @@ pub fn predict_drawing(
     dt_s: f64,
     noise: StepNoise,
 ) -> CoreResult<()> {
+    predict_drawing_within(isa, normals, d, v, prev_d, dt_s, noise, None)
+}
+
+/// [`predict_drawing`] and then [`clamp_state`] into `bounds` (none: no clamp), in the same
+/// pass block by block (the same bits as the separate passes: the clamp is elementwise).
+#[allow(clippy::too_many_arguments)]
+pub fn predict_drawing_within(
+    isa: Isa,
+    normals: &mut NormalStream,
+    d: &mut [f64],
+    v: &mut [f64],
+    prev_d: &mut [f64],
+    dt_s: f64,
+    noise: StepNoise,
+    bounds: Option<StateBounds>,
+) -> CoreResult<()> {
     check_len("v", d.len(), v.len())?;
     check_non_negative("dt_s", dt_s)?;
     let n = d.len();
@@ -105,6 +147,7 @@ pub fn predict_drawing(
         prev_d,
         dt_s,
         noise,
+        bounds,
     });
     Ok(())
 }
@@ -117,12 +160,13 @@ struct Drawing<'a> {
     prev_d: &'a mut [f64],
     dt_s: f64,
     noise: StepNoise,
+    bounds: Option<StateBounds>,
 }
 
 impl Kernel for Drawing<'_> {
     type Output = ();
 
-    /// The loop of [`predict_drawing`].
+    /// The loop of [`predict_drawing_within`].
     #[inline(always)]
     fn run(self) {
         let (d, v, noise, dt_s) = (&mut *self.d, &mut *self.v, self.noise, self.dt_s);
@@ -156,6 +200,9 @@ impl Kernel for Drawing<'_> {
                         *x += z;
                     }
                 }
+            }
+            if let Some(bounds) = self.bounds {
+                clamp_state(db, vb, bounds);
             }
             start = end;
         }

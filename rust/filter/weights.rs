@@ -49,10 +49,29 @@ pub(crate) fn sum_pairs(x: &[f64], y: &[f64], f: impl Fn(f64, f64) -> f64) -> f6
     total
 }
 
-/// `sum x_i` (see [`sum_pairs`]).
+/// `sum_i f(x_i, y_i)` where `f` may also update both elements in place: the lanes and the
+/// order of [`sum_pairs`] (so the same bits as an update pass followed by a `sum_pairs`
+/// pass over the updated values), in one pass.
 #[inline(always)]
-pub(crate) fn sum_lanes(x: &[f64]) -> f64 {
-    sum_pairs(x, x, |a, _| a)
+pub(crate) fn update_and_sum(
+    x: &mut [f64],
+    y: &mut [f64],
+    f: impl Fn(&mut f64, &mut f64) -> f64,
+) -> f64 {
+    let n = x.len().min(y.len());
+    let (x, y) = (&mut x[..n], &mut y[..n]);
+    let (mut cx, mut cy) = (x.chunks_exact_mut(LANES), y.chunks_exact_mut(LANES));
+    let mut acc = [0.0; LANES];
+    for (a, b) in (&mut cx).zip(&mut cy) {
+        for k in 0..LANES {
+            acc[k] += f(&mut a[k], &mut b[k]);
+        }
+    }
+    let mut total = reduce(acc);
+    for (a, b) in cx.into_remainder().iter_mut().zip(cy.into_remainder()) {
+        total += f(a, b);
+    }
+    total
 }
 
 /// `sum x_i y_i` (see [`sum_pairs`]).
@@ -111,11 +130,11 @@ impl Kernel for Normalize<'_> {
 fn normalize_body(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
     let n = log_w.len().min(w.len());
     let (log_w, w) = (&mut log_w[..n], &mut w[..n]);
-    for (wi, &lw) in w.iter_mut().zip(log_w.iter()) {
-        // e_i = exp(lw_i - max) in [0, 1]
-        *wi = exp_non_positive(lw - max);
-    }
-    let sum = sum_lanes(w);
+    // e_i = exp(lw_i - max) in [0, 1], and their sum in the same pass
+    let sum = update_and_sum(w, log_w, |wi, lw| {
+        *wi = exp_non_positive(*lw - max);
+        *wi
+    });
     // the maximum contributes exp(0) = 1; anything else is NaN / inf / all -inf
     if !(sum >= 1.0 && sum.is_finite()) {
         return Err(CoreError::InvalidState(format!(
@@ -126,14 +145,12 @@ fn normalize_body(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64>
     // log-sum-exp = max + log(sum)
     let lse = max + sum.ln();
     let inv = 1.0 / sum;
-    for (wi, lw) in w.iter_mut().zip(log_w.iter_mut()) {
-        // w_i = e_i / sum, log w_i = lw_i - lse
+    // w_i = e_i / sum, log w_i = lw_i - lse, and in the same pass ESS = 1 / sum(w^2)
+    // (squares of weights < 1e-150 would be subnormal: left out)
+    let sum_sq = update_and_sum(w, log_w, |wi, lw| {
         *wi *= inv;
         *lw -= lse;
-    }
-    // ESS = 1 / sum(w^2) (squares of weights < 1e-150 would be subnormal: left out)
-    let sum_sq = sum_pairs(w, w, |x, _| {
-        let x = if x > TINY_WEIGHT { x } else { 0.0 };
+        let x = if *wi > TINY_WEIGHT { *wi } else { 0.0 };
         x * x
     });
     Ok((1.0 / sum_sq).clamp(1.0, n as f64))

@@ -32,7 +32,7 @@ pub use stages::Stages;
 
 use crate::cfar::CfarWorkspace;
 use crate::filter::likelihood::MAX_RANGE_CANDIDATES;
-use crate::filter::{Outliers, ParticleFilter};
+use crate::filter::{Outliers, ParticleFilter, StateBounds};
 use crate::geometry::Geometry;
 use crate::peak::find_los;
 use crate::reliability::confidence_scalar;
@@ -438,14 +438,14 @@ impl Ranger {
     fn predict(&mut self, t_s: f64) -> CoreResult<f64> {
         let gate = self.params.phase_association_gate_m;
         let last_t_s = self.last_t_s;
-        let bounds = (self.d_min_m, self.d_max_m, self.params.max_speed_mps);
-        let recovery = self.params.track_recovery;
+        let bounds = self.params.track_recovery.then_some(StateBounds {
+            d_min_m: self.d_min_m,
+            d_max_m: self.d_max_m,
+            v_max_mps: self.params.max_speed_mps,
+        });
         match self.filter.as_mut() {
             Some(pf) if pf.is_initialized() => {
-                pf.predict(t_s - last_t_s)?;
-                if recovery {
-                    pf.constrain(bounds.0, bounds.1, bounds.2);
-                }
+                pf.predict_within(t_s - last_t_s, bounds)?;
                 // (a pass over the particles: only the association gate reads it)
                 Ok(if gate > 0.0 { pf.mean_d_m() } else { f64::NAN })
             }
