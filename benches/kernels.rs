@@ -16,9 +16,7 @@ use uwbphase_core::{Complex32, Complex64, SPEED_OF_LIGHT_AIR_MPS};
 
 #[path = "../rust/testing.rs"]
 mod testing;
-use testing::{
-    moving_target_captures, rover_ranger, synthetic_cir, to_complex32, FREQS_HZ, RX_M, TX_M,
-};
+use testing::{rover_ranger, shuttle_captures, synthetic_cir, to_complex32, FREQS_HZ, RX_M, TX_M};
 
 /// The benches' capture: 50 bins, LOS at bin 10, raw-integer scale (LOS amplitude 1000).
 fn capture(d_m: f64, slot: usize, theta: f64) -> Vec<Complex32> {
@@ -128,9 +126,9 @@ fn bench_filter(c: &mut Criterion) {
 }
 
 fn bench_ranger(c: &mut Criterion) {
-    // 200 captures of a target moving at 0.3 m/s, channels interleaved, replayed cyclically;
-    // time keeps increasing across replays.
-    let cirs = moving_target_captures(200);
+    // a plate shuttling at 0.3 m/s, channels interleaved: one period replayed cyclically with
+    // the time running on, so the trajectory stays continuous (no re-acquisition)
+    let cirs = shuttle_captures();
     let mut ranger = rover_ranger(Stages::ABCD, RangerParams::defaults(2), 7);
     let mut i = 0usize;
     c.bench_function("ranger ABCD per capture (50 bins, 1000 particles)", |b| {

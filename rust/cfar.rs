@@ -539,7 +539,7 @@ mod tests {
                 } else {
                     (sum / count as f64).max(0.0)
                 };
-                if lag_end == lag_lo || lead_end == lead_lo || !(ratio > 1.0) {
+                if lag_end == lag_lo || lead_end == lead_lo || ratio.is_nan() || ratio <= 1.0 {
                     return ca;
                 }
                 let (s_lag, n_lag) = ((p[lag_end] - p[lag_lo]).max(0.0), (lag_end - lag_lo) as f64);

@@ -78,6 +78,24 @@ pub fn moving_target_captures(n: usize) -> Vec<Vec<Complex32>> {
         .collect()
 }
 
+/// One period of a plate shuttling between 2.0 and 3.2 m at 0.3 m/s (8 s, 1000 captures; the
+/// channels, times and scale of [`moving_target_captures`]): replayed cyclically with the time
+/// running on, the trajectory stays continuous (a cyclic replay of a one-way trajectory makes
+/// the target jump back at every wrap, and the filter re-acquire).
+pub fn shuttle_captures() -> Vec<Vec<Complex32>> {
+    const PERIOD: usize = 1000;
+    (0..PERIOD)
+        .map(|i| {
+            let leg = i.min(PERIOD - i) as f64;
+            let d_m = 2.0 + 0.3 * 0.008 * leg;
+            to_complex32(
+                &synthetic_cir(d_m, i % 2, 0.77 * i as f64, 10.0, 50),
+                1000.0,
+            )
+        })
+        .collect()
+}
+
 /// A Ranger over channels 5 and 9 of the rover.
 pub fn rover_ranger(stages: Stages, params: RangerParams, seed: u64) -> Ranger {
     Ranger::new(&[5, 9], &FREQS_HZ, TX_M, RX_M, TS_S, stages, params, seed)
