@@ -1039,6 +1039,35 @@ mod tests {
     }
 
     #[test]
+    fn predict_within_is_predict_then_constrain() {
+        // tight bounds, so that both sides of both clamps act on some particles
+        let bounds = StateBounds {
+            d_min_m: 1.98,
+            d_max_m: 2.02,
+            v_max_mps: 0.03,
+        };
+        for params in [FilterParams::paper(), FilterParams::default()] {
+            let mut a = ParticleFilter::new(777, &wavelengths(), rover(), params, 3).unwrap();
+            a.initialize(2.0, 0.0).unwrap();
+            let mut b = a.clone();
+            for step in 0..4 {
+                a.predict(0.008).unwrap();
+                a.constrain(bounds.d_min_m, bounds.d_max_m, bounds.v_max_mps);
+                b.predict_within(0.008, Some(bounds)).unwrap();
+                a.update(step % 2, 2.0, 0.1).unwrap();
+                b.update(step % 2, 2.0, 0.1).unwrap();
+            }
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(a.d_m()), bits(b.d_m()));
+            assert_eq!(bits(a.v_mps()), bits(b.v_mps()));
+            assert_eq!(bits(&a.prev_d_rows()), bits(&b.prev_d_rows()));
+            assert!(a.d_m().contains(&bounds.d_max_m) && a.v_mps().contains(&-bounds.v_max_mps));
+        }
+        let mut pf = filter(10, 0);
+        assert!(pf.predict_within(0.008, None).is_err(), "not initialised");
+    }
+
+    #[test]
     fn a_range_outlier_does_not_poison_the_weights() {
         let mut pf = filter(200, 1);
         pf.initialize(2.0, 0.0).unwrap();
