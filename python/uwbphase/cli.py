@@ -295,9 +295,20 @@ def cmd_convert_capture(args: argparse.Namespace) -> int:
 
 
 def cmd_emulate(args: argparse.Namespace) -> int:
-    from .emulate import check_target, inject_faults, open_target, run_emulator, scene_frames
+    from .emulate import (
+        check_target,
+        inject_faults,
+        open_target,
+        run_emulator,
+        scene_frames,
+        write_sent_log,
+    )
 
     check_target(args.to)
+    if args.timestamps:
+        _output(args.timestamps)
+    sent_log: list = []  # (frame, host time its write began), for --timestamps
+    on_sent = (lambda frame, unix_s: sent_log.append((frame, unix_s))) if args.timestamps else None
     rec, source = _emulated_recording(args)
     frames = scene_frames(rec, sample_format=args.format)
     target = open_target(args.to, rec, source, link=args.link, wait_s=args.wait)
@@ -313,12 +324,15 @@ def cmd_emulate(args: argparse.Namespace) -> int:
             realtime=args.realtime,
             disconnect_at_s=args.disconnect_at,
             report=report,
+            on_sent=on_sent,
         )
     except BaseException:
         abort = getattr(target, "abort", target.close)
         abort()
         raise
     target.close()
+    if args.timestamps:
+        write_sent_log(args.timestamps, sent_log)
     print(
         f"emulate: sent {sent} frames ({rec.n_captures} captures, {rec.duration_s:.1f} s) "
         f"to {target.describe}; faults: {report.summary()}"
@@ -753,6 +767,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--duration", type=float, default=None, help="crop the scene to S seconds")
     p.add_argument("--link", default=None, help="pty: keep a symlink at this path to the device")
+    p.add_argument(
+        "--timestamps",
+        default=None,
+        metavar="CSV",
+        help="write each frame's send time (seq,kind,t_s,sent_unix_s) here at the end",
+    )
     p.add_argument(
         "--wait",
         type=float,

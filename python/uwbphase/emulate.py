@@ -209,6 +209,9 @@ class Target:
     def send(self, payload: bytes) -> None:
         raise NotImplementedError
 
+    def wait_ready(self) -> None:
+        """Waits until a send can go out at once (a reader is there); send does it too."""
+
     def disconnect(self) -> None:
         """Drops the link and offers a new one (the reader reconnects)."""
 
@@ -307,9 +310,12 @@ class PtyTarget(Target):
         time.sleep(self.settle_s)
         self._ready = True
 
-    def send(self, payload: bytes) -> None:
+    def wait_ready(self) -> None:
         if not self._ready:
             self._wait_reader()
+
+    def send(self, payload: bytes) -> None:
+        self.wait_ready()
         view = memoryview(payload)
         while view:
             _, writable, _ = select.select([], [self.master], [], 1.0)
@@ -429,10 +435,13 @@ def run_emulator(
     disconnect_at_s: float | None = None,
     report: FaultReport | None = None,
     pace_s: Callable[[], float] = time.monotonic,
+    on_sent: Callable[[WireFrame, float], Any] | None = None,
 ) -> int:
     """Sends every payload to ``target`` (at the frames' device times when ``realtime``, the
     clock starting once the first frame went out: a target may wait for its reader first);
-    returns the number of payloads sent."""
+    returns the number of payloads sent. ``on_sent(frame, unix_s)`` hears each frame sent with
+    the host time (``time.time()``) taken just before its bytes were written (a latency
+    measured from it includes the write itself)."""
     start: float | None = None
     dropped_link = False
     for frame, payload in payloads:
@@ -445,10 +454,26 @@ def run_emulator(
             dropped_link = True
             if report is not None:
                 report.disconnects += 1
-        target.send(payload)
+        if on_sent is None:
+            target.send(payload)
+        else:
+            target.wait_ready()
+            sent_s = time.time()
+            target.send(payload)
+            on_sent(frame, sent_s)
         if start is None:
             start = pace_s() - frame.t_s
     return len(payloads)
+
+
+def write_sent_log(path: str | os.PathLike[str], sent: list[tuple[WireFrame, float]]) -> None:
+    """The frames sent, as a CSV (``seq,kind,t_s,sent_unix_s``: sequence number, frame kind,
+    device time from the first capture, host time its write began), written atomically: what
+    a latency measurement on the reader's side compares its own clock with."""
+    from .io.atomic import atomic_write_text
+
+    rows = [f"{f.seq},{f.kind},{f.t_s!r},{unix_s!r}" for f, unix_s in sent]
+    atomic_write_text(path, "\n".join(["seq,kind,t_s,sent_unix_s", *rows]) + "\n")
 
 
 def check_target(text: str) -> str:
@@ -501,4 +526,5 @@ __all__ = [
     "open_target",
     "run_emulator",
     "scene_frames",
+    "write_sent_log",
 ]

@@ -1,8 +1,9 @@
 """The live loop: a source thread, a bounded queue, one tracker per device, the sinks.
 
-The source thread reads captures and puts them in a bounded queue; the capture log, if one is
-recorded, is written by the source itself as the bytes arrive, before anything is queued, so it
-holds every frame even when the tracker falls behind. When the queue is full the oldest capture
+The source thread reads captures and puts them in a bounded queue (:mod:`.handoff`: what one
+read decoded goes over in one batch); the capture log, if one is recorded, is written by the
+source itself as the bytes arrive, before anything is queued, so it holds every frame even when
+the tracker falls behind. When the queue is full the oldest capture
 is dropped and counted (``dropped_backpressure``): a late estimate is worth less than a fresh
 one. The consumer (the caller's thread: an iterator or a callback loop) runs one
 :class:`~uwbphase.Ranger` per device id, built at the device's first capture with the radar
@@ -13,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import queue
 import sys
 import threading
 import time
@@ -27,6 +27,7 @@ from ..config import PipelineConfig
 from ..constants import CHANNEL_CENTER_FREQUENCY_HZ, DW_CIR_SAMPLE_PERIOD_S
 from ..errors import ConfigError, InputError, SourceError
 from ..pipeline import Estimate, Ranger
+from .handoff import BatchQueue
 from .sinks import CallbackSink, Sink, SinkSet
 from .status import LiveStats
 
@@ -169,7 +170,7 @@ class LiveSession(Iterator[LiveEstimate]):
             raise
         self.sinks = SinkSet(sinks or [], warn)
         self.rangers: dict[int, Ranger] = {}
-        self._queue: queue.Queue[Any] = queue.Queue(maxsize=max(1, int(queue_size)))
+        self._queue = BatchQueue(queue_size)
         self._stop = threading.Event()
         self._source_done = threading.Event()
         self._error: BaseException | None = None
@@ -195,24 +196,6 @@ class LiveSession(Iterator[LiveEstimate]):
 
     # ------------------------------------------------------------------------- source thread
 
-    def _put(self, item: Any) -> None:
-        """Queues ``item``; a full queue loses its oldest capture (counted), never the new,
-        unless the run is lossless (then it waits)."""
-        while self.lossless and not self._stop.is_set():
-            try:
-                self._queue.put(item, timeout=0.1)
-                return
-            except queue.Full:
-                pass
-        while True:
-            try:
-                self._queue.put_nowait(item)
-                return
-            except queue.Full:
-                with contextlib.suppress(queue.Empty):
-                    self._queue.get_nowait()
-                    self.stats.dropped_backpressure += 1
-
     def _produce(self) -> None:
         src = self.source
         counted_s = 0.0
@@ -225,14 +208,19 @@ class LiveSession(Iterator[LiveEstimate]):
                 # two reads per capture)
                 if queued_s - counted_s >= COUNTERS_INTERVAL_S:
                     self.stats.source, counted_s = src.counters, queued_s
-                for c in captures:
-                    self._put((c, queued_s))
+                # what one read decoded goes over in one hand-off; a full queue loses its
+                # oldest captures (counted), never the new, unless the run is lossless
+                if captures:
+                    self.stats.dropped_backpressure += self._queue.put_many(
+                        [(c, queued_s) for c in captures], self.lossless, self._stop.is_set
+                    )
         except BaseException as exc:  # reported by the consumer, after what came before
             self._error = exc
         finally:
             with contextlib.suppress(Exception):
                 self.stats.source = src.counters
             self._source_done.set()
+            self._queue.wake()
 
     # ------------------------------------------------------------------------------ consumer
 
@@ -269,25 +257,19 @@ class LiveSession(Iterator[LiveEstimate]):
         out: list[LiveEstimate] = []
         if self._ended:
             return out
-        # (the source is done before its last capture is taken: then the queue is final)
+        # (the source is done before its last capture is queued: then the queue is final)
         done = self._source_done.is_set()
-        try:
-            item = self._queue.get(timeout=0.0 if done else timeout_s)
-        except queue.Empty:
-            self._ended = done
-            item = None
-        while item is not None:
+        items = self._queue.take_all(0.0 if done else timeout_s)
+        for item in items:
             est = self._track(*item)
             if est is not None:
                 out.append(est)
-            try:
-                item = self._queue.get_nowait()
-            except queue.Empty:
-                item = None
-        self.stats.queue_depth = self._queue.qsize()
-        if self._ended and self._error is not None:
-            err, self._error = self._error, None
-            raise err
+        self.stats.queue_depth = len(self._queue)
+        if done and not items:
+            self._ended = True
+            if self._error is not None:
+                err, self._error = self._error, None
+                raise err
         return out
 
     @property
@@ -316,7 +298,7 @@ class LiveSession(Iterator[LiveEstimate]):
         try:
             while not self._ended:
                 self.poll(0.0)
-                if not self._source_done.is_set() and self._queue.empty():
+                if not self._source_done.is_set() and not len(self._queue):
                     break  # (a source stuck in a read: what it queued is tracked)
         finally:
             self.source.close()

@@ -8,30 +8,52 @@ listener may come later), not called again; the other sinks go on (:class:`SinkS
 from __future__ import annotations
 
 import contextlib
-import json
 import math
+import operator
 import os
 import socket
 import sys
+import typing
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
 from ..errors import InputError
-from ..pipeline import TRACK_COLUMNS
+from ..pipeline import TRACK_COLUMNS, Estimate
 
 #: The live track CSV's columns: ``uwbphase track``'s, then the device id.
 LIVE_TRACK_COLUMNS = (*TRACK_COLUMNS, "device_id")
+#: The JSON objects' keys (UDP, JSON lines): the CSV's columns, then ``arrival_s``.
+JSON_KEYS = (*LIVE_TRACK_COLUMNS, "arrival_s")
 
 
-def _cell(value: Any) -> str:
-    """A CSV cell as ``write_track_csv`` writes it: booleans 0/1, integers as integers, floats
-    as the shortest text that reads back to the same float64 (``repr``: nan, inf)."""
-    if isinstance(value, bool):
-        return "1" if value else "0"
-    if isinstance(value, int):
-        return str(value)
-    return repr(float(value))
+def _column_types(names: tuple[str, ...]) -> list[type]:
+    hints = {**typing.get_type_hints(Estimate), "device_id": int, "arrival_s": float}
+    return [hints[name] for name in names]
+
+
+def _csv_row_template(names: tuple[str, ...]) -> str:
+    """One row's ``%`` template: ``%d`` for integers and booleans (0/1), ``%s`` for floats
+    (``str`` of a float is ``repr``: the shortest text that reads back to the same float64,
+    ``nan``, ``inf``; as ``write_track_csv`` writes them, and the core's ``float_repr``)."""
+    return ",".join("%s" if t is float else "%d" for t in _column_types(names)) + "\n"
+
+
+def _json_float(value: Any) -> str:
+    # JSON has no NaN or infinity: a value that does not exist is null
+    value = float(value)
+    return repr(value) if math.isfinite(value) else "null"
+
+
+def _json_cells(names: tuple[str, ...]) -> list[Callable[[Any], str]]:
+    def as_bool(v: Any) -> str:
+        return "true" if v else "false"
+
+    def as_int(v: Any) -> str:
+        return str(int(v))
+
+    cell = {float: _json_float, bool: as_bool, int: as_int}
+    return [cell[t] for t in _column_types(names)]
 
 
 def _json_value(value: Any) -> Any:
@@ -43,9 +65,20 @@ def _json_value(value: Any) -> Any:
 
 def estimate_dict(est: Any) -> dict[str, Any]:
     """An estimate as a JSON-ready dict (the track CSV's columns, then ``arrival_s``)."""
-    out = {name: _json_value(getattr(est, name)) for name in LIVE_TRACK_COLUMNS}
-    out["arrival_s"] = _json_value(est.arrival_s)
-    return out
+    return {name: _json_value(getattr(est, name)) for name in JSON_KEYS}
+
+
+_JSON_GET = operator.attrgetter(*JSON_KEYS)
+_JSON_CELLS = _json_cells(JSON_KEYS)
+_JSON_TEMPLATE = "{" + ",".join(f'"{name}":%s' for name in JSON_KEYS) + "}"
+
+
+def estimate_json(est: Any) -> str:
+    """``json.dumps(estimate_dict(est))`` (compact), built from a template: a fifth of the
+    cost, which at 125 estimates/s and a JSON sink or two is worth having."""
+    return _JSON_TEMPLATE % tuple(
+        cell(v) for cell, v in zip(_JSON_CELLS, _JSON_GET(est), strict=True)
+    )
 
 
 class Sink:
@@ -66,6 +99,9 @@ class CsvSink(Sink):
     row one ``os.write`` (no buffer to lose): a killed process leaves every complete row.
     A live file is never renamed into place (readers may follow it while it grows)."""
 
+    _row = _csv_row_template(LIVE_TRACK_COLUMNS)
+    _cells = operator.attrgetter(*LIVE_TRACK_COLUMNS)
+
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         self.name = str(self.path)
@@ -73,12 +109,15 @@ class CsvSink(Sink):
         self._put(",".join(LIVE_TRACK_COLUMNS) + "\n")
 
     def _put(self, text: str) -> None:
-        view = memoryview(text.encode())
-        while view:
-            view = view[os.write(self._fd, view) :]
+        data = text.encode()
+        written = os.write(self._fd, data)
+        if written < len(data):  # (a regular file takes it whole, unless the disk is full)
+            view = memoryview(data)[written:]
+            while view:
+                view = view[os.write(self._fd, view) :]
 
     def write(self, est: Any) -> None:
-        self._put(",".join(_cell(getattr(est, n)) for n in LIVE_TRACK_COLUMNS) + "\n")
+        self._put(self._row % self._cells(est))
 
     def close(self) -> None:
         if self._fd >= 0:
@@ -99,7 +138,7 @@ class JsonLinesSink(Sink):
 
     def write(self, est: Any) -> None:
         try:
-            self.stream.write(json.dumps(estimate_dict(est), separators=(",", ":")) + "\n")
+            self.stream.write(estimate_json(est) + "\n")
             self.stream.flush()
         except BrokenPipeError:
             # the reader went away (`| head`): stdout goes to /dev/null, so that the final
@@ -138,7 +177,7 @@ class UdpSink(Sink):
         self._sock.connect(info[4])
 
     def write(self, est: Any) -> None:
-        self._sock.send(json.dumps(estimate_dict(est), separators=(",", ":")).encode())
+        self._sock.send(estimate_json(est).encode())
 
     def close(self) -> None:
         self._sock.close()

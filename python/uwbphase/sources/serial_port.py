@@ -1,9 +1,18 @@
 """Serial port source (UART or USB CDC) through pyserial, reopened with backoff when the device
-disappears and comes back (a replugged USB cable)."""
+disappears and comes back (a replugged USB cable).
+
+pyserial opens and configures the port (baud rate, raw mode, exclusive access); on POSIX the
+bytes are then read from its file descriptor directly: one ``poll`` and one ``os.read`` of
+everything waiting (up to :data:`READ_BLOCK_BYTES`) per wakeup, and the compiled decoder splits
+the frames. (pyserial's own ``read`` costs a ``select`` per call and, to change its timeout, a
+``tcsetattr``: at 125 frames/s that was ~6 % of a core.)
+"""
 
 from __future__ import annotations
 
 import errno
+import os
+import select
 from typing import Any
 
 from ..errors import SourceError
@@ -11,6 +20,11 @@ from .base import StreamSource
 
 #: Default baud rate: a 50-sample int24 window at 125 captures/s needs at least 460800.
 DEFAULT_BAUD = 921_600
+#: The most one read takes: ~0.5 s of a 921600-baud link, so that a backlog drains in one call.
+READ_BLOCK_BYTES = 1 << 16
+#: Without a file descriptor to poll (Windows), the longest pyserial's read waits, s.
+PYSERIAL_TIMEOUT_S = 0.05
+_POLL_EVENTS = select.POLLIN | select.POLLERR | select.POLLHUP if hasattr(select, "poll") else 0
 
 
 def _open_error(name: str, exc: Exception) -> SourceError:
@@ -45,18 +59,45 @@ class SerialSource(StreamSource):
         import serial
 
         try:
-            self._port = serial.Serial(self.path, self.baud, timeout=0.1, exclusive=True)
+            # (timeout 0: no blocking in pyserial; the wait is the poll's)
+            self._port = serial.Serial(self.path, self.baud, timeout=0, exclusive=True)
         except serial.SerialException as exc:
             err = OSError(getattr(exc, "errno", None) or errno.EIO, str(exc))
             raise err from None
+        self._fd, self._poller = -1, None
+        if _POLL_EVENTS and hasattr(self._port, "fileno"):
+            self._fd = self._port.fileno()
+            self._poller = select.poll()
+            self._poller.register(self._fd, _POLL_EVENTS)
+        else:
+            self._port.timeout = PYSERIAL_TIMEOUT_S
 
     def _recv(self, timeout_s: float) -> bytes | None:
+        if self._poller is None:
+            return self._recv_pyserial()
+        try:
+            ready = self._poller.poll(max(0, int(timeout_s * 1e3)))
+            if not ready:
+                return None
+            data = os.read(self._fd, READ_BLOCK_BYTES)
+        except BlockingIOError:
+            return None
+        except OSError:
+            return b""  # EIO: the device vanished (a USB port unplugged, a pty's master closed)
+        if data or ready[0][1] & (select.POLLHUP | select.POLLERR):
+            return data  # (b"" with a hang-up: the device left)
+        return None
+
+    def _recv_pyserial(self) -> bytes | None:
+        """Where the port has no file descriptor (Windows): pyserial's read, waiting up to the
+        port's timeout (set once, at the open) for the first byte, then taking the rest."""
         import serial
 
         port = self._port
         try:
-            port.timeout = timeout_s
             data = port.read(max(1, port.in_waiting))
+            if data and port.in_waiting:
+                data += port.read(port.in_waiting)
         except (serial.SerialException, OSError, TypeError):
             # pyserial reports a vanished device as "returned no data", an EIO or a closed fd
             return b""
