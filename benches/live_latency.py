@@ -147,7 +147,18 @@ def main() -> None:
                 cmd = ["py-spy", "record", "--pid", str(live.pid), "--format", "raw"]
                 cmd += ["--rate", "200", "--output", args.py_spy, "--nonblocking"]
             elif args.perf:
-                cmd = ["perf", "record", "-F", "999", "-g", "-p", str(live.pid), "-o", args.perf]
+                cmd = [
+                    "perf",
+                    "record",
+                    "-F",
+                    "999",
+                    "--call-graph",
+                    "dwarf,16384",
+                    "-p",
+                    str(live.pid),
+                    "-o",
+                    args.perf,
+                ]
             if cmd:
                 out = subprocess.DEVNULL
                 profiler.append(subprocess.Popen(cmd, stdout=out, stderr=out))

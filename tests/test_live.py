@@ -367,3 +367,53 @@ def test_mcap_holds_a_range_and_an_estimate_per_capture(tmp_path, scene, frames)
     last = ests[-1]
     assert math.isfinite(last.distance_m) and last.channel in (5, 9)
     assert abs(ranges[-1].range - last.distance_m) < 1e-6
+
+
+def test_a_sigkilled_live_leaves_an_mcap_whose_messages_read(tmp_path, scene, frames):
+    """SIGKILL: no summary is written, yet every estimate written before the kill reads back
+    (the file has no chunks: each message is its own record, written as it is made)."""
+    pytest.importorskip("mcap_ros2", reason="the [ros] extra (mcap, mcap-ros2-support)")
+    from mcap.exceptions import EndOfFile
+    from mcap.reader import NonSeekingReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag = tmp_path / "killed.mcap"
+    proc, csv, _, t = _live_process(tmp_path, scene, frames, "--mcap", str(bag))
+    assert proc.poll() is None, proc.communicate()
+    proc.kill()
+    proc.communicate(timeout=10)
+    rows = read_track_csv(csv)["t_s"].size
+    # (no footer, so no summary to seek to: the records are read in file order, as a stream,
+    # to the end of the file, where the reader says it ended early; in log-time order it
+    # would sort them first, and so yield nothing before that end)
+    msgs = []
+    with open(bag, "rb") as f, pytest.raises(EndOfFile):
+        reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+        for _, c, _, m in reader.iter_decoded_messages(log_time_order=False):
+            msgs.append((c.topic, m))
+    ests = [m for topic, m in msgs if topic == "/uwbphase/device0/estimate"]
+    ranges = [m for topic, m in msgs if topic == "/uwbphase/device0/range"]
+    # (the CSV sink goes first: the kill may fall between its row and the bag's messages)
+    assert rows - 1 <= len(ests) <= rows and len(ranges) == len(ests) > 60
+    assert {e.state for e in ests} >= {TrackState.ACQUIRING}
+    assert all(e.channel in (5, 9) for e in ests)
+    t.join(10)
+
+
+def test_the_hand_off_drops_the_oldest_batches_or_waits():
+    from uwbphase.live.handoff import BatchQueue
+
+    q = BatchQueue(4)
+    assert q.put_many([1, 2]) == 0 and q.put_many([3, 4]) == 0 and len(q) == 4
+    assert q.put_many([5]) == 2  # the oldest batch goes, never the new one
+    assert q.take_all(0.0) == [3, 4, 5] and len(q) == 0
+    assert q.put_many(range(10)) == 6 and q.take_all(1.0) == [6, 7, 8, 9]
+    q.wake()
+    t0 = time.monotonic()
+    assert q.take_all(5.0) == [] and time.monotonic() - t0 < 1.0
+    # lossless: the producer waits until the consumer took something
+    q.put_many([0, 1, 2, 3], lossless=True)
+    taken: list[int] = []
+    threading.Timer(0.2, lambda: taken.extend(q.take_all(0.0))).start()
+    assert q.put_many([4], lossless=True) == 0
+    assert taken == [0, 1, 2, 3] and q.take_all(0.0) == [4]

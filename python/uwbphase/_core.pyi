@@ -253,6 +253,11 @@ class WireDecoder:
         self, data: bytes, arrival_s: float = ...
     ) -> tuple[dict[str, npt.NDArray[Any]], list[dict[str, Any]]]:
         """Stream bytes (COBS frames ended by 0x00) that arrived at host time ``arrival_s``."""
+    def feed_captures(
+        self, data: bytes, arrival_s: float = ...
+    ) -> tuple[list[tuple[Any, ...]], list[dict[str, Any]]]:
+        """Like ``feed``, but a tuple per capture in ``uwbphase.sources.Capture``'s field order
+        (``cir`` a complex64 array of its own) instead of columns."""
     def feed_datagram(
         self, data: bytes, arrival_s: float = ...
     ) -> tuple[dict[str, npt.NDArray[Any]], list[dict[str, Any]]]:

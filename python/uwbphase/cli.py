@@ -391,6 +391,8 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 
 def cmd_live(args: argparse.Namespace) -> int:
+    import gc
+
     from .config import PipelineConfig, load_config
     from .live import CsvSink, JsonLinesSink, LiveSession, UdpSink
     from .live.sinks import parse_host_port
@@ -433,6 +435,9 @@ def cmd_live(args: argparse.Namespace) -> int:
                 from .live.mcap_sink import McapSink
 
                 session.sinks.sinks.append(McapSink(args.mcap, cfg.max_distance_m))
+            # what start-up made (modules, arrays) is never garbage: the collector skips it,
+            # so that its rare full passes cost microseconds, not a latency spike
+            gc.freeze()
             _live_loop(session, args.duration, sys.stderr.isatty())
         finally:
             session.close()

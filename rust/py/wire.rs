@@ -1,7 +1,7 @@
 //! The pyo3 seam of the wire format (`crate::wire`): the streaming decoder as a class, the
 //! frame builders and COBS as functions. Decoding releases the GIL.
 
-use numpy::{Complex32, IntoPyArray, PyReadonlyArray1, PyUntypedArrayMethods};
+use numpy::{Complex32, IntoPyArray, PyArray1, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 
@@ -100,12 +100,49 @@ fn take_output<'py>(
     let offsets: Vec<i64> = out.offsets.iter().map(|&o| o as i64).collect();
     d.set_item("offsets", offsets.into_pyarray(py))?;
     d.set_item("samples", out.samples.clone().into_pyarray(py))?;
+    let events = take_events(py, out)?;
+    Ok((d, events))
+}
+
+/// The events as dicts, then the buffers cleared for reuse.
+fn take_events<'py>(py: Python<'py>, out: &mut Decoded) -> PyResult<Bound<'py, PyList>> {
     let events = PyList::empty(py);
     for e in &out.events {
         events.append(event_dict(py, e)?)?;
     }
     out.clear();
-    Ok((d, events))
+    Ok(events)
+}
+
+/// The decoded captures as one tuple each, in the field order of `uwbphase.sources.Capture`
+/// (device_id, channel, t_s, fp_index, cir, arrival_s, seq, rx_timestamp, flags,
+/// sample_format, window_start, preamble_symbols; cir a complex64 array of its own), and the
+/// events; then the buffers cleared. A live link's read holds one frame or none: this builds
+/// one array per capture instead of fifteen columns per read.
+fn take_captures<'py>(
+    py: Python<'py>,
+    out: &mut Decoded,
+) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyList>)> {
+    let captures = PyList::empty(py);
+    for k in 0..out.len() {
+        let fields = (
+            out.device_id[k],
+            out.channel[k],
+            out.t_s[k],
+            out.fp_index[k],
+            PyArray1::from_slice(py, out.cir(k)),
+            out.arrival_s[k],
+            out.seq[k],
+            out.rx_timestamp[k],
+            out.flags[k],
+            out.format[k],
+            out.window_start[k],
+            out.preamble_symbols[k],
+        );
+        captures.append(fields)?;
+    }
+    let events = take_events(py, out)?;
+    Ok((captures, events))
 }
 
 #[pymethods]
@@ -129,6 +166,20 @@ impl PyWireDecoder {
         let (dec, out) = (&mut self.inner, &mut self.out);
         py.detach(|| dec.feed(data, arrival_s, out));
         take_output(py, out)
+    }
+
+    /// Feeds stream bytes like `feed`; returns (captures, events), a tuple per capture in
+    /// `uwbphase.sources.Capture`'s field order (what a live source hands on).
+    #[pyo3(signature = (data, arrival_s=f64::NAN))]
+    fn feed_captures<'py>(
+        &mut self,
+        py: Python<'py>,
+        data: &[u8],
+        arrival_s: f64,
+    ) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyList>)> {
+        let (dec, out) = (&mut self.inner, &mut self.out);
+        py.detach(|| dec.feed(data, arrival_s, out));
+        take_captures(py, out)
     }
 
     /// Feeds one datagram (one unencoded frame); returns (columns, events).

@@ -1,33 +1,41 @@
 """The hand-off between the source thread and the tracker: a bounded FIFO that moves captures
 in batches.
 
-The source thread puts everything one read decoded under one lock acquisition (and one
-wake-up); the consumer takes everything queued at once. A ``queue.Queue`` costs a lock, a
-condition and a wake-up per capture on each side; here it is one per read and one per drain,
-which at 125 captures/s is the difference between a few and a fraction of a percent of a core.
+The source thread puts everything one read decoded as one batch; the consumer waits for the
+first batch and takes every batch queued. Underneath is ``queue.SimpleQueue`` (C: one lock, the
+wait inside C), not ``queue.Queue`` or a ``threading.Condition`` (Python code and a new lock per
+wait): at 125 captures/s that difference alone is ~0.7 % of a core on the 2-core machine of the
+README (two threads waking per frame cost 1.2 % with SimpleQueue, 1.9 % with a Condition).
 """
 
 from __future__ import annotations
 
+import queue
 import threading
-from collections import deque
 from collections.abc import Callable, Iterable
 from typing import Any
 
 
 class BatchQueue:
-    """Bounded FIFO. :meth:`put_many` drops the oldest items beyond ``maxsize`` (and says how
-    many), or, ``lossless``, waits for room; :meth:`take_all` waits for items and takes them
-    all. :meth:`wake` ends a consumer's wait early (the producer is done)."""
+    """Bounded FIFO of items, moved in batches. :meth:`put_many` drops the oldest batches while
+    more than ``maxsize`` items are queued (and says how many items), or, ``lossless``, waits
+    for room; :meth:`take_all` waits for items and takes them all; :meth:`wake` ends a wait.
+
+    One producer thread and one consumer thread. Each counter is written by one thread only,
+    so that no lock is needed for them."""
 
     def __init__(self, maxsize: int) -> None:
         self.maxsize = max(1, int(maxsize))
-        self._items: deque[Any] = deque()
-        self._cond = threading.Condition(threading.Lock())
-        self._woken = False
+        self._q: queue.SimpleQueue[list[Any]] = queue.SimpleQueue()
+        self._put_n = 0  # (producer)
+        self._dropped_n = 0  # (producer)
+        self._taken_n = 0  # (consumer)
+        self._room = threading.Event()
+        self._room_wanted = False
 
     def __len__(self) -> int:
-        return len(self._items)
+        """Items queued now."""
+        return max(0, self._put_n - self._taken_n - self._dropped_n)
 
     def put_many(
         self,
@@ -35,42 +43,56 @@ class BatchQueue:
         lossless: bool = False,
         stopped: Callable[[], bool] = lambda: False,
     ) -> int:
-        """Appends ``items``; returns how many of the oldest queued items were dropped to make
+        """Queues ``items`` as one batch; returns how many queued items were dropped to make
         room (always 0 when ``lossless``: then it waits, until ``stopped()``)."""
-        items = list(items)
-        if not items:
+        batch = list(items)
+        if not batch:
             return 0
         dropped = 0
-        with self._cond:
-            if lossless:
-                for item in items:
-                    while len(self._items) >= self.maxsize and not stopped():
-                        self._cond.notify_all()  # (full: the consumer must hear of it)
-                        self._cond.wait(0.1)
-                    self._items.append(item)
-            else:
-                self._items.extend(items)
-                while len(self._items) > self.maxsize:
-                    self._items.popleft()
-                    dropped += 1
-            self._cond.notify_all()
+        if lossless:
+            self._wait_room(stopped)
+        elif len(batch) > self.maxsize:  # (a backlog read at once: its newest items stay)
+            dropped, batch = len(batch) - self.maxsize, batch[-self.maxsize :]  # (never queued)
+        self._put_n += len(batch)
+        self._q.put(batch)
+        while not lossless and len(self) > self.maxsize:
+            try:
+                oldest = self._q.get_nowait()
+            except queue.Empty:
+                break  # (the consumer took it meanwhile)
+            if oldest is batch:  # (the consumer took the others, and is counting them)
+                self._q.put(batch)
+                break
+            self._dropped_n += len(oldest)
+            dropped += len(oldest)
         return dropped
 
+    def _wait_room(self, stopped: Callable[[], bool]) -> None:
+        while len(self) >= self.maxsize and not stopped():
+            # (cleared before the check, so that a take in between is not missed)
+            self._room_wanted = True
+            self._room.clear()
+            if len(self) >= self.maxsize:
+                self._room.wait(0.1)
+        self._room_wanted = False
+
     def take_all(self, timeout_s: float) -> list[Any]:
-        """Every queued item, oldest first, waiting up to ``timeout_s`` for the first (empty if
-        none came or :meth:`wake` was called)."""
-        with self._cond:
-            if not self._items and not self._woken and timeout_s > 0:
-                self._cond.wait(timeout_s)
-            self._woken = False
-            out = list(self._items)
-            self._items.clear()
-            if out:
-                self._cond.notify_all()  # (a lossless producer waits for room)
+        """Every queued item, oldest first, waiting up to ``timeout_s`` for the first batch
+        (empty if none came or :meth:`wake` was called)."""
+        try:
+            out = self._q.get(timeout=timeout_s) if timeout_s > 0 else self._q.get_nowait()
+        except queue.Empty:
+            return []
+        try:
+            while not self._q.empty():
+                out.extend(self._q.get_nowait())
+        except queue.Empty:
+            pass  # (the producer dropped the batch meanwhile)
+        self._taken_n += len(out)
+        if self._room_wanted:
+            self._room.set()
         return out
 
     def wake(self) -> None:
         """Ends the consumer's current (or next) wait without items."""
-        with self._cond:
-            self._woken = True
-            self._cond.notify_all()
+        self._q.put([])

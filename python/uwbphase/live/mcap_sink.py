@@ -6,8 +6,15 @@ Per device two topics: ``/uwbphase/device<N>/range`` (``sensor_msgs/msg/Range``:
 NaN while there is no estimate, as REP 117 asks for an invalid reading) and
 ``/uwbphase/device<N>/estimate`` (``uwbphase_msgs/msg/RangeEstimate``: what ``Range`` cannot
 carry: velocity, std, track state, channel and stage A's coarse distance). Stamps are the host
-time the capture arrived (the time it was tracked for a fast replay). Chunks are small (64 kB)
-so that a killed process loses little; the file's index is written on close.
+time the capture arrived (the time it was tracked for a fast replay).
+
+A killed process (SIGKILL, power loss) must leave a bag whose messages can be read: the file is
+written without chunks (each message is its own record in the data section, nothing is held
+back in a chunk being built) and both messages of an estimate go out in one ``write`` as it is
+made. The summary (statistics, no chunk index, since there are no chunks) is written on close;
+without it, readers scan the records in order (``mcap``'s reader does so by itself; ``mcap
+recover`` rewrites such a file with a summary). The messages are small (~100 bytes of CDR),
+so chunk compression would gain little.
 """
 
 from __future__ import annotations
@@ -48,17 +55,38 @@ class McapSink(Sink):
 
     def __init__(self, path: str | Path, max_range_m: float | None = None) -> None:
         require("ros", "--mcap")
-        from mcap_ros2.writer import Writer
+        from mcap.well_known import MessageEncoding, SchemaEncoding
+        from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+
+        # (mcap-ros2-support's ROS 2 writer always chunks: its CDR encoders are used with
+        # mcap's own writer, which can write without chunks)
+        from mcap_ros2._dynamic import serialize_dynamic
 
         self.path = Path(path)
         self.name = str(self.path)
         self._file = open(self.path, "wb")  # noqa: SIM115 (closed in close())
-        self._writer = Writer(self._file, chunk_size=64 * 1024)
-        self._range = self._writer.register_msgdef("sensor_msgs/msg/Range", RANGE_MSGDEF)
-        self._estimate = self._writer.register_msgdef(
-            "uwbphase_msgs/msg/RangeEstimate", ESTIMATE_MSGDEF
-        )
+        self._writer = Writer(self._file, use_chunking=False, compression=CompressionType.NONE)
+        self._writer.start(profile="ros2", library=f"{LIBRARY_IDENTIFIER} uwbphase")
+        self._kinds: dict[str, tuple[int, Any]] = {}  # ROS type -> (schema id, CDR encoder)
+        for datatype, msgdef in (
+            ("sensor_msgs/msg/Range", RANGE_MSGDEF),
+            ("uwbphase_msgs/msg/RangeEstimate", ESTIMATE_MSGDEF),
+        ):
+            schema = self._writer.register_schema(datatype, SchemaEncoding.ROS2, msgdef.encode())
+            self._kinds[datatype] = (schema, serialize_dynamic(datatype, msgdef)[datatype])
+        self._channels: dict[str, tuple[int, Any]] = {}  # topic -> (channel id, encoder)
+        self._cdr = MessageEncoding.CDR
+        self._file.flush()
         self.max_range_m = float(max_range_m) if max_range_m else math.inf
+
+    def _publish(self, topic: str, datatype: str, message: dict[str, Any], ns: int) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            schema, encoder = self._kinds[datatype]
+            cid = self._writer.register_channel(topic, self._cdr, schema)
+            channel = self._channels[topic] = (cid, encoder)
+        cid, encoder = channel
+        self._writer.add_message(cid, log_time=ns, data=encoder(message), publish_time=ns)
 
     def write(self, est: Any) -> None:
         stamp_s = est.arrival_s if math.isfinite(est.arrival_s) else time.time()
@@ -76,7 +104,7 @@ class McapSink(Sink):
             "max_range": self.max_range_m,
             "range": est.distance_m,
         }
-        self._writer.write_message(f"{topic}/range", self._range, range_msg, log_time=ns)
+        self._publish(f"{topic}/range", "sensor_msgs/msg/Range", range_msg, ns)
         estimate_msg = {
             "header": header,
             "distance_m": est.distance_m,
@@ -89,7 +117,8 @@ class McapSink(Sink):
             "snr_db": est.snr_db,
             "phase_used": bool(est.phase_used),
         }
-        self._writer.write_message(f"{topic}/estimate", self._estimate, estimate_msg, log_time=ns)
+        self._publish(f"{topic}/estimate", "uwbphase_msgs/msg/RangeEstimate", estimate_msg, ns)
+        self._file.flush()  # (one write of both records: in the file when the estimate is out)
 
     def close(self) -> None:
         if self._file.closed:

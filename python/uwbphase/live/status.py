@@ -37,7 +37,7 @@ class LiveStats:
         self.latency_s: deque[float] = deque(maxlen=latency_window)
         self.last: dict[int, Any] = {}  # device id -> its last estimate
         self.states = Counter()  # (device, state) transitions seen, for the summary
-        self._window: deque[tuple[float, int]] = deque()
+        self._rate_mark: tuple[float, Counter] = (self.start_s, Counter())
 
     @property
     def corrupt(self) -> int:
@@ -52,10 +52,6 @@ class LiveStats:
         if prev is None or prev.state != est.state:
             self.states[state_name(est.state)] += 1
         self.last[est.device_id] = est
-        now = time.monotonic()
-        self._window.append((now, est.channel))
-        while self._window and now - self._window[0][0] > 1.0:
-            self._window.popleft()
 
     def latency_ms(self, q: float) -> float:
         if not self.latency_s:
@@ -63,8 +59,13 @@ class LiveStats:
         return 1e3 * float(np.percentile(np.fromiter(self.latency_s, float), q))
 
     def rates(self) -> dict[int, int]:
-        """Captures per second by channel, over the last second."""
-        return dict(sorted(Counter(ch for _, ch in self._window).items()))
+        """Captures per second by channel since the previous call (the status line's: about
+        a second; counted here, not per capture, so that tracking pays nothing for it)."""
+        now, counts = time.monotonic(), Counter(self.captures)
+        (then, before), self._rate_mark = self._rate_mark, (now, counts)
+        if now <= then:
+            return {}
+        return {ch: round((n - before[ch]) / (now - then)) for ch, n in sorted(counts.items())}
 
     def _tracks(self) -> str:
         parts = []

@@ -68,29 +68,34 @@ class DeviceInfo:
         return KNOWN_CHIP_IDS.get(self.chip_id, f"unknown chip 0x{self.chip_id:08X}")
 
 
+#: The decoder's per-capture columns, in :class:`Capture`'s field order after ``cir``.
+_SCALAR_COLUMNS = (
+    "arrival_s",
+    "seq",
+    "rx_timestamp",
+    "flags",
+    "sample_format",
+    "window_start",
+    "preamble_symbols",
+)
+
+
 def captures_from_columns(cols: dict[str, np.ndarray]) -> list[Capture]:
     """The decoder's columns as :class:`Capture` objects (each CIR its own array)."""
+    n = cols["seq"].shape[0]
+    if n == 0:
+        return []  # (most reads of a live link end mid-frame or hold one frame)
     samples = cols["samples"]
-    out = []
-    for k in range(cols["seq"].shape[0]):
-        start = int(cols["offsets"][k])
-        out.append(
-            Capture(
-                device_id=int(cols["device_id"][k]),
-                channel=int(cols["channel"][k]),
-                t_s=float(cols["t_s"][k]),
-                fp_index=float(cols["fp_index"][k]),
-                cir=samples[start : start + int(cols["n_samples"][k])].copy(),
-                arrival_s=float(cols["arrival_s"][k]),
-                seq=int(cols["seq"][k]),
-                rx_timestamp=int(cols["rx_timestamp"][k]),
-                flags=int(cols["flags"][k]),
-                sample_format=int(cols["sample_format"][k]),
-                window_start=int(cols["window_start"][k]),
-                preamble_symbols=int(cols["preamble_symbols"][k]),
-            )
-        )
-    return out
+    # one tolist per column (Python ints and floats) instead of a numpy scalar per field
+    head = zip(
+        *(cols[k].tolist() for k in ("device_id", "channel", "t_s", "fp_index")), strict=True
+    )
+    tail = zip(*(cols[k].tolist() for k in _SCALAR_COLUMNS), strict=True)
+    spans = zip(cols["offsets"].tolist(), cols["n_samples"].tolist(), strict=True)
+    return [
+        Capture(*h, samples[start : start + m].copy(), *t)
+        for h, t, (start, m) in zip(head, tail, spans, strict=True)
+    ]
 
 
 @dataclass
@@ -113,9 +118,14 @@ class FrameDecoder:
 
     def feed(self, data: bytes, arrival_s: float = float("nan")) -> list[Capture]:
         """Stream bytes (COBS frames) that arrived at ``arrival_s`` (Unix seconds)."""
-        cols, events = self._dec.feed(bytes(data), arrival_s)
-        self._events(events)
-        return captures_from_columns(cols)
+        # (the core builds each capture's fields: no columns to index, for a live read that
+        # holds one frame or none)
+        if type(data) is not bytes:
+            data = bytes(data)  # (a bytearray, a memoryview)
+        fields, events = self._dec.feed_captures(data, arrival_s)
+        if events:
+            self._events(events)
+        return [Capture(*f) for f in fields]
 
     def feed_columns(self, data: bytes, arrival_s: float = float("nan")) -> dict[str, np.ndarray]:
         """Like :meth:`feed`, but the decoded columns themselves (bulk conversion)."""
