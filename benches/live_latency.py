@@ -107,6 +107,12 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=60.0, help="measured seconds (default 60)")
     ap.add_argument("--particles", type=int, default=1000)
     ap.add_argument("--mcap", action="store_true", help="also write a ROS 2 bag (extra [ros])")
+    ap.add_argument(
+        "--chrt",
+        type=int,
+        metavar="PRIO",
+        help="run emulate and live with real-time priority PRIO (chrt -f; needs the privilege)",
+    )
     ap.add_argument("--py-spy", metavar="OUT", help="profile live with py-spy (raw stacks)")
     ap.add_argument("--perf", metavar="OUT", help="profile live with perf record (perf.data)")
     args = ap.parse_args()
@@ -123,6 +129,8 @@ def main() -> None:
         listener.bind(("127.0.0.1", 0))
         link, sent_csv = tmp / "ttyUWB", tmp / "sent.csv"
         uwb = [sys.executable, "-m", "uwbphase"]
+        if args.chrt is not None:
+            uwb = ["chrt", "-f", str(args.chrt), *uwb]
         emu = subprocess.Popen(
             [*uwb, "emulate", str(tmp / "scene.h5"), "--to", "pty", "--link", str(link)]
             + ["--realtime", "--timestamps", str(sent_csv)],
@@ -196,6 +204,7 @@ def main() -> None:
     print(
         f"emulate -> pty -> live: {len(got)} estimates of {len(captures)} captures sent, "
         f"{args.particles} particles, sinks: CSV, UDP{', MCAP' if args.mcap else ''}"
+        + (f", real-time priority {args.chrt}" if args.chrt is not None else "")
     )
     print(
         f"latency (emulator's write -> datagram out of live's last sink, {lat_ms.size} captures): "

@@ -417,3 +417,40 @@ def test_the_hand_off_drops_the_oldest_batches_or_waits():
     threading.Timer(0.2, lambda: taken.extend(q.take_all(0.0))).start()
     assert q.put_many([4], lossless=True) == 0
     assert taken == [0, 1, 2, 3] and q.take_all(0.0) == [4]
+
+
+def test_the_sinks_templates_write_what_json_and_the_track_csv_write(tmp_path):
+    """The JSON and CSV row templates against json.dumps of the estimate's dict and the track
+    CSV's cells, on values with NaN, infinities, signed zeros and huge and tiny magnitudes."""
+    import json
+    import random
+
+    from uwbphase.live.loop import LiveEstimate
+    from uwbphase.live.sinks import LIVE_TRACK_COLUMNS, estimate_dict, estimate_json
+
+    rng = random.Random(7)
+    specials = [math.nan, math.inf, -math.inf, -0.0, 1e-300, 1e16, 0.1]
+
+    def f() -> float:
+        return rng.choice([rng.uniform(-1e3, 1e3), *specials])
+
+    ests = []
+    for _ in range(400):
+        fields = [f() for _ in LiveEstimate._fields]
+        fields[1], fields[4], fields[10] = (
+            rng.choice([5, 9]),
+            rng.random() < 0.5,
+            rng.random() < 0.5,
+        )
+        fields[15], fields[16], fields[17], fields[18] = False, rng.randrange(4), "ABCD", 3
+        ests.append(LiveEstimate(*fields))
+    for est in ests:
+        assert estimate_json(est) == json.dumps(estimate_dict(est), separators=(",", ":"))
+    sink = CsvSink(tmp_path / "t.csv")
+    for est in ests:
+        sink.write(est)
+    sink.close()
+    back = read_track_csv(tmp_path / "t.csv")
+    for name in LIVE_TRACK_COLUMNS:
+        want = np.array([float(getattr(e, name)) for e in ests])
+        np.testing.assert_array_equal(back[name], want)  # (bit for bit, NaN where NaN)

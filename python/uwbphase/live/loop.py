@@ -13,6 +13,7 @@ geometry, and hands every estimate to the sinks.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import sys
 import threading
@@ -55,6 +56,11 @@ class LiveEstimate(_LiveFields):
     @property
     def estimate(self) -> Estimate:
         return Estimate(*self[: len(Estimate._fields)])
+
+
+#: ``LiveEstimate(*fields)`` without the keyword binding of a named tuple's ``__new__`` (20
+#: fields per capture): what ``LiveEstimate._make`` does, minus its Python frame.
+_new_live = functools.partial(tuple.__new__, LiveEstimate)
 
 
 class _SafeRecorder:
@@ -245,7 +251,7 @@ class LiveSession(Iterator[LiveEstimate]):
         except InputError:
             self.stats.rejected += 1  # a channel the DW3000 has not, non-finite samples
             return None
-        live = LiveEstimate(*est, capture.device_id, capture.arrival_s)
+        live = _new_live((*est, capture.device_id, capture.arrival_s))
         self.sinks.write(live)
         start = capture.arrival_s if math.isfinite(capture.arrival_s) else queued_s
         self.stats.record(live, time.time() - start)

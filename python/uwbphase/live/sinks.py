@@ -39,23 +39,6 @@ def _csv_row_template(names: tuple[str, ...]) -> str:
     return ",".join("%s" if t is float else "%d" for t in _column_types(names)) + "\n"
 
 
-def _json_float(value: Any) -> str:
-    # JSON has no NaN or infinity: a value that does not exist is null
-    value = float(value)
-    return repr(value) if math.isfinite(value) else "null"
-
-
-def _json_cells(names: tuple[str, ...]) -> list[Callable[[Any], str]]:
-    def as_bool(v: Any) -> str:
-        return "true" if v else "false"
-
-    def as_int(v: Any) -> str:
-        return str(int(v))
-
-    cell = {float: _json_float, bool: as_bool, int: as_int}
-    return [cell[t] for t in _column_types(names)]
-
-
 def _json_value(value: Any) -> Any:
     # JSON has no NaN or infinity: a value that does not exist is null
     if isinstance(value, float) and not math.isfinite(value):
@@ -69,16 +52,31 @@ def estimate_dict(est: Any) -> dict[str, Any]:
 
 
 _JSON_GET = operator.attrgetter(*JSON_KEYS)
-_JSON_CELLS = _json_cells(JSON_KEYS)
-_JSON_TEMPLATE = "{" + ",".join(f'"{name}":%s' for name in JSON_KEYS) + "}"
+#: ``%d`` for integers, ``%s`` for floats (``repr``) and booleans (``True``): every value comes
+#: right after its key's ``:``, so the few texts JSON spells otherwise are replaced after
+#: formatting (no key contains them; a float's repr is ``nan``, ``inf``, ``-inf`` or digits).
+_JSON_TEMPLATE = (
+    "{"
+    + ",".join(
+        f'"{name}":{"%d" if t is int else "%s"}'
+        for name, t in zip(JSON_KEYS, _column_types(JSON_KEYS), strict=True)
+    )
+    + "}"
+)
+_JSON_SPELLINGS = ((":nan", ":null"), (":-inf", ":null"), (":inf", ":null"))
+_JSON_BOOLS = ((":True", ":true"), (":False", ":false"))
 
 
 def estimate_json(est: Any) -> str:
-    """``json.dumps(estimate_dict(est))`` (compact), built from a template: a fifth of the
-    cost, which at 125 estimates/s and a JSON sink or two is worth having."""
-    return _JSON_TEMPLATE % tuple(
-        cell(v) for cell, v in zip(_JSON_CELLS, _JSON_GET(est), strict=True)
-    )
+    """``json.dumps(estimate_dict(est))`` (compact): one ``%`` of a template and a few
+    ``str.replace`` (C), where a ``json.dumps`` of a dict costs twice as much and a function
+    per cell more still (at 125 estimates/s, per JSON sink)."""
+    text = _JSON_TEMPLATE % _JSON_GET(est)
+    for old, new in _JSON_SPELLINGS:  # JSON has no NaN or infinity: what does not exist is null
+        text = text.replace(old, new)
+    for old, new in _JSON_BOOLS:
+        text = text.replace(old, new)
+    return text
 
 
 class Sink:
