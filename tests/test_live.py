@@ -454,3 +454,15 @@ def test_the_sinks_templates_write_what_json_and_the_track_csv_write(tmp_path):
     for name in LIVE_TRACK_COLUMNS:
         want = np.array([float(getattr(e, name)) for e in ests])
         np.testing.assert_array_equal(back[name], want)  # (bit for bit, NaN where NaN)
+
+
+def test_emulate_writes_when_it_sent_each_frame(tmp_path):
+    sent = tmp_path / "sent.csv"
+    log = tmp_path / "x.uwbcap"
+    args = ["emulate", "traj1-approach", "--to", str(log), "--duration", "1"]
+    assert main([*args, "--timestamps", str(sent)]) == 0
+    rows = np.genfromtxt(sent, delimiter=",", names=True)
+    n_captures = read_capture_log(log).n_captures
+    assert (rows["kind"] == 1).sum() == n_captures > 100
+    assert np.all(np.diff(rows["seq"]) == 1) and np.all(np.diff(rows["sent_unix_s"]) >= 0)
+    assert abs(rows["sent_unix_s"][-1] - time.time()) < 60

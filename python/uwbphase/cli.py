@@ -435,8 +435,8 @@ def cmd_live(args: argparse.Namespace) -> int:
                 from .live.mcap_sink import McapSink
 
                 session.sinks.sinks.append(McapSink(args.mcap, cfg.max_distance_m))
-            # what start-up made (modules, arrays) is never garbage: the collector skips it,
-            # so that its rare full passes cost microseconds, not a latency spike
+            # what start-up made (modules, arrays) is never garbage: the collector's full
+            # passes, rare but long, skip it from here on
             gc.freeze()
             _live_loop(session, args.duration, sys.stderr.isatty())
         finally:

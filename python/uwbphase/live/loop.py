@@ -3,11 +3,11 @@
 The source thread reads captures and puts them in a bounded queue (:mod:`.handoff`: what one
 read decoded goes over in one batch); the capture log, if one is recorded, is written by the
 source itself as the bytes arrive, before anything is queued, so it holds every frame even when
-the tracker falls behind. When the queue is full the oldest capture
-is dropped and counted (``dropped_backpressure``): a late estimate is worth less than a fresh
-one. The consumer (the caller's thread: an iterator or a callback loop) runs one
-:class:`~uwbphase.Ranger` per device id, built at the device's first capture with the radar
-geometry, and hands every estimate to the sinks.
+the tracker falls behind. When the queue is full the oldest captures are dropped and counted
+(``dropped_backpressure``): a late estimate is worth less than a fresh one. The consumer (the
+caller's thread: an iterator or a callback loop) runs one :class:`~uwbphase.Ranger` per device
+id, built at the device's first capture with the radar geometry, and hands every estimate to
+the sinks.
 """
 
 from __future__ import annotations
@@ -263,7 +263,7 @@ class LiveSession(Iterator[LiveEstimate]):
         out: list[LiveEstimate] = []
         if self._ended:
             return out
-        # (the source is done before its last capture is queued: then the queue is final)
+        # (the source is done before its last capture is taken: then the queue is final)
         done = self._source_done.is_set()
         items = self._queue.take_all(0.0 if done else timeout_s)
         for item in items:
