@@ -367,3 +367,102 @@ def test_mcap_holds_a_range_and_an_estimate_per_capture(tmp_path, scene, frames)
     last = ests[-1]
     assert math.isfinite(last.distance_m) and last.channel in (5, 9)
     assert abs(ranges[-1].range - last.distance_m) < 1e-6
+
+
+def test_a_sigkilled_live_leaves_an_mcap_whose_messages_read(tmp_path, scene, frames):
+    """SIGKILL: no summary is written, yet every estimate written before the kill reads back
+    (the file has no chunks: each message is its own record, written as it is made)."""
+    pytest.importorskip("mcap_ros2", reason="the [ros] extra (mcap, mcap-ros2-support)")
+    from mcap.exceptions import EndOfFile
+    from mcap.reader import NonSeekingReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag = tmp_path / "killed.mcap"
+    proc, csv, _, t = _live_process(tmp_path, scene, frames, "--mcap", str(bag))
+    assert proc.poll() is None, proc.communicate()
+    proc.kill()
+    proc.communicate(timeout=10)
+    rows = read_track_csv(csv)["t_s"].size
+    # (no footer, so no summary to seek to: the records are read in file order, as a stream,
+    # to the end of the file, where the reader says it ended early; in log-time order it
+    # would sort them first, and so yield nothing before that end)
+    msgs = []
+    with open(bag, "rb") as f, pytest.raises(EndOfFile):
+        reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+        for _, c, _, m in reader.iter_decoded_messages(log_time_order=False):
+            msgs.append((c.topic, m))
+    ests = [m for topic, m in msgs if topic == "/uwbphase/device0/estimate"]
+    ranges = [m for topic, m in msgs if topic == "/uwbphase/device0/range"]
+    # (the CSV sink goes first: the kill may fall between its row and the bag's messages)
+    assert rows - 1 <= len(ests) <= rows and len(ranges) == len(ests) > 60
+    assert {e.state for e in ests} >= {TrackState.ACQUIRING}
+    assert all(e.channel in (5, 9) for e in ests)
+    t.join(10)
+
+
+def test_the_hand_off_drops_the_oldest_batches_or_waits():
+    from uwbphase.live.handoff import BatchQueue
+
+    q = BatchQueue(4)
+    assert q.put_many([1, 2]) == 0 and q.put_many([3, 4]) == 0 and len(q) == 4
+    assert q.put_many([5]) == 2  # the oldest batch goes, never the new one
+    assert q.take_all(0.0) == [3, 4, 5] and len(q) == 0
+    assert q.put_many(range(10)) == 6 and q.take_all(1.0) == [6, 7, 8, 9]
+    q.wake()
+    t0 = time.monotonic()
+    assert q.take_all(5.0) == [] and time.monotonic() - t0 < 1.0
+    # lossless: the producer waits until the consumer took something
+    q.put_many([0, 1, 2, 3], lossless=True)
+    taken: list[int] = []
+    threading.Timer(0.2, lambda: taken.extend(q.take_all(0.0))).start()
+    assert q.put_many([4], lossless=True) == 0
+    assert taken == [0, 1, 2, 3] and q.take_all(0.0) == [4]
+
+
+def test_the_sinks_templates_write_what_json_and_the_track_csv_write(tmp_path):
+    """The JSON and CSV row templates against json.dumps of the estimate's dict and the track
+    CSV's cells, on values with NaN, infinities, signed zeros and huge and tiny magnitudes."""
+    import json
+    import random
+
+    from uwbphase.live.loop import LiveEstimate
+    from uwbphase.live.sinks import LIVE_TRACK_COLUMNS, estimate_dict, estimate_json
+
+    rng = random.Random(7)
+    specials = [math.nan, math.inf, -math.inf, -0.0, 1e-300, 1e16, 0.1]
+
+    def f() -> float:
+        return rng.choice([rng.uniform(-1e3, 1e3), *specials])
+
+    ests = []
+    for _ in range(400):
+        fields = [f() for _ in LiveEstimate._fields]
+        fields[1], fields[4], fields[10] = (
+            rng.choice([5, 9]),
+            rng.random() < 0.5,
+            rng.random() < 0.5,
+        )
+        fields[15], fields[16], fields[17], fields[18] = False, rng.randrange(4), "ABCD", 3
+        ests.append(LiveEstimate(*fields))
+    for est in ests:
+        assert estimate_json(est) == json.dumps(estimate_dict(est), separators=(",", ":"))
+    sink = CsvSink(tmp_path / "t.csv")
+    for est in ests:
+        sink.write(est)
+    sink.close()
+    back = read_track_csv(tmp_path / "t.csv")
+    for name in LIVE_TRACK_COLUMNS:
+        want = np.array([float(getattr(e, name)) for e in ests])
+        np.testing.assert_array_equal(back[name], want)  # (bit for bit, NaN where NaN)
+
+
+def test_emulate_writes_when_it_sent_each_frame(tmp_path):
+    sent = tmp_path / "sent.csv"
+    log = tmp_path / "x.uwbcap"
+    args = ["emulate", "traj1-approach", "--to", str(log), "--duration", "1"]
+    assert main([*args, "--timestamps", str(sent)]) == 0
+    rows = np.genfromtxt(sent, delimiter=",", names=True)
+    n_captures = read_capture_log(log).n_captures
+    assert (rows["kind"] == 1).sum() == n_captures > 100
+    assert np.all(np.diff(rows["seq"]) == 1) and np.all(np.diff(rows["sent_unix_s"]) >= 0)
+    assert abs(rows["sent_unix_s"][-1] - time.time()) < 60
