@@ -296,6 +296,51 @@ impl CfarWorkspace {
         }
     }
 
+    /// Masking in a tracked echo's gate: the strongest local maximum `k` of cells `[lo, hi]`
+    /// (clipped; first on ties) is the tracked echo's peak; where the louder of its reference
+    /// windows holds an echo stronger than it (`max a > a[k]` there), its noise level is the
+    /// quieter window's mean. A stronger echo a few bins away (a reflector nearer by, the LOS)
+    /// would otherwise raise the level and hide the tracked one. Only that one cell changes:
+    /// the other cells of the gate lie on the tracked echo's own skirt (the echo is in their
+    /// reference windows), and lowering their level would make detections of them. Call
+    /// before [`detect`](Self::detect).
+    pub fn smallest_of_in(&mut self, lo: usize, hi: usize) {
+        let a: &[f64] = if self.smoothing > 1 {
+            &self.smoothed
+        } else {
+            &self.magnitude
+        };
+        let n = self.noise.len();
+        let mut peak: Option<usize> = None;
+        // interior local maxima only (a[k] >= a[k-1], a[k] > a[k+1]), as detect takes them
+        for k in lo.max(1)..hi.saturating_add(1).min(n.saturating_sub(1)) {
+            let is_max = a[k] >= a[k - 1] && a[k] > a[k + 1];
+            if is_max && peak.is_none_or(|j| a[k] > a[j]) {
+                peak = Some(k);
+            }
+        }
+        let Some(k) = peak else {
+            return;
+        };
+        let (lag_lo, lag_end, lead_lo, lead_end) =
+            windows(k, self.guard_cells, self.reference_cells, n);
+        if lag_end == lag_lo || lead_end == lead_lo {
+            return; // one side only: CA already is that side
+        }
+        // means S_lag / n_lag, S_lead / n_lead; the louder side's window
+        let p = &self.prefix;
+        let lag = (p[lag_end] - p[lag_lo]).max(0.0) / (lag_end - lag_lo) as f64;
+        let lead = (p[lead_end] - p[lead_lo]).max(0.0) / (lead_end - lead_lo) as f64;
+        let (quiet, loud) = if lag <= lead {
+            (lag, &a[lead_lo..lead_end])
+        } else {
+            (lead, &a[lag_lo..lag_end])
+        };
+        if loud.iter().any(|&x| x > a[k]) {
+            self.noise[k] = quiet;
+        }
+    }
+
     /// The second half of [`run`](Self::run): candidates are local maxima above
     /// `threshold * noise`, refined by a parabola.
     pub fn detect(&mut self, upsampled: &[Complex64], factor: usize, threshold: f64) {

@@ -122,6 +122,35 @@ def cfar_noise(
     return np.where(masked, lo, ca)
 
 
+def smallest_of_in(
+    noise: np.ndarray, magnitude: np.ndarray, guard_cells: int, reference_cells: int, lo: int, hi: int
+) -> np.ndarray:
+    """``noise`` with the strongest interior local maximum of cells ``[lo, hi]`` (clipped;
+    first on ties) set to the quieter reference window's mean, where both windows have cells
+    and the louder one holds an echo stronger than it (``CfarWorkspace::smallest_of_in``: the
+    tracked echo, not measured against a stronger echo beside it)."""
+    a = np.asarray(magnitude, dtype=np.float64)
+    n = a.size
+    out = np.array(noise, dtype=np.float64)
+    k = np.arange(max(lo, 1), min(hi + 1, n - 1))
+    k = k[(a[k] >= a[k - 1]) & (a[k] > a[k + 1])]
+    if k.size == 0:
+        return out
+    k = int(k[np.argmax(a[k])])
+    g, r = guard_cells, reference_cells
+    lag_lo, lag_hi = max(k - g - r, 0), max(k - g, 0)
+    lead_lo, lead_hi = min(k + g + 1, n), min(k + g + r + 1, n)
+    if lag_hi == lag_lo or lead_hi == lead_lo:
+        return out  # one side only: CA already is that side
+    c = np.concatenate([[0.0], np.cumsum(a)])
+    lag = max(c[lag_hi] - c[lag_lo], 0.0) / (lag_hi - lag_lo)
+    lead = max(c[lead_hi] - c[lead_lo], 0.0) / (lead_hi - lead_lo)
+    quiet, loud = (lag, a[lead_lo:lead_hi]) if lag <= lead else (lead, a[lag_lo:lag_hi])
+    if np.any(loud > a[k]):
+        out[k] = quiet
+    return out
+
+
 def parabolic_offset(a: np.ndarray, k: np.ndarray) -> np.ndarray:
     """delta = 0.5 (a[k-1] - a[k+1]) / (a[k-1] - 2 a[k] + a[k+1]); 0 at edges/flat; in [-.5, .5]."""
     a = np.asarray(a, dtype=np.float64)
@@ -741,7 +770,8 @@ class Health:
         self.min_support = min_support
         self.recent: deque[tuple[float, int, bool]] = deque()
         self.last_hit_s = math.nan
-        self.lost_since_s = math.nan
+        self.lost_since_s = math.nan  # NaN: running, or never started
+        self.ever_started = False
         self.strength_db = math.nan
 
     @classmethod
@@ -749,11 +779,17 @@ class Health:
         """gate = 3 sqrt(range_std^2 + std_pred^2), at least 0.15 m."""
         return max(cls.GATE_SIGMAS * math.sqrt(range_std_m**2 + std_pred_m**2), cls.MIN_GATE_M)
 
+    def next_capture(self) -> None:
+        """A new capture: lost at the capture that declared it, acquiring from the next."""
+        if self.state == LOST:
+            self.state = ACQUIRING
+
     def started(self, t_s: float, snr_db: float) -> None:
         self.state = TRACKING
         self.recent.clear()
         self.last_hit_s = t_s
         self.lost_since_s = math.nan
+        self.ever_started = True
         if math.isfinite(snr_db) and not math.isfinite(self.strength_db):
             self.strength_db = snr_db
 
@@ -794,17 +830,17 @@ class Health:
         return not bool(np.any((n > 0) & (h >= self.min_support * n)))
 
     def lose(self, t_s: float) -> None:
-        if self.state != LOST:
+        """Declares a running track lost (none running: the state stays acquiring)."""
+        if self.state in (TRACKING, COASTING):
             self.lost_since_s = t_s
-        self.state = ACQUIRING if self.state == ACQUIRING else LOST
+            self.state = LOST
 
     def accepts(self, t_s: float, snr_db: float) -> bool:
         """A re-acquisition on a reflection of snr_db is taken: no remembered strength (or
         forgotten after 3 s lost), or at most 6 dB weaker than it."""
+        # (lost_since_s NaN: not re-acquiring, nothing remembered)
         remembered = (
-            math.isfinite(self.strength_db)
-            and self.state == LOST
-            and t_s - self.lost_since_s < self.FORGET_STRENGTH_S
+            math.isfinite(self.strength_db) and t_s - self.lost_since_s < self.FORGET_STRENGTH_S
         )
         return not remembered or snr_db >= self.strength_db - self.STRENGTH_MARGIN_DB
 
@@ -1082,10 +1118,13 @@ class ReferenceRanger:
             raise ValueError(f"t_s: expected a time >= the previous capture's, got {t_s}")
         out = empty_record(t_s, channel)
         # --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
-        los_cell, los_pos = self._stage_a(np.asarray(cir), fp_index)
+        gate = self._track_gate(t_s)
+        los_cell, los_pos = self._stage_a(np.asarray(cir), fp_index, slot, gate)
         stage_a, detected = self._choose_candidates(slot, los_pos)
         # (after the candidates: the channel's offset is this capture's now)
         self.d_max_m = self._window_end_m(len(cir), los_pos)
+        # lost at the capture that declared it; acquiring from the next one
+        self.health.next_capture()
         self._watch_time(t_s)
         self._remember(t_s)
         # --- D's prediction first: the phase association needs the predicted mean ---
@@ -1111,8 +1150,34 @@ class ReferenceRanger:
             out["state"] = TRACKING if detected else COASTING
         return out
 
-    def _stage_a(self, cir: np.ndarray, fp_index: float) -> tuple[int, float]:
-        """Upsampling, the LOS peak, CFAR with the side test; returns the LOS cell, position."""
+    def _track_gate(self, t_s: float) -> tuple[float, float] | None:
+        """The running track's prediction d + v dt and its innovation gate; None without a
+        track or (with recovery) over a time jump."""
+        d, v, std = self.last_estimate
+        if not self._running() or not math.isfinite(d):
+            return None
+        dt = t_s - self.last_t_s
+        if self.p["track_recovery"] and not (0.0 <= dt <= self.p["max_gap_s"]):
+            return None
+        return d + v * dt, Health.gate_m(self.p["range_std_m"], std)
+
+    def _gate_cells(self, slot: int, los_pos: float, gate: tuple[float, float]) -> tuple[int, int]:
+        """Upsampled cells of predicted +- gate: excess (L(d + offset) - |tx - rx|) / (c Ts)."""
+        predicted, g = gate
+        offset = float(self.p["range_offset_m"][slot])
+        plane = plane_geometry(self.tx, self.rx, self.target_normal)
+        f = self.p["upsample_factor"]
+
+        def cell(d: float) -> float:
+            path = float(path_of_plane_m(max(d + offset, self.d_min_m), plane))
+            return (los_pos + (path - self.baseline_m) / (SPEED_OF_LIGHT_AIR_MPS * self.ts)) * f
+
+        lo, hi = np.floor(cell(predicted - g)), np.ceil(cell(predicted + g))
+        return _as_usize(float(lo)), _as_usize(float(hi))
+
+    def _stage_a(self, cir: np.ndarray, fp_index: float, slot: int, gate) -> tuple[int, float]:
+        """Upsampling, the LOS peak, CFAR with the side test (and with recovery smallest-of CA
+        in the running track's gate); returns the LOS cell and its position."""
         p = self.p
         f = p["upsample_factor"]
         self.u = u = upsample(cir, f)
@@ -1122,6 +1187,9 @@ class ReferenceRanger:
         self.amplitude = smooth(np.abs(u), p["cfar_smoothing"])
         g, r = p["cfar_guard_bins"] * f, p["cfar_reference_bins"] * f
         self.noise = cfar_noise(self.amplitude, g, r, p["cfar_side_ratio"])
+        if gate is not None and p["track_recovery"]:
+            lo, hi = self._gate_cells(slot, los_pos, gate)
+            self.noise = smallest_of_in(self.noise, self.amplitude, g, r, lo, hi)
         self.det = local_maxima(u, self.amplitude, self.noise, f, p["cfar_threshold"])
         return los_cell, los_pos
 
@@ -1165,6 +1233,7 @@ class ReferenceRanger:
             self._lose_track(t_s)
 
     def _lose_track(self, t_s: float) -> None:
+        """Lost at this capture (acquiring from the next until a fit is taken)."""
         self.health.lose(t_s)
         if self.pf is not None:
             self.pf.reset()
@@ -1181,11 +1250,10 @@ class ReferenceRanger:
 
     def _health_association(self, t_s: float) -> float:
         """SNR of the qualifying candidate nearest d + v dt if within the innovation gate."""
-        d, v, std = self.last_estimate
-        if not self._running() or not math.isfinite(d):
+        track_gate = self._track_gate(t_s)
+        if track_gate is None:
             return math.nan
-        predicted = d + v * (t_s - self.last_t_s)
-        gate = Health.gate_m(self.p["range_std_m"], std)
+        predicted, gate = track_gate
         near = self.candidates.nearest(predicted)
         return float(self.det.snr_db[near[0]]) if near and near[1] <= gate else math.nan
 
@@ -1291,7 +1359,7 @@ class ReferenceRanger:
         """The paper (init_window_s = 0, first start): the capture's coarse distance; else the
         acquisition's fit once its window is full, for a lost track only one as strong as the
         lost reflection."""
-        if self.health.state == ACQUIRING and self.p["init_window_s"] <= 0:
+        if not self.health.ever_started and self.p["init_window_s"] <= 0:
             return coarse_m if math.isfinite(coarse_m) else None
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(self.p):
             return None

@@ -23,13 +23,14 @@
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
 pub enum TrackState {
-    /// No estimate yet: collecting captures for the first fit.
+    /// No estimate: collecting captures for a fit (the first, or after a loss).
     Acquiring = 0,
     /// The filter follows a reflection that keeps being detected.
     Tracking = 1,
     /// No usable measurement for a short while: the estimate is a prediction.
     Coasting = 2,
-    /// The reflection was lost (or time jumped): no estimate until re-acquired.
+    /// The capture at which the reflection was declared lost (or time jumped): no estimate;
+    /// the next captures re-acquire (acquiring).
     Lost = 3,
 }
 
@@ -62,7 +63,10 @@ pub struct Health {
     /// `lost_after_s`.
     recent: VecDeque<(f64, usize, bool)>,
     last_hit_s: f64,
+    /// When the track was last lost (NaN: running, or never started).
     lost_since_s: f64,
+    /// A track has run (the first start is behind).
+    ever_started: bool,
     /// Average SNR of the tracked reflection's hits, dB (NaN: none yet).
     strength_db: f64,
 }
@@ -76,12 +80,26 @@ impl Health {
             recent: VecDeque::with_capacity(RECENT_CAPACITY),
             last_hit_s: f64::NAN,
             lost_since_s: f64::NAN,
+            ever_started: false,
             strength_db: f64::NAN,
         }
     }
 
     pub fn state(&self) -> TrackState {
         self.state
+    }
+
+    /// Whether a track has run before (false until the first start).
+    pub fn ever_started(&self) -> bool {
+        self.ever_started
+    }
+
+    /// A new capture: a loss was declared by the one before, so this one is the
+    /// re-acquisition's (acquiring while its window fills and until a fit is taken).
+    pub fn next_capture(&mut self) {
+        if self.state == TrackState::Lost {
+            self.state = TrackState::Acquiring;
+        }
     }
 
     /// The innovation gate for a predicted spread `std_pred_m`.
@@ -96,6 +114,7 @@ impl Health {
         self.recent.clear();
         self.last_hit_s = t_s;
         self.lost_since_s = f64::NAN;
+        self.ever_started = true;
         if snr_db.is_finite() && !self.strength_db.is_finite() {
             self.strength_db = snr_db;
         }
@@ -162,22 +181,19 @@ impl Health {
             .any(|&(n, h)| n > 0 && h as f64 >= self.min_support * n as f64)
     }
 
-    /// Declares the track lost at `t_s`.
+    /// Declares a running track lost at `t_s` (no track running: nothing to lose, the state
+    /// stays acquiring).
     pub fn lose(&mut self, t_s: f64) {
-        if self.state != TrackState::Lost {
+        if matches!(self.state, TrackState::Tracking | TrackState::Coasting) {
             self.lost_since_s = t_s;
+            self.state = TrackState::Lost;
         }
-        self.state = match self.state {
-            TrackState::Acquiring => TrackState::Acquiring,
-            _ => TrackState::Lost,
-        };
     }
 
     /// Whether a re-acquisition on a reflection of strength `snr_db` is taken at `t_s`.
     pub fn accepts(&self, t_s: f64, snr_db: f64) -> bool {
-        let remembered = self.strength_db.is_finite()
-            && self.state == TrackState::Lost
-            && t_s - self.lost_since_s < FORGET_STRENGTH_S;
+        // (lost_since_s NaN: not re-acquiring, nothing remembered)
+        let remembered = self.strength_db.is_finite() && t_s - self.lost_since_s < FORGET_STRENGTH_S;
         !remembered || snr_db >= self.strength_db - STRENGTH_MARGIN_DB
     }
 }

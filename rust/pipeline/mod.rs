@@ -254,11 +254,14 @@ impl Ranger {
         let slot = self.check_capture(fp_index, channel, t_s)?;
         let mut out = CaptureOutput::empty(t_s, channel);
         // --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
-        let (los_cell, los_pos) = self.stage_a(cir, fp_index)?;
+        let gate = self.track_gate(t_s);
+        let (los_cell, los_pos) = self.stage_a(cir, fp_index, slot, gate)?;
         let los_value = self.upsampled[los_cell];
         let (stage_a, detected) = self.choose_candidates(slot, los_pos);
         // (after the candidates: the scale carries this capture's channel offset now)
         self.d_max_m = self.window_end_m(cir.len(), los_pos);
+        // lost at the capture that declared it; acquiring from the next one
+        self.health.next_capture();
         self.watch_time(t_s);
         self.remember(t_s);
         // --- D's prediction first: the phase association needs the predicted mean ---
@@ -321,6 +324,8 @@ impl Ranger {
         }
     }
 
+    /// Declares the track lost (the state lost at this capture, acquiring from the next until
+    /// a fit is taken) and stops the filter.
     fn lose_track(&mut self, t_s: f64) {
         self.health.lose(t_s);
         if let Some(pf) = self.filter.as_mut() {
@@ -340,9 +345,50 @@ impl Ranger {
         }
     }
 
+    /// The running track's predicted distance `d + v dt` (the last posterior) and its
+    /// innovation gate ([`Health::gate_m`]), m; None without a track, or (with recovery) when
+    /// the time since its last capture is a jump, not a prediction.
+    fn track_gate(&self, t_s: f64) -> Option<(f64, f64)> {
+        let (d, v, std) = self.last_estimate;
+        if !self.filter_initialized() || !d.is_finite() {
+            return None;
+        }
+        let dt = t_s - self.last_t_s;
+        if self.params.track_recovery && !(dt >= 0.0 && dt <= self.params.max_gap_s) {
+            return None;
+        }
+        Some((d + v * dt, Health::gate_m(self.params.filter.range_std_m, std)))
+    }
+
+    /// The upsampled cells `[lo, hi]` of the distances `predicted +- gate` on this capture's
+    /// channel (its calibrated offset) after the LOS at `los_pos`: excess delay `(L(d +
+    /// offset) - |tx - rx|) / (c_air Ts)`, the plane kept beyond the antennas.
+    fn gate_cells(&self, slot: usize, los_pos: f64, (predicted, gate): (f64, f64)) -> (usize, usize) {
+        let g = &self.scale.geometry;
+        let offset = self.params.range_offset_m[slot];
+        let cell = |d: f64| {
+            let path_m = g.path_m((d + offset).max(self.d_min_m));
+            let excess = (path_m - g.direct_path_m())
+                / (SPEED_OF_LIGHT_AIR_MPS * self.scale.sample_period_s);
+            (los_pos + excess) * self.params.upsample_factor as f64
+        };
+        // (float to usize saturates: NaN and negatives are 0)
+        (
+            cell(predicted - gate).floor() as usize,
+            cell(predicted + gate).ceil() as usize,
+        )
+    }
+
     /// Stage A's signal processing: upsampling, the LOS peak and CFAR (with the side test of
-    /// `cfar_side_ratio` against masking); returns the LOS cell and its position.
-    fn stage_a<T: CirSample>(&mut self, cir: &[T], fp_index: f64) -> CoreResult<(usize, f64)> {
+    /// `cfar_side_ratio` against masking, and with track recovery smallest-of CA in the
+    /// running track's gate); returns the LOS cell and its position.
+    fn stage_a<T: CirSample>(
+        &mut self,
+        cir: &[T],
+        fp_index: f64,
+        slot: usize,
+        gate: Option<(f64, f64)>,
+    ) -> CoreResult<(usize, f64)> {
         let f = self.params.upsample_factor;
         let n_up = upsampled_len(cir.len(), f)?;
         if self.upsampled.len() != n_up {
@@ -352,6 +398,11 @@ impl Ranger {
         self.cfar.prepare(&self.upsampled, f, &self.params.cfar)?;
         let (los_cell, los_pos) = find_los(self.cfar.magnitude(), f, fp_index, &self.params.los)?;
         self.cfar.choose_sides(self.params.cfar_side_ratio);
+        if let Some(gate) = gate.filter(|_| self.params.track_recovery) {
+            // the tracked echo is not measured against a stronger one beside it
+            let (lo, hi) = self.gate_cells(slot, los_pos, gate);
+            self.cfar.smallest_of_in(lo, hi);
+        }
         self.cfar
             .detect(&self.upsampled, f, self.params.cfar.threshold);
         Ok((los_cell, los_pos))
@@ -418,14 +469,9 @@ impl Ranger {
     /// The health's association: the SNR of the qualifying candidate nearest the track's
     /// prediction `d + v dt` if within the innovation gate (NaN: no hit, or no track).
     fn health_association(&self, t_s: f64) -> f64 {
-        let (d, v, std) = self.last_estimate;
-        if !self.filter_initialized() || !d.is_finite() {
+        let Some((predicted, gate)) = self.track_gate(t_s) else {
             return f64::NAN;
-        }
-        let dt = t_s - self.last_t_s;
-        // d_pred = d + v dt; spread grows by the velocity's uncertainty (~ process noise)
-        let predicted = d + v * dt;
-        let gate = Health::gate_m(self.params.filter.range_std_m, std);
+        };
         match self.candidates.nearest(predicted) {
             Some((i, e)) if e <= gate => self.cfar.detections.snr_db[i],
             _ => f64::NAN,
@@ -619,7 +665,7 @@ impl Ranger {
     /// full, for a lost track only a fit as strong as the lost reflection
     /// ([`Health::accepts`]).
     fn start_value(&mut self, t_s: f64, coarse_m: f64) -> Option<Start> {
-        let first = self.health.state() == TrackState::Acquiring;
+        let first = !self.health.ever_started();
         if first && self.params.init_window_s <= 0.0 {
             return coarse_m.is_finite().then_some(Start::Fixed(coarse_m));
         }
