@@ -299,12 +299,14 @@ impl CfarWorkspace {
     /// Masking in a tracked echo's gate: the strongest local maximum `k` of cells `[lo, hi]`
     /// (clipped; first on ties) is the tracked echo's peak; where the louder of its reference
     /// windows holds an echo stronger than it (`max a > a[k]` there), its noise level is the
-    /// quieter window's mean. A stronger echo a few bins away (a reflector nearer by, the LOS)
-    /// would otherwise raise the level and hide the tracked one. Only that one cell changes:
+    /// quieter window's mean, if its amplitude is at least `min_amplitude` (what the tracked
+    /// echo has had: a masked echo keeps its strength, while junk in the gate of a track that
+    /// has lost its echo is weaker). A stronger echo a few bins away (a reflector nearer by,
+    /// the LOS) would otherwise raise the level and hide the tracked one. Only that one cell changes:
     /// the other cells of the gate lie on the tracked echo's own skirt (the echo is in their
     /// reference windows), and lowering their level would make detections of them. Call
     /// before [`detect`](Self::detect).
-    pub fn smallest_of_in(&mut self, lo: usize, hi: usize) {
+    pub fn smallest_of_in(&mut self, lo: usize, hi: usize, min_amplitude: f64) {
         let a: &[f64] = if self.smoothing > 1 {
             &self.smoothed
         } else {
@@ -319,7 +321,8 @@ impl CfarWorkspace {
                 peak = Some(k);
             }
         }
-        let Some(k) = peak else {
+        // (NaN min_amplitude: nothing is unmasked)
+        let Some(k) = peak.filter(|&k| a[k] >= min_amplitude) else {
             return;
         };
         let (lag_lo, lag_end, lead_lo, lead_end) =

@@ -123,12 +123,19 @@ def cfar_noise(
 
 
 def smallest_of_in(
-    noise: np.ndarray, magnitude: np.ndarray, guard_cells: int, reference_cells: int, lo: int, hi: int
+    noise: np.ndarray,
+    magnitude: np.ndarray,
+    guard_cells: int,
+    reference_cells: int,
+    lo: int,
+    hi: int,
+    min_amplitude: float = 0.0,
 ) -> np.ndarray:
     """``noise`` with the strongest interior local maximum of cells ``[lo, hi]`` (clipped;
     first on ties) set to the quieter reference window's mean, where both windows have cells
     and the louder one holds an echo stronger than it (``CfarWorkspace::smallest_of_in``: the
-    tracked echo, not measured against a stronger echo beside it)."""
+    tracked echo, not measured against a stronger echo beside it), if its amplitude is at least
+    ``min_amplitude`` (NaN: never)."""
     a = np.asarray(magnitude, dtype=np.float64)
     n = a.size
     out = np.array(noise, dtype=np.float64)
@@ -137,6 +144,8 @@ def smallest_of_in(
     if k.size == 0:
         return out
     k = int(k[np.argmax(a[k])])
+    if not a[k] >= min_amplitude:
+        return out
     g, r = guard_cells, reference_cells
     lag_lo, lag_hi = max(k - g - r, 0), max(k - g, 0)
     lead_lo, lead_hi = min(k + g + 1, n), min(k + g + r + 1, n)
@@ -970,6 +979,8 @@ MAX_START_SPEED_STD_MPS = 0.4
 MIN_GATE_SPAN_M = 1.0
 #: soft gating keeps at least this inlier probability
 MIN_PHASE_INLIER = 0.05
+#: weight of the newest hit in the tracked echo's level
+LEVEL_ALPHA = 0.02
 
 
 class PhaseOutcome(NamedTuple):
@@ -1086,6 +1097,8 @@ class ReferenceRanger:
         self.health = Health(p["lost_after_s"], KEEP_SUPPORT * p["acquisition_min_support"])
         self.fixed_echoes = FixedEchoes()
         self.last_estimate = (math.nan, math.nan, math.nan)
+        #: the tracked echo's amplitude relative to the LOS's over its hits, dB (NaN: none)
+        self.track_level_db = math.nan
         self.offset_m = 0.0  # the capture's channel's range_offset_m
         # the plate cannot be nearer than the antennas: d(L) at L = |tx - rx|
         self.d_min_m = float(self.coarse_distance_m(0.0))
@@ -1128,7 +1141,7 @@ class ReferenceRanger:
         self._watch_time(t_s)
         self._remember(t_s)
         # --- D's prediction first: the phase association needs the predicted mean ---
-        hit_snr_db = self._health_association(t_s)
+        hit_snr_db = self._health_association(t_s, los_cell)
         target = self._associate(stage_a, self._predict(t_s))
         # --- B and C: LOS-referenced phase of the phase target, its gate ---
         phase = self._phase_and_gate(slot, target, los_pos, self.u[los_cell])
@@ -1189,7 +1202,10 @@ class ReferenceRanger:
         self.noise = cfar_noise(self.amplitude, g, r, p["cfar_side_ratio"])
         if gate is not None and p["track_recovery"]:
             lo, hi = self._gate_cells(slot, los_pos, gate)
-            self.noise = smallest_of_in(self.noise, self.amplitude, g, r, lo, hi)
+            # a >= a_los 10^((level - margin) / 20)
+            min_db = self.track_level_db - Health.STRENGTH_MARGIN_DB
+            min_a = self.amplitude[los_cell] * 10.0 ** (min_db / 20.0)
+            self.noise = smallest_of_in(self.noise, self.amplitude, g, r, lo, hi, min_a)
         self.det = local_maxima(u, self.amplitude, self.noise, f, p["cfar_threshold"])
         return los_cell, los_pos
 
@@ -1248,14 +1264,23 @@ class ReferenceRanger:
         keep = ~self.fixed_echoes.is_fixed(excess)
         self.acquisition.push(t_s, list(zip(z[keep], w[keep], snr[keep], strict=True)))
 
-    def _health_association(self, t_s: float) -> float:
+    def _health_association(self, t_s: float, los_cell: int) -> float:
         """SNR of the qualifying candidate nearest d + v dt if within the innovation gate."""
         track_gate = self._track_gate(t_s)
         if track_gate is None:
             return math.nan
         predicted, gate = track_gate
         near = self.candidates.nearest(predicted)
-        return float(self.det.snr_db[near[0]]) if near and near[1] <= gate else math.nan
+        if not (near and near[1] <= gate):
+            return math.nan
+        with np.errstate(divide="ignore", invalid="ignore"):
+            level_db = float(20.0 * np.log10(self.det.amplitude[near[0]] / self.amplitude[los_cell]))
+        # level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
+        if math.isfinite(level_db):
+            a = LEVEL_ALPHA
+            lv = self.track_level_db
+            self.track_level_db = (1.0 - a) * lv + a * level_db if math.isfinite(lv) else level_db
+        return float(self.det.snr_db[near[0]])
 
     def _predict(self, t_s: float) -> float:
         """D's prediction (kept observable with recovery); the predicted mean if the phase

@@ -88,6 +88,8 @@ const MAX_START_SPEED_STD_MPS: f64 = 0.4;
 const MIN_OUTLIER_SPAN_M: f64 = 1.0;
 /// Soft gating keeps at least this inlier probability (the hard gate has passed).
 const MIN_PHASE_INLIER: f64 = 0.05;
+/// Weight of the newest hit in the tracked echo's level (about 50 captures).
+const LEVEL_ALPHA: f64 = 0.02;
 
 /// The acquisition window: `init_window_s`, or [`DEFAULT_ACQUISITION_WINDOW_S`] when 0.
 fn acquisition_window_s(p: &RangerParams) -> f64 {
@@ -120,6 +122,10 @@ pub struct Ranger {
     fixed_echoes: FixedEchoes,
     /// Last posterior (mean d, mean v, std d) of the filter: the health's prediction.
     last_estimate: (f64, f64, f64),
+    /// The tracked echo's amplitude relative to the LOS's, averaged over its hits, dB (NaN:
+    /// none yet): the unmasking in its gate takes only a peak this strong (within the
+    /// re-acquisition's margin).
+    track_level_db: f64,
     /// Observable distances: the geometry's least, and the window's far end (the latest
     /// capture's), m.
     d_min_m: f64,
@@ -192,6 +198,7 @@ impl Ranger {
                 KEEP_SUPPORT * params.acquisition_min_support,
             ),
             last_estimate: (f64::NAN, f64::NAN, f64::NAN),
+            track_level_db: f64::NAN,
             fixed_echoes: FixedEchoes::new(),
             // the plate cannot be nearer than the antennas: d(L) at L = |tx - rx|
             d_min_m: geometry.distance_m(geometry.direct_path_m()),
@@ -265,7 +272,7 @@ impl Ranger {
         self.watch_time(t_s);
         self.remember(t_s);
         // --- D's prediction first: the phase association needs the predicted mean ---
-        let hit_snr_db = self.health_association(t_s);
+        let hit_snr_db = self.health_association(t_s, los_cell);
         let predicted_m = self.predict(t_s)?;
         let target = self.associate(stage_a, predicted_m);
         // --- B and C: LOS-referenced phase of the phase target, its gate ---
@@ -401,7 +408,11 @@ impl Ranger {
         if let Some(gate) = gate.filter(|_| self.params.track_recovery) {
             // the tracked echo is not measured against a stronger one beside it
             let (lo, hi) = self.gate_cells(slot, los_pos, gate);
-            self.cfar.smallest_of_in(lo, hi);
+            // a >= a_los 10^((level - margin) / 20)
+            let a_los = self.cfar.amplitude()[los_cell];
+            let min_db = self.track_level_db - health::STRENGTH_MARGIN_DB;
+            self.cfar
+                .smallest_of_in(lo, hi, a_los * 10f64.powf(min_db / 20.0));
         }
         self.cfar
             .detect(&self.upsampled, f, self.params.cfar.threshold);
@@ -467,13 +478,26 @@ impl Ranger {
     }
 
     /// The health's association: the SNR of the qualifying candidate nearest the track's
-    /// prediction `d + v dt` if within the innovation gate (NaN: no hit, or no track).
-    fn health_association(&self, t_s: f64) -> f64 {
+    /// prediction `d + v dt` if within the innovation gate (NaN: no hit, or no track). A hit
+    /// updates the tracked echo's level `20 log10(a / a_los)`.
+    fn health_association(&mut self, t_s: f64, los_cell: usize) -> f64 {
         let Some((predicted, gate)) = self.track_gate(t_s) else {
             return f64::NAN;
         };
         match self.candidates.nearest(predicted) {
-            Some((i, e)) if e <= gate => self.cfar.detections.snr_db[i],
+            Some((i, e)) if e <= gate => {
+                let det = &self.cfar.detections;
+                let level_db = 20.0 * (det.amplitude[i] / self.cfar.amplitude()[los_cell]).log10();
+                // level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
+                if !level_db.is_finite() {
+                } else if self.track_level_db.is_finite() {
+                    self.track_level_db =
+                        (1.0 - LEVEL_ALPHA) * self.track_level_db + LEVEL_ALPHA * level_db;
+                } else {
+                    self.track_level_db = level_db;
+                }
+                det.snr_db[i]
+            }
             _ => f64::NAN,
         }
     }
