@@ -448,6 +448,46 @@ mod tests {
     }
 
     #[test]
+    fn a_tracked_echo_beside_a_stronger_one_is_unmasked_only_at_its_peak() {
+        // a floor of 1, a strong echo at cell 60 (amplitude 20) and the tracked one at 76
+        // (8, four bins later: the strong one in its lagging window), each 3 cells wide
+        let mut a = vec![1.0; 200];
+        for (c, h) in [(60usize, 20.0), (76, 8.0)] {
+            a[c - 1] = 0.6 * h;
+            a[c] = h;
+            a[c + 1] = 0.5 * h;
+        }
+        let u: Vec<Complex64> = a.iter().map(|&x| Complex64::new(x, 0.0)).collect();
+        let params = CfarParams {
+            guard_bins: 1,
+            reference_bins: 6,
+            threshold: 1.7,
+            smoothing: 1,
+        };
+        let mut ws = CfarWorkspace::new();
+        ws.prepare(&u, 4, &params).unwrap();
+        ws.choose_sides(4.0);
+        let before = ws.noise().to_vec();
+        // too weak for what the track had: nothing changes
+        ws.smallest_of_in(70, 82, 9.0);
+        assert_eq!(ws.noise(), &before[..]);
+        ws.smallest_of_in(70, 82, 4.0);
+        for (k, (&x, &y)) in ws.noise().iter().zip(&before).enumerate() {
+            if k == 76 {
+                // the leading window alone: the floor
+                assert!((x - 1.0).abs() < 1e-12 && y > 1.5, "{x} {y}");
+            } else {
+                assert_eq!(x, y, "cell {k}");
+            }
+        }
+        // no stronger echo beside the peak (the gate around the strong one): unchanged
+        ws.prepare(&u, 4, &params).unwrap();
+        let ca = ws.noise().to_vec();
+        ws.smallest_of_in(55, 65, 0.0);
+        assert_eq!(ws.noise(), &ca[..]);
+    }
+
+    #[test]
     fn noise_equals_brute_force_mean() {
         let a: Vec<f64> = (0..197)
             .map(|k| 1.0 + ((k as f64) * 0.37).sin().abs() * 3.0)

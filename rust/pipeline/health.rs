@@ -269,6 +269,24 @@ mod tests {
     }
 
     #[test]
+    fn lost_for_the_declaring_capture_then_acquiring() {
+        let mut h = Health::new(0.5, 0.3);
+        h.lose(0.0); // nothing running: nothing lost
+        assert_eq!(h.state(), TrackState::Acquiring);
+        assert!(!h.ever_started());
+        h.started(0.1, 20.0);
+        h.lose(0.2);
+        assert_eq!(h.state(), TrackState::Lost);
+        h.next_capture();
+        assert_eq!(h.state(), TrackState::Acquiring);
+        h.lose(0.3); // a time jump while re-acquiring: still acquiring, the loss time kept
+        assert_eq!(h.state(), TrackState::Acquiring);
+        assert!(!h.accepts(0.4, 10.0) && h.accepts(0.2 + FORGET_STRENGTH_S + 0.1, 10.0));
+        h.started(0.5, 20.0);
+        assert!(h.ever_started() && h.accepts(0.6, 0.0));
+    }
+
+    #[test]
     fn a_lost_track_waits_for_a_reflection_as_strong_as_before_then_forgets() {
         let mut h = Health::new(0.5, 0.3);
         h.started(0.0, 20.0);

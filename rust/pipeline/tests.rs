@@ -251,6 +251,18 @@ fn a_lost_track_is_declared_and_recovered() {
     assert!(back.is_some_and(|t| t < 3.1), "tracking again at {back:?}");
     let o = last.unwrap();
     assert!((o.distance_m - 3.0).abs() < 0.05, "{}", o.distance_m);
+    // the sequence: lost at the capture that declares it, acquiring while re-acquiring, then
+    // tracking (issue 11: lost, then acquiring, then tracking)
+    let from = states.iter().position(|s| s.1 == TrackState::Lost as u8).unwrap();
+    let mut seq: Vec<u8> = states[from..].iter().map(|s| s.1).collect();
+    seq.dedup();
+    let (lost, acq, trk) = (
+        TrackState::Lost as u8,
+        TrackState::Acquiring as u8,
+        TrackState::Tracking as u8,
+    );
+    assert_eq!(seq[..3], [lost, acq, trk], "{seq:?}");
+    assert_eq!(states[from + 1].1, acq, "lost for one capture only");
 }
 
 #[test]
@@ -265,10 +277,14 @@ fn a_time_jump_re_acquires_instead_of_extrapolating() {
     for step in 0..125 {
         let (cir, ch, t) = capture_at(4.0, step);
         o = Some(r.process(&cir, 10.0, ch, 11.0 + t).unwrap());
+        let now = o.unwrap();
         if step == 0 {
-            let first = o.unwrap();
-            assert_eq!(first.state, TrackState::Lost as u8);
-            assert!(first.distance_m.is_nan());
+            assert_eq!(now.state, TrackState::Lost as u8);
+            assert!(now.distance_m.is_nan());
+        } else if step < 50 {
+            // the emptied window fills: acquiring, no estimate
+            assert_eq!(now.state, TrackState::Acquiring as u8, "step {step}");
+            assert!(now.distance_m.is_nan());
         }
     }
     let o = o.unwrap();
