@@ -9,6 +9,7 @@ deterministic and compared exactly where the filter does not enter.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -98,7 +99,8 @@ def test_a_start_spread_floor_above_init_std_is_no_error():
 @pytest.fixture(scope="module")
 def occlusion():
     rec, scene = simulate_hard("occlusion")
-    return rec.select(np.flatnonzero(rec.t_s < 10.0)), scene
+    # from 10 s on: the 1.5 s occlusion (11.5-13 s) loses the track
+    return rec.select(np.flatnonzero((rec.t_s >= 10.0) & (rec.t_s < 15.0))), scene
 
 
 def transitions(state, t_s):
@@ -176,3 +178,31 @@ def test_range_and_phase_max_mixtures_floor_what_is_far_off():
     assert phase[1] == 0.0
     with pytest.raises(ValueError):
         reference.pf_log_likelihood_phase(*args, inlier_probability=0.0)
+
+
+# --- the state through a loss, and a stronger echo beside the track ----------------------------
+
+
+def test_both_rangers_go_lost_acquiring_tracking_after_a_time_jump():
+    rec = point_target_recording(lambda t: 2.0 + 0.3 * np.asarray(t), duration_s=1.6, seed=2)
+    # 2 s of nothing after 0.8 s (a disconnect): issue 11's lost, then acquiring, then tracking
+    t = np.where(rec.t_s > 0.8, rec.t_s + 2.0, rec.t_s)
+    gap = dataclasses.replace(rec, t_s=t)
+    for state in (track(gap, seed=1).state, numpy_columns(gap)["state"]):
+        after = np.asarray(state)[t > 2.8]
+        seq = [int(s) for k, s in enumerate(after) if k == 0 or s != after[k - 1]]
+        assert seq[:3] == [reference.LOST, reference.ACQUIRING, reference.TRACKING], seq
+        assert after[1] == reference.ACQUIRING  # lost for the declaring capture only
+
+
+def test_a_stronger_reflector_beside_the_plate_does_not_take_the_track_in_either():
+    # reflector-elsewhere from 3.5 s: for 3 s a point reflector 1-2x the plate's echo sits
+    # ~0.75 m in front (~5 bins: in the plate's lagging CFAR window); both rangers stay on
+    # the plate (the gated unmasking, rust/cfar.rs smallest_of_in and its twin)
+    rec, _ = simulate_hard("reflector-elsewhere")
+    rec = rec.select(np.flatnonzero((rec.t_s >= 3.5) & (rec.t_s < 7.5)))
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    scored = rec.t_s >= 4.5
+    for d in (track(rec, seed=1).distance_m, numpy_columns(rec)["distance_m"]):
+        err = np.where(np.isfinite(d), np.abs(d - truth), np.inf)[scored]
+        assert np.mean(err > 0.2) <= 0.005, np.mean(err > 0.2)
