@@ -38,7 +38,7 @@ def test_evaluation_bookkeeping():
     assert row.medae_cm == 0.0
 
 
-@pytest.mark.parametrize("scene", ["fast-start", "occlusion"])
+@pytest.mark.parametrize("scene", ["fast-start", "occlusion", "reflector-elsewhere"])
 def test_hard_scenes_track_without_staying_lost(scene):
     # the bar: at most 0.5 % of the scored samples off by more than 20 cm, and the
     # target (re-)acquired within about 0.5 s

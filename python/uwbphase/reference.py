@@ -1189,8 +1189,9 @@ class ReferenceRanger:
         return _as_usize(float(lo)), _as_usize(float(hi))
 
     def _stage_a(self, cir: np.ndarray, fp_index: float, slot: int, gate) -> tuple[int, float]:
-        """Upsampling, the LOS peak, CFAR with the side test (and with recovery smallest-of CA
-        in the running track's gate); returns the LOS cell and its position."""
+        """Upsampling, the LOS peak, CFAR with the side test (and with it and recovery the
+        unmasking of the tracked peak in the running track's gate); returns the LOS cell and
+        its position."""
         p = self.p
         f = p["upsample_factor"]
         self.u = u = upsample(cir, f)
@@ -1200,7 +1201,8 @@ class ReferenceRanger:
         self.amplitude = smooth(np.abs(u), p["cfar_smoothing"])
         g, r = p["cfar_guard_bins"] * f, p["cfar_reference_bins"] * f
         self.noise = cfar_noise(self.amplitude, g, r, p["cfar_side_ratio"])
-        if gate is not None and p["track_recovery"]:
+        # (the masking remedies are off with the side test, as in the paper)
+        if gate is not None and p["track_recovery"] and p["cfar_side_ratio"] > 1.0:
             lo, hi = self._gate_cells(slot, los_pos, gate)
             # a >= a_los 10^((level - margin) / 20)
             min_db = self.track_level_db - Health.STRENGTH_MARGIN_DB

@@ -193,7 +193,8 @@ impl Health {
     /// Whether a re-acquisition on a reflection of strength `snr_db` is taken at `t_s`.
     pub fn accepts(&self, t_s: f64, snr_db: f64) -> bool {
         // (lost_since_s NaN: not re-acquiring, nothing remembered)
-        let remembered = self.strength_db.is_finite() && t_s - self.lost_since_s < FORGET_STRENGTH_S;
+        let remembered =
+            self.strength_db.is_finite() && t_s - self.lost_since_s < FORGET_STRENGTH_S;
         !remembered || snr_db >= self.strength_db - STRENGTH_MARGIN_DB
     }
 }

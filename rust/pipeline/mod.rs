@@ -364,13 +364,21 @@ impl Ranger {
         if self.params.track_recovery && !(dt >= 0.0 && dt <= self.params.max_gap_s) {
             return None;
         }
-        Some((d + v * dt, Health::gate_m(self.params.filter.range_std_m, std)))
+        Some((
+            d + v * dt,
+            Health::gate_m(self.params.filter.range_std_m, std),
+        ))
     }
 
     /// The upsampled cells `[lo, hi]` of the distances `predicted +- gate` on this capture's
     /// channel (its calibrated offset) after the LOS at `los_pos`: excess delay `(L(d +
     /// offset) - |tx - rx|) / (c_air Ts)`, the plane kept beyond the antennas.
-    fn gate_cells(&self, slot: usize, los_pos: f64, (predicted, gate): (f64, f64)) -> (usize, usize) {
+    fn gate_cells(
+        &self,
+        slot: usize,
+        los_pos: f64,
+        (predicted, gate): (f64, f64),
+    ) -> (usize, usize) {
         let g = &self.scale.geometry;
         let offset = self.params.range_offset_m[slot];
         let cell = |d: f64| {
@@ -387,8 +395,8 @@ impl Ranger {
     }
 
     /// Stage A's signal processing: upsampling, the LOS peak and CFAR (with the side test of
-    /// `cfar_side_ratio` against masking, and with track recovery smallest-of CA in the
-    /// running track's gate); returns the LOS cell and its position.
+    /// `cfar_side_ratio` against masking, and with it and track recovery the unmasking of the
+    /// tracked echo's peak in the running track's gate); returns the LOS cell and its position.
     fn stage_a<T: CirSample>(
         &mut self,
         cir: &[T],
@@ -405,7 +413,9 @@ impl Ranger {
         self.cfar.prepare(&self.upsampled, f, &self.params.cfar)?;
         let (los_cell, los_pos) = find_los(self.cfar.magnitude(), f, fp_index, &self.params.los)?;
         self.cfar.choose_sides(self.params.cfar_side_ratio);
-        if let Some(gate) = gate.filter(|_| self.params.track_recovery) {
+        // (the masking remedies are off with the side test, as in the paper)
+        let unmask = self.params.track_recovery && self.params.cfar_side_ratio > 1.0;
+        if let Some(gate) = gate.filter(|_| unmask) {
             // the tracked echo is not measured against a stronger one beside it
             let (lo, hi) = self.gate_cells(slot, los_pos, gate);
             // a >= a_los 10^((level - margin) / 20)

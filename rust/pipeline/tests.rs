@@ -253,7 +253,10 @@ fn a_lost_track_is_declared_and_recovered() {
     assert!((o.distance_m - 3.0).abs() < 0.05, "{}", o.distance_m);
     // the sequence: lost at the capture that declares it, acquiring while re-acquiring, then
     // tracking (issue 11: lost, then acquiring, then tracking)
-    let from = states.iter().position(|s| s.1 == TrackState::Lost as u8).unwrap();
+    let from = states
+        .iter()
+        .position(|s| s.1 == TrackState::Lost as u8)
+        .unwrap();
     let mut seq: Vec<u8> = states[from..].iter().map(|s| s.1).collect();
     seq.dedup();
     let (lost, acq, trk) = (
