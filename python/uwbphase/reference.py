@@ -1276,7 +1276,8 @@ class ReferenceRanger:
         if not (near and near[1] <= gate):
             return math.nan
         with np.errstate(divide="ignore", invalid="ignore"):
-            level_db = float(20.0 * np.log10(self.det.amplitude[near[0]] / self.amplitude[los_cell]))
+            ratio = self.det.amplitude[near[0]] / self.amplitude[los_cell]
+            level_db = float(20.0 * np.log10(ratio))
         # level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
         if math.isfinite(level_db):
             a = LEVEL_ALPHA
