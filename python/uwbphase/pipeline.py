@@ -49,10 +49,12 @@ TRACK_COLUMNS = (
 class TrackState(IntEnum):
     """Health of the track after a capture (the ``state`` field and column)."""
 
-    ACQUIRING = 0  #: no estimate yet: collecting captures for the first fit
+    ACQUIRING = 0  #: no estimate: collecting captures for a fit (the first, or after a loss)
     TRACKING = 1  #: following a reflection that keeps being detected
     COASTING = 2  #: no usable measurement for a moment: the estimate is a prediction
-    LOST = 3  #: the reflection was lost (or time jumped): no estimate until re-acquired
+    #: the capture at which the reflection was declared lost (or time jumped): no estimate;
+    #: the next captures are acquiring until re-acquired (lost, acquiring, tracking)
+    LOST = 3
 
 
 ProgressCallback = Callable[[int, int], None]

@@ -781,6 +781,7 @@ class Health:
         self.last_hit_s = math.nan
         self.lost_since_s = math.nan  # NaN: running, or never started
         self.ever_started = False
+        self.first_acquiring = False  # this capture is the first after a declared loss
         self.strength_db = math.nan
 
     @classmethod
@@ -790,7 +791,8 @@ class Health:
 
     def next_capture(self) -> None:
         """A new capture: lost at the capture that declared it, acquiring from the next."""
-        if self.state == LOST:
+        self.first_acquiring = self.state == LOST
+        if self.first_acquiring:
             self.state = ACQUIRING
 
     def started(self, t_s: float, snr_db: float) -> None:
@@ -1387,6 +1389,8 @@ class ReferenceRanger:
         """The paper (init_window_s = 0, first start): the capture's coarse distance; else the
         acquisition's fit once its window is full, for a lost track only one as strong as the
         lost reflection."""
+        if self.health.first_acquiring:
+            return None  # lost, then acquiring for at least this capture, then tracking
         if not self.health.ever_started and self.p["init_window_s"] <= 0:
             return coarse_m if math.isfinite(coarse_m) else None
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(self.p):

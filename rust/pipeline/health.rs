@@ -67,6 +67,8 @@ pub struct Health {
     lost_since_s: f64,
     /// A track has run (the first start is behind).
     ever_started: bool,
+    /// This capture is the first after a declared loss.
+    first_acquiring: bool,
     /// Average SNR of the tracked reflection's hits, dB (NaN: none yet).
     strength_db: f64,
 }
@@ -81,6 +83,7 @@ impl Health {
             last_hit_s: f64::NAN,
             lost_since_s: f64::NAN,
             ever_started: false,
+            first_acquiring: false,
             strength_db: f64::NAN,
         }
     }
@@ -94,12 +97,19 @@ impl Health {
         self.ever_started
     }
 
-    /// A new capture: a loss was declared by the one before, so this one is the
-    /// re-acquisition's (acquiring while its window fills and until a fit is taken).
+    /// A new capture: after the capture that declared a loss, the re-acquisition's
+    /// (acquiring while its window fills and until a fit is taken).
     pub fn next_capture(&mut self) {
-        if self.state == TrackState::Lost {
+        self.first_acquiring = self.state == TrackState::Lost;
+        if self.first_acquiring {
             self.state = TrackState::Acquiring;
         }
+    }
+
+    /// Whether this capture is the first after a declared loss: it is reported acquiring
+    /// and no fit is taken yet, so that the state always goes lost, acquiring, tracking.
+    pub fn first_acquiring(&self) -> bool {
+        self.first_acquiring
     }
 
     /// The innovation gate for a predicted spread `std_pred_m`.
@@ -280,6 +290,9 @@ mod tests {
         assert_eq!(h.state(), TrackState::Lost);
         h.next_capture();
         assert_eq!(h.state(), TrackState::Acquiring);
+        assert!(h.first_acquiring());
+        h.next_capture();
+        assert!(!h.first_acquiring());
         h.lose(0.3); // a time jump while re-acquiring: still acquiring, the loss time kept
         assert_eq!(h.state(), TrackState::Acquiring);
         assert!(!h.accepts(0.4, 10.0) && h.accepts(0.2 + FORGET_STRENGTH_S + 0.1, 10.0));

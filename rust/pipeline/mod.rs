@@ -700,6 +700,9 @@ impl Ranger {
     /// ([`Health::accepts`]).
     fn start_value(&mut self, t_s: f64, coarse_m: f64) -> Option<Start> {
         let first = !self.health.ever_started();
+        if self.health.first_acquiring() {
+            return None; // lost, then acquiring for at least this capture, then tracking
+        }
         if first && self.params.init_window_s <= 0.0 {
             return coarse_m.is_finite().then_some(Start::Fixed(coarse_m));
         }
