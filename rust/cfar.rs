@@ -302,10 +302,10 @@ impl CfarWorkspace {
     /// quieter window's mean, if its amplitude is at least `min_amplitude` (what the tracked
     /// echo has had: a masked echo keeps its strength, while junk in the gate of a track that
     /// has lost its echo is weaker). A stronger echo a few bins away (a reflector nearer by,
-    /// the LOS) would otherwise raise the level and hide the tracked one. Only that one cell changes:
-    /// the other cells of the gate lie on the tracked echo's own skirt (the echo is in their
-    /// reference windows), and lowering their level would make detections of them. Call
-    /// before [`detect`](Self::detect).
+    /// the LOS) would otherwise raise the level and hide the tracked one. Only that one cell
+    /// changes: the other cells of the gate lie on the tracked echo's own skirt (the echo is
+    /// in their reference windows), and lowering their level would make detections of them.
+    /// Call before [`detect`](Self::detect).
     pub fn smallest_of_in(&mut self, lo: usize, hi: usize, min_amplitude: f64) {
         let a: &[f64] = if self.smoothing > 1 {
             &self.smoothed

@@ -206,3 +206,19 @@ def test_a_stronger_reflector_beside_the_plate_does_not_take_the_track_in_either
     for d in (track(rec, seed=1).distance_m, numpy_columns(rec)["distance_m"]):
         err = np.where(np.isfinite(d), np.abs(d - truth), np.inf)[scored]
         assert np.mean(err > 0.2) <= 0.005, np.mean(err > 0.2)
+
+
+def test_numpy_gated_unmasking_does_what_the_core_unit_test_checks():
+    # rust/cfar.rs a_tracked_echo_beside_a_stronger_one_is_unmasked_only_at_its_peak, same data
+    a = np.ones(200)
+    for c, h in ((60, 20.0), (76, 8.0)):
+        a[c - 1], a[c], a[c + 1] = 0.6 * h, h, 0.5 * h
+    g, r = 4, 24
+    before = reference.cfar_noise(a, g, r, 4.0)
+    np.testing.assert_array_equal(reference.smallest_of_in(before, a, g, r, 70, 82, 9.0), before)
+    after = reference.smallest_of_in(before, a, g, r, 70, 82, 4.0)
+    changed = np.flatnonzero(after != before)
+    assert changed.tolist() == [76] and after[76] == pytest.approx(1.0) and before[76] > 1.5
+    ca = reference.cfar_noise(a, g, r)
+    np.testing.assert_array_equal(reference.smallest_of_in(ca, a, g, r, 55, 65, 0.0), ca)
+    assert np.all(reference.smallest_of_in(ca, a, g, r, 70, 82, math.nan) == ca)
