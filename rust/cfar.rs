@@ -330,6 +330,54 @@ impl CfarWorkspace {
         }
     }
 
+    /// Masking in a tracked echo's gate: the strongest local maximum `k` of cells `[lo, hi]`
+    /// (clipped; first on ties) is the tracked echo's peak; where the louder of its reference
+    /// windows holds an echo stronger than it (`max a > a[k]` there), its noise level is the
+    /// quieter window's mean, if its amplitude is at least `min_amplitude` (what the tracked
+    /// echo has had: a masked echo keeps its strength, while junk in the gate of a track that
+    /// has lost its echo is weaker). A stronger echo a few bins away (a reflector nearer by,
+    /// the LOS) would otherwise raise the level and hide the tracked one. Only that one cell
+    /// changes: the other cells of the gate lie on the tracked echo's own skirt (the echo is
+    /// in their reference windows), and lowering their level would make detections of them.
+    /// Call before [`detect`](Self::detect).
+    pub fn smallest_of_in(&mut self, lo: usize, hi: usize, min_amplitude: f64) {
+        let a: &[f64] = if self.smoothing > 1 {
+            &self.smoothed
+        } else {
+            &self.magnitude
+        };
+        let n = self.noise.len();
+        let mut peak: Option<usize> = None;
+        // interior local maxima only (a[k] >= a[k-1], a[k] > a[k+1]), as detect takes them
+        for k in lo.max(1)..hi.saturating_add(1).min(n.saturating_sub(1)) {
+            let is_max = a[k] >= a[k - 1] && a[k] > a[k + 1];
+            if is_max && peak.is_none_or(|j| a[k] > a[j]) {
+                peak = Some(k);
+            }
+        }
+        // (NaN min_amplitude: nothing is unmasked)
+        let Some(k) = peak.filter(|&k| a[k] >= min_amplitude) else {
+            return;
+        };
+        let (lag_lo, lag_end, lead_lo, lead_end) =
+            windows(k, self.guard_cells, self.reference_cells, n);
+        if lag_end == lag_lo || lead_end == lead_lo {
+            return; // one side only: CA already is that side
+        }
+        // means S_lag / n_lag, S_lead / n_lead; the louder side's window
+        let p = &self.prefix;
+        let lag = (p[lag_end] - p[lag_lo]).max(0.0) / (lag_end - lag_lo) as f64;
+        let lead = (p[lead_end] - p[lead_lo]).max(0.0) / (lead_end - lead_lo) as f64;
+        let (quiet, loud) = if lag <= lead {
+            (lag, &a[lead_lo..lead_end])
+        } else {
+            (lead, &a[lag_lo..lag_end])
+        };
+        if loud.iter().any(|&x| x > a[k]) {
+            self.noise[k] = quiet;
+        }
+    }
+
     /// The second half of [`run`](Self::run): candidates are local maxima above
     /// `threshold * noise`, refined by a parabola.
     pub fn detect(&mut self, upsampled: &[Complex64], factor: usize, threshold: f64) {
@@ -501,6 +549,46 @@ mod tests {
         assert!(ws.noise()[52] < 0.2 * ca[52] && ws.noise()[28] < 0.2 * ca[28]);
         // homogeneous noise: unchanged
         assert_eq!(ws.noise()[150], ca[150]);
+    }
+
+    #[test]
+    fn a_tracked_echo_beside_a_stronger_one_is_unmasked_only_at_its_peak() {
+        // a floor of 1, a strong echo at cell 60 (amplitude 20) and the tracked one at 76
+        // (8, four bins later: the strong one in its lagging window), each 3 cells wide
+        let mut a = vec![1.0; 200];
+        for (c, h) in [(60usize, 20.0), (76, 8.0)] {
+            a[c - 1] = 0.6 * h;
+            a[c] = h;
+            a[c + 1] = 0.5 * h;
+        }
+        let u: Vec<Complex64> = a.iter().map(|&x| Complex64::new(x, 0.0)).collect();
+        let params = CfarParams {
+            guard_bins: 1,
+            reference_bins: 6,
+            threshold: 1.7,
+            smoothing: 1,
+        };
+        let mut ws = CfarWorkspace::new();
+        ws.prepare(&u, 4, &params).unwrap();
+        ws.choose_sides(4.0);
+        let before = ws.noise().to_vec();
+        // too weak for what the track had: nothing changes
+        ws.smallest_of_in(70, 82, 9.0);
+        assert_eq!(ws.noise(), &before[..]);
+        ws.smallest_of_in(70, 82, 4.0);
+        for (k, (&x, &y)) in ws.noise().iter().zip(&before).enumerate() {
+            if k == 76 {
+                // the leading window alone: the floor
+                assert!((x - 1.0).abs() < 1e-12 && y > 1.5, "{x} {y}");
+            } else {
+                assert_eq!(x, y, "cell {k}");
+            }
+        }
+        // no stronger echo beside the peak (the gate around the strong one): unchanged
+        ws.prepare(&u, 4, &params).unwrap();
+        let ca = ws.noise().to_vec();
+        ws.smallest_of_in(55, 65, 0.0);
+        assert_eq!(ws.noise(), &ca[..]);
     }
 
     #[test]

@@ -36,13 +36,14 @@
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
 pub enum TrackState {
-    /// No estimate yet: collecting captures for the first fit.
+    /// No estimate: collecting captures for a fit (the first, or after a loss).
     Acquiring = 0,
     /// The filter follows a reflection that keeps being detected.
     Tracking = 1,
     /// No usable measurement for a short while: the estimate is a prediction.
     Coasting = 2,
-    /// The reflection was lost (or time jumped): no estimate until re-acquired.
+    /// The capture at which the reflection was declared lost (or time jumped): no estimate;
+    /// the next captures re-acquire (acquiring).
     Lost = 3,
 }
 
@@ -87,7 +88,12 @@ pub struct Health {
     /// `lost_after_s`.
     recent: VecDeque<(f64, usize, bool)>,
     last_hit_s: f64,
+    /// When the track was last lost (NaN: running, or never started).
     lost_since_s: f64,
+    /// A track has run (the first start is behind).
+    ever_started: bool,
+    /// This capture is the first after a declared loss.
+    first_acquiring: bool,
     /// Average SNR of the tracked reflection's hits, dB (NaN: none yet).
     strength_db: f64,
     /// Peak-hold of the average (dB) and when it was set (s).
@@ -120,6 +126,8 @@ impl Health {
             recent: VecDeque::with_capacity(RECENT_CAPACITY),
             last_hit_s: f64::NAN,
             lost_since_s: f64::NAN,
+            ever_started: false,
+            first_acquiring: false,
             strength_db: f64::NAN,
             peak: (f64::NAN, f64::NAN),
             lost_db: f64::NAN,
@@ -130,6 +138,26 @@ impl Health {
 
     pub fn state(&self) -> TrackState {
         self.state
+    }
+
+    /// Whether a track has run before (false until the first start).
+    pub fn ever_started(&self) -> bool {
+        self.ever_started
+    }
+
+    /// A new capture: after the capture that declared a loss, the re-acquisition's
+    /// (acquiring while its window fills and until a fit is taken).
+    pub fn next_capture(&mut self) {
+        self.first_acquiring = self.state == TrackState::Lost;
+        if self.first_acquiring {
+            self.state = TrackState::Acquiring;
+        }
+    }
+
+    /// Whether this capture is the first after a declared loss: it is reported acquiring
+    /// and no fit is taken yet, so that the state always goes lost, acquiring, tracking.
+    pub fn first_acquiring(&self) -> bool {
+        self.first_acquiring
     }
 
     /// The innovation gate for a predicted spread `std_pred_m`.
@@ -155,6 +183,7 @@ impl Health {
         self.last_hit_s = t_s;
         self.lost_since_s = f64::NAN;
         self.peak = (snr_db, t_s);
+        self.ever_started = true;
         if snr_db.is_finite() && !self.strength_db.is_finite() {
             self.strength_db = snr_db;
         }
@@ -277,25 +306,23 @@ impl Health {
             .any(|&(n, h)| n > 0 && h as f64 >= self.min_support * n as f64)
     }
 
-    /// Declares the track lost at `t_s`.
+    /// Declares a running track lost at `t_s` (no track running: nothing to lose, the state
+    /// stays acquiring).
     pub fn lose(&mut self, t_s: f64) {
         self.provisional = None;
-        if self.state != TrackState::Lost {
+        if matches!(self.state, TrackState::Tracking | TrackState::Coasting) {
             self.lost_since_s = t_s;
             self.lost_db = self.held_strength_db(t_s);
             self.lost_track = (f64::NAN, f64::NAN, f64::NAN);
+            self.state = TrackState::Lost;
         }
-        self.state = match self.state {
-            TrackState::Acquiring => TrackState::Acquiring,
-            _ => TrackState::Lost,
-        };
     }
 
     /// Whether a re-acquisition on a reflection of strength `snr_db` is taken at `t_s`.
     pub fn accepts(&self, t_s: f64, snr_db: f64) -> bool {
-        let remembered = self.strength_db.is_finite()
-            && self.state == TrackState::Lost
-            && t_s - self.lost_since_s < FORGET_STRENGTH_S;
+        // (lost_since_s NaN: not re-acquiring, nothing remembered)
+        let remembered =
+            self.strength_db.is_finite() && t_s - self.lost_since_s < FORGET_STRENGTH_S;
         !remembered || snr_db >= self.strength_db - STRENGTH_MARGIN_DB
     }
 }
@@ -368,6 +395,27 @@ mod tests {
             h.observe(0.008 * i as f64, i % 2, snr, true) == TrackState::Lost
         });
         assert!(lost);
+    }
+
+    #[test]
+    fn lost_for_the_declaring_capture_then_acquiring() {
+        let mut h = Health::new(0.5, 0.3);
+        h.lose(0.0); // nothing running: nothing lost
+        assert_eq!(h.state(), TrackState::Acquiring);
+        assert!(!h.ever_started());
+        h.started(0.1, 20.0, f64::NAN);
+        h.lose(0.2);
+        assert_eq!(h.state(), TrackState::Lost);
+        h.next_capture();
+        assert_eq!(h.state(), TrackState::Acquiring);
+        assert!(h.first_acquiring());
+        h.next_capture();
+        assert!(!h.first_acquiring());
+        h.lose(0.3); // a time jump while re-acquiring: still acquiring, the loss time kept
+        assert_eq!(h.state(), TrackState::Acquiring);
+        assert!(!h.accepts(0.4, 10.0) && h.accepts(0.2 + FORGET_STRENGTH_S + 0.1, 10.0));
+        h.started(0.5, 20.0, f64::NAN);
+        assert!(h.ever_started() && h.accepts(0.6, 0.0));
     }
 
     #[test]

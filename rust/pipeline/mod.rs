@@ -92,6 +92,8 @@ const MAX_START_SPEED_STD_MPS: f64 = 0.4;
 const MIN_OUTLIER_SPAN_M: f64 = 1.0;
 /// Soft gating keeps at least this inlier probability (the hard gate has passed).
 const MIN_PHASE_INLIER: f64 = 0.05;
+/// Weight of the newest hit in the tracked echo's level (about 50 captures).
+const LEVEL_ALPHA: f64 = 0.02;
 
 /// The acquisition window: `init_window_s`, or [`DEFAULT_ACQUISITION_WINDOW_S`] when 0.
 fn acquisition_window_s(p: &RangerParams) -> f64 {
@@ -124,6 +126,10 @@ pub struct Ranger {
     fixed_echoes: FixedEchoes,
     /// Last posterior (mean d, mean v, std d) of the filter: the health's prediction.
     last_estimate: (f64, f64, f64),
+    /// The tracked echo's amplitude relative to the LOS's, averaged over its hits, dB (NaN:
+    /// none yet): the unmasking in its gate takes only a peak this strong (within the
+    /// re-acquisition's margin).
+    track_level_db: f64,
     /// Observable distances: the geometry's least, and the window's far end (the latest
     /// capture's), m.
     d_min_m: f64,
@@ -196,6 +202,7 @@ impl Ranger {
                 KEEP_SUPPORT * params.acquisition_min_support,
             ),
             last_estimate: (f64::NAN, f64::NAN, f64::NAN),
+            track_level_db: f64::NAN,
             fixed_echoes: FixedEchoes::new(),
             // the plate cannot be nearer than the antennas: d(L) at L = |tx - rx|
             d_min_m: geometry.distance_m(geometry.direct_path_m()),
@@ -258,15 +265,18 @@ impl Ranger {
         let slot = self.check_capture(fp_index, channel, t_s)?;
         let mut out = CaptureOutput::empty(t_s, channel);
         // --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
-        let (los_cell, los_pos) = self.stage_a(cir, fp_index)?;
+        let gate = self.track_gate(t_s);
+        let (los_cell, los_pos) = self.stage_a(cir, fp_index, slot, gate)?;
         let los_value = self.upsampled[los_cell];
         let (stage_a, detected) = self.choose_candidates(slot, los_pos);
         // (after the candidates: the scale carries this capture's channel offset now)
         self.d_max_m = self.window_end_m(cir.len(), los_pos);
+        // lost at the capture that declared it; acquiring from the next one
+        self.health.next_capture();
         self.watch_time(t_s);
         self.remember(t_s);
         // --- D's prediction first: the phase association needs the predicted mean ---
-        let hit_snr_db = self.health_association(t_s);
+        let hit_snr_db = self.health_association(t_s, los_cell);
         let predicted_m = self.predict(t_s)?;
         let target = self.associate(stage_a, predicted_m);
         // --- B and C: LOS-referenced phase of the phase target, its gate ---
@@ -325,6 +335,8 @@ impl Ranger {
         }
     }
 
+    /// Declares the track lost (the state lost at this capture, acquiring from the next until
+    /// a fit is taken) and stops the filter.
     fn lose_track(&mut self, t_s: f64) {
         self.health.lose(t_s);
         if let Some(pf) = self.filter.as_mut() {
@@ -344,9 +356,58 @@ impl Ranger {
         }
     }
 
+    /// The running track's predicted distance `d + v dt` (the last posterior) and its
+    /// innovation gate ([`Health::gate_m`]), m; None without a track, or (with recovery) when
+    /// the time since its last capture is a jump, not a prediction.
+    fn track_gate(&self, t_s: f64) -> Option<(f64, f64)> {
+        let (d, v, std) = self.last_estimate;
+        if !self.filter_initialized() || !d.is_finite() {
+            return None;
+        }
+        let dt = t_s - self.last_t_s;
+        if self.params.track_recovery && !(dt >= 0.0 && dt <= self.params.max_gap_s) {
+            return None;
+        }
+        Some((
+            d + v * dt,
+            Health::gate_m(self.params.filter.range_std_m, std),
+        ))
+    }
+
+    /// The upsampled cells `[lo, hi]` of the distances `predicted +- gate` on this capture's
+    /// channel (its calibrated offset) after the LOS at `los_pos`: excess delay `(L(d +
+    /// offset) - |tx - rx|) / (c_air Ts)`, the plane kept beyond the antennas.
+    fn gate_cells(
+        &self,
+        slot: usize,
+        los_pos: f64,
+        (predicted, gate): (f64, f64),
+    ) -> (usize, usize) {
+        let g = &self.scale.geometry;
+        let offset = self.params.range_offset_m[slot];
+        let cell = |d: f64| {
+            let path_m = g.path_m((d + offset).max(self.d_min_m));
+            let excess = (path_m - g.direct_path_m())
+                / (SPEED_OF_LIGHT_AIR_MPS * self.scale.sample_period_s);
+            (los_pos + excess) * self.params.upsample_factor as f64
+        };
+        // (float to usize saturates: NaN and negatives are 0)
+        (
+            cell(predicted - gate).floor() as usize,
+            cell(predicted + gate).ceil() as usize,
+        )
+    }
+
     /// Stage A's signal processing: upsampling, the LOS peak and CFAR (with the side test of
-    /// `cfar_side_ratio` against masking); returns the LOS cell and its position.
-    fn stage_a<T: CirSample>(&mut self, cir: &[T], fp_index: f64) -> CoreResult<(usize, f64)> {
+    /// `cfar_side_ratio` against masking, and with it and track recovery the unmasking of the
+    /// tracked echo's peak in the running track's gate); returns the LOS cell and its position.
+    fn stage_a<T: CirSample>(
+        &mut self,
+        cir: &[T],
+        fp_index: f64,
+        slot: usize,
+        gate: Option<(f64, f64)>,
+    ) -> CoreResult<(usize, f64)> {
         let f = self.params.upsample_factor;
         let n_up = upsampled_len(cir.len(), f)?;
         if self.upsampled.len() != n_up {
@@ -356,6 +417,17 @@ impl Ranger {
         self.cfar.prepare(&self.upsampled, f, &self.params.cfar)?;
         let (los_cell, los_pos) = find_los(self.cfar.magnitude(), f, fp_index, &self.params.los)?;
         self.cfar.choose_sides(self.params.cfar_side_ratio);
+        // (the masking remedies are off with the side test, as in the paper)
+        let unmask = self.params.track_recovery && self.params.cfar_side_ratio > 1.0;
+        if let Some(gate) = gate.filter(|_| unmask) {
+            // the tracked echo is not measured against a stronger one beside it
+            let (lo, hi) = self.gate_cells(slot, los_pos, gate);
+            // a >= a_los 10^((level - margin) / 20)
+            let a_los = self.cfar.amplitude()[los_cell];
+            let min_db = self.track_level_db - health::STRENGTH_MARGIN_DB;
+            self.cfar
+                .smallest_of_in(lo, hi, a_los * 10f64.powf(min_db / 20.0));
+        }
         self.cfar
             .detect(&self.upsampled, f, self.params.cfar.threshold);
         Ok((los_cell, los_pos))
@@ -420,18 +492,26 @@ impl Ranger {
     }
 
     /// The health's association: the SNR of the qualifying candidate nearest the track's
-    /// prediction `d + v dt` if within the innovation gate (NaN: no hit, or no track).
-    fn health_association(&self, t_s: f64) -> f64 {
-        let (d, v, std) = self.last_estimate;
-        if !self.filter_initialized() || !d.is_finite() {
+    /// prediction `d + v dt` if within the innovation gate (NaN: no hit, or no track). A hit
+    /// updates the tracked echo's level `20 log10(a / a_los)`.
+    fn health_association(&mut self, t_s: f64, los_cell: usize) -> f64 {
+        let Some((predicted, gate)) = self.track_gate(t_s) else {
             return f64::NAN;
-        }
-        let dt = t_s - self.last_t_s;
-        // d_pred = d + v dt; spread grows by the velocity's uncertainty (~ process noise)
-        let predicted = d + v * dt;
-        let gate = Health::gate_m(self.params.filter.range_std_m, std);
+        };
         match self.candidates.nearest(predicted) {
-            Some((i, e)) if e <= gate => self.cfar.detections.snr_db[i],
+            Some((i, e)) if e <= gate => {
+                let det = &self.cfar.detections;
+                let level_db = 20.0 * (det.amplitude[i] / self.cfar.amplitude()[los_cell]).log10();
+                // level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
+                if !level_db.is_finite() {
+                } else if self.track_level_db.is_finite() {
+                    self.track_level_db =
+                        (1.0 - LEVEL_ALPHA) * self.track_level_db + LEVEL_ALPHA * level_db;
+                } else {
+                    self.track_level_db = level_db;
+                }
+                det.snr_db[i]
+            }
             _ => f64::NAN,
         }
     }
@@ -690,7 +770,10 @@ impl Ranger {
     /// full, for a lost track only a fit as strong as the lost reflection
     /// ([`Health::accepts`]).
     fn start_value(&mut self, t_s: f64, coarse_m: f64) -> Option<Start> {
-        let first = self.health.state() == TrackState::Acquiring;
+        let first = !self.health.ever_started();
+        if self.health.first_acquiring() {
+            return None; // lost, then acquiring for at least this capture, then tracking
+        }
         if first && self.params.init_window_s <= 0.0 {
             return coarse_m.is_finite().then_some(Start::Fixed(coarse_m));
         }
