@@ -48,6 +48,28 @@ def test_hard_scenes_track_without_staying_lost(scene):
     assert row.medae_cm <= 1.5, row
 
 
+@pytest.mark.parametrize(
+    ("scene", "seed", "mount_height_m"),
+    [("occlusion", 7, 0.25), ("occlusion", 100, 0.12)],
+)
+def test_the_occlusion_scene_on_another_seed_and_another_radar_mount(scene, seed, mount_height_m):
+    # seed 7: a shelf echo within 2 dB of the plate is re-acquired while the plate is hidden
+    # (provisional, and given back when the plate returns: was 7.4 % off); a 12 cm mount: the
+    # track coasts onto clutter through the 1.5 s occlusion without a loss (a doubtful track
+    # looks for the stronger plate: was 35 % off)
+    from uwbphase.pipeline import track
+    from uwbphase.simulator.hard import HARD_SCENES, simulate_hard
+    from uwbphase.simulator.radar import RadarModel
+
+    spec = dataclasses.replace(HARD_SCENES[scene], radar=RadarModel(mount_height_m=mount_height_m))
+    rec, sc = simulate_hard(spec, seed)
+    trk = track(rec, None, seed=seed)
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    row = row_for(scene, [(rec.t_s, trk.distance_m, truth, float(rec.t_s[0]), sc.occlusions_s)])
+    assert row.off_percent <= 0.5, row
+    assert row.reacquire_s <= 0.6, row
+
+
 def test_the_state_column_and_enum_follow_the_core():
     assert "state" in _core.CAPTURE_FIELDS and "state" in TRACK_COLUMNS
     assert [s.value for s in TrackState] == [0, 1, 2, 3]

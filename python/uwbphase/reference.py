@@ -779,6 +779,8 @@ class Health:
     PROVISIONAL_CHECK_S = 0.25
     STRENGTH_DECAY_DB_PER_S = 2.0
     PROVISIONAL_JUMP_M = 0.5
+    LONG_STRENGTH_ALPHA = 0.001
+    DOUBT_MARGIN_DB = 6.0
 
     def __init__(self, lost_after_s: float, min_support: float) -> None:
         self.state = ACQUIRING
@@ -796,6 +798,8 @@ class Health:
         # a provisional track: its reflection's strength, until when it looks and when next
         # (None: not provisional)
         self.provisional: dict | None = None
+        self.long_strength_db = math.nan  # long-term average of the running track's hits
+        self.next_doubt_check_s = -math.inf
 
     @classmethod
     def gate_m(cls, range_std_m: float, std_pred_m: float) -> float:
@@ -822,6 +826,9 @@ class Health:
             if weaker or far
             else None
         )
+        if self.provisional is None:
+            self._forget_lost_track()
+        self.long_strength_db = snr_db
         self.state = TRACKING
         self.recent.clear()
         self.last_hit_s = t_s
@@ -854,6 +861,13 @@ class Health:
                 if math.isfinite(self.strength_db)
                 else hit_snr_db
             )
+            # long <- (1 - alpha_long) long + alpha_long snr
+            b = self.LONG_STRENGTH_ALPHA
+            self.long_strength_db = (
+                (1.0 - b) * self.long_strength_db + b * hit_snr_db
+                if math.isfinite(self.long_strength_db)
+                else hit_snr_db
+            )
             held = self._held_strength_db(t_s)
             if math.isnan(held) or held < self.strength_db:
                 self.peak = (self.strength_db, t_s)
@@ -875,17 +889,32 @@ class Health:
         return not bool(np.any((n > 0) & (h >= self.min_support * n)))
 
     def looks(self, t_s: float) -> bool:
-        """A provisional track looks for the lost target every 0.25 s, for 3 s."""
+        """A provisional track looks for the lost target every 0.25 s, for 3 s; a doubtful
+        one every 0.25 s while doubtful."""
         p = self.provisional
         if p is None:
-            return False
+            if not self._doubtful() or t_s < self.next_doubt_check_s:
+                return False
+            self.next_doubt_check_s = t_s + self.PROVISIONAL_CHECK_S
+            return True
         if t_s > p["until_s"]:
             self.provisional = None
+            self._forget_lost_track()
             return False
         if t_s < p["next_check_s"]:
             return False
         p["next_check_s"] = t_s + self.PROVISIONAL_CHECK_S
         return True
+
+    def _doubtful(self) -> bool:
+        """A running track over 6 dB weaker than its long-term strength."""
+        return self.state in (TRACKING, COASTING) and (
+            self.strength_db < self.long_strength_db - self.DOUBT_MARGIN_DB
+        )
+
+    def _forget_lost_track(self) -> None:
+        self.lost_db = math.nan
+        self.lost_track = (math.nan, math.nan, math.nan)
 
     def _lost_prediction_m(self, t_s: float) -> float:
         """d + v (t_s - t_lost) of the lost track's last estimate (NaN: unknown)."""
@@ -898,7 +927,12 @@ class Health:
         3 dB weaker."""
         p = self.provisional
         if p is None:
-            return False
+            # a doubtful track: stronger than it is now, as strong as it was
+            return (
+                self._doubtful()
+                and snr_db >= self.strength_db + self.PROVISIONAL_MARGIN_DB
+                and snr_db >= self.long_strength_db - self.STRENGTH_MARGIN_DB
+            )
         strong_enough = math.isnan(self.lost_db) or snr_db >= self.lost_db - self.STRENGTH_MARGIN_DB
         stronger = snr_db >= p["start_db"] + self.PROVISIONAL_MARGIN_DB
         pred = self._lost_prediction_m(t_s)

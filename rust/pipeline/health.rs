@@ -23,14 +23,21 @@
 //! one is provisional for [`PROVISIONAL_S`]: it may be clutter that was left when the target
 //! was hidden. So is one that starts over [`PROVISIONAL_JUMP_M`] from where the lost track's
 //! last estimate predicts it (`d + v (t - t_lost)`): it may be another reflector that took
-//! the stage while the target was out of sight. A look's line takes over when it is as strong
-//! as the lost target (within [`STRENGTH_MARGIN_DB`]) and either [`PROVISIONAL_MARGIN_DB`]
-//! stronger than the provisional reflection, or nearer that prediction than the track is (and
-//! not [`PROVISIONAL_MARGIN_DB`] weaker). The lost one's strength here is a peak-hold of the average that decays by
-//! [`STRENGTH_DECAY_DB_PER_S`] (the average itself follows the target into a fade or behind
-//! an occluder before the loss is declared, and would forget how strong it was). Every [`PROVISIONAL_CHECK_S`] the ranger fits the window again, and a line
-//! elsewhere that is that much stronger than the provisional one (and as strong as the lost
-//! target, within [`STRENGTH_MARGIN_DB`]) takes the track over: the target is back.
+//! the stage while the target was out of sight. The lost one's strength here is a peak-hold of
+//! the average that decays by [`STRENGTH_DECAY_DB_PER_S`] (the average itself follows the
+//! target into a fade or behind an occluder before the loss is declared, and would forget how
+//! strong it was). Every [`PROVISIONAL_CHECK_S`] the ranger fits the window again; a line
+//! outside the track's gate takes over when it is as strong as the lost target (within
+//! [`STRENGTH_MARGIN_DB`]) and either [`PROVISIONAL_MARGIN_DB`] stronger than the provisional
+//! reflection, or nearer that prediction than the track is (and not [`PROVISIONAL_MARGIN_DB`]
+//! weaker): the target is back.
+//!
+//! A track need not be lost to be on the wrong reflection: through an occlusion it can coast
+//! on scattered junk hits onto clutter that then moves with the robot like the plate. A running
+//! track whose recent strength (the average above) has fallen over [`DOUBT_MARGIN_DB`] below
+//! its long-term strength (a slower average, [`LONG_STRENGTH_ALPHA`]) is doubtful, and looks
+//! too: a line outside its gate [`PROVISIONAL_MARGIN_DB`] stronger than the track is now, and
+//! within [`STRENGTH_MARGIN_DB`] of the long-term strength, takes over.
 
 /// The state a capture leaves the track in (the `state` column).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,6 +60,11 @@ pub const GATE_SIGMAS: f64 = 3.0;
 pub const MIN_GATE_M: f64 = 0.15;
 /// Weight of the newest hit in the strength average (about 50 captures).
 const STRENGTH_ALPHA: f64 = 0.02;
+/// Weight of the newest hit in the long-term strength average (about 1000 hits, 8-16 s: a
+/// drop of ~8 dB from the short average then shows for a second).
+pub const LONG_STRENGTH_ALPHA: f64 = 0.001;
+/// A running track this much weaker than its long-term strength is doubtful, dB.
+pub const DOUBT_MARGIN_DB: f64 = 6.0;
 /// A re-acquired reflection may be this much weaker than the lost one, dB.
 pub const STRENGTH_MARGIN_DB: f64 = 6.0;
 /// Lost this long, the remembered strength is forgotten, s.
@@ -105,6 +117,10 @@ pub struct Health {
     lost_track: (f64, f64, f64),
     /// A provisional track (None: the track is not provisional).
     provisional: Option<Provisional>,
+    /// Long-term average SNR of the running track's hits, dB (NaN: none).
+    long_strength_db: f64,
+    /// A doubtful track's next look, s.
+    next_doubt_check_s: f64,
 }
 
 /// What a provisional track remembers.
@@ -133,6 +149,8 @@ impl Health {
             lost_db: f64::NAN,
             lost_track: (f64::NAN, f64::NAN, f64::NAN),
             provisional: None,
+            long_strength_db: f64::NAN,
+            next_doubt_check_s: f64::NEG_INFINITY,
         }
     }
 
@@ -178,6 +196,10 @@ impl Health {
             until_s: t_s + PROVISIONAL_S,
             next_check_s: t_s + PROVISIONAL_CHECK_S,
         });
+        if self.provisional.is_none() {
+            self.forget_lost_track();
+        }
+        self.long_strength_db = snr_db;
         self.state = TrackState::Tracking;
         self.recent.clear();
         self.last_hit_s = t_s;
@@ -195,13 +217,19 @@ impl Health {
     }
 
     /// Whether a provisional track looks for the lost target at `t_s` (every
-    /// [`PROVISIONAL_CHECK_S`], for [`PROVISIONAL_S`]).
+    /// [`PROVISIONAL_CHECK_S`], for [`PROVISIONAL_S`]), or a doubtful one for a stronger line
+    /// (every [`PROVISIONAL_CHECK_S`] while doubtful).
     pub fn looks(&mut self, t_s: f64) -> bool {
         let Some(p) = self.provisional.as_mut() else {
-            return false;
+            if !self.doubtful() || t_s < self.next_doubt_check_s {
+                return false;
+            }
+            self.next_doubt_check_s = t_s + PROVISIONAL_CHECK_S;
+            return true;
         };
         if t_s > p.until_s {
             self.provisional = None;
+            self.forget_lost_track();
             return false;
         }
         if t_s < p.next_check_s {
@@ -209,6 +237,18 @@ impl Health {
         }
         p.next_check_s = t_s + PROVISIONAL_CHECK_S;
         true
+    }
+
+    /// A running track over [`DOUBT_MARGIN_DB`] weaker than its long-term strength.
+    fn doubtful(&self) -> bool {
+        matches!(self.state, TrackState::Tracking | TrackState::Coasting)
+            && self.strength_db < self.long_strength_db - DOUBT_MARGIN_DB
+    }
+
+    /// The lost track is confirmed gone (or back): nothing to compare a start with.
+    fn forget_lost_track(&mut self) {
+        self.lost_db = f64::NAN;
+        self.lost_track = (f64::NAN, f64::NAN, f64::NAN);
     }
 
     /// Where the lost track's last estimate puts the target at `t_s`: `d + v (t_s - t_lost)`
@@ -223,7 +263,10 @@ impl Health {
     /// provisional reflection or nearer the lost track's prediction (see the module's text).
     pub fn takes_over(&self, t_s: f64, snr_db: f64, d_m: f64, track_m: f64) -> bool {
         let Some(p) = self.provisional else {
-            return false;
+            // a doubtful track: stronger than it is now, as strong as it was
+            return self.doubtful()
+                && snr_db >= self.strength_db + PROVISIONAL_MARGIN_DB
+                && snr_db >= self.long_strength_db - STRENGTH_MARGIN_DB;
         };
         // (no lost strength: any)
         let strong_enough = self.lost_db.is_nan() || snr_db >= self.lost_db - STRENGTH_MARGIN_DB;
@@ -268,6 +311,13 @@ impl Health {
             // strength <- (1 - alpha) strength + alpha snr
             self.strength_db = if self.strength_db.is_finite() {
                 (1.0 - STRENGTH_ALPHA) * self.strength_db + STRENGTH_ALPHA * hit_snr_db
+            } else {
+                hit_snr_db
+            };
+            // long <- (1 - alpha_long) long + alpha_long snr
+            self.long_strength_db = if self.long_strength_db.is_finite() {
+                (1.0 - LONG_STRENGTH_ALPHA) * self.long_strength_db
+                    + LONG_STRENGTH_ALPHA * hit_snr_db
             } else {
                 hit_snr_db
             };
@@ -467,5 +517,32 @@ mod tests {
         assert!(h.takes_over(5.4, 15.5, 2.02, 2.95));
         assert!(!h.takes_over(5.4, 17.0, 2.85, 2.95));
         assert!(!h.takes_over(5.4, 13.5, 2.02, 2.95)); // over 3 dB weaker than the track
+    }
+
+    #[test]
+    fn a_track_that_weakens_far_below_its_long_term_strength_looks_for_a_stronger_line() {
+        let mut h = Health::new(0.5, 0.3);
+        h.started(0.0, 18.0, 2.0);
+        for k in 1..400 {
+            h.observe(0.008 * k as f64, k % 2, 18.0, true);
+        }
+        assert!(!h.looks(3.3) && !h.takes_over(3.3, 30.0, 4.0, 2.0));
+        // junk hits at 8 dB (clutter after an occlusion): the short average falls first
+        let mut t = 3.2;
+        while !h.doubtful() {
+            t += 0.008;
+            h.observe(t, 0, 8.0, true);
+            assert!(t < 4.5, "never doubtful");
+        }
+        assert!(h.looks(t) && !h.looks(t + 0.01) && h.looks(t + PROVISIONAL_CHECK_S));
+        assert!(h.takes_over(t, 17.0, 4.0, 2.0)); // as strong as the track was
+        assert!(!h.takes_over(t, 10.0, 4.0, 2.0)); // clutter no stronger than what it holds
+                                                   // a track at its usual strength is not doubtful
+        let mut g = Health::new(0.5, 0.3);
+        g.started(0.0, 18.0, 2.0);
+        for k in 1..400 {
+            g.observe(0.008 * k as f64, 0, 18.0, true);
+        }
+        assert!(!g.doubtful());
     }
 }
