@@ -7,7 +7,8 @@ default seed. A tracker can pass that table by luck, so this program asks what a
 realisation of the noise and the capture times (``seeds``), or a scene of the same kind that
 nobody tuned anything on (``variants``: faster shuttles, shorter stops, a longer occlusion
 while moving fast, 3x the noise, persistent reflectors beside the plate, docking at 0.5-0.8 m,
-tracking started while standing still near a wall), does. Scored as the demo scores (errors
+tracking started while standing still near a wall, the radar mounted at 12 or 45 cm instead of
+25 cm), does. Scored as the demo scores (errors
 from one second after the start, outside each occlusion plus one second; a missing estimate
 is off). A program, not a test: it prints what it measures.
 """
@@ -20,6 +21,7 @@ from dataclasses import replace
 from uwbphase.evaluate.robustness import row_for
 from uwbphase.pipeline import track
 from uwbphase.simulator.hard import HARD_SCENES, HardScene, Reflector, simulate_hard
+from uwbphase.simulator.radar import RadarModel
 from uwbphase.simulator.scenes import HALL
 from uwbphase.simulator.trajectories import Hold, Move, Trajectory
 
@@ -59,6 +61,11 @@ def variants() -> list[tuple[str, HardScene]]:
     for start_m in (0.6, 0.8):
         near = Trajectory(start_m, (Hold(0.5), Move(1.0, 0.3), Move(0.55, 0.2)), 1.0)
         scenes.append((f"started standing at {start_m} m", HardScene("v", "", near)))
+    # another radar mount: the floor bounce (and the plate-floor paths) at other delays
+    for height_m in (0.12, 0.45):
+        for name in ("occlusion", "close-range"):
+            other = replace(HARD_SCENES[name], radar=RadarModel(mount_height_m=height_m))
+            scenes.append((f"{name}, radar {height_m} m above the floor", other))
     return scenes
 
 
@@ -84,7 +91,9 @@ def main(argv: list[str]) -> None:
                 score(name, name, seed)
     if "variants" in which:
         for label, scene in variants():
-            score(label, scene, 3)
+            # (the mount-height variants keep their scene's own seed)
+            seed = scene.default_seed if scene.name != "v" else 3
+            score(label, scene, seed)
 
 
 if __name__ == "__main__":
