@@ -188,6 +188,20 @@ fn capture_at(d: f64, step: usize) -> (Vec<Complex64>, u8, f64) {
     (cir, [5u8, 9][slot], t)
 }
 
+/// Capture `step` with the LOS and the echoes `(distance m, gain)` (gain 1: the fixture's
+/// target amplitude), each echo the fixture's CIR less its LOS-only CIR.
+fn capture_with(echoes: &[(f64, f64)], step: usize) -> (Vec<Complex64>, u8, f64) {
+    let (mut cir, ch, t) = capture_at(f64::NAN, step);
+    for &(d, gain) in echoes {
+        let (with, _, _) = capture_at(d, step);
+        let (without, _, _) = capture_at(f64::NAN, step);
+        for (c, (a, b)) in cir.iter_mut().zip(with.iter().zip(&without)) {
+            *c += gain * (a - b);
+        }
+    }
+    (cir, ch, t)
+}
+
 fn defaults() -> Ranger {
     rover_ranger(Stages::ABCD, RangerParams::defaults(2), 7)
 }
@@ -326,35 +340,13 @@ fn an_echo_outside_the_validation_gate_does_not_pull_a_coasting_track() {
     // a static target at 2.0 m, tracked; a weaker static echo appears at 2.45 m (3 bins of
     // path later); the target's echo then fades and the track coasts (looked at 0.2 s in,
     // before the health gives it up)
-    let echo = |d: f64, step: usize| {
-        let (with, _, _) = capture_at(d, step);
-        let (without, _, _) = capture_at(f64::NAN, step);
-        with.iter()
-            .zip(&without)
-            .map(|(a, b)| a - b)
-            .collect::<Vec<_>>()
-    };
     let mut r = defaults();
     let mut last = None;
     for step in 0..216 {
-        let (los, ch, t) = capture_at(f64::NAN, step);
-        let faded = step >= 190;
-        let target = echo(2.0, step);
-        let other = echo(2.45, step);
-        let cir: Vec<Complex64> = (0..los.len())
-            .map(|k| {
-                let side = if step >= 120 {
-                    0.6 * other[k]
-                } else {
-                    0.0 * other[k]
-                };
-                los[k] + side + if faded { 0.0 * target[k] } else { target[k] }
-            })
-            .collect();
-        let o = r.process(&cir, 10.0, ch, t).unwrap();
-        if step == 215 {
-            last = Some(o);
-        }
+        let target = if step >= 190 { 0.0 } else { 1.0 };
+        let other = if step >= 120 { 0.6 } else { 0.0 };
+        let (cir, ch, t) = capture_with(&[(2.0, target), (2.45, other)], step);
+        last = Some(r.process(&cir, 10.0, ch, t).unwrap());
     }
     let o = last.unwrap();
     assert!((o.distance_m - 2.0).abs() < 0.03, "{}", o.distance_m);
@@ -365,23 +357,12 @@ fn a_re_acquisition_on_clutter_while_the_target_is_hidden_gives_way_when_it_retu
     // a static target at 2.0 m beside a static clutter echo at 3.0 m of about the same
     // strength; the target is hidden from 1.0 s to 2.5 s: the track is lost and re-acquired on
     // the clutter (the only reflection left), provisionally; the target comes back
-    let echo = |d: f64, step: usize| {
-        let (with, _, _) = capture_at(d, step);
-        let (without, _, _) = capture_at(f64::NAN, step);
-        with.iter()
-            .zip(&without)
-            .map(|(a, b)| a - b)
-            .collect::<Vec<_>>()
-    };
     let mut r = defaults();
     let mut track = Vec::new();
     for step in 0..625 {
-        let (los, ch, t) = capture_at(f64::NAN, step);
-        let hidden = (1.0..2.5).contains(&t);
-        let (target, clutter) = (echo(2.0, step), echo(3.0, step));
-        let cir: Vec<Complex64> = (0..los.len())
-            .map(|k| los[k] + 0.9 * clutter[k] + if hidden { 0.0 * target[k] } else { target[k] })
-            .collect();
+        let t_s = step as f64 * 0.008;
+        let target = if (1.0..2.5).contains(&t_s) { 0.0 } else { 1.0 };
+        let (cir, ch, t) = capture_with(&[(2.0, target), (3.0, 0.9)], step);
         let o = r.process(&cir, 10.0, ch, t).unwrap();
         track.push((t, o.distance_m));
     }
