@@ -58,6 +58,17 @@ pub(crate) const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
 /// See [`LN2_HI`].
 pub(crate) const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
 
+/// An exponential average's step: `avg <- (1 - alpha) avg + alpha x`; the first value
+/// (`avg` NaN: none yet) is `x`.
+#[inline]
+pub fn ema_step(avg: f64, x: f64, alpha: f64) -> f64 {
+    if avg.is_finite() {
+        (1.0 - alpha) * avg + alpha * x
+    } else {
+        x
+    }
+}
+
 /// Wraps an angle to (-pi, pi]: `wrap(x) = x - 2 pi round(x / 2 pi)`, then the edge -pi -> pi.
 ///
 /// Branch-free (selects only) and vectorisable with plain SSE2: the rounding uses the

@@ -252,6 +252,11 @@ def _round_half_away(x: float) -> float:
 # --------------------------------------------------------------------------------------------
 
 
+def ema_step(avg: float, x: float, alpha: float) -> float:
+    """avg <- (1 - alpha) avg + alpha x; the first value (avg NaN) is x (rust/math.rs)."""
+    return (1.0 - alpha) * avg + alpha * x if math.isfinite(avg) else x
+
+
 def confidence(snr_db, slope_per_db: float = 0.3, midpoint_db: float = 5.0) -> np.ndarray:
     """w = 1 / (1 + exp(-k (SNR - SNR0)))."""
     x = -slope_per_db * (np.asarray(snr_db, float) - midpoint_db)
@@ -854,19 +859,10 @@ class Health:
             return self.state
         if hit:
             self.last_hit_s = t_s
-            # strength <- (1 - alpha) strength + alpha snr
-            a = self.STRENGTH_ALPHA
-            self.strength_db = (
-                (1.0 - a) * self.strength_db + a * hit_snr_db
-                if math.isfinite(self.strength_db)
-                else hit_snr_db
-            )
-            # long <- (1 - alpha_long) long + alpha_long snr
-            b = self.LONG_STRENGTH_ALPHA
-            self.long_strength_db = (
-                (1.0 - b) * self.long_strength_db + b * hit_snr_db
-                if math.isfinite(self.long_strength_db)
-                else hit_snr_db
+            # strength <- (1 - alpha) strength + alpha snr, the long-term one likewise
+            self.strength_db = ema_step(self.strength_db, hit_snr_db, self.STRENGTH_ALPHA)
+            self.long_strength_db = ema_step(
+                self.long_strength_db, hit_snr_db, self.LONG_STRENGTH_ALPHA
             )
             held = self._held_strength_db(t_s)
             if math.isnan(held) or held < self.strength_db:
@@ -1240,9 +1236,11 @@ class ReferenceRanger:
         if not self.p["track_recovery"] and self._running() and t_s < self.last_t_s:
             raise ValueError(f"t_s: expected a time >= the previous capture's, got {t_s}")
         out = empty_record(t_s, channel)
+        # the running track's prediction and gate, once (stage A's unmasking, the health's
+        # association, the range term's validation gate and a look read it)
+        track = self._track_gate(t_s)
         # --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
-        gate = self._track_gate(t_s)
-        los_cell, los_pos = self._stage_a(np.asarray(cir), fp_index, slot, gate)
+        los_cell, los_pos = self._stage_a(np.asarray(cir), fp_index, slot, track)
         stage_a, detected = self._choose_candidates(slot, los_pos)
         # (after the candidates: the channel's offset is this capture's now)
         self.d_max_m = self._window_end_m(len(cir), los_pos)
@@ -1251,7 +1249,7 @@ class ReferenceRanger:
         self._watch_time(t_s)
         self._remember(t_s)
         # --- D's prediction first: the phase association needs the predicted mean ---
-        hit_snr_db = self._health_association(t_s, los_cell)
+        hit_snr_db = self._health_association(track, los_cell)
         target = self._associate(stage_a, self._predict(t_s))
         # --- B and C: LOS-referenced phase of the phase target, its gate ---
         phase = self._phase_and_gate(slot, target, los_pos, self.u[los_cell])
@@ -1267,7 +1265,7 @@ class ReferenceRanger:
         )
         # --- D: update (or acquisition), then the track's health ---
         if self.pf is not None:
-            self._update_filter(slot, t_s, phase, hit_snr_db, out)
+            self._update_filter(slot, t_s, phase, (hit_snr_db, track), out)
         else:
             out["distance_m"] = stage_a.coarse_m
             out["state"] = TRACKING if detected else COASTING
@@ -1376,12 +1374,12 @@ class ReferenceRanger:
         keep = ~self.fixed_echoes.is_fixed(excess)
         self.acquisition.push(t_s, list(zip(z[keep], w[keep], snr[keep], strict=True)))
 
-    def _health_association(self, t_s: float, los_cell: int) -> float:
-        """SNR of the qualifying candidate nearest d + v dt if within the innovation gate."""
-        track_gate = self._track_gate(t_s)
-        if track_gate is None:
+    def _health_association(self, track, los_cell: int) -> float:
+        """SNR of the qualifying candidate nearest d + v dt if within the innovation gate
+        (``track``: _track_gate's)."""
+        if track is None:
             return math.nan
-        predicted, gate = track_gate
+        predicted, gate = track
         near = self.candidates.nearest(predicted)
         if not (near and near[1] <= gate):
             return math.nan
@@ -1390,9 +1388,7 @@ class ReferenceRanger:
             level_db = float(20.0 * np.log10(ratio))
         # level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
         if math.isfinite(level_db):
-            a = LEVEL_ALPHA
-            lv = self.track_level_db
-            self.track_level_db = (1.0 - a) * lv + a * level_db if math.isfinite(lv) else level_db
+            self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA)
         return float(self.det.snr_db[near[0]])
 
     def _predict(self, t_s: float) -> float:
@@ -1438,8 +1434,9 @@ class ReferenceRanger:
         use_phase = "B" in self.stages and gate_open
         return PhaseOutcome(phi, dphi, conf, dphi if use_phase else math.nan)
 
-    def _update_filter(self, slot, t_s: float, phase: PhaseOutcome, hit_snr_db, out) -> None:
+    def _update_filter(self, slot, t_s: float, phase: PhaseOutcome, hit_and_track, out) -> None:
         """D: the update of a running filter, or the acquisition; outputs and track state."""
+        hit_snr_db, track = hit_and_track
         running = self._running()
         if running:
             state = self.health.observe(t_s, slot, hit_snr_db, self.p["track_recovery"])
@@ -1449,7 +1446,7 @@ class ReferenceRanger:
                 self._lose_track(t_s)
                 out["state"] = state
                 return
-            fit = self._takeover(t_s)
+            fit = self._takeover(t_s, track)
             if fit is not None:
                 self._begin(slot, t_s, fit, out)
                 running = False  # this capture started the filter: no update
@@ -1458,7 +1455,7 @@ class ReferenceRanger:
             return
         if running:
             outliers = self._outliers(phase.confidence)
-            z, w = self._gated_ranges(t_s, outliers.range_weight)
+            z, w = self._gated_ranges(track, outliers.range_weight)
             out["ess"] = self.pf.update_robust(slot, z, w, phase.dphi_used, outliers)
             out["phase_used"] = math.isfinite(phase.dphi_used)
         self.last_t_s = t_s
@@ -1467,13 +1464,12 @@ class ReferenceRanger:
         out["resampled"] = self.pf.resample_if_needed()
         out["state"] = self.health.state
 
-    def _gated_ranges(self, t_s: float, outlier_weight: float):
+    def _gated_ranges(self, track, outlier_weight: float):
         """The range term's candidates; with an outlier component only those with
-        |z - (d + v dt)| <= max(5 sqrt(range_std^2 + std^2), 0.25 m)."""
+        |z - (d + v dt)| <= max(5 sqrt(range_std^2 + std^2), 0.25 m) (d + v dt: ``track``'s)."""
         z, w = self.candidates.ranges_m, self.candidates.weights
-        d, v, std = self.last_estimate
-        predicted = d + v * (t_s - self.last_t_s)
-        s = math.hypot(self.p["range_std_m"], std)
+        predicted = math.nan if track is None else track[0]
+        s = math.hypot(self.p["range_std_m"], self.last_estimate[2])
         gate = max(RANGE_GATE_SIGMAS * s, MIN_RANGE_GATE_M)
         if not (outlier_weight > 0 and math.isfinite(predicted) and math.isfinite(s)):
             return z, w
@@ -1499,19 +1495,17 @@ class ReferenceRanger:
         self._begin(slot, t_s, start, out)
         return True
 
-    def _takeover(self, t_s: float) -> Fit | None:
-        """A provisional track's look: the window's best line if it lies outside the track's
-        gate and is strong enough to take the track over."""
-        if not self.p["track_recovery"] or not self.health.looks(t_s):
+    def _takeover(self, t_s: float, track) -> Fit | None:
+        """A provisional or doubtful track's look: the window's best line if it lies outside
+        the track's gate (``track``: _track_gate's) and is strong enough to take the track
+        over."""
+        if not self.p["track_recovery"] or not self.health.looks(t_s) or track is None:
             return None
-        d_near_m = float(self.coarse_distance_m(NEAR_ECHO_BINS))
-        fit = self.acquisition.fit(t_s, self.d_min_m, self.d_max_m, d_near_m)
+        predicted, gate = track
+        fit = self._fit_window(t_s)
         if fit is None:
             return None
-        d, v, std = self.last_estimate
-        # d_pred = d + v dt
-        predicted = d + v * (t_s - self.last_t_s)
-        elsewhere = abs(fit.d_m - predicted) > Health.gate_m(self.p["range_std_m"], std)
+        elsewhere = abs(fit.d_m - predicted) > gate
         takes_over = self.health.takes_over(t_s, fit.snr_db, fit.d_m, predicted)
         return fit if elsewhere and takes_over else None
 
@@ -1540,9 +1534,14 @@ class ReferenceRanger:
             return coarse_m if math.isfinite(coarse_m) else None
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(self.p):
             return None
-        d_near_m = float(self.coarse_distance_m(NEAR_ECHO_BINS))
-        fit = self.acquisition.fit(t_s, self.d_min_m, self.d_max_m, d_near_m)
+        fit = self._fit_window(t_s)
         return fit if fit is not None and self.health.accepts(t_s, fit.snr_db) else None
+
+    def _fit_window(self, t_s: float) -> Fit | None:
+        """The acquisition's best line over the observable distances (a static one within
+        NEAR_ECHO_BINS of the LOS gives way to a supported one elsewhere)."""
+        d_near_m = float(self.coarse_distance_m(NEAR_ECHO_BINS))
+        return self.acquisition.fit(t_s, self.d_min_m, self.d_max_m, d_near_m)
 
 
 # =============================================================================================

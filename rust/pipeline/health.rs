@@ -90,6 +90,8 @@ const MAX_SLOTS: usize = 8;
 
 use std::collections::VecDeque;
 
+use crate::math::ema_step;
+
 /// Health bookkeeping of one track.
 #[derive(Debug, Clone)]
 pub struct Health {
@@ -308,19 +310,10 @@ impl Health {
         }
         if hit {
             self.last_hit_s = t_s;
-            // strength <- (1 - alpha) strength + alpha snr
-            self.strength_db = if self.strength_db.is_finite() {
-                (1.0 - STRENGTH_ALPHA) * self.strength_db + STRENGTH_ALPHA * hit_snr_db
-            } else {
-                hit_snr_db
-            };
-            // long <- (1 - alpha_long) long + alpha_long snr
-            self.long_strength_db = if self.long_strength_db.is_finite() {
-                (1.0 - LONG_STRENGTH_ALPHA) * self.long_strength_db
-                    + LONG_STRENGTH_ALPHA * hit_snr_db
-            } else {
-                hit_snr_db
-            };
+            // strength <- (1 - alpha) strength + alpha snr, the long-term one likewise
+            self.strength_db = ema_step(self.strength_db, hit_snr_db, STRENGTH_ALPHA);
+            self.long_strength_db =
+                ema_step(self.long_strength_db, hit_snr_db, LONG_STRENGTH_ALPHA);
             // (a NaN hold is replaced)
             let held = self.held_strength_db(t_s);
             if held.is_nan() || held < self.strength_db {

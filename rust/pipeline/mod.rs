@@ -34,6 +34,7 @@ use crate::cfar::CfarWorkspace;
 use crate::filter::likelihood::MAX_RANGE_CANDIDATES;
 use crate::filter::{Outliers, ParticleFilter, StateBounds};
 use crate::geometry::Geometry;
+use crate::math::ema_step;
 use crate::peak::find_los;
 use crate::reliability::confidence_scalar;
 use crate::spline::{upsampled_len, Upsampler};
@@ -264,9 +265,11 @@ impl Ranger {
     ) -> CoreResult<CaptureOutput> {
         let slot = self.check_capture(fp_index, channel, t_s)?;
         let mut out = CaptureOutput::empty(t_s, channel);
+        // the running track's prediction and gate, once: stage A's unmasking, the health's
+        // association, the range term's validation gate and a look all read it
+        let track = self.track_gate(t_s);
         // --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
-        let gate = self.track_gate(t_s);
-        let (los_cell, los_pos) = self.stage_a(cir, fp_index, slot, gate)?;
+        let (los_cell, los_pos) = self.stage_a(cir, fp_index, slot, track)?;
         let los_value = self.upsampled[los_cell];
         let (stage_a, detected) = self.choose_candidates(slot, los_pos);
         // (after the candidates: the scale carries this capture's channel offset now)
@@ -276,7 +279,7 @@ impl Ranger {
         self.watch_time(t_s);
         self.remember(t_s);
         // --- D's prediction first: the phase association needs the predicted mean ---
-        let hit_snr_db = self.health_association(t_s, los_cell);
+        let hit_snr_db = self.health_association(track, los_cell);
         let predicted_m = self.predict(t_s)?;
         let target = self.associate(stage_a, predicted_m);
         // --- B and C: LOS-referenced phase of the phase target, its gate ---
@@ -291,7 +294,7 @@ impl Ranger {
         out.confidence = phase.confidence;
         // --- D: update (or acquisition), then the track's health ---
         if self.filter.is_some() {
-            self.update_filter(slot, t_s, &phase, hit_snr_db, &mut out)?;
+            self.update_filter(slot, t_s, &phase, (hit_snr_db, track), &mut out)?;
         } else {
             out.distance_m = stage_a.coarse_m;
             out.state = if detected {
@@ -492,10 +495,11 @@ impl Ranger {
     }
 
     /// The health's association: the SNR of the qualifying candidate nearest the track's
-    /// prediction `d + v dt` if within the innovation gate (NaN: no hit, or no track). A hit
-    /// updates the tracked echo's level `20 log10(a / a_los)`.
-    fn health_association(&mut self, t_s: f64, los_cell: usize) -> f64 {
-        let Some((predicted, gate)) = self.track_gate(t_s) else {
+    /// prediction `d + v dt` if within the innovation gate (`track`, [`Self::track_gate`];
+    /// NaN: no hit, or no track). A hit updates the tracked echo's level `20 log10(a /
+    /// a_los)`.
+    fn health_association(&mut self, track: Option<(f64, f64)>, los_cell: usize) -> f64 {
+        let Some((predicted, gate)) = track else {
             return f64::NAN;
         };
         match self.candidates.nearest(predicted) {
@@ -503,12 +507,8 @@ impl Ranger {
                 let det = &self.cfar.detections;
                 let level_db = 20.0 * (det.amplitude[i] / self.cfar.amplitude()[los_cell]).log10();
                 // level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
-                if !level_db.is_finite() {
-                } else if self.track_level_db.is_finite() {
-                    self.track_level_db =
-                        (1.0 - LEVEL_ALPHA) * self.track_level_db + LEVEL_ALPHA * level_db;
-                } else {
-                    self.track_level_db = level_db;
+                if level_db.is_finite() {
+                    self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA);
                 }
                 det.snr_db[i]
             }
@@ -605,7 +605,7 @@ impl Ranger {
         slot: usize,
         t_s: f64,
         phase: &PhaseOutcome,
-        hit_snr_db: f64,
+        (hit_snr_db, track): (f64, Option<(f64, f64)>),
         out: &mut CaptureOutput,
     ) -> CoreResult<()> {
         let mut running = self.filter_initialized();
@@ -620,7 +620,7 @@ impl Ranger {
                 out.state = state as u8;
                 return Ok(());
             }
-            if let Some(fit) = self.takeover(t_s) {
+            if let Some(fit) = self.takeover(t_s, track) {
                 self.begin(slot, t_s, Start::Fitted(fit), out)?;
                 running = false; // this capture started the filter: no update
             }
@@ -629,7 +629,7 @@ impl Ranger {
             return Ok(()); // nothing to start the filter from yet
         }
         let outliers = self.outliers(phase.confidence);
-        let (z, w, n) = self.gated_ranges(t_s, outliers.range_weight);
+        let (z, w, n) = self.gated_ranges(track, outliers.range_weight);
         let Some(pf) = self.filter.as_mut() else {
             return Ok(());
         };
@@ -650,11 +650,12 @@ impl Ranger {
 
     /// The range term's candidates. With an outlier component, those outside the validation
     /// gate `|z - (d + v dt)| <= RANGE_GATE_SIGMAS sqrt(range_std^2 + std^2)` (at least
-    /// [`MIN_RANGE_GATE_M`]) are left to it: a heavy-tailed kernel around an echo half a metre
-    /// off still pulls the cloud, capture after capture, while the target's own echo is missed.
+    /// [`MIN_RANGE_GATE_M`]; `d + v dt` is `track`'s prediction) are left to it: a heavy-tailed
+    /// kernel around an echo half a metre off still pulls the cloud, capture after capture,
+    /// while the target's own echo is missed.
     fn gated_ranges(
         &self,
-        t_s: f64,
+        track: Option<(f64, f64)>,
         outlier_weight: f64,
     ) -> (
         [f64; MAX_RANGE_CANDIDATES],
@@ -664,9 +665,8 @@ impl Ranger {
         let c = &self.candidates;
         let (z, w) = (c.ranges_m(), c.weights());
         let (mut zs, mut ws) = ([0.0; MAX_RANGE_CANDIDATES], [0.0; MAX_RANGE_CANDIDATES]);
-        let (d, v, std) = self.last_estimate;
-        let predicted = d + v * (t_s - self.last_t_s);
-        let s = self.params.filter.range_std_m.hypot(std);
+        let predicted = track.map_or(f64::NAN, |t| t.0);
+        let s = self.params.filter.range_std_m.hypot(self.last_estimate.2);
         let gate = (RANGE_GATE_SIGMAS * s).max(MIN_RANGE_GATE_M);
         let gating = outlier_weight > 0.0 && predicted.is_finite() && s.is_finite();
         let mut n = 0;
@@ -707,20 +707,15 @@ impl Ranger {
         self.begin(slot, t_s, start, out)
     }
 
-    /// A provisional track's look ([`Health::looks`]): the window's best line, if it lies
-    /// outside the track's gate and is strong enough to take the track over.
-    fn takeover(&mut self, t_s: f64) -> Option<Fit> {
+    /// A provisional or doubtful track's look ([`Health::looks`]): the window's best line, if
+    /// it lies outside the track's gate (`track`, [`Self::track_gate`]) and is strong enough to
+    /// take the track over.
+    fn takeover(&mut self, t_s: f64, track: Option<(f64, f64)>) -> Option<Fit> {
         if !self.params.track_recovery || !self.health.looks(t_s) {
             return None;
         }
-        let d_near_m = self.scale.coarse_distance_m(NEAR_ECHO_BINS);
-        let fit = self
-            .acquisition
-            .fit(t_s, self.d_min_m, self.d_max_m, d_near_m)?;
-        let (d, v, std) = self.last_estimate;
-        // d_pred = d + v dt
-        let predicted = d + v * (t_s - self.last_t_s);
-        let gate = Health::gate_m(self.params.filter.range_std_m, std);
+        let (predicted, gate) = track?;
+        let fit = self.fit_window(t_s)?;
         let elsewhere = (fit.d_m - predicted).abs() > gate;
         let takes_over = self.health.takes_over(t_s, fit.snr_db, fit.d_m, predicted);
         (elsewhere && takes_over).then_some(fit)
@@ -780,14 +775,19 @@ impl Ranger {
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(&self.params) {
             return None;
         }
-        // the radar's own echoes sit within a few bins of the LOS
-        let d_near_m = self.scale.coarse_distance_m(NEAR_ECHO_BINS);
-        let fit = self
-            .acquisition
-            .fit(t_s, self.d_min_m, self.d_max_m, d_near_m)?;
+        let fit = self.fit_window(t_s)?;
         self.health
             .accepts(t_s, fit.snr_db)
             .then_some(Start::Fitted(fit))
+    }
+
+    /// The acquisition's best line over the observable distances at `t_s`; a static one
+    /// within [`NEAR_ECHO_BINS`] of the LOS, where the radar's own echoes sit, gives way to a
+    /// supported one elsewhere ([`Acquisition::fit`]).
+    fn fit_window(&mut self, t_s: f64) -> Option<Fit> {
+        let d_near_m = self.scale.coarse_distance_m(NEAR_ECHO_BINS);
+        self.acquisition
+            .fit(t_s, self.d_min_m, self.d_max_m, d_near_m)
     }
 
     /// Processes `n` captures: `cir` row-major `[n, m]`, `fp_index`, `channel`, `t_s` of length
