@@ -29,9 +29,8 @@ from uwbphase.emulate import (
 from uwbphase.io import read_recording, write_recording
 from uwbphase.io.capture_log import CaptureLogWriter, read_capture_log
 from uwbphase.sources import open_source
+from uwbphase.sources.capture import CORRUPT_KINDS
 from uwbphase.sources.network import UdpSource
-
-FAULT_KEYS = ("crc", "magic", "version", "kind", "length", "field", "truncated")
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +61,7 @@ def _check_recovered(caps, counters, frames, report) -> None:
     clean = _clean_cirs(frames)
     for c in caps:
         np.testing.assert_array_equal(c.cir.view(np.uint32), clean[c.seq].view(np.uint32))
-    assert sum(counters[k] for k in FAULT_KEYS) == len(report.corrupted)
+    assert sum(counters[k] for k in CORRUPT_KINDS) == len(report.corrupted)
     assert counters["duplicates"] == len(report.duplicated)
     assert counters["reordered"] == len(report.late)
 

@@ -37,8 +37,7 @@ from uwbphase.io import read_track_csv
 from uwbphase.io.capture_log import capture_log_to_recording, read_capture_log
 from uwbphase.live import CsvSink, UdpSink
 from uwbphase.pipeline import TRACK_COLUMNS, TrackState, track
-
-FAULT_KEYS = ("crc", "magic", "version", "kind", "length", "field", "truncated")
+from uwbphase.sources.capture import CORRUPT_KINDS
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +120,7 @@ def test_one_percent_faults_over_a_pty_are_counted_and_cost_no_accuracy(scene, f
         got += live.poll(0.2)
     assert not errors
     counters = live.stats.source
-    assert sum(counters[k] for k in FAULT_KEYS) == len(report.corrupted)
+    assert sum(counters[k] for k in CORRUPT_KINDS) == len(report.corrupted)
     assert live.stats.corrupt == len(report.corrupted)
     lost = len(report.corrupted)
     assert len(got) == scene.n_captures - lost

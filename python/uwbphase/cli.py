@@ -283,6 +283,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
 def cmd_convert_capture(args: argparse.Namespace) -> int:
     from .io import write_recording
     from .io.capture_log import capture_log_to_recording, read_capture_log
+    from .sources.capture import CORRUPT_KINDS
 
     src = _existing(args.log)
     log = read_capture_log(src)
@@ -291,8 +292,7 @@ def cmd_convert_capture(args: argparse.Namespace) -> int:
     rec, skipped = capture_log_to_recording(log, device_id=args.device)
     write_recording(args.output, rec)
     c = log.counters
-    fault_keys = ("crc", "magic", "version", "kind", "length", "field", "truncated")
-    faults = ", ".join(f"{c[k]} {k}" for k in fault_keys if c[k]) or "none"
+    faults = ", ".join(f"{c[k]} {k}" for k in CORRUPT_KINDS if c[k]) or "none"
     seq = ", ".join(
         f"{c[k]} {k}" for k in ("frames_missing", "duplicates", "reordered", "restarts") if c[k]
     )
@@ -355,6 +355,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     from .io.capture_log import CaptureLogWriter
     from .sources import open_source, parse_source
+    from .sources.capture import CORRUPT_KINDS
 
     out = Path(args.output)
     if out.exists():
@@ -392,7 +393,7 @@ def cmd_record(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
     c = src.counters
-    faults = sum(c[k] for k in ("crc", "magic", "version", "kind", "length", "field", "truncated"))
+    faults = sum(c[k] for k in CORRUPT_KINDS)
     print(
         f"wrote {out}: {n} captures, {faults} faulty frames, {c['frames_missing']} missing, "
         f"{c['reconnects']} reconnects"
@@ -695,11 +696,18 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _source_argument(p: argparse.ArgumentParser) -> None:
-    """The SOURCE of ``record`` and ``live`` (cli.md)."""
+    """The SOURCE of ``record`` and ``live`` (cli.md), and how long to wait for it."""
     p.add_argument(
         "source",
         metavar="SOURCE",
         help="serial:PATH[?baud=N], tcp://HOST:PORT, udp://[HOST]:PORT or file:LOG.uwbcap",
+    )
+    p.add_argument(
+        "--reconnect-timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="give up after S seconds without the device (default: keep trying)",
     )
 
 
@@ -873,13 +881,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     p.add_argument("--count", type=_positive_int, default=None, help="stop after N captures")
     p.add_argument(
-        "--reconnect-timeout",
-        type=float,
-        default=None,
-        metavar="S",
-        help="give up after S seconds without the device (default: keep trying)",
-    )
-    p.add_argument(
         "--tx",
         type=_position,
         default=[0.186, 0.0, 0.181],
@@ -908,13 +909,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help="pipeline configuration (.toml); [radar] holds the geometry")
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds")
     p.add_argument("--realtime", action="store_true", help="file: replay at the recorded pace")
-    p.add_argument(
-        "--reconnect-timeout",
-        type=float,
-        default=None,
-        metavar="S",
-        help="give up after S seconds without the device (default: keep trying)",
-    )
     p.add_argument(
         "--queue", type=_positive_int, default=256, help="captures queued at most (default 256)"
     )

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-#: The source counters that are corrupt frames (wire-format.md fault kinds).
-CORRUPT_KINDS = ("crc", "magic", "version", "kind", "length", "field", "truncated")
+from ..sources.capture import CORRUPT_KINDS
+
 _STATE_NAMES = ("acquiring", "tracking", "coasting", "lost")
 
 

@@ -18,6 +18,8 @@ import numpy as np
 #: The wire protocol version this host speaks.
 PROTOCOL_VERSION = 1
 #: DW3000 DEV_ID register values this host knows (ridentifier 0xDECA, model 0x03).
+#: The decoder's counters that are corrupt frames (the wire format's fault kinds).
+CORRUPT_KINDS = ("crc", "magic", "version", "kind", "length", "field", "truncated")
 KNOWN_CHIP_IDS = {0xDECA0302: "DW3000 (C0)", 0xDECA0312: "DW3000 (PDOA)"}
 
 
