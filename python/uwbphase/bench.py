@@ -159,6 +159,26 @@ def _streaming_ns(ranger, cir, fp, ch, t, warmup: int) -> list[int]:
     return samples
 
 
+#: Captures per ``process_batch`` call when timing the batch path.
+BATCH_CHUNK_CAPTURES = 100
+
+
+def _batch_us(ranger, data: tuple, warmup: int) -> float:
+    """Median per-capture cost of ``process_batch`` over chunks of
+    :data:`BATCH_CHUNK_CAPTURES` after the warm-up: a median like the streaming figure's, so
+    the two compare like with like (a mean over one long batch carries every scheduler
+    hiccup)."""
+    cir, fp, ch, t = data
+    ranger.process_batch(cir[:warmup], fp[:warmup], ch[:warmup], t[:warmup])
+    per_capture_ns = []
+    for lo in range(warmup, cir.shape[0], BATCH_CHUNK_CAPTURES):
+        hi = min(lo + BATCH_CHUNK_CAPTURES, cir.shape[0])
+        t0 = time.perf_counter_ns()
+        ranger.process_batch(cir[lo:hi], fp[lo:hi], ch[lo:hi], t[lo:hi])
+        per_capture_ns.append((time.perf_counter_ns() - t0) // (hi - lo))
+    return _median_us(per_capture_ns)
+
+
 def _compiled_streaming_us(n_captures: int, n_particles: int, warmup: int, seed: int) -> float:
     """Median streaming cost of the compiled Ranger on this process's instruction-set path."""
     _, _, args, kwargs, (cir, fp, ch, t) = _captures(n_captures, n_particles, warmup, seed)
@@ -223,11 +243,7 @@ def run_bench(
     else:
         portable_us = _portable_us(n_captures, n_particles, warmup, seed)
 
-    batch = _core.Ranger(*args, kwargs, seed=seed)
-    batch.process_batch(cir64[:warmup], fp[:warmup], ch[:warmup], t[:warmup])
-    t0 = time.perf_counter_ns()
-    batch.process_batch(cir64[warmup:n], fp[warmup:n], ch[warmup:n], t[warmup:n])
-    batch_us = (time.perf_counter_ns() - t0) / 1e3 / max(n - warmup, 1)
+    batch_us = _batch_us(_core.Ranger(*args, kwargs, seed=seed), (cir64, fp, ch, t), warmup)
 
     public = Ranger(
         rec.channels, rec.tx_position_m, rec.rx_position_m, rec.cir_sample_period_s, cfg, seed=seed
