@@ -222,3 +222,21 @@ def test_numpy_gated_unmasking_does_what_the_core_unit_test_checks():
     ca = reference.cfar_noise(a, g, r)
     np.testing.assert_array_equal(reference.smallest_of_in(ca, a, g, r, 55, 65, 0.0), ca)
     assert np.all(reference.smallest_of_in(ca, a, g, r, 70, 82, math.nan) == ca)
+
+
+def test_a_track_started_on_weak_clutter_yields_to_a_far_stronger_target_in_both():
+    # rust/pipeline/tests.rs a_track_started_on_weak_clutter_yields_to_a_far_stronger_target:
+    # a weak static echo at 3 m alone for 1 s (the track starts on it), then a target ~12 dB
+    # stronger at 2 m; both rangers end on the target (the challenge, rust/pipeline/health.rs)
+    def static(d_m):
+        return lambda t: np.full(np.shape(t), d_m)
+
+    weak = point_target_recording(static(3.0), duration_s=4.0, target_amplitude=0.07, seed=3)
+    strong = point_target_recording(static(2.0), duration_s=4.0, target_amplitude=0.35, seed=3)
+    none = point_target_recording(static(2.0), duration_s=4.0, target_amplitude=0.0, seed=3)
+    appears = (weak.t_s >= 1.0)[:, None]
+    cir = weak.cir + appears * (strong.cir - none.cir)
+    rec = dataclasses.replace(weak, cir=cir.astype(np.complex64))
+    for d in (track(rec, seed=1).distance_m, numpy_columns(rec)["distance_m"]):
+        assert abs(d[np.searchsorted(rec.t_s, 0.9)] - 3.0) < 0.05
+        assert np.all(np.abs(d[rec.t_s >= 3.0] - 2.0) < 0.05), d[-1]

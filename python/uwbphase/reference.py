@@ -786,6 +786,8 @@ class Health:
     PROVISIONAL_JUMP_M = 0.5
     LONG_STRENGTH_ALPHA = 0.001
     DOUBT_MARGIN_DB = 6.0
+    CHALLENGE_CHECK_S = 0.5
+    CHALLENGE_MARGIN_DB = 10.0
 
     def __init__(self, lost_after_s: float, min_support: float) -> None:
         self.state = ACQUIRING
@@ -805,6 +807,8 @@ class Health:
         self.provisional: dict | None = None
         self.long_strength_db = math.nan  # long-term average of the running track's hits
         self.next_doubt_check_s = -math.inf
+        self.next_challenge_s = -math.inf  # a challenged track's next look
+        self.rival_db = math.nan  # average SNR of the strongest echo outside the track's gate
 
     @classmethod
     def gate_m(cls, range_std_m: float, std_pred_m: float) -> float:
@@ -834,6 +838,7 @@ class Health:
         if self.provisional is None:
             self._forget_lost_track()
         self.long_strength_db = snr_db
+        self.rival_db = math.nan
         self.state = TRACKING
         self.recent.clear()
         self.last_hit_s = t_s
@@ -886,13 +891,16 @@ class Health:
 
     def looks(self, t_s: float) -> bool:
         """A provisional track looks for the lost target every 0.25 s, for 3 s; a doubtful
-        one every 0.25 s while doubtful."""
+        one every 0.25 s while doubtful; a challenged one every 0.5 s while challenged."""
         p = self.provisional
         if p is None:
-            if not self._doubtful() or t_s < self.next_doubt_check_s:
-                return False
-            self.next_doubt_check_s = t_s + self.PROVISIONAL_CHECK_S
-            return True
+            if self._doubtful() and t_s >= self.next_doubt_check_s:
+                self.next_doubt_check_s = t_s + self.PROVISIONAL_CHECK_S
+                return True
+            if self._challenged() and t_s >= self.next_challenge_s:
+                self.next_challenge_s = t_s + self.CHALLENGE_CHECK_S
+                return True
+            return False
         if t_s > p["until_s"]:
             self.provisional = None
             self._forget_lost_track()
@@ -907,6 +915,19 @@ class Health:
         return self.state in (TRACKING, COASTING) and (
             self.strength_db < self.long_strength_db - self.DOUBT_MARGIN_DB
         )
+
+    def _challenged(self) -> bool:
+        """A running track whose rival is 10 dB stronger than the track."""
+        return self.state in (TRACKING, COASTING) and (
+            self.rival_db >= self.strength_db + self.CHALLENGE_MARGIN_DB
+        )
+
+    def observe_rival(self, rival_snr_db: float, hit_snr_db: float) -> None:
+        """rival <- (1 - alpha) rival + alpha x: x the strongest candidate outside the gate, or
+        the track's own hit when there is none; neither: unchanged."""
+        x = rival_snr_db if math.isfinite(rival_snr_db) else hit_snr_db
+        if math.isfinite(x):
+            self.rival_db = ema_step(self.rival_db, x, self.STRENGTH_ALPHA)
 
     def _forget_lost_track(self) -> None:
         self.lost_db = math.nan
@@ -923,12 +944,14 @@ class Health:
         3 dB weaker."""
         p = self.provisional
         if p is None:
-            # a doubtful track: stronger than it is now, as strong as it was
-            return (
+            # a doubtful track: stronger than it is now, as strong as it was; any track: a
+            # line an order of magnitude stronger
+            doubt = (
                 self._doubtful()
                 and snr_db >= self.strength_db + self.PROVISIONAL_MARGIN_DB
                 and snr_db >= self.long_strength_db - self.STRENGTH_MARGIN_DB
             )
+            return doubt or snr_db >= self.strength_db + self.CHALLENGE_MARGIN_DB
         strong_enough = math.isnan(self.lost_db) or snr_db >= self.lost_db - self.STRENGTH_MARGIN_DB
         stronger = snr_db >= p["start_db"] + self.PROVISIONAL_MARGIN_DB
         pred = self._lost_prediction_m(t_s)
@@ -1053,6 +1076,12 @@ class Candidates:
     def ranked(self):
         """Every ranked detection: distances, weights, SNRs, excess delays (fallback: none)."""
         return self.z_m, self.w, self.snr_db, self.excess_bins
+
+    def strongest_outside(self, to_m: float, gate_m: float) -> float:
+        """SNR of the highest-SNR ranked detection farther than gate_m from to_m (NaN: none)."""
+        z, _, snr, _ = self.ranked()
+        outside = np.flatnonzero(np.abs(z - to_m) > gate_m)
+        return float(snr[outside[0]]) if outside.size else math.nan
 
     def nearest(self, to_m: float) -> tuple[int, float] | None:
         """The qualifying candidate nearest to_m: (detection index, |d - to_m|)."""
@@ -1376,20 +1405,22 @@ class ReferenceRanger:
 
     def _health_association(self, track, los_cell: int) -> float:
         """SNR of the qualifying candidate nearest d + v dt if within the innovation gate
-        (``track``: _track_gate's)."""
+        (``track``: _track_gate's); the strongest ranked candidate outside it is the rival."""
         if track is None:
             return math.nan
         predicted, gate = track
         near = self.candidates.nearest(predicted)
-        if not (near and near[1] <= gate):
-            return math.nan
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = self.det.amplitude[near[0]] / self.amplitude[los_cell]
-            level_db = float(20.0 * np.log10(ratio))
-        # level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
-        if math.isfinite(level_db):
-            self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA)
-        return float(self.det.snr_db[near[0]])
+        hit_snr_db = math.nan
+        if near and near[1] <= gate:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = self.det.amplitude[near[0]] / self.amplitude[los_cell]
+                level_db = float(20.0 * np.log10(ratio))
+            # level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
+            if math.isfinite(level_db):
+                self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA)
+            hit_snr_db = float(self.det.snr_db[near[0]])
+        self.health.observe_rival(self.candidates.strongest_outside(predicted, gate), hit_snr_db)
+        return hit_snr_db
 
     def _predict(self, t_s: float) -> float:
         """D's prediction (kept observable with recovery); the predicted mean if the phase

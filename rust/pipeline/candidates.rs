@@ -197,6 +197,17 @@ impl Candidates {
         )
     }
 
+    /// The SNR of the highest-SNR ranked detection farther than `gate_m` from `to_m` (NaN:
+    /// none): a running track's rival.
+    pub fn strongest_outside(&self, to_m: f64, gate_m: f64) -> f64 {
+        let (z, _, snr, _) = self.ranked();
+        // (ranked in decreasing SNR: the first one outside is the strongest)
+        z.iter()
+            .zip(snr)
+            .find(|(&d, _)| (d - to_m).abs() > gate_m)
+            .map_or(f64::NAN, |(_, &s)| s)
+    }
+
     /// The qualifying candidate nearest `to_m`: (detection index, |d - to_m|); the
     /// association of the phase target and of the track's health.
     pub fn nearest(&self, to_m: f64) -> Option<(usize, f64)> {

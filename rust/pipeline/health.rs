@@ -38,6 +38,16 @@
 //! its long-term strength (a slower average, [`LONG_STRENGTH_ALPHA`]) is doubtful, and looks
 //! too: a line outside its gate [`PROVISIONAL_MARGIN_DB`] stronger than the track is now, and
 //! within [`STRENGTH_MARGIN_DB`] of the long-term strength, takes over.
+//!
+//! Nor need a wrong track ever weaken: a start on clutter after the lost target is forgotten
+//! (no reference to call it provisional), held by that clutter's steady hits, is neither. So
+//! a running track also averages its rival, the strongest candidate outside its gate in each
+//! capture (the track's own hit when there is none). A track whose rival is
+//! [`CHALLENGE_MARGIN_DB`] stronger than it (ten times its power: more than a reflector of the
+//! plate's own order, 1-2x its amplitude, gives) is challenged, and looks every
+//! [`CHALLENGE_CHECK_S`]: a line outside its gate that much stronger takes over. The stage-A
+//! premise is the same one: the target is the strongest reflection the radar sees. (The rival
+//! only decides when to fit: a fit costs about as much as 60 captures.)
 
 /// The state a capture leaves the track in (the `state` column).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -63,6 +73,10 @@ const STRENGTH_ALPHA: f64 = 0.02;
 /// Weight of the newest hit in the long-term strength average (about 1000 hits, 8-16 s: a
 /// drop of ~8 dB from the short average then shows for a second).
 pub const LONG_STRENGTH_ALPHA: f64 = 0.001;
+/// A running track looks this often for a much stronger line elsewhere, s.
+pub const CHALLENGE_CHECK_S: f64 = 0.5;
+/// A line this much stronger than a running track takes it over, dB.
+pub const CHALLENGE_MARGIN_DB: f64 = 10.0;
 /// A running track this much weaker than its long-term strength is doubtful, dB.
 pub const DOUBT_MARGIN_DB: f64 = 6.0;
 /// A re-acquired reflection may be this much weaker than the lost one, dB.
@@ -123,6 +137,10 @@ pub struct Health {
     long_strength_db: f64,
     /// A doubtful track's next look, s.
     next_doubt_check_s: f64,
+    /// A running track's next challenge, s.
+    next_challenge_s: f64,
+    /// Average SNR of the strongest echo outside the track's gate, dB (NaN: none yet).
+    rival_db: f64,
 }
 
 /// What a provisional track remembers.
@@ -153,6 +171,8 @@ impl Health {
             provisional: None,
             long_strength_db: f64::NAN,
             next_doubt_check_s: f64::NEG_INFINITY,
+            next_challenge_s: f64::NEG_INFINITY,
+            rival_db: f64::NAN,
         }
     }
 
@@ -202,6 +222,7 @@ impl Health {
             self.forget_lost_track();
         }
         self.long_strength_db = snr_db;
+        self.rival_db = f64::NAN;
         self.state = TrackState::Tracking;
         self.recent.clear();
         self.last_hit_s = t_s;
@@ -219,15 +240,20 @@ impl Health {
     }
 
     /// Whether a provisional track looks for the lost target at `t_s` (every
-    /// [`PROVISIONAL_CHECK_S`], for [`PROVISIONAL_S`]), or a doubtful one for a stronger line
-    /// (every [`PROVISIONAL_CHECK_S`] while doubtful).
+    /// [`PROVISIONAL_CHECK_S`], for [`PROVISIONAL_S`]), a doubtful one for a stronger line
+    /// (every [`PROVISIONAL_CHECK_S`] while doubtful), or a challenged one for a much
+    /// stronger one (every [`CHALLENGE_CHECK_S`] while its rival is that strong).
     pub fn looks(&mut self, t_s: f64) -> bool {
         let Some(p) = self.provisional.as_mut() else {
-            if !self.doubtful() || t_s < self.next_doubt_check_s {
-                return false;
+            if self.doubtful() && t_s >= self.next_doubt_check_s {
+                self.next_doubt_check_s = t_s + PROVISIONAL_CHECK_S;
+                return true;
             }
-            self.next_doubt_check_s = t_s + PROVISIONAL_CHECK_S;
-            return true;
+            if self.challenged() && t_s >= self.next_challenge_s {
+                self.next_challenge_s = t_s + CHALLENGE_CHECK_S;
+                return true;
+            }
+            return false;
         };
         if t_s > p.until_s {
             self.provisional = None;
@@ -245,6 +271,28 @@ impl Health {
     fn doubtful(&self) -> bool {
         matches!(self.state, TrackState::Tracking | TrackState::Coasting)
             && self.strength_db < self.long_strength_db - DOUBT_MARGIN_DB
+    }
+
+    /// A running track whose rival (the strongest echo outside its gate, on average) is
+    /// [`CHALLENGE_MARGIN_DB`] stronger than the track.
+    fn challenged(&self) -> bool {
+        matches!(self.state, TrackState::Tracking | TrackState::Coasting)
+            && self.rival_db >= self.strength_db + CHALLENGE_MARGIN_DB
+    }
+
+    /// One capture's rival of a running track: the SNR of the strongest candidate outside the
+    /// track's gate (NaN: none), and of the track's own hit (NaN: no hit).
+    pub fn observe_rival(&mut self, rival_snr_db: f64, hit_snr_db: f64) {
+        // rival <- (1 - alpha) rival + alpha x, x the rival's SNR, or the hit's when there is
+        // none (nothing stronger elsewhere); neither: unchanged
+        let x = if rival_snr_db.is_finite() {
+            rival_snr_db
+        } else {
+            hit_snr_db
+        };
+        if x.is_finite() {
+            self.rival_db = ema_step(self.rival_db, x, STRENGTH_ALPHA);
+        }
     }
 
     /// The lost track is confirmed gone (or back): nothing to compare a start with.
@@ -265,10 +313,12 @@ impl Health {
     /// provisional reflection or nearer the lost track's prediction (see the module's text).
     pub fn takes_over(&self, t_s: f64, snr_db: f64, d_m: f64, track_m: f64) -> bool {
         let Some(p) = self.provisional else {
-            // a doubtful track: stronger than it is now, as strong as it was
-            return self.doubtful()
+            // a doubtful track: stronger than it is now, as strong as it was; any track: a
+            // line an order of magnitude stronger
+            let doubt = self.doubtful()
                 && snr_db >= self.strength_db + PROVISIONAL_MARGIN_DB
                 && snr_db >= self.long_strength_db - STRENGTH_MARGIN_DB;
+            return doubt || snr_db >= self.strength_db + CHALLENGE_MARGIN_DB;
         };
         // (no lost strength: any)
         let strong_enough = self.lost_db.is_nan() || snr_db >= self.lost_db - STRENGTH_MARGIN_DB;
@@ -478,6 +528,7 @@ mod tests {
     fn a_weaker_re_acquisition_is_provisional_and_a_target_as_strong_as_before_takes_it_over() {
         let mut h = Health::new(0.5, 0.3);
         h.started(0.0, 20.0, f64::NAN);
+        h.next_challenge_s = f64::INFINITY; // (the provisional looks alone)
         assert!(!h.looks(0.3)); // the first start is not provisional
         h.observe(0.1, 0, 20.0, true);
         // the target fades (weak hits) before the loss: the peak-hold remembers 20 dB
@@ -519,7 +570,8 @@ mod tests {
         for k in 1..400 {
             h.observe(0.008 * k as f64, k % 2, 18.0, true);
         }
-        assert!(!h.looks(3.3) && !h.takes_over(3.3, 30.0, 4.0, 2.0));
+        // not doubtful: a line 7 dB stronger does not take over
+        assert!(!h.doubtful() && !h.takes_over(3.3, 25.0, 4.0, 2.0));
         // junk hits at 8 dB (clutter after an occlusion): the short average falls first
         let mut t = 3.2;
         while !h.doubtful() {
@@ -527,6 +579,7 @@ mod tests {
             h.observe(t, 0, 8.0, true);
             assert!(t < 4.5, "never doubtful");
         }
+        h.next_challenge_s = f64::INFINITY; // (the doubtful looks alone)
         assert!(h.looks(t) && !h.looks(t + 0.01) && h.looks(t + PROVISIONAL_CHECK_S));
         assert!(h.takes_over(t, 17.0, 4.0, 2.0)); // as strong as the track was
         assert!(!h.takes_over(t, 10.0, 4.0, 2.0)); // clutter no stronger than what it holds
@@ -537,5 +590,32 @@ mod tests {
             g.observe(0.008 * k as f64, 0, 18.0, true);
         }
         assert!(!g.doubtful());
+    }
+
+    #[test]
+    fn any_running_track_yields_to_a_line_an_order_of_magnitude_stronger() {
+        let mut h = Health::new(0.5, 0.3);
+        h.started(0.0, 7.0, 4.0); // a weak start (clutter), nothing lost to compare with
+        for k in 1..200 {
+            h.observe_rival(9.0, 7.0); // a rival, but no stronger than the track's order
+            h.observe(0.008 * k as f64, k % 2, 7.0, true);
+        }
+        assert!(!h.looks(1.6));
+        // a rival 20 dB stronger: challenged, it looks every CHALLENGE_CHECK_S, though neither
+        // provisional nor doubtful
+        let mut t = 1.6;
+        while !h.challenged() {
+            t += 0.008;
+            h.observe_rival(27.0, 7.0);
+            h.observe(t, 0, 7.0, true);
+            assert!(t < 2.5, "never challenged");
+        }
+        assert!(!h.doubtful() && h.looks(t) && !h.looks(t + 0.01));
+        assert!(h.looks(t + CHALLENGE_CHECK_S));
+        assert!(h.takes_over(t, 7.0 + CHALLENGE_MARGIN_DB, 1.1, 4.0));
+        assert!(!h.takes_over(t, 7.0 + CHALLENGE_MARGIN_DB - 1.0, 1.1, 4.0));
+        // lost: no challenge (the acquisition starts it again)
+        h.lose(2.0);
+        assert!(!h.looks(2.0 + CHALLENGE_CHECK_S));
     }
 }

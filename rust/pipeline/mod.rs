@@ -497,12 +497,12 @@ impl Ranger {
     /// The health's association: the SNR of the qualifying candidate nearest the track's
     /// prediction `d + v dt` if within the innovation gate (`track`, [`Self::track_gate`];
     /// NaN: no hit, or no track). A hit updates the tracked echo's level `20 log10(a /
-    /// a_los)`.
+    /// a_los)`; the strongest ranked candidate outside the gate is the track's rival.
     fn health_association(&mut self, track: Option<(f64, f64)>, los_cell: usize) -> f64 {
         let Some((predicted, gate)) = track else {
             return f64::NAN;
         };
-        match self.candidates.nearest(predicted) {
+        let hit_snr_db = match self.candidates.nearest(predicted) {
             Some((i, e)) if e <= gate => {
                 let det = &self.cfar.detections;
                 let level_db = 20.0 * (det.amplitude[i] / self.cfar.amplitude()[los_cell]).log10();
@@ -513,7 +513,10 @@ impl Ranger {
                 det.snr_db[i]
             }
             _ => f64::NAN,
-        }
+        };
+        let rival_snr_db = self.candidates.strongest_outside(predicted, gate);
+        self.health.observe_rival(rival_snr_db, hit_snr_db);
+        hit_snr_db
     }
 
     /// Stage D's prediction to `t_s` when the filter runs (with track recovery the particles

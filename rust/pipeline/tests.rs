@@ -377,3 +377,42 @@ fn a_re_acquisition_on_clutter_while_the_target_is_hidden_gives_way_when_it_retu
     assert!(back.is_some_and(|t| t < 3.5), "back at {back:?}");
     assert!((at(4.9) - 2.0).abs() < 0.05, "end: {}", at(4.9));
 }
+
+/// Tracks the scene of `echoes(t_s)` for 5 s; the distances at 0.9 s and at the end.
+fn start_and_end(echoes: impl Fn(f64) -> Vec<(f64, f64)>) -> (f64, f64) {
+    let mut r = defaults();
+    let mut at_0_9 = f64::NAN;
+    let mut last = f64::NAN;
+    for step in 0..625 {
+        let t_s = step as f64 * 0.008;
+        let (cir, ch, t) = capture_with(&echoes(t_s), step);
+        last = r.process(&cir, 10.0, ch, t).unwrap().distance_m;
+        if at_0_9.is_nan() && t_s >= 0.9 {
+            at_0_9 = last;
+        }
+    }
+    (at_0_9, last)
+}
+
+#[test]
+fn a_track_started_on_weak_clutter_yields_to_a_far_stronger_target() {
+    // a weak static echo alone at first (the track starts on it, nothing lost to compare
+    // with), then from 1 s a target 20 dB stronger: the track moves to it; one only 6 dB
+    // stronger (a reflector of the target's own order) does not take a steady track
+    let weak_then_strong = |t_s: f64| {
+        let target = if t_s >= 1.0 { 1.0 } else { 0.0 };
+        vec![(3.0, 0.1), (2.0, target)]
+    };
+    let (start, end) = start_and_end(weak_then_strong);
+    assert!((start - 3.0).abs() < 0.05, "start: {start}");
+    assert!((end - 2.0).abs() < 0.05, "end: {end}");
+    let steady_then_other = |t_s: f64| {
+        let other = if t_s >= 1.0 { 1.0 } else { 0.0 };
+        vec![(3.0, 0.5), (2.0, other)]
+    };
+    let (start, end) = start_and_end(steady_then_other);
+    assert!(
+        (start - 3.0).abs() < 0.05 && (end - 3.0).abs() < 0.05,
+        "{start} {end}"
+    );
+}
