@@ -131,28 +131,13 @@ pub fn exp_non_positive(x: f64) -> f64 {
 #[inline(always)]
 pub fn ln_positive(x: f64) -> f64 {
     const TWO54: f64 = 18_014_398_509_481_984.0;
-    const EXP_MAGIC: f64 = 4_503_599_627_370_496.0; // 2^52
     let sub = x < f64::MIN_POSITIVE;
     let xs = if sub { x * TWO54 } else { x };
-    let bits = xs.to_bits();
-    // mantissa in [1, 2) with the exponent field of 1.0, and the biased exponent
-    let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
-    // biased exponent as a float: 2^52 + e_biased has e_biased in its low mantissa bits
-    let mut e = f64::from_bits(((bits >> 52) & 0x7ff) | EXP_MAGIC.to_bits()) - (EXP_MAGIC + 1023.0);
+    let (m, mut e) = ln_split(xs);
     if sub {
         e -= 54.0;
     }
-    // m in [sqrt(1/2), sqrt(2)): halve m and bump e when m >= sqrt(2)
-    let big = m >= std::f64::consts::SQRT_2;
-    m = if big { 0.5 * m } else { m };
-    e = if big { e + 1.0 } else { e };
-    // ln m = 2 atanh(f), f = (m - 1) / (m + 1)
-    let f = (m - 1.0) / (m + 1.0);
-    let f2 = f * f;
-    let p = horner(&INV_ODD, f2);
-    // 2 f (1 + f^2 p), assembled with the split e ln 2 for accuracy
-    let ln_m = 2.0 * f + 2.0 * f * (f2 * p);
-    let r = e * LN2_HI + (ln_m + e * LN2_LO);
+    let r = ln_assemble(m, e);
     if x == 0.0 {
         f64::NEG_INFINITY
     } else if x == f64::INFINITY {
@@ -162,6 +147,51 @@ pub fn ln_positive(x: f64) -> f64 {
     } else {
         f64::NAN
     }
+}
+
+/// [`ln_positive`] for `x >= 1` (the likelihoods' `ln(1 + r^2 / (nu sigma^2))` and their
+/// log-sum-exp tails `ln(1 + sum ..)`): its bits, without the work of the cases that cannot
+/// occur there (subnormal, zero, negative); `+inf` gives `+inf`, NaN a NaN.
+#[inline(always)]
+pub fn ln_at_least_one(x: f64) -> f64 {
+    let (m, e) = ln_split(x);
+    let r = ln_assemble(m, e);
+    if x < f64::INFINITY {
+        r
+    } else {
+        x
+    }
+}
+
+/// `(m, e)` with `x = 2^e m`, `m` in `[sqrt(1/2), sqrt(2))`, for a normal `x > 0`.
+///
+/// Without a comparison or select: adding `C = bits(1) - bits(sqrt(1/2))` to the bits of `x`
+/// carries into the exponent field exactly when the mantissa is at least `sqrt 2`'s, so the
+/// sum's exponent field is the biased `e + 1023` (one up for those mantissas) and its mantissa
+/// field plus `bits(sqrt(1/2))` is `m` (`1.M`, or `1.M / 2`): the values of halving
+/// `m >= sqrt 2` and bumping `e`, exactly.
+#[inline(always)]
+fn ln_split(x: f64) -> (f64, f64) {
+    const EXP_MAGIC: f64 = 4_503_599_627_370_496.0; // 2^52
+    const SQRT_HALF_BITS: u64 = 0x3fe6_a09e_667f_3bcd; // (sqrt 2) / 2
+    const ONE_BITS: u64 = 0x3ff0_0000_0000_0000;
+    let t = x.to_bits().wrapping_add(ONE_BITS - SQRT_HALF_BITS);
+    let m = f64::from_bits((t & 0x000f_ffff_ffff_ffff).wrapping_add(SQRT_HALF_BITS));
+    // the biased exponent as a float: 2^52 + e_biased has e_biased in its low mantissa bits
+    // (t >> 52 <= 2048 for x >= 0; a negative x sets bit 11, and its result is discarded)
+    let e = f64::from_bits((t >> 52) | EXP_MAGIC.to_bits()) - (EXP_MAGIC + 1023.0);
+    (m, e)
+}
+
+/// `ln(2^e m) = e ln 2 + 2 atanh(f)`, `f = (m - 1) / (m + 1)`.
+#[inline(always)]
+fn ln_assemble(m: f64, e: f64) -> f64 {
+    let f = (m - 1.0) / (m + 1.0);
+    let f2 = f * f;
+    let p = horner(&INV_ODD, f2);
+    // 2 f (1 + f^2 p), assembled with the split e ln 2 for accuracy
+    let ln_m = 2.0 * f + 2.0 * f * (f2 * p);
+    e * LN2_HI + (ln_m + e * LN2_LO)
 }
 
 /// `ln Gamma(x)` for `x > 0` (Lanczos, g = 7, 9 coefficients; ~1e-15 relative).
@@ -231,6 +261,96 @@ mod tests {
         assert_eq!(exp_non_positive(-1e6), 0.0);
         assert_eq!(exp_non_positive(f64::NEG_INFINITY), 0.0);
         assert!(exp_non_positive(f64::NAN).is_nan());
+    }
+
+    /// `ln_positive` as it was written before the exponent trick (the mantissa halved and the
+    /// exponent bumped by selects): the reference for its bits.
+    fn ln_positive_by_selects(x: f64) -> f64 {
+        const TWO54: f64 = 18_014_398_509_481_984.0;
+        const EXP_MAGIC: f64 = 4_503_599_627_370_496.0;
+        let sub = x < f64::MIN_POSITIVE;
+        let xs = if sub { x * TWO54 } else { x };
+        let bits = xs.to_bits();
+        let mut m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+        let mut e =
+            f64::from_bits(((bits >> 52) & 0x7ff) | EXP_MAGIC.to_bits()) - (EXP_MAGIC + 1023.0);
+        if sub {
+            e -= 54.0;
+        }
+        let big = m >= std::f64::consts::SQRT_2;
+        m = if big { 0.5 * m } else { m };
+        e = if big { e + 1.0 } else { e };
+        let f = (m - 1.0) / (m + 1.0);
+        let f2 = f * f;
+        let p = horner(&INV_ODD, f2);
+        let ln_m = 2.0 * f + 2.0 * f * (f2 * p);
+        let r = e * LN2_HI + (ln_m + e * LN2_LO);
+        if x == 0.0 {
+            f64::NEG_INFINITY
+        } else if x == f64::INFINITY {
+            x
+        } else if x > 0.0 {
+            r
+        } else {
+            f64::NAN
+        }
+    }
+
+    #[test]
+    fn ln_gives_the_bits_of_the_select_form() {
+        let same = |x: f64| {
+            let (a, b) = (ln_positive(x), ln_positive_by_selects(x));
+            a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+        };
+        // every exponent, mantissas on both sides of sqrt 2's (and at it), subnormals
+        let sqrt2_mantissa = std::f64::consts::SQRT_2.to_bits() & 0x000f_ffff_ffff_ffff;
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for exponent in 0..2047u64 {
+            for mantissa in [0, 1, sqrt2_mantissa - 1, sqrt2_mantissa, sqrt2_mantissa + 1]
+                .into_iter()
+                .chain((0..40).map(|_| {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    state & 0x000f_ffff_ffff_ffff
+                }))
+            {
+                let x = f64::from_bits((exponent << 52) | mantissa);
+                assert!(same(x), "{x:e}");
+                assert!(same(-x), "{:e}", -x);
+            }
+        }
+        for x in [
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            1.0,
+            1.5,
+            2.0,
+        ] {
+            assert!(same(x), "{x}");
+        }
+        // the x >= 1 form: the same bits from 1 to +inf
+        for exponent in 1023..2047u64 {
+            for mantissa in [
+                0,
+                1,
+                sqrt2_mantissa - 1,
+                sqrt2_mantissa,
+                0x000f_ffff_ffff_ffff,
+            ] {
+                let x = f64::from_bits((exponent << 52) | mantissa);
+                assert_eq!(
+                    ln_at_least_one(x).to_bits(),
+                    ln_positive(x).to_bits(),
+                    "{x:e}"
+                );
+            }
+        }
+        assert_eq!(ln_at_least_one(f64::INFINITY), f64::INFINITY);
+        assert!(ln_at_least_one(f64::NAN).is_nan());
     }
 
     #[test]

@@ -8,7 +8,7 @@ use std::f64::consts::{PI, TAU};
 /// Most range candidates one update can carry (`range_candidates` is validated against it).
 pub const MAX_RANGE_CANDIDATES: usize = 16;
 
-pub use crate::math::{ln_gamma, ln_positive};
+pub use crate::math::{ln_at_least_one, ln_gamma, ln_positive};
 
 /// The range noise model: Student-t with `dof` degrees of freedom and scale `sigma`, or a
 /// Gaussian (`dof = 0`, the paper).
@@ -128,7 +128,8 @@ fn log_sum_exp_shifted(l: &[f64], m: f64) -> f64 {
     for &lk in l {
         s += super::weights::exp_non_positive(lk - m);
     }
-    ln_positive(s)
+    // s >= exp(0) = 1: the maximum's own term
+    ln_at_least_one(s)
 }
 
 /// Range likelihood over the `K` candidates of one capture:
@@ -298,7 +299,9 @@ impl RangeMixture {
     #[inline(always)]
     pub fn log_t3_single(&self, d_m: f64) -> f64 {
         let r = d_m - self.z_m[0];
-        self.floored(self.noise.log_norm - 2.0 * ln_positive(1.0 + r * r * self.noise.inv_scale))
+        self.floored(
+            self.noise.log_norm - 2.0 * ln_at_least_one(1.0 + r * r * self.noise.inv_scale),
+        )
     }
 
     /// Student-t, nu = 3 (power -2, no log or pow per term):

@@ -174,22 +174,24 @@ impl Kernel for Drawing<'_> {
         let diffuse = noise.offset_m > 0.0;
         // the generator state in a local, so it stays in registers
         let mut g = self.normals.clone();
-        let (mut zd, mut zv, mut delta) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+        // the draws stay single precision until used: `e = sigma f64(z)`
+        let (mut zd, mut zv, mut zo) = ([0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK]);
         let mut start = 0;
         while start < n {
             let end = (start + BLOCK).min(n);
             let (db, vb) = (&mut d[start..end], &mut v[start..end]);
-            g.standard_block(&mut zd);
-            g.standard_block(&mut zv);
+            g.standard_block_f32(&mut zd);
+            g.standard_block_f32(&mut zv);
             for ((x, u), (a, b)) in db.iter_mut().zip(vb.iter_mut()).zip(zd.iter().zip(&zv)) {
                 // d_i = d_{i-1} + v_{i-1} dt + e_d ; v_i = v_{i-1} + e_v
-                *x += *u * dt_s + noise.d_m * a;
-                *u += noise.v_mps * b;
+                *x += *u * dt_s + noise.d_m * f64::from(*a);
+                *u += noise.v_mps * f64::from(*b);
             }
             if diffuse {
-                g.standard_block(&mut delta);
-                for z in delta.iter_mut() {
-                    *z *= noise.offset_m;
+                g.standard_block_f32(&mut zo);
+                let mut delta = [0.0; BLOCK];
+                for (e, z) in delta.iter_mut().zip(&zo) {
+                    *e = f64::from(*z) * noise.offset_m;
                 }
                 // d += delta; prev_d[c] += delta for every slot (NaN + delta = NaN)
                 for (x, z) in db.iter_mut().zip(&delta) {

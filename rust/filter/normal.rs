@@ -120,10 +120,12 @@ impl NormalStream {
         (first, second)
     }
 
-    /// One block of [`BLOCK`] standard normals (inlined into the caller, so it is compiled
-    /// for the caller's instruction set).
+    /// One block of [`BLOCK`] standard normals in single precision (inlined into the caller,
+    /// so it is compiled for the caller's instruction set): output `k` is `r_k cos theta_k`,
+    /// output `PAIRS + k` is `r_k sin theta_k`. The caller widens them where it uses them
+    /// (no `f64` block stored and read back).
     #[inline(always)]
-    pub fn standard_block(&mut self, out: &mut [f64; BLOCK]) {
+    pub fn standard_block_f32(&mut self, out: &mut [f32; BLOCK]) {
         // split the words first, so the f32 work below runs over all PAIRS lanes at once
         let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
         let (first, second) = self.next_two();
@@ -133,14 +135,19 @@ impl NormalStream {
                 hi[half * LANES + l] = (word >> 32) as u32;
             }
         }
-        let (mut c, mut s) = ([0f32; PAIRS], [0f32; PAIRS]);
-        for k in 0..PAIRS {
-            (c[k], s[k]) = box_muller(lo[k], hi[k]);
-        }
         let (cos_part, sin_part) = out.split_at_mut(PAIRS);
         for k in 0..PAIRS {
-            cos_part[k] = f64::from(c[k]);
-            sin_part[k] = f64::from(s[k]);
+            (cos_part[k], sin_part[k]) = box_muller(lo[k], hi[k]);
+        }
+    }
+
+    /// [`standard_block_f32`](Self::standard_block_f32) widened to `f64` (exactly).
+    #[inline(always)]
+    pub fn standard_block(&mut self, out: &mut [f64; BLOCK]) {
+        let mut z = [0f32; BLOCK];
+        self.standard_block_f32(&mut z);
+        for (o, &x) in out.iter_mut().zip(&z) {
+            *o = f64::from(x);
         }
     }
 
@@ -204,40 +211,55 @@ fn uniforms(lo: u32, hi: u32) -> (f32, f32) {
 }
 
 /// Box-Muller pair from one 64-bit word (`lo`, `hi`: its halves): `(r cos theta, r sin theta)`.
+///
+/// The quadrant's swap and signs come from the integer bits of `q`, as masks (no comparisons
+/// or selects: SSE2 has no blend, so each select costs three operations): `theta = q pi / 2 +
+/// x` gives `cos theta = (cos x, -sin x, -cos x, sin x)` and `sin theta = (sin x, cos x,
+/// -sin x, -cos x)` for `q mod 4 = 0, 1, 2, 3`, i.e. swap when `q` is odd, negate the cosine
+/// when `q mod 4` is 1 or 2 (bit 0 xor bit 1), the sine when it is 2 or 3 (bit 1). A negation
+/// is a flip of the sign bit, so the bits are those of `-x`.
 #[inline(always)]
 fn box_muller(lo: u32, hi: u32) -> (f32, f32) {
     const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: round to nearest
     let (u1, t) = uniforms(lo, hi);
     // r = sqrt(-2 ln u1)
     let r = (-2.0 * ln_unit(u1)).sqrt();
-    // quadrant q = round(t) in {0, .., 4}, x = (t - q) pi / 2 in [-pi/4, pi/4] (t - q exact)
-    let q = (t + MAGIC) - MAGIC;
+    // quadrant q = round(t) in {0, .., 4}, x = (t - q) pi / 2 in [-pi/4, pi/4] (t - q exact);
+    // t + MAGIC holds q in its low mantissa bits (its unit in the last place is 1)
+    let shifted = t + MAGIC;
+    let q = shifted - MAGIC;
+    let q_bits = shifted.to_bits();
     let x = (t - q) * std::f32::consts::FRAC_PI_2;
     let (s, c) = sin_cos_kernel(x);
-    // theta = q pi / 2 + x
-    let odd = q == 1.0 || q == 3.0;
-    let (cq, sq) = if odd { (s, c) } else { (c, s) };
-    let neg_c = q == 1.0 || q == 2.0;
-    let neg_s = q == 2.0 || q == 3.0;
-    let cos_t = if neg_c { -cq } else { cq };
-    let sin_t = if neg_s { -sq } else { sq };
+    // swap (cos, sin) when q is odd: all-ones mask from bit 0
+    let odd = ((q_bits << 31) as i32 >> 31) as u32;
+    let swap = (c.to_bits() ^ s.to_bits()) & odd;
+    let (cq, sq) = (c.to_bits() ^ swap, s.to_bits() ^ swap);
+    // sign bits: cosine negated for q mod 4 in {1, 2}, sine for q mod 4 in {2, 3}
+    let neg_c = (q_bits ^ (q_bits >> 1)) << 31;
+    let neg_s = (q_bits >> 1) << 31;
+    let cos_t = f32::from_bits(cq ^ neg_c);
+    let sin_t = f32::from_bits(sq ^ neg_s);
     (r * cos_t, r * sin_t)
 }
 
 /// `ln x` for normal `x` in `(0, 1]` (Cephes `logf`, ~1 ulp; no division):
 /// `x = 2^e m`, `m` in `[sqrt(1/2), sqrt(2))`, `ln x = e ln 2 + ln(1 + f)`, `f = m - 1`,
 /// `ln(1 + f) = f - f^2/2 + f^3 P(f)`, `ln 2` split in two for accuracy.
+///
+/// `m` and `e` without a comparison or select: subtracting the bits of `sqrt(1/2)` from those
+/// of `x` borrows from the exponent exactly when the mantissa is below `sqrt 2`'s, so the
+/// difference shifted right by 23 is `e` and its mantissa field plus `sqrt(1/2)`'s bits is
+/// `m` (`1.M`, or `1.M / 2` with `e` one up): the values of halving `m >= sqrt 2` and
+/// bumping `e`, exactly.
 #[inline(always)]
 #[allow(clippy::excessive_precision)] // Cephes' decimal literals, kept verbatim
 fn ln_unit(x: f32) -> f32 {
-    let bits = x.to_bits();
-    // mantissa in [1, 2) and the unbiased exponent
-    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
-    let mut e = ((bits >> 23) as i32 - 127) as f32;
-    // m in [sqrt(1/2), sqrt(2)): halve m and bump e when m >= sqrt(2)
-    let big = m >= std::f32::consts::SQRT_2;
-    m = if big { 0.5 * m } else { m };
-    e = if big { e + 1.0 } else { e };
+    const SQRT_HALF_BITS: u32 = 0x3f35_04f3; // (sqrt 2 as f32) / 2
+    let t = x.to_bits().wrapping_sub(SQRT_HALF_BITS);
+    let m = f32::from_bits((t & 0x007f_ffff).wrapping_add(SQRT_HALF_BITS));
+    // (arithmetic shift: the difference is negative for x < sqrt(1/2))
+    let e = ((t as i32) >> 23) as f32;
     let f = m - 1.0;
     let z = f * f;
     let mut p = 7.037_683_629_2e-2;
@@ -347,6 +369,81 @@ mod tests {
         }
         let (c, s) = box_muller(0, 0);
         assert!((f64::from(c.hypot(s)) - (64.0 * 2f64.ln()).sqrt()).abs() < 1e-5);
+    }
+
+    /// `box_muller` and `ln_unit` as they were written before the integer quadrant and
+    /// exponent tricks (comparisons and selects): the reference for their bits.
+    #[allow(clippy::excessive_precision)]
+    fn box_muller_by_selects(lo: u32, hi: u32) -> (f32, f32) {
+        const MAGIC: f32 = 12_582_912.0;
+        let ln = |x: f32| {
+            let bits = x.to_bits();
+            let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+            let mut e = ((bits >> 23) as i32 - 127) as f32;
+            let big = m >= std::f32::consts::SQRT_2;
+            m = if big { 0.5 * m } else { m };
+            e = if big { e + 1.0 } else { e };
+            let f = m - 1.0;
+            let z = f * f;
+            let mut p = 7.037_683_629_2e-2;
+            for c in [
+                -1.151_461_031_0e-1,
+                1.167_699_874_0e-1,
+                -1.242_014_084_6e-1,
+                1.424_932_278_7e-1,
+                -1.666_805_766_5e-1,
+                2.000_071_476_5e-1,
+                -2.499_999_399_3e-1,
+                3.333_333_117_4e-1,
+            ] {
+                p = p * f + c;
+            }
+            let mut y = f * z * p;
+            y += -2.121_944_4e-4 * e;
+            y += -0.5 * z;
+            (f + y) + 0.693_359_375 * e
+        };
+        let (u1, t) = uniforms(lo, hi);
+        let r = (-2.0 * ln(u1)).sqrt();
+        let q = (t + MAGIC) - MAGIC;
+        let x = (t - q) * std::f32::consts::FRAC_PI_2;
+        let (s, c) = sin_cos_kernel(x);
+        let odd = q == 1.0 || q == 3.0;
+        let (cq, sq) = if odd { (s, c) } else { (c, s) };
+        let neg_c = q == 1.0 || q == 2.0;
+        let neg_s = q == 2.0 || q == 3.0;
+        let cos_t = if neg_c { -cq } else { cq };
+        let sin_t = if neg_s { -sq } else { sq };
+        (r * cos_t, r * sin_t)
+    }
+
+    #[test]
+    fn box_muller_gives_the_bits_of_the_select_form() {
+        let mut g = Xoshiro256PlusPlus::seed_from_u64(17);
+        let edges = [
+            0u64,
+            u64::MAX,
+            1 << 63,
+            3 << 62,
+            0xffff_ffff,
+            1 << 32,
+            0x8000_0000,
+        ];
+        // the quadrant boundaries: 4 u2 = b 2^-22 at k/2 +- one step, every k
+        let quadrant_edges = (0..8u64).flat_map(|k| {
+            let b = k << 21;
+            [b.saturating_sub(1), b, b + 1].map(|b| ((b & 0xff_ffff) << 40) | 0x1234_5678)
+        });
+        let random = (0..300_000).map(|_| g.next_u64());
+        for word in edges.into_iter().chain(quadrant_edges).chain(random) {
+            let (lo, hi) = (word as u32, (word >> 32) as u32);
+            let (a, b) = (box_muller(lo, hi), box_muller_by_selects(lo, hi));
+            assert_eq!(
+                (a.0.to_bits(), a.1.to_bits()),
+                (b.0.to_bits(), b.1.to_bits()),
+                "{word:#x}"
+            );
+        }
     }
 
     #[test]
