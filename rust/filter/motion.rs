@@ -91,10 +91,17 @@ pub struct StateBounds {
 /// blends).
 #[inline(always)]
 pub(crate) fn clamp_state(d: &mut [f64], v: &mut [f64], bounds: StateBounds) {
-    let (lo, hi) = (bounds.d_min_m, bounds.d_max_m);
+    let lo = bounds.d_min_m;
+    // a NaN upper bound, or one below the lower bound, clamps nothing: +inf (decided once,
+    // not per particle)
+    let hi = if bounds.d_max_m >= lo {
+        bounds.d_max_m
+    } else {
+        f64::INFINITY
+    };
     for x in d.iter_mut() {
         let y = if *x < lo { lo } else { *x };
-        *x = if y > hi && hi >= lo { hi } else { y };
+        *x = if y > hi { hi } else { y };
     }
     let vm = bounds.v_max_mps;
     for u in v.iter_mut() {
@@ -284,6 +291,55 @@ mod tests {
         assert!(predict_drawing(isa, &mut g, &mut d, &mut v[..2], &mut p, 0.01, noise).is_err());
         assert!(predict_drawing(isa, &mut g, &mut d, &mut v, &mut p[..5], 0.01, noise).is_err());
         assert!(predict_drawing(isa, &mut g, &mut d, &mut v, &mut p, -0.01, noise).is_err());
+    }
+
+    #[test]
+    fn clamp_gives_the_bits_of_the_per_particle_test() {
+        // the clamp as written before the upper bound was settled once per call
+        let reference = |x: f64, lo: f64, hi: f64| {
+            let y = if x < lo { lo } else { x };
+            if y > hi && hi >= lo {
+                hi
+            } else {
+                y
+            }
+        };
+        let xs = [
+            -1.0,
+            0.0,
+            -0.0,
+            0.5,
+            1.0,
+            2.0,
+            3.0,
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+        ];
+        let bounds = [
+            (0.5, 2.0),
+            (2.0, 0.5),
+            (f64::NAN, 2.0),
+            (0.5, f64::NAN),
+            (1.0, 1.0),
+        ];
+        for (lo, hi) in bounds {
+            let mut d = xs.to_vec();
+            let mut v = vec![0.0; xs.len()];
+            let b = StateBounds {
+                d_min_m: lo,
+                d_max_m: hi,
+                v_max_mps: 1.0,
+            };
+            clamp_state(&mut d, &mut v, b);
+            for (&x, &got) in xs.iter().zip(&d) {
+                let want = reference(x, lo, hi);
+                assert!(
+                    got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                    "x {x} in [{lo}, {hi}]: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]

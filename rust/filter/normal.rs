@@ -62,6 +62,39 @@ fn step(s: &mut [u64; 4]) -> u64 {
     out
 }
 
+/// Lanes per group of [`NormalStream::next_two`].
+const GROUP: usize = 2;
+const _: () = assert!(LANES % GROUP == 0, "groups tile the lanes");
+
+/// [`step`] of every lane of a group (structure of arrays: `s[k][lane]`), one operation over
+/// the group's lanes at a time (the operations of `step`, in its order, per lane).
+#[inline(always)]
+fn step_group(s: &mut [[u64; GROUP]; 4]) -> [u64; GROUP] {
+    let [s0, s1, s2, s3] = s;
+    let mut out = [0u64; GROUP];
+    let mut t = [0u64; GROUP];
+    for l in 0..GROUP {
+        out[l] = s0[l]
+            .wrapping_add(s3[l])
+            .rotate_left(23)
+            .wrapping_add(s0[l]);
+        t[l] = s1[l] << 17;
+    }
+    for l in 0..GROUP {
+        s2[l] ^= s0[l];
+        s3[l] ^= s1[l];
+    }
+    for l in 0..GROUP {
+        s1[l] ^= s2[l];
+        s0[l] ^= s3[l];
+    }
+    for l in 0..GROUP {
+        s2[l] ^= t[l];
+        s3[l] = s3[l].rotate_left(45);
+    }
+    out
+}
+
 fn jump(s: &mut [u64; 4]) {
     let mut acc = [0u64; 4];
     for &j in &JUMP {
@@ -100,22 +133,27 @@ impl NormalStream {
         Self { s }
     }
 
-    /// Two steps of every lane: `(first words, second words)`. Both steps of a lane run
-    /// before the next lane (the lanes are independent, so the words are those of two
-    /// lane-by-lane passes): only one vector's worth of state is live at a time, which keeps
-    /// the 16 registers of SSE2/NEON from spilling; AVX-512 holds all lanes in one vector.
+    /// Two steps of every lane: `(first words, second words)`. The lanes run in groups of
+    /// [`GROUP`] (one SSE2/NEON vector of `u64`), both steps of a group before the next, each
+    /// operation over the group's lanes at once: a group's state is four vectors, so SSE2's
+    /// and NEON's sixteen registers do not spill, and the groups, independent and alike, are
+    /// merged into wider vectors where the instruction set has them (all eight lanes in one
+    /// AVX-512 vector). The lanes are independent, so the words are those of lane-by-lane
+    /// passes.
     #[inline(always)]
     fn next_two(&mut self) -> ([u64; LANES], [u64; LANES]) {
-        let [s0, s1, s2, s3] = &mut self.s;
         let (mut first, mut second) = ([0u64; LANES], [0u64; LANES]);
-        for l in 0..LANES {
-            let mut st = [s0[l], s1[l], s2[l], s3[l]];
-            first[l] = step(&mut st);
-            second[l] = step(&mut st);
-            s0[l] = st[0];
-            s1[l] = st[1];
-            s2[l] = st[2];
-            s3[l] = st[3];
+        for g in (0..LANES).step_by(GROUP) {
+            let lanes = g..g + GROUP;
+            let mut st = [[0u64; GROUP]; 4];
+            for (group, row) in st.iter_mut().zip(&self.s) {
+                group.copy_from_slice(&row[lanes.clone()]);
+            }
+            first[lanes.clone()].copy_from_slice(&step_group(&mut st));
+            second[lanes.clone()].copy_from_slice(&step_group(&mut st));
+            for (row, group) in self.s.iter_mut().zip(&st) {
+                row[lanes.clone()].copy_from_slice(group);
+            }
         }
         (first, second)
     }

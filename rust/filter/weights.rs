@@ -130,11 +130,13 @@ impl Kernel for Normalize<'_> {
 fn normalize_body(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
     let n = log_w.len().min(w.len());
     let (log_w, w) = (&mut log_w[..n], &mut w[..n]);
-    // e_i = exp(lw_i - max) in [0, 1], and their sum in the same pass
-    let sum = update_and_sum(w, log_w, |wi, lw| {
+    // e_i = exp(lw_i - max) in [0, 1], then their sum: two passes, so that the exponential's
+    // loop has the registers for its constants (with the 32 accumulators beside it, SSE2's
+    // sixteen registers spilled and shuffled them every vector); the sum's bits are the same
+    for (wi, lw) in w.iter_mut().zip(log_w.iter()) {
         *wi = exp_non_positive(*lw - max);
-        *wi
-    });
+    }
+    let sum = sum_pairs(w, w, |wi, _| wi);
     // the maximum contributes exp(0) = 1; anything else is NaN / inf / all -inf
     if !(sum >= 1.0 && sum.is_finite()) {
         return Err(CoreError::InvalidState(format!(
