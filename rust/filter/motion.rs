@@ -148,6 +148,7 @@ pub fn predict_drawing_within(
         return check_len("prev_d", n, prev_d.len());
     }
     isa.run(Drawing {
+        isa,
         normals,
         d,
         v,
@@ -161,6 +162,7 @@ pub fn predict_drawing_within(
 
 /// Operands of one [`predict_drawing`] (lengths checked).
 struct Drawing<'a> {
+    isa: Isa,
     normals: &'a mut NormalStream,
     d: &'a mut [f64],
     v: &'a mut [f64],
@@ -187,15 +189,15 @@ impl Kernel for Drawing<'_> {
         while start < n {
             let end = (start + BLOCK).min(n);
             let (db, vb) = (&mut d[start..end], &mut v[start..end]);
-            g.standard_block_f32(&mut zd);
-            g.standard_block_f32(&mut zv);
+            g.standard_block_f32(self.isa, &mut zd);
+            g.standard_block_f32(self.isa, &mut zv);
             for ((x, u), (a, b)) in db.iter_mut().zip(vb.iter_mut()).zip(zd.iter().zip(&zv)) {
                 // d_i = d_{i-1} + v_{i-1} dt + e_d ; v_i = v_{i-1} + e_v
                 *x += *u * dt_s + noise.d_m * f64::from(*a);
                 *u += noise.v_mps * f64::from(*b);
             }
             if diffuse {
-                g.standard_block_f32(&mut zo);
+                g.standard_block_f32(self.isa, &mut zo);
                 let mut delta = [0.0; BLOCK];
                 for (e, z) in delta.iter_mut().zip(&zo) {
                     *e = f64::from(*z) * noise.offset_m;
@@ -257,13 +259,13 @@ mod tests {
             for b in 0..n.div_ceil(BLOCK) {
                 let r = b * BLOCK..((b + 1) * BLOCK).min(n);
                 for (e, s) in [(&mut ed, noise.d_m), (&mut ev, noise.v_mps)] {
-                    g.standard_block(&mut z);
+                    g.standard_block(Isa::best(), &mut z);
                     for (x, zk) in e[r.clone()].iter_mut().zip(&z) {
                         *x = s * zk;
                     }
                 }
                 if offset_m > 0.0 {
-                    g.standard_block(&mut z);
+                    g.standard_block(Isa::best(), &mut z);
                     for (x, zk) in eo[r.clone()].iter_mut().zip(&z) {
                         *x = offset_m * zk;
                     }

@@ -158,13 +158,32 @@ impl NormalStream {
         (first, second)
     }
 
-    /// One block of [`BLOCK`] standard normals in single precision (inlined into the caller,
-    /// so it is compiled for the caller's instruction set): output `k` is `r_k cos theta_k`,
-    /// output `PAIRS + k` is `r_k sin theta_k`. The caller widens them where it uses them
-    /// (no `f64` block stored and read back).
+    /// One block of [`BLOCK`] standard normals in single precision, on the instruction-set
+    /// path `isa` (inlined into the caller, so it is compiled for the caller's instruction
+    /// set): output `k` is `r_k cos theta_k`, output `PAIRS + k` is `r_k sin theta_k`. The
+    /// caller widens them where it uses them (no `f64` block stored and read back).
     #[inline(always)]
-    pub fn standard_block_f32(&mut self, out: &mut [f32; BLOCK]) {
+    pub fn standard_block_f32(&mut self, isa: Isa, out: &mut [f32; BLOCK]) {
         // split the words first, so the f32 work below runs over all PAIRS lanes at once
+        let (lo, hi) = self.halves(isa);
+        let (cos_part, sin_part) = out.split_at_mut(PAIRS);
+        for k in 0..PAIRS {
+            (cos_part[k], sin_part[k]) = box_muller(lo[k], hi[k]);
+        }
+    }
+
+    /// The 32-bit halves of [`next_two`](Self::next_two)'s words: `lo[half * LANES + l]` and
+    /// `hi[..]` from lane `l` of the first (`half` 0) or second step. On the x86-64 baseline
+    /// in SSE2 vectors of two lanes ([`halves_sse2`](Self::halves_sse2), the same integer
+    /// operations), since LLVM keeps the portable loop scalar there: SSE2 has no 64-bit
+    /// rotation.
+    #[inline(always)]
+    fn halves(&mut self, isa: Isa) -> ([u32; PAIRS], [u32; PAIRS]) {
+        #[cfg(target_arch = "x86_64")]
+        if isa == Isa::Baseline {
+            return self.halves_sse2();
+        }
+        let _ = isa;
         let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
         let (first, second) = self.next_two();
         for (half, words) in [first, second].iter().enumerate() {
@@ -173,17 +192,71 @@ impl NormalStream {
                 hi[half * LANES + l] = (word >> 32) as u32;
             }
         }
-        let (cos_part, sin_part) = out.split_at_mut(PAIRS);
-        for k in 0..PAIRS {
-            (cos_part[k], sin_part[k]) = box_muller(lo[k], hi[k]);
+        (lo, hi)
+    }
+
+    /// [`halves`](Self::halves) in SSE2 (part of every x86-64 CPU): each group of two lanes'
+    /// state in four vectors, [`step`]'s operations on both lanes at once (a rotation is two
+    /// shifts and an or), and the halves split by two shuffles per four words.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    #[allow(unused_unsafe)] // the intrinsics are safe functions since Rust 1.87 (MSRV 1.85)
+    fn halves_sse2(&mut self) -> ([u32; PAIRS], [u32; PAIRS]) {
+        use std::arch::x86_64::{
+            __m128i, _mm_add_epi64, _mm_castps_si128, _mm_castsi128_ps, _mm_loadu_si128,
+            _mm_or_si128, _mm_setzero_si128, _mm_shuffle_ps, _mm_slli_epi64, _mm_srli_epi64,
+            _mm_storeu_si128, _mm_xor_si128,
+        };
+        // SAFETY (every block below): SSE2 is in the x86-64 baseline; the unaligned loads
+        // and stores touch two in-bounds u64 (four u32) of arrays of LANES (PAIRS) elements.
+        let rotl23 = |x| unsafe { _mm_or_si128(_mm_slli_epi64::<23>(x), _mm_srli_epi64::<41>(x)) };
+        let rotl45 = |x| unsafe { _mm_or_si128(_mm_slli_epi64::<45>(x), _mm_srli_epi64::<19>(x)) };
+        let mut words: [[__m128i; LANES / 2]; 2] = unsafe { [[_mm_setzero_si128(); LANES / 2]; 2] };
+        for g in 0..LANES / 2 {
+            let at = 2 * g;
+            let [mut s0, mut s1, mut s2, mut s3] = self
+                .s
+                .each_ref()
+                .map(|row| unsafe { _mm_loadu_si128(row[at..at + 2].as_ptr().cast()) });
+            for step_words in words.iter_mut() {
+                unsafe {
+                    // out = rotl(s0 + s3, 23) + s0, then the state update of `step`
+                    step_words[g] = _mm_add_epi64(rotl23(_mm_add_epi64(s0, s3)), s0);
+                    let t = _mm_slli_epi64::<17>(s1);
+                    s2 = _mm_xor_si128(s2, s0);
+                    s3 = _mm_xor_si128(s3, s1);
+                    s1 = _mm_xor_si128(s1, s2);
+                    s0 = _mm_xor_si128(s0, s3);
+                    s2 = _mm_xor_si128(s2, t);
+                }
+                s3 = rotl45(s3);
+            }
+            for (row, v) in self.s.iter_mut().zip([s0, s1, s2, s3]) {
+                unsafe { _mm_storeu_si128(row[at..at + 2].as_mut_ptr().cast(), v) };
+            }
         }
+        let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
+        for (half, w) in words.iter().enumerate() {
+            for j in 0..LANES / 4 {
+                let at = half * LANES + 4 * j;
+                unsafe {
+                    let (a, b) = (_mm_castsi128_ps(w[2 * j]), _mm_castsi128_ps(w[2 * j + 1]));
+                    // dwords 0 and 2 of each (the low halves of lanes 4j .. 4j + 3), then 1, 3
+                    let l = _mm_castps_si128(_mm_shuffle_ps::<0b10_00_10_00>(a, b));
+                    let h = _mm_castps_si128(_mm_shuffle_ps::<0b11_01_11_01>(a, b));
+                    _mm_storeu_si128(lo[at..at + 4].as_mut_ptr().cast(), l);
+                    _mm_storeu_si128(hi[at..at + 4].as_mut_ptr().cast(), h);
+                }
+            }
+        }
+        (lo, hi)
     }
 
     /// [`standard_block_f32`](Self::standard_block_f32) widened to `f64` (exactly).
     #[inline(always)]
-    pub fn standard_block(&mut self, out: &mut [f64; BLOCK]) {
+    pub fn standard_block(&mut self, isa: Isa, out: &mut [f64; BLOCK]) {
         let mut z = [0f32; BLOCK];
-        self.standard_block_f32(&mut z);
+        self.standard_block_f32(isa, &mut z);
         for (o, &x) in out.iter_mut().zip(&z) {
             *o = f64::from(x);
         }
@@ -193,6 +266,7 @@ impl NormalStream {
     /// instruction-set path `isa`.
     pub fn fill(&mut self, isa: Isa, out: &mut [f64], offset: f64, scale: f64) {
         isa.run(Fill {
+            isa,
             stream: self,
             out,
             offset,
@@ -203,6 +277,7 @@ impl NormalStream {
 
 /// Operands of one [`NormalStream::fill`].
 struct Fill<'a> {
+    isa: Isa,
     stream: &'a mut NormalStream,
     out: &'a mut [f64],
     offset: f64,
@@ -219,14 +294,14 @@ impl Kernel for Fill<'_> {
         let mut chunks = out.chunks_exact_mut(BLOCK);
         let mut buf = [0.0; BLOCK];
         for c in &mut chunks {
-            local.standard_block(&mut buf);
+            local.standard_block(self.isa, &mut buf);
             for (o, z) in c.iter_mut().zip(&buf) {
                 *o = offset + scale * z;
             }
         }
         let rest = chunks.into_remainder();
         if !rest.is_empty() {
-            local.standard_block(&mut buf);
+            local.standard_block(self.isa, &mut buf);
             for (o, z) in rest.iter_mut().zip(&buf) {
                 *o = offset + scale * z;
             }
@@ -481,6 +556,23 @@ mod tests {
                 (b.0.to_bits(), b.1.to_bits()),
                 "{word:#x}"
             );
+        }
+    }
+
+    #[test]
+    fn every_path_gives_the_generator_words() {
+        // the baseline's SSE2 halves (x86-64) against the portable words, block after block
+        let (mut a, mut b) = (NormalStream::new(23), NormalStream::new(23));
+        for _ in 0..500 {
+            let (first, second) = a.next_two();
+            let (lo, hi) = b.halves(Isa::Baseline);
+            for (half, words) in [first, second].iter().enumerate() {
+                for (l, &word) in words.iter().enumerate() {
+                    assert_eq!(lo[half * LANES + l], word as u32);
+                    assert_eq!(hi[half * LANES + l], (word >> 32) as u32);
+                }
+            }
+            assert_eq!(a, b);
         }
     }
 
