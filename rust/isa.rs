@@ -8,6 +8,11 @@
 //! `a * b + c`), so every path gives the same bits; what can differ between machines is only
 //! the platform's libm, which the hot loops do not call.
 //!
+//! One exception to "written once": the prediction's normal generator (rust/filter/normal.rs)
+//! has an SSE2 variant of its integer steps for the x86-64 baseline, since LLVM keeps the
+//! portable loop scalar there (SSE2 has no 64-bit rotation); a test checks it gives the
+//! portable loop's words.
+//!
 //! The path is chosen once per process ([`Isa::selected`]): the best this CPU has, or the one
 //! named by the environment variable `UWBPHASE_ISA` (`baseline`, `avx2`, `avx512`, or `auto`).
 //! Naming a path this CPU lacks, or an unknown one, is an error (every filter construction

@@ -446,7 +446,7 @@ impl ParticleFilter {
             return f64::NAN;
         }
         let n = self.n;
-        self.isa.run(Dot(&self.w[..n], &self.d_m[..n]))
+        self.isa.run(Dot(self.isa, &self.w[..n], &self.d_m[..n]))
     }
 
     /// Measurement update for channel `slot` with one coarse range `range_m` (NaN: no range
@@ -659,6 +659,7 @@ impl ParticleFilter {
         }
         let n = self.n;
         self.isa.run(Moments {
+            isa: self.isa,
             w: &self.w[..n],
             d_m: &self.d_m[..n],
             v_mps: &self.v_mps[..n],
@@ -681,19 +682,20 @@ impl Kernel for Constrain<'_> {
     }
 }
 
-/// Operands of `sum x y` (`weights::dot_lanes`).
-struct Dot<'a>(&'a [f64], &'a [f64]);
+/// Operands of `sum x y` (`weights::dot_lanes`) on a path.
+struct Dot<'a>(Isa, &'a [f64], &'a [f64]);
 
 impl Kernel for Dot<'_> {
     type Output = f64;
     #[inline(always)]
     fn run(self) -> f64 {
-        weights::dot_lanes(self.0, self.1)
+        weights::dot_lanes(self.0, self.1, self.2)
     }
 }
 
 /// Operands of the posterior moments.
 struct Moments<'a> {
+    isa: Isa,
     w: &'a [f64],
     d_m: &'a [f64],
     v_mps: &'a [f64],
@@ -703,22 +705,22 @@ impl Kernel for Moments<'_> {
     type Output = Estimate;
     #[inline(always)]
     fn run(self) -> Estimate {
-        weighted_moments(self.w, self.d_m, self.v_mps)
+        weighted_moments(self.isa, self.w, self.d_m, self.v_mps)
     }
 }
 
 /// `mean_d = sum w d`, `mean_v = sum w v`, `std_d = sqrt(sum w (d - mean_d)^2)` (sums as in
 /// `weights::sum_pairs`).
 #[inline(always)]
-fn weighted_moments(w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
+fn weighted_moments(isa: Isa, w: &[f64], d_m: &[f64], v_mps: &[f64]) -> Estimate {
     let n = w.len().min(d_m.len()).min(v_mps.len());
     let (w, d, v) = (&w[..n], &d_m[..n], &v_mps[..n]);
-    let mean_d = weights::dot_lanes(w, d);
-    let mean_v = weights::dot_lanes(w, v);
+    let mean_d = weights::dot_lanes(isa, w, d);
+    let mean_v = weights::dot_lanes(isa, w, v);
     // var = sum w (d - mean)^2 (weights < 1e-150 are left out: w r^2 could be subnormal,
     // ~100x slower)
     let tiny = weights::TINY_WEIGHT;
-    let var = weights::sum_pairs(w, d, |wi, di| {
+    let var = weights::sum_pairs(isa, w, d, |wi, di| {
         let r = di - mean_d;
         let wi = if wi > tiny { wi } else { 0.0 };
         wi * r * r

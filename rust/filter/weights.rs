@@ -29,10 +29,15 @@ fn reduce(mut acc: [f64; LANES]) -> f64 {
     acc[0]
 }
 
-/// `sum_i f(x_i, y_i)` over the common length: [`LANES`] partial sums over the full blocks,
-/// reduced pairwise, then the remainder in order.
+/// `sum_i f(x_i, y_i)` over the common length: [`LANES`] partial sums over the full blocks
+/// (`acc[k]` adds the elements `k, k + LANES, k + 2 LANES, ..` in that order), reduced
+/// pairwise, then the remainder in order. On the baseline path the accumulators are swept
+/// [`SWEEP`] at a time over all the blocks ([`sum_pairs_swept`]), the same bits.
 #[inline(always)]
-pub(crate) fn sum_pairs(x: &[f64], y: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
+pub(crate) fn sum_pairs(isa: Isa, x: &[f64], y: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
+    if isa == Isa::Baseline {
+        return sum_pairs_swept(x, y, f);
+    }
     let n = x.len().min(y.len());
     let (cx, cy) = (x[..n].chunks_exact(LANES), y[..n].chunks_exact(LANES));
     let (rx, ry) = (cx.remainder(), cy.remainder());
@@ -44,6 +49,39 @@ pub(crate) fn sum_pairs(x: &[f64], y: &[f64], f: impl Fn(f64, f64) -> f64) -> f6
     }
     let mut total = reduce(acc);
     for (a, b) in rx.iter().zip(ry) {
+        total += f(*a, *b);
+    }
+    total
+}
+
+/// Accumulators of one sweep of [`sum_pairs_swept`] (four SSE2/NEON vectors).
+const SWEEP: usize = 8;
+const _: () = assert!(LANES % SWEEP == 0, "sweeps tile the lanes");
+
+/// [`sum_pairs`] with the [`LANES`] accumulators computed [`SWEEP`] at a time, each sweep over
+/// all the blocks: every accumulator adds its own elements in block order, so the bits are
+/// those of the one-sweep loop. For SSE2 and NEON: all [`LANES`] at once fill their sixteen
+/// registers, and the compiler kept them on the stack (a load and a store per vector); the
+/// wider paths have the registers, and sweeping would only add loop overhead there.
+#[inline(always)]
+fn sum_pairs_swept(x: &[f64], y: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
+    let n = x.len().min(y.len());
+    let full = n - n % LANES;
+    let (bx, by) = (&x[..full], &y[..full]);
+    let mut acc = [0.0; LANES];
+    for (s, out) in acc.chunks_exact_mut(SWEEP).enumerate() {
+        let lanes = s * SWEEP..(s + 1) * SWEEP;
+        let mut a = [0.0; SWEEP];
+        for (cx, cy) in bx.chunks_exact(LANES).zip(by.chunks_exact(LANES)) {
+            let (cx, cy) = (&cx[lanes.clone()], &cy[lanes.clone()]);
+            for k in 0..SWEEP {
+                a[k] += f(cx[k], cy[k]);
+            }
+        }
+        out.copy_from_slice(&a);
+    }
+    let mut total = reduce(acc);
+    for (a, b) in x[full..n].iter().zip(&y[full..n]) {
         total += f(*a, *b);
     }
     total
@@ -76,8 +114,8 @@ pub(crate) fn update_and_sum(
 
 /// `sum x_i y_i` (see [`sum_pairs`]).
 #[inline(always)]
-pub(crate) fn dot_lanes(x: &[f64], y: &[f64]) -> f64 {
-    sum_pairs(x, y, |a, b| a * b)
+pub(crate) fn dot_lanes(isa: Isa, x: &[f64], y: &[f64]) -> f64 {
+    sum_pairs(isa, x, y, |a, b| a * b)
 }
 
 /// Maximum of a slice, NaN ignored (-inf if empty or all NaN); four independent chains.
@@ -108,11 +146,12 @@ pub(crate) fn normalize_with_max(
     w: &mut [f64],
     max: f64,
 ) -> CoreResult<f64> {
-    isa.run(Normalize { log_w, w, max })
+    isa.run(Normalize { isa, log_w, w, max })
 }
 
 /// Operands of one [`normalize_with_max`].
 struct Normalize<'a> {
+    isa: Isa,
     log_w: &'a mut [f64],
     w: &'a mut [f64],
     max: f64,
@@ -122,12 +161,12 @@ impl Kernel for Normalize<'_> {
     type Output = CoreResult<f64>;
     #[inline(always)]
     fn run(self) -> CoreResult<f64> {
-        normalize_body(self.log_w, self.w, self.max)
+        normalize_body(self.isa, self.log_w, self.w, self.max)
     }
 }
 
 #[inline(always)]
-fn normalize_body(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
+fn normalize_body(isa: Isa, log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64> {
     let n = log_w.len().min(w.len());
     let (log_w, w) = (&mut log_w[..n], &mut w[..n]);
     // e_i = exp(lw_i - max) in [0, 1], then their sum: two passes, so that the exponential's
@@ -136,7 +175,7 @@ fn normalize_body(log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreResult<f64>
     for (wi, lw) in w.iter_mut().zip(log_w.iter()) {
         *wi = exp_non_positive(*lw - max);
     }
-    let sum = sum_pairs(w, w, |wi, _| wi);
+    let sum = sum_pairs(isa, w, w, |wi, _| wi);
     // the maximum contributes exp(0) = 1; anything else is NaN / inf / all -inf
     if !(sum >= 1.0 && sum.is_finite()) {
         return Err(CoreError::InvalidState(format!(
@@ -194,6 +233,27 @@ pub fn normalize(log_w: &[f64]) -> CoreResult<(Vec<f64>, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sweeps_give_the_bits_of_one_pass() {
+        for n in [0, 1, 7, 31, 32, 33, 64, 100, 1000, 1023] {
+            let x: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.731).sin() * 1e3).collect();
+            let y: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.173).cos() + 1e-9).collect();
+            let f = |a: f64, b: f64| a * b + a / (1.0 + b * b);
+            // (a path other than the baseline selects the one-sweep loop; here it runs
+            // compiled for the test's own target)
+            let expect = sum_pairs(Isa::Avx512, &x, &y, f);
+            assert_eq!(
+                sum_pairs_swept(&x, &y, f).to_bits(),
+                expect.to_bits(),
+                "n {n}"
+            );
+            assert_eq!(
+                sum_pairs(Isa::Baseline, &x, &y, f).to_bits(),
+                expect.to_bits()
+            );
+        }
+    }
 
     #[test]
     fn one_very_unlikely_particle_gives_no_nan() {
