@@ -136,7 +136,7 @@ impl NormalStream {
     /// Two steps of every lane: `(first words, second words)`. The lanes run in groups of
     /// [`GROUP`] (one SSE2/NEON vector of `u64`), both steps of a group before the next, each
     /// operation over the group's lanes at once: a group's state is four vectors, so SSE2's
-    /// and NEON's sixteen registers do not spill, and the groups, independent and alike, are
+    /// sixteen registers do not spill, and the groups, independent and alike, are
     /// merged into wider vectors where the instruction set has them (all eight lanes in one
     /// AVX-512 vector). The lanes are independent, so the words are those of lane-by-lane
     /// passes.

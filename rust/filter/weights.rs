@@ -60,9 +60,10 @@ const _: () = assert!(LANES % SWEEP == 0, "sweeps tile the lanes");
 
 /// [`sum_pairs`] with the [`LANES`] accumulators computed [`SWEEP`] at a time, each sweep over
 /// all the blocks: every accumulator adds its own elements in block order, so the bits are
-/// those of the one-sweep loop. For SSE2 and NEON: all [`LANES`] at once fill their sixteen
-/// registers, and the compiler kept them on the stack (a load and a store per vector); the
-/// wider paths have the registers, and sweeping would only add loop overhead there.
+/// those of the one-sweep loop. For SSE2: all [`LANES`] at once fill its sixteen registers,
+/// and the compiler kept them on the stack (a load and a store per vector); the wider paths
+/// have the registers, and sweeping would only add loop overhead there. (On aarch64, whose
+/// baseline NEON has 32 registers, this could not be measured here.)
 #[inline(always)]
 fn sum_pairs_swept(x: &[f64], y: &[f64], f: impl Fn(f64, f64) -> f64) -> f64 {
     let n = x.len().min(y.len());
