@@ -91,10 +91,17 @@ pub struct StateBounds {
 /// blends).
 #[inline(always)]
 pub(crate) fn clamp_state(d: &mut [f64], v: &mut [f64], bounds: StateBounds) {
-    let (lo, hi) = (bounds.d_min_m, bounds.d_max_m);
+    let lo = bounds.d_min_m;
+    // a NaN upper bound, or one below the lower bound, clamps nothing: +inf (decided once,
+    // not per particle)
+    let hi = if bounds.d_max_m >= lo {
+        bounds.d_max_m
+    } else {
+        f64::INFINITY
+    };
     for x in d.iter_mut() {
         let y = if *x < lo { lo } else { *x };
-        *x = if y > hi && hi >= lo { hi } else { y };
+        *x = if y > hi { hi } else { y };
     }
     let vm = bounds.v_max_mps;
     for u in v.iter_mut() {
@@ -141,6 +148,7 @@ pub fn predict_drawing_within(
         return check_len("prev_d", n, prev_d.len());
     }
     isa.run(Drawing {
+        isa,
         normals,
         d,
         v,
@@ -154,6 +162,7 @@ pub fn predict_drawing_within(
 
 /// Operands of one [`predict_drawing`] (lengths checked).
 struct Drawing<'a> {
+    isa: Isa,
     normals: &'a mut NormalStream,
     d: &'a mut [f64],
     v: &'a mut [f64],
@@ -174,22 +183,24 @@ impl Kernel for Drawing<'_> {
         let diffuse = noise.offset_m > 0.0;
         // the generator state in a local, so it stays in registers
         let mut g = self.normals.clone();
-        let (mut zd, mut zv, mut delta) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+        // the draws stay single precision until used: `e = sigma f64(z)`
+        let (mut zd, mut zv, mut zo) = ([0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK]);
         let mut start = 0;
         while start < n {
             let end = (start + BLOCK).min(n);
             let (db, vb) = (&mut d[start..end], &mut v[start..end]);
-            g.standard_block(&mut zd);
-            g.standard_block(&mut zv);
+            g.standard_block_f32(self.isa, &mut zd);
+            g.standard_block_f32(self.isa, &mut zv);
             for ((x, u), (a, b)) in db.iter_mut().zip(vb.iter_mut()).zip(zd.iter().zip(&zv)) {
                 // d_i = d_{i-1} + v_{i-1} dt + e_d ; v_i = v_{i-1} + e_v
-                *x += *u * dt_s + noise.d_m * a;
-                *u += noise.v_mps * b;
+                *x += *u * dt_s + noise.d_m * f64::from(*a);
+                *u += noise.v_mps * f64::from(*b);
             }
             if diffuse {
-                g.standard_block(&mut delta);
-                for z in delta.iter_mut() {
-                    *z *= noise.offset_m;
+                g.standard_block_f32(self.isa, &mut zo);
+                let mut delta = [0.0; BLOCK];
+                for (e, z) in delta.iter_mut().zip(&zo) {
+                    *e = f64::from(*z) * noise.offset_m;
                 }
                 // d += delta; prev_d[c] += delta for every slot (NaN + delta = NaN)
                 for (x, z) in db.iter_mut().zip(&delta) {
@@ -248,13 +259,13 @@ mod tests {
             for b in 0..n.div_ceil(BLOCK) {
                 let r = b * BLOCK..((b + 1) * BLOCK).min(n);
                 for (e, s) in [(&mut ed, noise.d_m), (&mut ev, noise.v_mps)] {
-                    g.standard_block(&mut z);
+                    g.standard_block(Isa::best(), &mut z);
                     for (x, zk) in e[r.clone()].iter_mut().zip(&z) {
                         *x = s * zk;
                     }
                 }
                 if offset_m > 0.0 {
-                    g.standard_block(&mut z);
+                    g.standard_block(Isa::best(), &mut z);
                     for (x, zk) in eo[r.clone()].iter_mut().zip(&z) {
                         *x = offset_m * zk;
                     }
@@ -282,6 +293,55 @@ mod tests {
         assert!(predict_drawing(isa, &mut g, &mut d, &mut v[..2], &mut p, 0.01, noise).is_err());
         assert!(predict_drawing(isa, &mut g, &mut d, &mut v, &mut p[..5], 0.01, noise).is_err());
         assert!(predict_drawing(isa, &mut g, &mut d, &mut v, &mut p, -0.01, noise).is_err());
+    }
+
+    #[test]
+    fn clamp_gives_the_bits_of_the_per_particle_test() {
+        // the clamp as written before the upper bound was settled once per call
+        let reference = |x: f64, lo: f64, hi: f64| {
+            let y = if x < lo { lo } else { x };
+            if y > hi && hi >= lo {
+                hi
+            } else {
+                y
+            }
+        };
+        let xs = [
+            -1.0,
+            0.0,
+            -0.0,
+            0.5,
+            1.0,
+            2.0,
+            3.0,
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+        ];
+        let bounds = [
+            (0.5, 2.0),
+            (2.0, 0.5),
+            (f64::NAN, 2.0),
+            (0.5, f64::NAN),
+            (1.0, 1.0),
+        ];
+        for (lo, hi) in bounds {
+            let mut d = xs.to_vec();
+            let mut v = vec![0.0; xs.len()];
+            let b = StateBounds {
+                d_min_m: lo,
+                d_max_m: hi,
+                v_max_mps: 1.0,
+            };
+            clamp_state(&mut d, &mut v, b);
+            for (&x, &got) in xs.iter().zip(&d) {
+                let want = reference(x, lo, hi);
+                assert!(
+                    got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                    "x {x} in [{lo}, {hi}]: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]

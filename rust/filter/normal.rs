@@ -62,6 +62,39 @@ fn step(s: &mut [u64; 4]) -> u64 {
     out
 }
 
+/// Lanes per group of [`NormalStream::next_two`].
+const GROUP: usize = 2;
+const _: () = assert!(LANES % GROUP == 0, "groups tile the lanes");
+
+/// [`step`] of every lane of a group (structure of arrays: `s[k][lane]`), one operation over
+/// the group's lanes at a time (the operations of `step`, in its order, per lane).
+#[inline(always)]
+fn step_group(s: &mut [[u64; GROUP]; 4]) -> [u64; GROUP] {
+    let [s0, s1, s2, s3] = s;
+    let mut out = [0u64; GROUP];
+    let mut t = [0u64; GROUP];
+    for l in 0..GROUP {
+        out[l] = s0[l]
+            .wrapping_add(s3[l])
+            .rotate_left(23)
+            .wrapping_add(s0[l]);
+        t[l] = s1[l] << 17;
+    }
+    for l in 0..GROUP {
+        s2[l] ^= s0[l];
+        s3[l] ^= s1[l];
+    }
+    for l in 0..GROUP {
+        s1[l] ^= s2[l];
+        s0[l] ^= s3[l];
+    }
+    for l in 0..GROUP {
+        s2[l] ^= t[l];
+        s3[l] = s3[l].rotate_left(45);
+    }
+    out
+}
+
 fn jump(s: &mut [u64; 4]) {
     let mut acc = [0u64; 4];
     for &j in &JUMP {
@@ -100,31 +133,57 @@ impl NormalStream {
         Self { s }
     }
 
-    /// Two steps of every lane: `(first words, second words)`. Both steps of a lane run
-    /// before the next lane (the lanes are independent, so the words are those of two
-    /// lane-by-lane passes): only one vector's worth of state is live at a time, which keeps
-    /// the 16 registers of SSE2/NEON from spilling; AVX-512 holds all lanes in one vector.
+    /// Two steps of every lane: `(first words, second words)`. The lanes run in groups of
+    /// [`GROUP`] (one SSE2/NEON vector of `u64`), both steps of a group before the next, each
+    /// operation over the group's lanes at once: a group's state is four vectors, so SSE2's
+    /// sixteen registers do not spill, and the groups, independent and alike, are
+    /// merged into wider vectors where the instruction set has them (all eight lanes in one
+    /// AVX-512 vector). The lanes are independent, so the words are those of lane-by-lane
+    /// passes.
     #[inline(always)]
     fn next_two(&mut self) -> ([u64; LANES], [u64; LANES]) {
-        let [s0, s1, s2, s3] = &mut self.s;
         let (mut first, mut second) = ([0u64; LANES], [0u64; LANES]);
-        for l in 0..LANES {
-            let mut st = [s0[l], s1[l], s2[l], s3[l]];
-            first[l] = step(&mut st);
-            second[l] = step(&mut st);
-            s0[l] = st[0];
-            s1[l] = st[1];
-            s2[l] = st[2];
-            s3[l] = st[3];
+        for g in (0..LANES).step_by(GROUP) {
+            let lanes = g..g + GROUP;
+            let mut st = [[0u64; GROUP]; 4];
+            for (group, row) in st.iter_mut().zip(&self.s) {
+                group.copy_from_slice(&row[lanes.clone()]);
+            }
+            first[lanes.clone()].copy_from_slice(&step_group(&mut st));
+            second[lanes.clone()].copy_from_slice(&step_group(&mut st));
+            for (row, group) in self.s.iter_mut().zip(&st) {
+                row[lanes.clone()].copy_from_slice(group);
+            }
         }
         (first, second)
     }
 
-    /// One block of [`BLOCK`] standard normals (inlined into the caller, so it is compiled
-    /// for the caller's instruction set).
+    /// One block of [`BLOCK`] standard normals in single precision, on the instruction-set
+    /// path `isa` (inlined into the caller, so it is compiled for the caller's instruction
+    /// set): output `k` is `r_k cos theta_k`, output `PAIRS + k` is `r_k sin theta_k`. The
+    /// caller widens them where it uses them (no `f64` block stored and read back).
     #[inline(always)]
-    pub fn standard_block(&mut self, out: &mut [f64; BLOCK]) {
+    pub fn standard_block_f32(&mut self, isa: Isa, out: &mut [f32; BLOCK]) {
         // split the words first, so the f32 work below runs over all PAIRS lanes at once
+        let (lo, hi) = self.halves(isa);
+        let (cos_part, sin_part) = out.split_at_mut(PAIRS);
+        for k in 0..PAIRS {
+            (cos_part[k], sin_part[k]) = box_muller(lo[k], hi[k]);
+        }
+    }
+
+    /// The 32-bit halves of [`next_two`](Self::next_two)'s words: `lo[half * LANES + l]` and
+    /// `hi[..]` from lane `l` of the first (`half` 0) or second step. On the x86-64 baseline
+    /// in SSE2 vectors of two lanes ([`halves_sse2`](Self::halves_sse2), the same integer
+    /// operations), since LLVM keeps the portable loop scalar there: SSE2 has no 64-bit
+    /// rotation.
+    #[inline(always)]
+    fn halves(&mut self, isa: Isa) -> ([u32; PAIRS], [u32; PAIRS]) {
+        #[cfg(target_arch = "x86_64")]
+        if isa == Isa::Baseline {
+            return self.halves_sse2();
+        }
+        let _ = isa;
         let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
         let (first, second) = self.next_two();
         for (half, words) in [first, second].iter().enumerate() {
@@ -133,14 +192,73 @@ impl NormalStream {
                 hi[half * LANES + l] = (word >> 32) as u32;
             }
         }
-        let (mut c, mut s) = ([0f32; PAIRS], [0f32; PAIRS]);
-        for k in 0..PAIRS {
-            (c[k], s[k]) = box_muller(lo[k], hi[k]);
+        (lo, hi)
+    }
+
+    /// [`halves`](Self::halves) in SSE2 (part of every x86-64 CPU): each group of two lanes'
+    /// state in four vectors, [`step`]'s operations on both lanes at once (a rotation is two
+    /// shifts and an or), and the halves split by two shuffles per four words.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    #[allow(unused_unsafe)] // the intrinsics are safe functions since Rust 1.87 (MSRV 1.85)
+    fn halves_sse2(&mut self) -> ([u32; PAIRS], [u32; PAIRS]) {
+        use std::arch::x86_64::{
+            __m128i, _mm_add_epi64, _mm_castps_si128, _mm_castsi128_ps, _mm_loadu_si128,
+            _mm_or_si128, _mm_setzero_si128, _mm_shuffle_ps, _mm_slli_epi64, _mm_srli_epi64,
+            _mm_storeu_si128, _mm_xor_si128,
+        };
+        // SAFETY (every block below): SSE2 is in the x86-64 baseline; the unaligned loads
+        // and stores touch two in-bounds u64 (four u32) of arrays of LANES (PAIRS) elements.
+        let rotl23 = |x| unsafe { _mm_or_si128(_mm_slli_epi64::<23>(x), _mm_srli_epi64::<41>(x)) };
+        let rotl45 = |x| unsafe { _mm_or_si128(_mm_slli_epi64::<45>(x), _mm_srli_epi64::<19>(x)) };
+        let mut words: [[__m128i; LANES / 2]; 2] = unsafe { [[_mm_setzero_si128(); LANES / 2]; 2] };
+        for g in 0..LANES / 2 {
+            let at = 2 * g;
+            let [mut s0, mut s1, mut s2, mut s3] = self
+                .s
+                .each_ref()
+                .map(|row| unsafe { _mm_loadu_si128(row[at..at + 2].as_ptr().cast()) });
+            for step_words in words.iter_mut() {
+                unsafe {
+                    // out = rotl(s0 + s3, 23) + s0, then the state update of `step`
+                    step_words[g] = _mm_add_epi64(rotl23(_mm_add_epi64(s0, s3)), s0);
+                    let t = _mm_slli_epi64::<17>(s1);
+                    s2 = _mm_xor_si128(s2, s0);
+                    s3 = _mm_xor_si128(s3, s1);
+                    s1 = _mm_xor_si128(s1, s2);
+                    s0 = _mm_xor_si128(s0, s3);
+                    s2 = _mm_xor_si128(s2, t);
+                }
+                s3 = rotl45(s3);
+            }
+            for (row, v) in self.s.iter_mut().zip([s0, s1, s2, s3]) {
+                unsafe { _mm_storeu_si128(row[at..at + 2].as_mut_ptr().cast(), v) };
+            }
         }
-        let (cos_part, sin_part) = out.split_at_mut(PAIRS);
-        for k in 0..PAIRS {
-            cos_part[k] = f64::from(c[k]);
-            sin_part[k] = f64::from(s[k]);
+        let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
+        for (half, w) in words.iter().enumerate() {
+            for j in 0..LANES / 4 {
+                let at = half * LANES + 4 * j;
+                unsafe {
+                    let (a, b) = (_mm_castsi128_ps(w[2 * j]), _mm_castsi128_ps(w[2 * j + 1]));
+                    // dwords 0 and 2 of each (the low halves of lanes 4j .. 4j + 3), then 1, 3
+                    let l = _mm_castps_si128(_mm_shuffle_ps::<0b10_00_10_00>(a, b));
+                    let h = _mm_castps_si128(_mm_shuffle_ps::<0b11_01_11_01>(a, b));
+                    _mm_storeu_si128(lo[at..at + 4].as_mut_ptr().cast(), l);
+                    _mm_storeu_si128(hi[at..at + 4].as_mut_ptr().cast(), h);
+                }
+            }
+        }
+        (lo, hi)
+    }
+
+    /// [`standard_block_f32`](Self::standard_block_f32) widened to `f64` (exactly).
+    #[inline(always)]
+    pub fn standard_block(&mut self, isa: Isa, out: &mut [f64; BLOCK]) {
+        let mut z = [0f32; BLOCK];
+        self.standard_block_f32(isa, &mut z);
+        for (o, &x) in out.iter_mut().zip(&z) {
+            *o = f64::from(x);
         }
     }
 
@@ -148,6 +266,7 @@ impl NormalStream {
     /// instruction-set path `isa`.
     pub fn fill(&mut self, isa: Isa, out: &mut [f64], offset: f64, scale: f64) {
         isa.run(Fill {
+            isa,
             stream: self,
             out,
             offset,
@@ -158,6 +277,7 @@ impl NormalStream {
 
 /// Operands of one [`NormalStream::fill`].
 struct Fill<'a> {
+    isa: Isa,
     stream: &'a mut NormalStream,
     out: &'a mut [f64],
     offset: f64,
@@ -174,14 +294,14 @@ impl Kernel for Fill<'_> {
         let mut chunks = out.chunks_exact_mut(BLOCK);
         let mut buf = [0.0; BLOCK];
         for c in &mut chunks {
-            local.standard_block(&mut buf);
+            local.standard_block(self.isa, &mut buf);
             for (o, z) in c.iter_mut().zip(&buf) {
                 *o = offset + scale * z;
             }
         }
         let rest = chunks.into_remainder();
         if !rest.is_empty() {
-            local.standard_block(&mut buf);
+            local.standard_block(self.isa, &mut buf);
             for (o, z) in rest.iter_mut().zip(&buf) {
                 *o = offset + scale * z;
             }
@@ -204,40 +324,55 @@ fn uniforms(lo: u32, hi: u32) -> (f32, f32) {
 }
 
 /// Box-Muller pair from one 64-bit word (`lo`, `hi`: its halves): `(r cos theta, r sin theta)`.
+///
+/// The quadrant's swap and signs come from the integer bits of `q`, as masks (no comparisons
+/// or selects: SSE2 has no blend, so each select costs three operations): `theta = q pi / 2 +
+/// x` gives `cos theta = (cos x, -sin x, -cos x, sin x)` and `sin theta = (sin x, cos x,
+/// -sin x, -cos x)` for `q mod 4 = 0, 1, 2, 3`, i.e. swap when `q` is odd, negate the cosine
+/// when `q mod 4` is 1 or 2 (bit 0 xor bit 1), the sine when it is 2 or 3 (bit 1). A negation
+/// is a flip of the sign bit, so the bits are those of `-x`.
 #[inline(always)]
 fn box_muller(lo: u32, hi: u32) -> (f32, f32) {
     const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: round to nearest
     let (u1, t) = uniforms(lo, hi);
     // r = sqrt(-2 ln u1)
     let r = (-2.0 * ln_unit(u1)).sqrt();
-    // quadrant q = round(t) in {0, .., 4}, x = (t - q) pi / 2 in [-pi/4, pi/4] (t - q exact)
-    let q = (t + MAGIC) - MAGIC;
+    // quadrant q = round(t) in {0, .., 4}, x = (t - q) pi / 2 in [-pi/4, pi/4] (t - q exact);
+    // t + MAGIC holds q in its low mantissa bits (its unit in the last place is 1)
+    let shifted = t + MAGIC;
+    let q = shifted - MAGIC;
+    let q_bits = shifted.to_bits();
     let x = (t - q) * std::f32::consts::FRAC_PI_2;
     let (s, c) = sin_cos_kernel(x);
-    // theta = q pi / 2 + x
-    let odd = q == 1.0 || q == 3.0;
-    let (cq, sq) = if odd { (s, c) } else { (c, s) };
-    let neg_c = q == 1.0 || q == 2.0;
-    let neg_s = q == 2.0 || q == 3.0;
-    let cos_t = if neg_c { -cq } else { cq };
-    let sin_t = if neg_s { -sq } else { sq };
+    // swap (cos, sin) when q is odd: all-ones mask from bit 0
+    let odd = ((q_bits << 31) as i32 >> 31) as u32;
+    let swap = (c.to_bits() ^ s.to_bits()) & odd;
+    let (cq, sq) = (c.to_bits() ^ swap, s.to_bits() ^ swap);
+    // sign bits: cosine negated for q mod 4 in {1, 2}, sine for q mod 4 in {2, 3}
+    let neg_c = (q_bits ^ (q_bits >> 1)) << 31;
+    let neg_s = (q_bits >> 1) << 31;
+    let cos_t = f32::from_bits(cq ^ neg_c);
+    let sin_t = f32::from_bits(sq ^ neg_s);
     (r * cos_t, r * sin_t)
 }
 
 /// `ln x` for normal `x` in `(0, 1]` (Cephes `logf`, ~1 ulp; no division):
 /// `x = 2^e m`, `m` in `[sqrt(1/2), sqrt(2))`, `ln x = e ln 2 + ln(1 + f)`, `f = m - 1`,
 /// `ln(1 + f) = f - f^2/2 + f^3 P(f)`, `ln 2` split in two for accuracy.
+///
+/// `m` and `e` without a comparison or select: subtracting the bits of `sqrt(1/2)` from those
+/// of `x` borrows from the exponent exactly when the mantissa is below `sqrt 2`'s, so the
+/// difference shifted right by 23 is `e` and its mantissa field plus `sqrt(1/2)`'s bits is
+/// `m` (`1.M`, or `1.M / 2` with `e` one up): the values of halving `m >= sqrt 2` and
+/// bumping `e`, exactly.
 #[inline(always)]
 #[allow(clippy::excessive_precision)] // Cephes' decimal literals, kept verbatim
 fn ln_unit(x: f32) -> f32 {
-    let bits = x.to_bits();
-    // mantissa in [1, 2) and the unbiased exponent
-    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
-    let mut e = ((bits >> 23) as i32 - 127) as f32;
-    // m in [sqrt(1/2), sqrt(2)): halve m and bump e when m >= sqrt(2)
-    let big = m >= std::f32::consts::SQRT_2;
-    m = if big { 0.5 * m } else { m };
-    e = if big { e + 1.0 } else { e };
+    const SQRT_HALF_BITS: u32 = 0x3f35_04f3; // (sqrt 2 as f32) / 2
+    let t = x.to_bits().wrapping_sub(SQRT_HALF_BITS);
+    let m = f32::from_bits((t & 0x007f_ffff).wrapping_add(SQRT_HALF_BITS));
+    // (arithmetic shift: the difference is negative for x < sqrt(1/2))
+    let e = ((t as i32) >> 23) as f32;
     let f = m - 1.0;
     let z = f * f;
     let mut p = 7.037_683_629_2e-2;
@@ -347,6 +482,98 @@ mod tests {
         }
         let (c, s) = box_muller(0, 0);
         assert!((f64::from(c.hypot(s)) - (64.0 * 2f64.ln()).sqrt()).abs() < 1e-5);
+    }
+
+    /// `box_muller` and `ln_unit` as they were written before the integer quadrant and
+    /// exponent tricks (comparisons and selects): the reference for their bits.
+    #[allow(clippy::excessive_precision)]
+    fn box_muller_by_selects(lo: u32, hi: u32) -> (f32, f32) {
+        const MAGIC: f32 = 12_582_912.0;
+        let ln = |x: f32| {
+            let bits = x.to_bits();
+            let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+            let mut e = ((bits >> 23) as i32 - 127) as f32;
+            let big = m >= std::f32::consts::SQRT_2;
+            m = if big { 0.5 * m } else { m };
+            e = if big { e + 1.0 } else { e };
+            let f = m - 1.0;
+            let z = f * f;
+            let mut p = 7.037_683_629_2e-2;
+            for c in [
+                -1.151_461_031_0e-1,
+                1.167_699_874_0e-1,
+                -1.242_014_084_6e-1,
+                1.424_932_278_7e-1,
+                -1.666_805_766_5e-1,
+                2.000_071_476_5e-1,
+                -2.499_999_399_3e-1,
+                3.333_333_117_4e-1,
+            ] {
+                p = p * f + c;
+            }
+            let mut y = f * z * p;
+            y += -2.121_944_4e-4 * e;
+            y += -0.5 * z;
+            (f + y) + 0.693_359_375 * e
+        };
+        let (u1, t) = uniforms(lo, hi);
+        let r = (-2.0 * ln(u1)).sqrt();
+        let q = (t + MAGIC) - MAGIC;
+        let x = (t - q) * std::f32::consts::FRAC_PI_2;
+        let (s, c) = sin_cos_kernel(x);
+        let odd = q == 1.0 || q == 3.0;
+        let (cq, sq) = if odd { (s, c) } else { (c, s) };
+        let neg_c = q == 1.0 || q == 2.0;
+        let neg_s = q == 2.0 || q == 3.0;
+        let cos_t = if neg_c { -cq } else { cq };
+        let sin_t = if neg_s { -sq } else { sq };
+        (r * cos_t, r * sin_t)
+    }
+
+    #[test]
+    fn box_muller_gives_the_bits_of_the_select_form() {
+        let mut g = Xoshiro256PlusPlus::seed_from_u64(17);
+        let edges = [
+            0u64,
+            u64::MAX,
+            1 << 63,
+            3 << 62,
+            0xffff_ffff,
+            1 << 32,
+            0x8000_0000,
+        ];
+        // the quadrant boundaries: 4 u2 = b 2^-22 at k/2 +- one step, every k
+        let quadrant_edges = (0..8u64).flat_map(|k| {
+            let b = k << 21;
+            [b.saturating_sub(1), b, b + 1].map(|b| ((b & 0xff_ffff) << 40) | 0x1234_5678)
+        });
+        let random = (0..300_000).map(|_| g.next_u64());
+        for word in edges.into_iter().chain(quadrant_edges).chain(random) {
+            let (lo, hi) = (word as u32, (word >> 32) as u32);
+            let (a, b) = (box_muller(lo, hi), box_muller_by_selects(lo, hi));
+            assert_eq!(
+                (a.0.to_bits(), a.1.to_bits()),
+                (b.0.to_bits(), b.1.to_bits()),
+                "{word:#x}"
+            );
+        }
+    }
+
+    #[test]
+    fn every_path_gives_the_generator_words() {
+        // the baseline's SSE2 halves (x86-64) against the portable words, block after block
+        let (mut a, mut b) = (NormalStream::new(23), NormalStream::new(23));
+        for _ in 0..500 {
+            let (first, second) = a.next_two();
+            let (lo, hi) = b.halves(Isa::Baseline);
+            for (half, words) in [first, second].iter().enumerate() {
+                for (l, &word) in words.iter().enumerate() {
+                    assert_eq!(lo[half * LANES + l], word as u32);
+                    assert_eq!(hi[half * LANES + l], (word >> 32) as u32);
+                }
+            }
+            assert_eq!(a, b);
+        }
     }
 
     #[test]
