@@ -16,7 +16,10 @@ datagram on the loopback socket (``SO_TIMESTAMPNS``, the same CLOCK_REALTIME), w
 inside the sink's ``send``: the estimate has then left the CSV and the UDP sinks. Captures are
 matched by device time. It includes the pty, the source thread's read and decoding, the
 hand-off, the tracker, both sinks, and every wake-up in between; nothing of this process's own
-scheduling (the kernel stamps the datagram).
+scheduling (the kernel stamps the datagram). It is also split in two at the ``arrival_s`` of
+the datagram (``live``'s host time of the read that completed the frame): the emulator's write
+to that read (the pty and its kernel worker, the reader's wake-up), and that read to the
+datagram out of the last sink.
 
 CPU: the live process's utime + stime (``/proc/PID/stat``, every thread) over the measured
 window, divided by its wall time; the emulator's likewise (it is not part of ``live``'s budget).
@@ -77,7 +80,8 @@ def receive(listener, live, emu, start_s, on_start):
     """Every datagram until the stream stops: (device t_s, kernel receive time), and the CPU
     samples (monotonic time, live CPU, emulator CPU) taken once a second from ``start_s``
     (monotonic); ``on_start()`` is called at the first."""
-    got: list[tuple[float, float]] = []
+    got: list[tuple[float, float, float]] = []
+    nan = float("nan")
     samples: list[tuple[float, np.ndarray, np.ndarray]] = []
     next_sample = start_s
     listener.settimeout(0.5)
@@ -93,7 +97,8 @@ def receive(listener, live, emu, start_s, on_start):
             if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
                 sec, nsec = struct.unpack("qq", raw[:16])
                 stamp = sec + 1e-9 * nsec
-        got.append((json.loads(data)["t_s"], stamp))
+        msg = json.loads(data)
+        got.append((msg["t_s"], stamp, msg["arrival_s"] if msg["arrival_s"] is not None else nan))
         now = time.monotonic()
         if now >= next_sample and emu.poll() is None:
             if not samples:
@@ -195,9 +200,16 @@ def main() -> None:
             strict=True,
         )
     )
-    lat_ms = np.array(
-        [1e3 * (stamp - sent_at[round(t * 1e6)]) for t, stamp in got if round(t * 1e6) in sent_at]
-    )
+    matched = [
+        (sent_at[round(t * 1e6)], arrival, stamp)
+        for t, stamp, arrival in got
+        if round(t * 1e6) in sent_at
+    ]
+    sent_s, arrival_s, out_s = (np.array(x) for x in zip(*matched, strict=True))
+    lat_ms = 1e3 * (out_s - sent_s)
+    # the two legs: the emulator's write to live's read of the frame's last byte (the pty, its
+    # kernel worker and the reader's wake-up), then that read to the datagram out of live
+    link_ms, inside_ms = 1e3 * (arrival_s - sent_s), 1e3 * (out_s - arrival_s)
     (w0, l0, e0), (w1, l1, e1) = samples[0], samples[-1]
     wall = w1 - w0
     (live_user, live_sys), emu_cpu = l1 - l0, float(np.sum(e1 - e0))
@@ -211,6 +223,13 @@ def main() -> None:
         f"p50 {np.percentile(lat_ms, 50):.3f} ms, p99 {np.percentile(lat_ms, 99):.3f} ms, "
         f"p99.9 {np.percentile(lat_ms, 99.9):.3f} ms, max {lat_ms.max():.3f} ms"
     )
+    for name, leg in (("write -> live's read", link_ms), ("live's read -> datagram", inside_ms)):
+        leg = leg[np.isfinite(leg)]
+        if leg.size:
+            print(
+                f"  {name}: p50 {np.percentile(leg, 50):.3f} ms, "
+                f"p99 {np.percentile(leg, 99):.3f} ms, p99.9 {np.percentile(leg, 99.9):.3f} ms"
+            )
     print(
         f"CPU over {wall:.1f} s: live {100 * (live_user + live_sys) / wall:.2f} % of one core "
         f"({live_user:.2f} s user + {live_sys:.2f} s kernel), "

@@ -19,6 +19,8 @@ pub mod filter;
 pub mod float_text;
 pub mod geometry;
 pub mod isa;
+#[cfg(unix)]
+pub mod live;
 pub mod math;
 pub mod peak;
 pub mod pipeline;

@@ -12,6 +12,8 @@ mod errors;
 mod filter;
 mod isa;
 mod kernels;
+#[cfg(unix)]
+mod live;
 mod ranger;
 mod ranger_params;
 mod testing;
@@ -26,6 +28,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::resolve(m.py());
     m.add("SPEED_OF_LIGHT_AIR_MPS", SPEED_OF_LIGHT_AIR_MPS)?;
     kernels::register(m)?;
+    #[cfg(unix)]
+    live::register(m)?;
     filter::register(m)?;
     isa::register(m)?;
     ranger::register(m)?;

@@ -465,3 +465,58 @@ def test_emulate_writes_when_it_sent_each_frame(tmp_path):
     assert (rows["kind"] == 1).sum() == n_captures > 100
     assert np.all(np.diff(rows["seq"]) == 1) and np.all(np.diff(rows["sent_unix_s"]) >= 0)
     assert abs(rows["sent_unix_s"][-1] - time.time()) < 60
+
+
+def _pty_run(scene, frames, *, until_s=15.0, lag_s=0.0, **options):
+    """The scene's frames over a pty into ``uwbphase.live.open`` (``lag_s``: the consumer
+    sleeps that long after each poll); returns (estimates, session)."""
+    payloads, _ = inject_faults(frames, 0.0)
+    target = PtyTarget(wait_s=10.0, settle_s=0.2)
+    cfg = PipelineConfig(
+        radar=RadarConfig(
+            tx_position_m=tuple(scene.tx_position_m), rx_position_m=tuple(scene.rx_position_m)
+        )
+    )
+    t, errors = _emulate_in_thread(payloads, target)
+    got = []
+    with uwbphase.live.open(f"serial:{target.path}", cfg, **options) as live:
+        deadline = time.monotonic() + until_s
+        while t.is_alive() and time.monotonic() < deadline:
+            got += live.poll(0.05)
+            time.sleep(lag_s)
+        t.join(5)
+        time.sleep(0.3)
+        got += live.poll(0.2)
+    assert not errors
+    return got, live
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")
+def test_the_compiled_reader_gives_what_the_python_reader_gives(scene, frames):
+    """A serial link is read, decoded and tracked in Rust (live/compiled.py): the same
+    estimates, field for field, as the Python source thread's."""
+    fast, live = _pty_run(scene, frames, queue_size=100_000)
+    assert live.compiled and live.devices == [0]
+    slow, other = _pty_run(scene, frames, queue_size=100_000, compiled=False)
+    assert not other.compiled
+    assert len(fast) == len(slow) == scene.n_captures
+    values = [[np.array(e.estimate[:-1], float) for e in run] for run in (fast, slow)]
+    np.testing.assert_array_equal(*values)  # (NaN where the other has NaN)
+    assert {(e.stages, e.device_id) for e in fast} == {(slow[0].stages, 0)}
+    assert all(0 < e.arrival_s <= time.time() for e in fast)
+    assert live.stats.source["captures"] == scene.n_captures
+    assert live.stats.latency_ms(50) > 0
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")
+def test_a_lagging_consumer_drops_captures_but_the_log_keeps_every_frame(tmp_path, scene, frames):
+    """The compiled reader's queue is bounded: a consumer that lags loses its oldest captures
+    (counted), never silently, and the capture log still gets every frame."""
+    log = tmp_path / "lag.uwbcap"
+    got, live = _pty_run(scene, frames, queue_size=8, lag_s=0.05, record=log)
+    assert live.compiled
+    dropped = live.stats.dropped_backpressure
+    assert dropped > 0
+    assert len(got) + dropped == scene.n_captures
+    rec, _ = capture_log_to_recording(read_capture_log(log))
+    assert rec.n_captures == scene.n_captures

@@ -12,8 +12,15 @@ use crate::CirSample;
 
 /// Streaming ranger: stages A-D over captures of several channels.
 #[pyclass(name = "Ranger", module = "uwbphase._core")]
-struct PyRanger {
+pub(super) struct PyRanger {
     inner: Ranger,
+}
+
+impl PyRanger {
+    /// The core ranger (the live reader copies it for each device: rust/py/live.rs).
+    pub(super) fn core(&self) -> &Ranger {
+        &self.inner
+    }
 }
 
 /// One capture's values as a tuple in `CAPTURE_FIELDS` order (a tuple, not a dict: the
@@ -24,7 +31,7 @@ fn capture_tuple<'py>(py: Python<'py>, o: &CaptureOutput) -> PyResult<Bound<'py,
 }
 
 /// A record value as a Python object (float, int or bool).
-struct PyValue(Value);
+pub(super) struct PyValue(pub(super) Value);
 
 impl<'py> IntoPyObject<'py> for PyValue {
     type Target = PyAny;

@@ -28,6 +28,8 @@ from ..config import PipelineConfig
 from ..constants import CHANNEL_CENTER_FREQUENCY_HZ, DW_CIR_SAMPLE_PERIOD_S
 from ..errors import ConfigError, InputError, SourceError
 from ..pipeline import Estimate, Ranger
+from ..sources.capture import Capture
+from . import compiled as compiled_reader
 from .handoff import BatchQueue
 from .sinks import CallbackSink, Sink, SinkSet
 from .status import LiveStats
@@ -141,6 +143,7 @@ class LiveSession(Iterator[LiveEstimate]):
         reconnect_timeout_s: float | None = None,
         queue_size: int = DEFAULT_QUEUE_SIZE,
         lossless: bool | None = None,
+        compiled: bool | None = None,
         seed: int | None = 0,
         warn: Callable[[str], None] = _warn_stderr,
         on_notice: Callable[[str], None] | None = None,
@@ -185,9 +188,46 @@ class LiveSession(Iterator[LiveEstimate]):
         self._error: BaseException | None = None
         self._ended = False
         self._closed = False
-        self._thread = threading.Thread(target=self._produce, name="uwbphase-live-source")
-        self._thread.daemon = True
-        self._thread.start()
+        self._counted_s = 0.0
+        # a byte stream with a descriptor (serial, pty, TCP) is read, decoded and tracked in
+        # Rust (.compiled): Python wakes once per batch; anything else (files, UDP, a lossless
+        # run) by the Python source thread below
+        if compiled is None:
+            compiled = not self.lossless and compiled_reader.available(self.source)
+        elif compiled and not compiled_reader.available(self.source):
+            self.source.close()
+            raise InputError(
+                f"{self.source.name}: the compiled reader reads a serial or TCP link (POSIX)"
+            )
+        self._reader: compiled_reader.CompiledReader | None = None
+        self._thread: threading.Thread | None = None
+        try:
+            if compiled:
+                self._reader = compiled_reader.CompiledReader(
+                    self.source, self._spare, queue_size, self.recorder
+                )
+                self._spare = None
+            else:
+                self._thread = threading.Thread(target=self._produce, name="uwbphase-live-source")
+                self._thread.daemon = True
+                self._thread.start()
+        except BaseException:
+            self.source.close()
+            if self.recorder is not None:
+                self.recorder.close()
+            raise
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the compiled reader reads and tracks this run (:mod:`.compiled`)."""
+        return self._reader is not None
+
+    @property
+    def devices(self) -> list[int]:
+        """Device ids that have a tracker (one per device id on the link)."""
+        if self._reader is not None:
+            return list(self._reader.core.devices)
+        return sorted(self.rangers)
 
     def _open_record(self, path: Path, name: str) -> None:
         from ..io.capture_log import CaptureLogWriter
@@ -268,6 +308,8 @@ class LiveSession(Iterator[LiveEstimate]):
         out: list[LiveEstimate] = []
         if self._ended:
             return out
+        if self._reader is not None:
+            return self._poll_compiled(timeout_s)
         # (the source is done before its last capture is taken: then the queue is final)
         done = self._source_done.is_set()
         items = self._queue.take_all(0.0 if done else timeout_s)
@@ -281,6 +323,31 @@ class LiveSession(Iterator[LiveEstimate]):
             if self._error is not None:
                 err, self._error = self._error, None
                 raise err
+        return out
+
+    def _poll_compiled(self, timeout_s: float) -> list[LiveEstimate]:
+        reader = self._reader
+        assert reader is not None
+        done = reader.done  # (before the take: a take after the end holds the last captures)
+        want_cir = bool(self.capture_sinks.sinks)
+        if want_cir != reader.core.keep_cir:
+            reader.core.keep_cir = want_cir
+        estimates, captures = reader.take(0.0 if done else timeout_s)
+        out = list(map(_new_live, estimates))
+        stats, sinks = self.stats, self.sinks
+        for k, live in enumerate(out):
+            sinks.write(live)
+            stats.record(live, time.time() - live.arrival_s)
+            if captures is not None:  # (after the estimate's latency: it has left already)
+                self.capture_sinks.write((Capture(*captures[k]), live))
+        core = reader.core
+        stats.dropped_backpressure, stats.rejected = core.dropped, core.rejected
+        stats.queue_depth = core.queue_len
+        now = time.monotonic()
+        if done or now - self._counted_s >= COUNTERS_INTERVAL_S:
+            stats.source, self._counted_s = reader.counters(), now
+        if done and not out:
+            self._ended = True
         return out
 
     @property
@@ -305,12 +372,16 @@ class LiveSession(Iterator[LiveEstimate]):
             return
         self._closed = True
         self._stop.set()
-        self._thread.join(timeout=5.0)
+        if self._reader is not None:
+            self._reader.stop()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
         try:
             while not self._ended:
                 self.poll(0.0)
-                if not self._source_done.is_set() and not len(self._queue):
-                    break  # (a source stuck in a read: what it queued is tracked)
+                if self._thread is not None and not self._source_done.is_set():
+                    if not len(self._queue):
+                        break  # (a source stuck in a read: what it queued is tracked)
         finally:
             self.source.close()
             if self.recorder is not None:
@@ -332,7 +403,8 @@ def open(source: Any, config: PipelineConfig | None = None, **options: Any) -> L
     ``options``: ``sinks`` (a list of :mod:`uwbphase.live.sinks` objects), ``capture_sinks``
     (sinks of ``(capture, estimate)`` pairs: :class:`~.cir_datagram.CirUdpSink`), ``record`` (a
     capture log path), ``realtime``, ``reconnect_timeout_s``, ``queue_size``, ``seed``,
-    ``warn``, ``on_notice``.
+    ``warn``, ``on_notice``, ``compiled`` (None: the compiled reader of :mod:`.compiled` for a
+    serial or TCP link, the Python source thread otherwise; False: always the Python one).
     """
     return LiveSession(source, config, **options)
 

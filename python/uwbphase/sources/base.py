@@ -155,14 +155,30 @@ class StreamSource(Source):
         self._connect()
         self._connected = True
 
+    def fileno(self) -> int | None:
+        """The open link's file descriptor, for a reader that polls and reads it itself (the
+        compiled live reader: ``uwbphase.live.compiled``); None when down or not pollable."""
+        return None
+
+    def reconnect(self, timeout_s: float) -> bool:
+        """While the link is down: waits up to ``timeout_s`` for the next attempt, or makes
+        it; True once the link is open (:attr:`ended` once the backoff gave up)."""
+        if self._connected:
+            return True
+        wait_s = self._backoff.remaining_s()
+        if wait_s > 0:
+            time.sleep(min(wait_s, timeout_s))
+            return False
+        return self._reconnect()
+
+    def link_lost(self) -> None:
+        """A reader of :meth:`fileno` saw the link end: counted, closed, reopened later."""
+        if self._connected:
+            self._lost()
+
     def _poll(self, timeout_s: float) -> list[Capture]:
-        if not self._connected:
-            wait_s = self._backoff.remaining_s()
-            if wait_s > 0:
-                time.sleep(min(wait_s, timeout_s))
-                return []
-            if not self._reconnect():
-                return []
+        if not self._connected and not self.reconnect(timeout_s):
+            return []
         try:
             data = self._recv(timeout_s)
         except OSError:

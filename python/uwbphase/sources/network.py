@@ -42,6 +42,9 @@ class TcpSource(StreamSource):
     def _connect(self) -> None:
         self._sock = socket.create_connection((self.host, self.port), timeout=2.0)
 
+    def fileno(self) -> int | None:
+        return self._sock.fileno() if self._connected and self._sock is not None else None
+
     def _recv(self, timeout_s: float) -> bytes | None:
         assert self._sock is not None
         self._sock.settimeout(max(timeout_s, 1e-3))

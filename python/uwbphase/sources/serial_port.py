@@ -72,6 +72,9 @@ class SerialSource(StreamSource):
         else:
             self._port.timeout = PYSERIAL_TIMEOUT_S
 
+    def fileno(self) -> int | None:
+        return self._fd if self._connected and self._poller is not None else None
+
     def _recv(self, timeout_s: float) -> bytes | None:
         if self._poller is None:
             return self._recv_pyserial()
