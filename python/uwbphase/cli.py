@@ -26,6 +26,9 @@ from .errors import UwbPhaseError
 EXIT_BAD_INPUT = 2
 #: exit status of a command stopped by SIGTERM / ended by a closed pipe (128 + signal number)
 EXIT_TERMINATED = 128 + signal.SIGTERM
+#: ``live`` with only compiled sinks: how long the core gathers estimates before Python sees
+#: them (each has left its sinks already; python/uwbphase/live/compiled.py), s
+LIVE_GATHER_S = 0.1
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
 
 
@@ -440,6 +443,9 @@ def cmd_live(args: argparse.Namespace) -> int:
             queue_size=args.queue,
             seed=args.seed,
             on_notice=notice,
+            # (the CLI reads no estimate itself: with only compiled sinks (-o, --udp) Python
+            # wakes for the status and counters, not per frame)
+            gather_s=LIVE_GATHER_S,
         )
         try:
             if args.output:

@@ -3,9 +3,9 @@
 //!
 //! Per wake-up: one `poll` (at most [`POLL_INTERVAL_MS`], so that a stop is seen), one `read`
 //! of everything waiting (up to [`READ_BLOCK_BYTES`]), the host time of that read as the
-//! captures' arrival time, the bytes kept for the capture log (never dropped: the log holds
-//! every frame however far the consumer falls behind), the frames decoded, the captures
-//! queued. When more than `queue_size` captures wait, the oldest are dropped and counted: a
+//! captures' arrival time, the bytes appended to the capture log ([`super::recorder`]; never
+//! dropped: the log holds every frame however far the consumer falls behind) and, if asked,
+//! kept for the consumer, the frames decoded, the captures queued. When more than `queue_size` captures wait, the oldest are dropped and counted: a
 //! late estimate is worth less than a fresh one. The consumer is woken by a condition
 //! variable, for captures and device events only (not for the bytes of a frame's start).
 //!
@@ -21,6 +21,7 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use super::recorder::LogRecorder;
 use crate::wire::{Decoded, Decoder, Event, WireCounters};
 use crate::{Complex32, CoreError, CoreResult};
 
@@ -116,12 +117,19 @@ struct Shared {
     ready: Condvar,
     queue_size: usize,
     keep_bytes: bool,
+    /// The capture log, written by the thread as the bytes are read (its own lock: the
+    /// consumer never waits for a write).
+    recorder: Mutex<Option<LogRecorder>>,
 }
 
 impl Shared {
     fn lock(&self) -> MutexGuard<'_, State> {
         // (a panicked holder cannot leave the state torn: every update is a few assignments)
         self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn recorder(&self) -> MutexGuard<'_, Option<LogRecorder>> {
+        self.recorder.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// Queues what one read decoded (and its bytes), dropping the oldest beyond the bound.
@@ -183,6 +191,7 @@ impl Reader {
                 ready: Condvar::new(),
                 queue_size: queue_size.max(1),
                 keep_bytes,
+                recorder: Mutex::new(None),
             }),
             stop: Arc::new(AtomicBool::new(false)),
             thread: None,
@@ -224,6 +233,28 @@ impl Reader {
                 )))
             }
         }
+    }
+
+    /// From now on the thread appends every byte it reads to `recorder`, before decoding.
+    pub fn record_to(&self, recorder: LogRecorder) {
+        *self.shared.recorder() = Some(recorder);
+    }
+
+    /// Marks the host time in the capture log (after a reconnect).
+    pub fn mark_log(&self) {
+        if let Some(r) = self.shared.recorder().as_mut() {
+            r.mark();
+        }
+    }
+
+    /// The errno of the write that stopped the capture log, if one did.
+    pub fn record_error(&self) -> Option<i32> {
+        self.shared.recorder().as_ref().and_then(|r| r.failed)
+    }
+
+    /// Closes the capture log's descriptor (the caller closes its own).
+    pub fn stop_recording(&self) {
+        *self.shared.recorder() = None;
     }
 
     /// Every queued capture and event (oldest first) and the kept bytes, waiting up to
@@ -302,8 +333,11 @@ fn run(fd: OwnedFd, eof_on_zero: bool, mut decoder: Decoder, shared: &Shared, st
     while !stop.load(Ordering::Relaxed) {
         match read_some(fd.as_raw_fd(), &mut buf, eof_on_zero) {
             Read::Data(n) => {
-                let data = &buf[..n];
-                decoder.feed(data, unix_now_s(), &mut out);
+                let (data, arrival_s) = (&buf[..n], unix_now_s());
+                if let Some(r) = shared.recorder().as_mut() {
+                    r.write(data); // (first: the log gets the bytes whatever comes next)
+                }
+                decoder.feed(data, arrival_s, &mut out);
                 shared.push(data, &mut out, decoder.counters());
             }
             Read::Nothing => {}
@@ -371,7 +405,7 @@ fn errno() -> i32 {
 }
 
 /// A close-on-exec duplicate of `fd`, owned by the reader.
-fn duplicate(fd: RawFd) -> CoreResult<OwnedFd> {
+pub(super) fn duplicate(fd: RawFd) -> CoreResult<OwnedFd> {
     if fd < 0 {
         return Err(CoreError::invalid("fd", "an open file descriptor", fd));
     }
@@ -396,7 +430,7 @@ fn is_socket(fd: &OwnedFd) -> bool {
     ok && (st.st_mode & libc::S_IFMT) == libc::S_IFSOCK
 }
 
-fn unix_now_s() -> f64 {
+pub(super) fn unix_now_s() -> f64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(f64::NAN, |d| d.as_secs_f64())

@@ -1,7 +1,8 @@
 //! The live reader (`crate::live`) as `uwbphase._core.LiveReader`: the reader thread reads a
-//! byte stream's descriptor and decodes it without Python; `take` waits for captures and runs
-//! them through their device's tracker with the GIL released, then builds, once per batch,
-//! the estimates (a tuple each: `CAPTURE_FIELDS`, then stages, device id, arrival time).
+//! byte stream's descriptor and decodes it without Python; `take` waits for captures, runs
+//! them through their device's tracker and writes the compiled sinks with the GIL released,
+//! then builds, once per batch, the estimates (a tuple each: `CAPTURE_FIELDS`, then stages,
+//! device id, arrival time).
 
 use std::time::Duration;
 
@@ -12,14 +13,17 @@ use pyo3::types::{PyBytes, PyDict, PyList, PyString, PyTuple};
 use super::conversions::to_count;
 use super::ranger::{PyRanger, PyValue};
 use super::wire::event_dict;
-use crate::live::{Link, QueuedCapture, Reader, Trackers};
+use crate::live::Reader;
+use crate::live::{Consumer, Format, Layout, Link, LogRecorder, NativeSink, QueuedCapture};
+use crate::live::{Trackers, Transport};
 use crate::pipeline::CaptureOutput;
+use crate::CoreError;
 
-/// A live stream's reader thread and its trackers (one per device id).
+/// A live stream's reader thread, its trackers (one per device id) and compiled sinks.
 #[pyclass(name = "LiveReader", module = "uwbphase._core")]
 struct PyLiveReader {
     reader: Reader,
-    trackers: Trackers,
+    consumer: Consumer,
     stages: Py<PyString>,
     keep_cir: bool,
     rejected: u64,
@@ -32,6 +36,7 @@ type Taken<'py> = (
     Bound<'py, PyList>,
     Bound<'py, PyBytes>,
     &'static str,
+    Option<Vec<f64>>,
 );
 
 /// A capture's fields in `uwbphase.sources.Capture`'s order (the CIR a complex64 array).
@@ -51,6 +56,11 @@ fn capture_tuple<'py>(py: Python<'py>, c: &QueuedCapture) -> PyResult<Bound<'py,
         c.preamble_symbols,
     );
     fields.into_pyobject(py)
+}
+
+/// A duration in seconds from Python: negative or NaN is zero, beyond range an hour.
+fn seconds(s: f64) -> Duration {
+    Duration::try_from_secs_f64(s.max(0.0)).unwrap_or(Duration::from_secs(3600))
 }
 
 impl PyLiveReader {
@@ -89,7 +99,7 @@ impl PyLiveReader {
     ) -> PyResult<Self> {
         Ok(PyLiveReader {
             reader: Reader::new(to_count("queue_size", queue_size)?, keep_bytes),
-            trackers: Trackers::new(ranger.core().clone()),
+            consumer: Consumer::new(Trackers::new(ranger.core().clone())),
             stages: stages.unbind(),
             keep_cir,
             rejected: 0,
@@ -101,50 +111,101 @@ impl PyLiveReader {
         Ok(self.reader.attach(fd)?)
     }
 
-    /// Waits up to `timeout_s` for captures (not while the link is down), tracks them with
-    /// the GIL released; returns (estimates, captures or None, events, bytes, link: "open",
-    /// "lost" or "stopped"). A capture its tracker refuses is counted (`rejected`).
-    fn take<'py>(&mut self, py: Python<'py>, timeout_s: f64) -> PyResult<Taken<'py>> {
-        let timeout =
-            Duration::try_from_secs_f64(timeout_s.max(0.0)).unwrap_or(Duration::from_secs(3600));
-        let (reader, trackers) = (&self.reader, &mut self.trackers);
-        let (batch, outputs) = py.detach(|| {
-            let batch = reader.take(timeout);
-            let outputs: Vec<Option<CaptureOutput>> = batch
-                .captures
-                .iter()
-                .map(|c| trackers.process(c).ok())
-                .collect();
-            (batch, outputs)
-        });
+    /// A compiled sink on (a duplicate of) `fd`: `kind` "csv" (a row per estimate, `write`;
+    /// no more output after a failure) or "udp" (a JSON object per datagram, `send` on a
+    /// connected socket; a failure does not stop it); `columns` in output order. Returns
+    /// its index (in `sink_errors`).
+    fn add_sink(&mut self, kind: &str, fd: i32, columns: Vec<String>) -> PyResult<usize> {
+        let (format, transport, stop_on_error) = match kind {
+            "csv" => (Format::CsvRow, Transport::Write, true),
+            "udp" => (Format::Json, Transport::Datagram, false),
+            _ => return Err(CoreError::invalid("kind", "\"csv\" or \"udp\"", kind).into()),
+        };
+        let layout = Layout::new(format, &columns)?;
+        let sink = NativeSink::new(fd, layout, transport, stop_on_error)?;
+        self.consumer.sinks.push(sink);
+        Ok(self.consumer.sinks.len() - 1)
+    }
+
+    /// From now on the reader thread appends every byte it reads to the capture log on
+    /// (a duplicate of) `fd`, before decoding; `header_prefix`: the log header's JSON without
+    /// `,"host_time_unix_s":...}`; `at_boundary`: the file ends with a whole frame.
+    fn record_to(&mut self, fd: i32, header_prefix: &str, at_boundary: bool) -> PyResult<()> {
+        let recorder = LogRecorder::new(fd, header_prefix, at_boundary)?;
+        self.reader.record_to(recorder);
+        Ok(())
+    }
+
+    /// Marks the host time in the capture log (after a reconnect).
+    fn mark_log(&self) {
+        self.reader.mark_log();
+    }
+
+    /// The errno of the write that stopped the capture log, or None.
+    #[getter]
+    fn record_error(&self) -> Option<i32> {
+        self.reader.record_error()
+    }
+
+    /// Closes the capture log's descriptor of the reader (the caller closes its own).
+    fn stop_recording(&self) {
+        self.reader.stop_recording();
+    }
+
+    /// The compiled sinks' failures since the last call: (index, errno) each.
+    fn sink_errors(&mut self) -> Vec<(usize, i32)> {
+        let mut out = Vec::new();
+        for (k, sink) in self.consumer.sinks.iter_mut().enumerate() {
+            out.extend(sink.errors.drain(..).map(|e| (k, e)));
+        }
+        out
+    }
+
+    /// Closes the compiled sinks' descriptors (the caller closes its own).
+    fn close_sinks(&mut self) {
+        self.consumer.sinks.clear();
+    }
+
+    /// Waits up to `timeout_s` for captures (not while the link is down), tracks them and
+    /// writes the compiled sinks with the GIL released, going on for `gather_s` after the
+    /// first; returns (estimates, captures or None, events, bytes, link: "open", "lost" or
+    /// "stopped", the time each estimate left the compiled sinks or None without any). A
+    /// capture its tracker refuses is counted (`rejected`).
+    #[pyo3(signature = (timeout_s, gather_s=0.0))]
+    fn take<'py>(
+        &mut self,
+        py: Python<'py>,
+        timeout_s: f64,
+        gather_s: f64,
+    ) -> PyResult<Taken<'py>> {
+        let (reader, consumer) = (&self.reader, &mut self.consumer);
+        let taken = py.detach(|| consumer.take(reader, seconds(timeout_s), seconds(gather_s)));
         let estimates = PyList::empty(py);
         let captures = self.keep_cir.then(|| PyList::empty(py));
-        for (c, o) in batch.captures.iter().zip(&outputs) {
+        let mut sent = Vec::with_capacity(taken.sent_s.len());
+        for ((c, o), &s) in taken.captures.iter().zip(&taken.outputs).zip(&taken.sent_s) {
             let Some(o) = o else {
                 self.rejected += 1;
                 continue;
             };
             estimates.append(self.estimate_tuple(py, c, o)?)?;
+            sent.push(s);
             if let Some(list) = &captures {
                 list.append(capture_tuple(py, c)?)?;
             }
         }
         let events = PyList::empty(py);
-        for e in &batch.events {
+        for e in &taken.events {
             events.append(event_dict(py, e)?)?;
         }
-        let link = match batch.link {
+        let link = match taken.link {
             Link::Open => "open",
             Link::Lost => "lost",
             Link::Stopped => "stopped",
         };
-        Ok((
-            estimates,
-            captures,
-            events,
-            PyBytes::new(py, &batch.bytes),
-            link,
-        ))
+        let sent = (!self.consumer.sinks.is_empty()).then_some(sent);
+        let bytes = PyBytes::new(py, &taken.bytes);
+        Ok((estimates, captures, events, bytes, link, sent))
     }
 
     /// Stops the reader thread (within 50 ms); what it queued is still taken.
@@ -194,7 +255,7 @@ impl PyLiveReader {
     /// Device ids that have a tracker.
     #[getter]
     fn devices(&self) -> Vec<u8> {
-        self.trackers.devices()
+        self.consumer.trackers.devices()
     }
 }
 

@@ -75,6 +75,7 @@ class CaptureLogWriter:
         self._dirty = False
         self._at_boundary = True
         self._closed = False
+        self._external = False  # (another writer appends to the descriptor: hand_over)
         self.bytes_written = 0
         self.host_start_unix_s = time.time()
         self._last_write_s = time.monotonic()
@@ -133,6 +134,19 @@ class CaptureLogWriter:
             self._write_header(time.time())
             self._last_write_s = time.monotonic()
 
+    def hand_over(self) -> tuple[int, str, bool]:
+        """For a writer elsewhere that appends by the same rules (the compiled live reader:
+        rust/live/recorder.rs): the file descriptor, the log header's JSON up to its host time
+        (``,"host_time_unix_s":...}`` is the writer's to add), and whether the file ends with
+        a whole frame. From then on :meth:`sync` fsyncs every interval (it cannot see those
+        writes); :meth:`close` still closes the file."""
+        # (the longest host time of this century: a header that fits with it fits always)
+        text = _header_json({**self._fields, "host_time_unix_s": 9999999999.999998})
+        with self._lock:
+            self._check_open()
+            self._external = True
+            return self._fd, text[: text.rindex(',"host_time_unix_s":')], self._at_boundary
+
     def _check_open(self) -> None:
         if self._closed:
             raise CaptureLogError(f"{self.path}: capture log already closed")
@@ -146,7 +160,7 @@ class CaptureLogWriter:
     def sync(self) -> None:
         """fsync now if anything is unsynced."""
         with self._lock:
-            if self._dirty and not self._closed:
+            if (self._dirty or self._external) and not self._closed:
                 self._dirty = False
                 os.fsync(self._fd)
 

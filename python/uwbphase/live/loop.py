@@ -78,6 +78,11 @@ class _SafeRecorder:
         try:
             fn(*a)
         except OSError as exc:
+            self.fail(exc)
+
+    def fail(self, exc: OSError) -> None:
+        """A write failed (here, or where the log is written: the compiled reader)."""
+        if not self.failed:
             self.failed = True
             what = exc.strerror or exc
             self.warn(f"{self.writer.path}: {what}; recording stopped, tracking goes on")
@@ -144,6 +149,7 @@ class LiveSession(Iterator[LiveEstimate]):
         queue_size: int = DEFAULT_QUEUE_SIZE,
         lossless: bool | None = None,
         compiled: bool | None = None,
+        gather_s: float = 0.0,
         seed: int | None = 0,
         warn: Callable[[str], None] = _warn_stderr,
         on_notice: Callable[[str], None] | None = None,
@@ -189,6 +195,8 @@ class LiveSession(Iterator[LiveEstimate]):
         self._ended = False
         self._closed = False
         self._counted_s = 0.0
+        #: compiled reader, every sink compiled: how long a poll gathers estimates, s
+        self.gather_s = max(0.0, float(gather_s))
         # a byte stream with a descriptor (serial, pty, TCP) is read, decoded and tracked in
         # Rust (.compiled): Python wakes once per batch; anything else (files, UDP, a lossless
         # run) by the Python source thread below
@@ -332,14 +340,25 @@ class LiveSession(Iterator[LiveEstimate]):
         want_cir = bool(self.capture_sinks.sinks)
         if want_cir != reader.core.keep_cir:
             reader.core.keep_cir = want_cir
-        estimates, captures = reader.take(0.0 if done else timeout_s)
-        out = list(map(_new_live, estimates))
         stats, sinks = self.stats, self.sinks
+        if len(sinks.sinks) != len(reader._bound):
+            reader.bind(sinks)  # (sinks may be added after the start: the CLI does)
+        in_python = sinks.in_python
+        # (estimates gathered only when no sink is left for Python to write at once)
+        gather_s = 0.0 if in_python or done else self.gather_s
+        estimates, captures, sent = reader.take(0.0 if done else timeout_s, gather_s)
+        out = list(map(_new_live, estimates))
         for k, live in enumerate(out):
-            sinks.write(live)
-            stats.record(live, time.time() - live.arrival_s)
+            if in_python or sent is None:
+                sinks.write(live)
+                left_s = time.time()
+            else:
+                left_s = sent[k]  # (the compiled sinks' time: they are all there is)
+            stats.record(live, left_s - live.arrival_s)
             if captures is not None:  # (after the estimate's latency: it has left already)
                 self.capture_sinks.write((Capture(*captures[k]), live))
+        for k, exc in reader.sink_failures():
+            sinks.failed(k, exc)
         core = reader.core
         stats.dropped_backpressure, stats.rejected = core.dropped, core.rejected
         stats.queue_depth = core.queue_len
@@ -374,6 +393,7 @@ class LiveSession(Iterator[LiveEstimate]):
         self._stop.set()
         if self._reader is not None:
             self._reader.stop()
+            self.gather_s = 0.0
         if self._thread is not None:
             self._thread.join(timeout=5.0)
         try:
@@ -383,6 +403,8 @@ class LiveSession(Iterator[LiveEstimate]):
                     if not len(self._queue):
                         break  # (a source stuck in a read: what it queued is tracked)
         finally:
+            if self._reader is not None:
+                self._reader.release()
             self.source.close()
             if self.recorder is not None:
                 self.recorder.close()
@@ -404,7 +426,9 @@ def open(source: Any, config: PipelineConfig | None = None, **options: Any) -> L
     (sinks of ``(capture, estimate)`` pairs: :class:`~.cir_datagram.CirUdpSink`), ``record`` (a
     capture log path), ``realtime``, ``reconnect_timeout_s``, ``queue_size``, ``seed``,
     ``warn``, ``on_notice``, ``compiled`` (None: the compiled reader of :mod:`.compiled` for a
-    serial or TCP link, the Python source thread otherwise; False: always the Python one).
+    serial or TCP link, the Python source thread otherwise; False: always the Python one),
+    ``gather_s`` (compiled, with every sink compiled: a poll returns up to that long after
+    its first estimate, each estimate having left its sinks when it was made; default 0).
     """
     return LiveSession(source, config, **options)
 

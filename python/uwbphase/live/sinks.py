@@ -88,6 +88,11 @@ class Sink:
     def write(self, est: Any) -> None:
         raise NotImplementedError
 
+    def native(self) -> tuple[str, int, tuple[str, ...]] | None:
+        """(kind, file descriptor, columns) for the compiled reader to write this sink itself,
+        byte for byte as :meth:`write` would (``uwbphase.live.compiled``); None: Python only."""
+        return None
+
     def close(self) -> None:
         pass
 
@@ -116,6 +121,9 @@ class CsvSink(Sink):
 
     def write(self, est: Any) -> None:
         self._put(self._row % self._cells(est))
+
+    def native(self) -> tuple[str, int, tuple[str, ...]] | None:
+        return ("csv", self._fd, LIVE_TRACK_COLUMNS) if self._fd >= 0 else None
 
     def close(self) -> None:
         if self._fd >= 0:
@@ -177,6 +185,9 @@ class UdpSink(Sink):
     def write(self, est: Any) -> None:
         self._sock.send(estimate_json(est).encode())
 
+    def native(self) -> tuple[str, int, tuple[str, ...]] | None:
+        return ("udp", self._sock.fileno(), JSON_KEYS)
+
     def close(self) -> None:
         self._sock.close()
 
@@ -200,10 +211,23 @@ class SinkSet:
         self.warn = warn
         self.failures: dict[str, int] = {}
         self._dead: set[int] = set()
+        #: sinks written elsewhere (the compiled reader), by index: :meth:`write` skips them
+        self.native: set[int] = set()
+        self._skip: set[int] = set()
+
+    def set_native(self, k: int) -> None:
+        """Sink ``k`` is written by the compiled reader from now on."""
+        self.native.add(k)
+        self._skip = self._dead | self.native
+
+    @property
+    def in_python(self) -> bool:
+        """Whether :meth:`write` still has a sink to call."""
+        return len(self._skip) < len(self.sinks)
 
     def write(self, est: Any) -> None:
         for k, sink in enumerate(self.sinks):
-            if k in self._dead:
+            if k in self._skip:
                 continue
             if isinstance(sink, CallbackSink):
                 sink.write(est)  # the application's own code: its errors are its own
@@ -212,6 +236,10 @@ class SinkSet:
                 sink.write(est)
             except (OSError, ValueError) as exc:
                 self._failed(k, sink, exc)
+
+    def failed(self, k: int, exc: Exception) -> None:
+        """Sink ``k`` failed where it is written (the compiled reader): reported once."""
+        self._failed(k, self.sinks[k], exc)
 
     def _failed(self, k: int, sink: Sink, exc: Exception) -> None:
         n = self.failures.get(sink.name, 0)
@@ -222,6 +250,7 @@ class SinkSet:
             self.warn(f"{sink.name}: {what}; tracking goes on with the other outputs ({then})")
         if not sink.recovers:
             self._dead.add(k)
+            self._skip = self._dead | self.native
 
     def close(self) -> None:
         for k, sink in enumerate(self.sinks):

@@ -193,3 +193,59 @@ fn a_bad_descriptor_is_an_error_not_a_panic() {
     assert_eq!(reader.link(), Link::Stopped);
     assert!(reader.take(Duration::from_millis(1)).captures.is_empty());
 }
+
+/// Everything waiting in the pipe's read end (the writer closed).
+fn drain(fd: &OwnedFd) -> Vec<u8> {
+    let (mut all, mut buf) = (Vec::new(), [0u8; 4096]);
+    loop {
+        // SAFETY: `buf` valid for writes of its length.
+        let n = unsafe { libc::read(fd.as_raw_fd(), buf.as_mut_ptr().cast(), buf.len()) };
+        if n <= 0 {
+            return all;
+        }
+        all.extend_from_slice(&buf[..n as usize]);
+    }
+}
+
+#[test]
+fn the_log_gets_every_byte_as_read_and_a_mark_closes_a_torn_frame() {
+    let (p, log) = (pipe(), pipe());
+    let mut reader = Reader::new(1, false); // (a queue of one: the log keeps all the same)
+    let prefix = r#"{"source":"test""#;
+    let log_fd = log.write.as_ref().unwrap().as_raw_fd();
+    reader.record_to(LogRecorder::new(log_fd, prefix, true).unwrap());
+    reader.attach(p.read.as_raw_fd()).unwrap();
+    let mut sent = Vec::new();
+    for seq in 0..4u32 {
+        sent.extend(frame(seq, 0, 5, 1000 * u64::from(seq)));
+    }
+    let torn = &frame(4, 0, 9, 4000)[..9];
+    p.send(&sent);
+    p.send(torn);
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while reader.counters().bytes < (sent.len() + torn.len()) as u64 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    reader.stop();
+    reader.mark_log();
+    assert_eq!(reader.record_error(), None);
+    reader.stop_recording();
+    let mut log = log;
+    log.write = None;
+    let written = drain(&log.read);
+    let mut want = sent.clone();
+    want.extend_from_slice(torn);
+    assert!(written.starts_with(&want));
+    // then the torn frame closed, and one log-header frame with the host time
+    let rest = &written[want.len()..];
+    assert_eq!(rest[0], 0);
+    let mut dec = Decoder::new();
+    let mut out = Decoded::default();
+    dec.feed(&rest[1..], f64::NAN, &mut out);
+    assert_eq!(dec.counters().log_headers, 1);
+    let Event::LogHeader { json } = &out.events[0] else {
+        panic!("expected a log header, got {:?}", out.events);
+    };
+    assert!(json.starts_with(prefix) && json.contains(r#","host_time_unix_s":"#));
+    assert!(reader.take(Duration::ZERO).captures.len() <= 1);
+}
