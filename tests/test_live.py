@@ -8,6 +8,7 @@ a valid CSV and capture log; a failing sink does not stop the others.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -36,6 +37,7 @@ from uwbphase.evaluate.metrics import truth_at
 from uwbphase.io import read_track_csv
 from uwbphase.io.capture_log import capture_log_to_recording, read_capture_log
 from uwbphase.live import CsvSink, UdpSink
+from uwbphase.live.sinks import estimate_json
 from uwbphase.pipeline import TRACK_COLUMNS, TrackState, track
 from uwbphase.sources.capture import CORRUPT_KINDS
 
@@ -491,21 +493,69 @@ def _pty_run(scene, frames, *, until_s=15.0, lag_s=0.0, **options):
     return got, live
 
 
+def _datagrams(sock):
+    out = []
+    sock.settimeout(0.5)
+    with contextlib.suppress(TimeoutError):
+        while True:
+            out.append(sock.recv(65536))
+    return out
+
+
 @pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")
-def test_the_compiled_reader_gives_what_the_python_reader_gives(scene, frames):
-    """A serial link is read, decoded and tracked in Rust (live/compiled.py): the same
-    estimates, field for field, as the Python source thread's."""
-    fast, live = _pty_run(scene, frames, queue_size=100_000)
-    assert live.compiled and live.devices == [0]
-    slow, other = _pty_run(scene, frames, queue_size=100_000, compiled=False)
-    assert not other.compiled
+def test_the_compiled_reader_gives_what_the_python_reader_gives(tmp_path, scene, frames):
+    """A serial link is read, decoded and tracked in Rust (live/compiled.py), its CSV and UDP
+    sinks written there: the same estimates, field for field, as the Python source thread's,
+    the same CSV bytes, and each datagram the text of the Python sink's JSON."""
+    import socket
+
+    runs = {}
+    for compiled in (True, False):
+        listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        listener.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        listener.bind(("127.0.0.1", 0))
+        csv = tmp_path / f"compiled-{compiled}.csv"
+        sinks = [CsvSink(csv), UdpSink(*listener.getsockname())]
+        got, live = _pty_run(scene, frames, queue_size=100_000, compiled=compiled, sinks=sinks)
+        assert live.compiled == compiled
+        runs[compiled] = (got, live, csv.read_bytes(), _datagrams(listener))
+        listener.close()
+    (fast, live, fast_csv, fast_udp), (slow, _, slow_csv, slow_udp) = runs[True], runs[False]
+    assert live.devices == [0] and live.sinks.native == {0, 1}
     assert len(fast) == len(slow) == scene.n_captures
     values = [[np.array(e.estimate[:-1], float) for e in run] for run in (fast, slow)]
     np.testing.assert_array_equal(*values)  # (NaN where the other has NaN)
     assert {(e.stages, e.device_id) for e in fast} == {(slow[0].stages, 0)}
     assert all(0 < e.arrival_s <= time.time() for e in fast)
+    assert fast_csv == slow_csv
+    assert fast_udp == [estimate_json(e).encode() for e in fast]
+    assert len(slow_udp) == len(fast_udp)
     assert live.stats.source["captures"] == scene.n_captures
     assert live.stats.latency_ms(50) > 0
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")
+def test_a_failing_compiled_sink_is_reported_once_and_the_others_go_on(tmp_path, scene, frames):
+    import socket
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # nobody listens there: the datagrams are refused
+    bad = CsvSink(tmp_path / "bad.csv")
+    os.close(bad._fd)  # as if the disk went away: every write fails
+    bad._fd = os.open(os.devnull, os.O_RDONLY)
+    good, warnings = tmp_path / "good.csv", []
+    sinks = [UdpSink("127.0.0.1", port), bad, CsvSink(good)]
+    got, live = _pty_run(scene, frames, queue_size=100_000, sinks=sinks, warn=warnings.append)
+    assert live.compiled and live.sinks.native == {0, 1, 2}
+    assert len(got) == scene.n_captures
+    assert read_track_csv(good)["t_s"].size == len(got)
+    assert len(warnings) == 2, warnings
+    udp = [w for w in warnings if w.startswith(f"udp 127.0.0.1:{port}")]
+    assert len(udp) == 1 and "refused" in udp[0].lower() and "will keep trying" in udp[0]
+    csv = [w for w in warnings if "bad.csv" in w]
+    assert len(csv) == 1 and "no more output" in csv[0]
 
 
 @pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")

@@ -23,6 +23,7 @@ _I64 = npt.NDArray[np.int64]
 
 __all__ = [
     "CAPTURE_FIELDS",
+    "LiveReader",
     "RANGER_PARAMS",
     "ParticleFilter",
     "Ranger",
@@ -270,6 +271,67 @@ class WireDecoder:
     def pending_bytes(self) -> int: ...
     def decode_passes(self, data: bytes, repeat: int) -> int:
         """Decodes ``data`` ``repeat`` times (fresh decoder each); frames per pass (bench)."""
+
+@final
+class LiveReader:
+    """A live byte stream's reader thread (POSIX: rust/live/), its trackers (one per device id,
+    copies of ``ranger``) and compiled sinks (python/uwbphase/live/compiled.py).
+
+    ``take`` returns ``(estimates, captures, events, bytes, link, sent)``: a tuple per estimate
+    (``CAPTURE_FIELDS``, stages, device id, arrival time), the captures' tuples (when
+    ``keep_cir``) or None, event dicts as ``WireDecoder``'s, the stream's bytes (when
+    ``keep_bytes``), the link ("open", "lost", "stopped") and the host time each estimate left
+    the compiled sinks (None without any).
+    """
+
+    def __new__(
+        cls,
+        ranger: Ranger,
+        stages: str,
+        *,
+        queue_size: int,
+        keep_bytes: bool,
+        keep_cir: bool,
+    ) -> LiveReader: ...
+    def attach(self, fd: int) -> None:
+        """Starts reading (a duplicate of) ``fd``; the decoder goes on from the last link."""
+    def record_to(self, fd: int, header_prefix: str, at_boundary: bool) -> None:
+        """The capture log on (a duplicate of) ``fd``, appended to as the bytes are read."""
+    def mark_log(self) -> None:
+        """Marks the host time in the capture log (after a reconnect)."""
+    @property
+    def record_error(self) -> int | None: ...
+    def stop_recording(self) -> None: ...
+    def add_sink(self, kind: str, fd: int, columns: list[str]) -> int:
+        """A compiled sink: "csv" (a row per estimate) or "udp" (a JSON datagram each)."""
+    def sink_errors(self) -> list[tuple[int, int]]:
+        """(sink index, errno) of each failure since the last call."""
+    def close_sinks(self) -> None: ...
+    def take(
+        self, timeout_s: float, gather_s: float = ...
+    ) -> tuple[
+        list[tuple[Any, ...]],
+        list[tuple[Any, ...]] | None,
+        list[dict[str, Any]],
+        bytes,
+        str,
+        list[float] | None,
+    ]: ...
+    def stop(self) -> None:
+        """Stops the reader thread (within 50 ms); what it queued is still taken."""
+    def counters(self) -> dict[str, int]: ...
+    @property
+    def dropped(self) -> int: ...
+    @property
+    def queue_len(self) -> int: ...
+    @property
+    def rejected(self) -> int: ...
+    @property
+    def keep_cir(self) -> bool: ...
+    @keep_cir.setter
+    def keep_cir(self, keep: bool) -> None: ...
+    @property
+    def devices(self) -> list[int]: ...
 
 def wire_encode_capture(
     seq: int,

@@ -2,16 +2,16 @@
 tracked in Rust, so that Python wakes once per batch of estimates.
 
 ``_core.LiveReader`` (rust/live/, seam rust/py/live.rs) runs a reader thread on the source's
-file descriptor: one ``poll`` and one ``read`` per wake-up, the bytes kept for the capture log,
-the frames decoded into a bounded queue whose oldest captures are dropped and counted when the
-consumer falls behind; the capture log is written by that thread as the bytes are read. The consumer's ``take`` waits for captures, runs them through their
-device's tracker and writes the sinks the core can write itself (the track CSV and UDP
+file descriptor: one ``poll`` and one ``read`` per wake-up, the bytes appended to the capture
+log at once (before decoding: a lagging consumer, a signal or a kill cannot cost the log a
+frame), the frames decoded into a bounded queue whose oldest captures are dropped and counted
+when the consumer falls behind. The consumer's ``take`` waits for captures, runs them through
+their device's tracker and writes the sinks the core can write itself (the track CSV and UDP
 datagrams, byte for byte as the Python sinks write them) with the GIL released. When every
 sink is compiled, ``take`` may gather estimates for a moment (``gather_s``) before it returns:
 each estimate has left its sinks as soon as it was made, and Python wakes a few times a second
-(status, counters) instead of once per frame. The source object keeps what only it knows: how to open
-the link (pyserial's port settings, a TCP connection), the backoff of its reconnects and the
-capture log's marks.
+(status, counters) instead of once per frame. The source object keeps what only it knows: how
+to open the link (pyserial's port settings, a TCP connection), the backoff of its reconnects.
 
 Used by :class:`~uwbphase.live.loop.LiveSession` when the source has a pollable descriptor
 (:meth:`~uwbphase.sources.base.StreamSource.fileno`) and the core has the reader (POSIX);
@@ -36,8 +36,9 @@ class CompiledReader:
     """The reader thread on ``source``'s descriptor and the trackers (copies of ``ranger``).
 
     ``recorder``: the capture log (a ``_SafeRecorder``), which the reader thread then writes:
-    every byte as it is read, the reconnects' marks in order with them. ``take`` gives the estimates' tuples (:class:`LiveEstimate`'s fields)
-    and, when :attr:`keep_cir`, the captures' (:class:`~uwbphase.sources.Capture`'s)."""
+    every byte as it is read, the reconnects' marks in order with them. ``take`` gives the
+    estimates' tuples (:class:`LiveEstimate`'s fields) and, when the core's ``keep_cir``, the
+    captures' (:class:`~uwbphase.sources.Capture`'s)."""
 
     def __init__(self, source: Any, ranger: Any, queue_size: int, recorder: Any = None) -> None:
         self.source = source
