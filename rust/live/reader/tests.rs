@@ -249,3 +249,50 @@ fn the_log_gets_every_byte_as_read_and_a_mark_closes_a_torn_frame() {
     assert!(json.starts_with(prefix) && json.contains(r#","host_time_unix_s":"#));
     assert!(reader.take(Duration::ZERO).captures.len() <= 1);
 }
+
+#[test]
+fn the_consumer_tracks_writes_its_sinks_at_once_and_gathers_a_batch() {
+    use crate::live::{Consumer, Format, Layout, NativeSink, Trackers, Transport};
+    use crate::pipeline::{RangerParams, Stages};
+    use crate::testing::rover_ranger;
+
+    let (p, out) = (pipe(), pipe());
+    let mut reader = Reader::new(64, false);
+    reader.attach(p.read.as_raw_fd()).unwrap();
+    let template = rover_ranger(Stages::ABCD, RangerParams::defaults(2), 0);
+    let mut consumer = Consumer::new(Trackers::new(template));
+    let columns = vec!["t_s".to_string(), "device_id".to_string()];
+    let layout = Layout::new(Format::CsvRow, &columns).unwrap();
+    let out_fd = out.write.as_ref().unwrap().as_raw_fd();
+    consumer
+        .sinks
+        .push(NativeSink::new(out_fd, layout, Transport::Write, true).unwrap());
+    let frames: Vec<Vec<u8>> = (0..5u32)
+        .map(|seq| frame(seq, [0, 4][seq as usize % 2], 5, 1000 * u64::from(seq)))
+        .collect();
+    let writer = std::thread::spawn(move || {
+        for f in frames {
+            p.send(&f);
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        p // (kept open until all is sent)
+    });
+    let taken = consumer.take(&reader, Duration::from_secs(5), Duration::from_millis(500));
+    let _p = writer.join().unwrap();
+    assert_eq!(taken.captures.len(), 5); // (one take: gathered for 0.5 s after the first)
+    assert!(taken.outputs.iter().all(Option::is_some));
+    for (c, &sent) in taken.captures.iter().zip(&taken.sent_s) {
+        assert!(sent >= c.arrival_s, "left the sinks after it arrived");
+    }
+    assert_eq!(consumer.trackers.devices(), vec![0, 4]);
+    consumer.sinks.clear();
+    let mut out = out;
+    out.write = None;
+    let text = String::from_utf8(drain(&out.read)).unwrap();
+    assert_eq!(text.lines().count(), 5);
+    assert!(text.lines().all(|l| l.ends_with(",0") || l.ends_with(",4")));
+    // without gathering, a take returns what is there
+    let t0 = Instant::now();
+    let empty = consumer.take(&reader, Duration::from_millis(50), Duration::ZERO);
+    assert!(empty.captures.is_empty() && t0.elapsed() < Duration::from_secs(2));
+}
