@@ -147,10 +147,15 @@ def test_an_unplugged_device_loses_the_track_then_tracks_again(tmp_path, scene, 
         )
     )
     t, errors = _emulate_in_thread(payloads, target, disconnect_at_s=1.5, report=report)
-    csv = tmp_path / "live.csv"
+    csv, log = tmp_path / "live.csv", tmp_path / "live.uwbcap"
     states = []
     with uwbphase.live.open(
-        f"serial:{link}", cfg, sinks=[CsvSink(csv)], queue_size=100_000, reconnect_timeout_s=5.0
+        f"serial:{link}",
+        cfg,
+        sinks=[CsvSink(csv)],
+        queue_size=100_000,
+        reconnect_timeout_s=5.0,
+        record=log,
     ) as live:
         deadline = time.monotonic() + 15.0
         while t.is_alive() and time.monotonic() < deadline:
@@ -173,6 +178,10 @@ def test_an_unplugged_device_loses_the_track_then_tracks_again(tmp_path, scene, 
     assert 1.4 <= first_lost <= 3.6, first_lost
     last_lost = cols["t_s"][np.flatnonzero(lost)[-1]]
     assert last_lost < 4.5, last_lost
+    # the capture log holds every capture tracked, and the reconnect's host-time mark
+    logged = read_capture_log(log)
+    assert logged.n_captures == len(states)
+    assert logged.counters["log_headers"] >= 2
 
 
 def _live_process(tmp_path, scene, frames, *extra):

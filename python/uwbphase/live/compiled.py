@@ -69,7 +69,10 @@ class CompiledReader:
 
     def bind(self, sinks: Any) -> None:
         """Hands the sinks of ``sinks`` (a :class:`~.sinks.SinkSet`) that the core can write
-        itself (:meth:`~.sinks.Sink.native`: the track CSV, UDP) to the core."""
+        itself (:meth:`~.sinks.Sink.native`: the track CSV, UDP) to the core; the sinks added
+        since the last call (the CLI adds its sinks after the start)."""
+        if len(self._bound) == len(sinks.sinks):
+            return
         for k, sink in enumerate(sinks.sinks):
             if k in sinks.native or k in self._bound:
                 continue
@@ -104,7 +107,7 @@ class CompiledReader:
             if errno is not None:
                 self.recorder.fail(OSError(errno, os.strerror(errno)))
         if events:
-            self.source.decoder._events(events)  # (hello, status: the source's devices, notices)
+            self.source.decoder.events(events)  # (hello, status: the source's devices, notices)
         if link == "lost" and self.connected:
             # (lost: this batch held the link's last captures; the source counts the
             # disconnect, closes its side and reopens with its backoff)

@@ -341,8 +341,7 @@ class LiveSession(Iterator[LiveEstimate]):
         if want_cir != reader.core.keep_cir:
             reader.core.keep_cir = want_cir
         stats, sinks = self.stats, self.sinks
-        if len(sinks.sinks) != len(reader._bound):
-            reader.bind(sinks)  # (sinks may be added after the start: the CLI does)
+        reader.bind(sinks)  # (sinks may be added after the start: the CLI does)
         in_python = sinks.in_python
         # (estimates gathered only when no sink is left for Python to write at once)
         gather_s = 0.0 if in_python or done else self.gather_s

@@ -166,6 +166,10 @@ class FrameDecoder:
         if self.on_notice is not None:
             self.on_notice(text)
 
+    def events(self, events: list[dict[str, Any]]) -> None:
+        """Device events decoded elsewhere (the compiled live reader), taken as if fed here."""
+        self._events(events)
+
     def _events(self, events: list[dict[str, Any]]) -> None:
         for e in events:
             kind = e["kind"]
