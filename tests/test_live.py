@@ -579,3 +579,36 @@ def test_a_lagging_consumer_drops_captures_but_the_log_keeps_every_frame(tmp_pat
     assert len(got) + dropped == scene.n_captures
     rec, _ = capture_log_to_recording(read_capture_log(log))
     assert rec.n_captures == scene.n_captures
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")
+def test_a_compiled_session_closes_from_another_thread(scene, frames):
+    """An application iterating in a worker thread, stopped by ``close`` from its main
+    thread: the iteration ends, nothing raises."""
+    payloads, _ = inject_faults(frames, 0.0)
+    target = PtyTarget(wait_s=10.0, settle_s=0.2)
+    cfg = PipelineConfig(
+        radar=RadarConfig(
+            tx_position_m=tuple(scene.tx_position_m), rx_position_m=tuple(scene.rx_position_m)
+        )
+    )
+    t, errors = _emulate_in_thread(payloads, target)
+    live = uwbphase.live.open(f"serial:{target.path}", cfg, queue_size=100_000)
+    got, failures = [], []
+
+    def consume():
+        try:
+            got.extend(live)
+        except BaseException as exc:  # (reported below)
+            failures.append(exc)
+
+    worker = threading.Thread(target=consume, daemon=True)
+    worker.start()
+    deadline = time.monotonic() + 15.0
+    while len(got) < scene.n_captures and time.monotonic() < deadline:
+        time.sleep(0.05)
+    live.close()  # (the link is gone by now: the source would wait for the device forever)
+    worker.join(5.0)
+    t.join(5.0)
+    assert live.compiled and not worker.is_alive() and not failures and not errors
+    assert len(got) == scene.n_captures

@@ -164,12 +164,13 @@ impl Shared {
     }
 }
 
-/// A reader thread's handle: attach a descriptor, take batches, stop.
+/// A reader thread's handle: attach a descriptor, take batches, stop. Every method takes
+/// `&self`: one thread may stop the reader while another waits in [`Reader::take`].
 #[derive(Debug)]
 pub struct Reader {
     shared: Arc<Shared>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
+    /// The running thread and its stop flag.
+    thread: Mutex<Option<(JoinHandle<()>, Arc<AtomicBool>)>>,
 }
 
 impl Reader {
@@ -193,20 +194,22 @@ impl Reader {
                 keep_bytes,
                 recorder: Mutex::new(None),
             }),
-            stop: Arc::new(AtomicBool::new(false)),
-            thread: None,
+            thread: Mutex::new(None),
         }
     }
 
     /// Starts a thread reading `fd` (a duplicate of it: the caller keeps and closes its own).
     /// The decoder goes on from the previous link (counters, sequence numbers, clocks).
-    pub fn attach(&mut self, fd: RawFd) -> CoreResult<()> {
+    pub fn attach(&self, fd: RawFd) -> CoreResult<()> {
+        let mut thread = self.thread.lock().unwrap_or_else(|e| e.into_inner());
         if self.link() == Link::Open {
             return Err(CoreError::InvalidState(
                 "live reader: already reading a descriptor".into(),
             ));
         }
-        self.join();
+        if let Some((handle, _)) = thread.take() {
+            let _ = handle.join(); // (ended by itself: the link is lost or stopped)
+        }
         let fd = duplicate(fd)?;
         let eof_on_zero = is_socket(&fd);
         let decoder = {
@@ -215,13 +218,13 @@ impl Reader {
             s.decoder.take().unwrap_or_default()
         };
         let (shared, stop) = (Arc::clone(&self.shared), Arc::new(AtomicBool::new(false)));
-        self.stop = Arc::clone(&stop);
+        let flag = Arc::clone(&stop);
         let spawned = std::thread::Builder::new()
             .name("uwbphase-reader".into())
-            .spawn(move || run(fd, eof_on_zero, decoder, &shared, &stop));
+            .spawn(move || run(fd, eof_on_zero, decoder, &shared, &flag));
         match spawned {
             Ok(handle) => {
-                self.thread = Some(handle);
+                *thread = Some((handle, stop));
                 Ok(())
             }
             Err(e) => {
@@ -284,19 +287,18 @@ impl Reader {
     }
 
     /// Stops the thread (within [`POLL_INTERVAL_MS`]); what it queued stays to be taken.
-    pub fn stop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        self.join();
+    pub fn stop(&self) {
+        let running = self.thread.lock().unwrap_or_else(|e| e.into_inner()).take();
+        if let Some((handle, stop)) = running {
+            stop.store(true, Ordering::Relaxed);
+            let _ = handle.join(); // (a panic is not propagated: the link is then stopped)
+        }
         let mut s = self.shared.lock();
         if s.link == Link::Open {
             s.link = Link::Stopped; // (a thread that panicked: never set by `end`)
         }
-    }
-
-    fn join(&mut self) {
-        if let Some(handle) = self.thread.take() {
-            let _ = handle.join(); // (a panic is not propagated: the link is then stopped)
-        }
+        drop(s);
+        self.shared.ready.notify_all(); // (a take waiting in another thread returns)
     }
 
     pub fn link(&self) -> Link {

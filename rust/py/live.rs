@@ -4,6 +4,8 @@
 //! then builds, once per batch, the estimates (a tuple each: `CAPTURE_FIELDS`, then stages,
 //! device id, arrival time).
 
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
 
 use numpy::PyArray1;
@@ -20,13 +22,15 @@ use crate::pipeline::CaptureOutput;
 use crate::CoreError;
 
 /// A live stream's reader thread, its trackers (one per device id) and compiled sinks.
+/// Every method takes `&self` (the consumer behind a lock): one thread may stop the reader,
+/// or read its counters, while another waits in `take`.
 #[pyclass(name = "LiveReader", module = "uwbphase._core")]
 struct PyLiveReader {
     reader: Reader,
-    consumer: Consumer,
+    consumer: Mutex<Consumer>,
     stages: Py<PyString>,
-    keep_cir: bool,
-    rejected: u64,
+    keep_cir: AtomicBool,
+    rejected: AtomicU64,
 }
 
 /// What `take` returns.
@@ -64,6 +68,10 @@ fn seconds(s: f64) -> Duration {
 }
 
 impl PyLiveReader {
+    fn consumer(&self) -> MutexGuard<'_, Consumer> {
+        self.consumer.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     /// One estimate: the record's values, the stages, the device id and the arrival time.
     fn estimate_tuple<'py>(
         &self,
@@ -99,15 +107,15 @@ impl PyLiveReader {
     ) -> PyResult<Self> {
         Ok(PyLiveReader {
             reader: Reader::new(to_count("queue_size", queue_size)?, keep_bytes),
-            consumer: Consumer::new(Trackers::new(ranger.core().clone())),
+            consumer: Mutex::new(Consumer::new(Trackers::new(ranger.core().clone()))),
             stages: stages.unbind(),
-            keep_cir,
-            rejected: 0,
+            keep_cir: AtomicBool::new(keep_cir),
+            rejected: AtomicU64::new(0),
         })
     }
 
     /// Starts reading (a duplicate of) the descriptor `fd`; the decoder goes on from the last.
-    fn attach(&mut self, fd: i32) -> PyResult<()> {
+    fn attach(&self, fd: i32) -> PyResult<()> {
         Ok(self.reader.attach(fd)?)
     }
 
@@ -115,7 +123,13 @@ impl PyLiveReader {
     /// no more output after a failure) or "udp" (a JSON object per datagram, `send` on a
     /// connected socket; a failure does not stop it); `columns` in output order. Returns
     /// its index (in `sink_errors`).
-    fn add_sink(&mut self, kind: &str, fd: i32, columns: Vec<String>) -> PyResult<usize> {
+    fn add_sink(
+        &self,
+        py: Python<'_>,
+        kind: &str,
+        fd: i32,
+        columns: Vec<String>,
+    ) -> PyResult<usize> {
         let (format, transport, stop_on_error) = match kind {
             "csv" => (Format::CsvRow, Transport::Write, true),
             "udp" => (Format::Json, Transport::Datagram, false),
@@ -123,14 +137,18 @@ impl PyLiveReader {
         };
         let layout = Layout::new(format, &columns)?;
         let sink = NativeSink::new(fd, layout, transport, stop_on_error)?;
-        self.consumer.sinks.push(sink);
-        Ok(self.consumer.sinks.len() - 1)
+        // (the consumer's lock waited for without the GIL: a take may hold it)
+        Ok(py.detach(|| {
+            let mut consumer = self.consumer();
+            consumer.sinks.push(sink);
+            consumer.sinks.len() - 1
+        }))
     }
 
     /// From now on the reader thread appends every byte it reads to the capture log on
     /// (a duplicate of) `fd`, before decoding; `header_prefix`: the log header's JSON without
     /// `,"host_time_unix_s":...}`; `at_boundary`: the file ends with a whole frame.
-    fn record_to(&mut self, fd: i32, header_prefix: &str, at_boundary: bool) -> PyResult<()> {
+    fn record_to(&self, fd: i32, header_prefix: &str, at_boundary: bool) -> PyResult<()> {
         let recorder = LogRecorder::new(fd, header_prefix, at_boundary)?;
         self.reader.record_to(recorder);
         Ok(())
@@ -153,17 +171,19 @@ impl PyLiveReader {
     }
 
     /// The compiled sinks' failures since the last call: (index, errno) each.
-    fn sink_errors(&mut self) -> Vec<(usize, i32)> {
-        let mut out = Vec::new();
-        for (k, sink) in self.consumer.sinks.iter_mut().enumerate() {
-            out.extend(sink.errors.drain(..).map(|e| (k, e)));
-        }
-        out
+    fn sink_errors(&self, py: Python<'_>) -> Vec<(usize, i32)> {
+        py.detach(|| {
+            let mut out = Vec::new();
+            for (k, sink) in self.consumer().sinks.iter_mut().enumerate() {
+                out.extend(sink.errors.drain(..).map(|e| (k, e)));
+            }
+            out
+        })
     }
 
     /// Closes the compiled sinks' descriptors (the caller closes its own).
-    fn close_sinks(&mut self) {
-        self.consumer.sinks.clear();
+    fn close_sinks(&self, py: Python<'_>) {
+        py.detach(|| self.consumer().sinks.clear());
     }
 
     /// Waits up to `timeout_s` for captures (not while the link is down), tracks them and
@@ -172,20 +192,22 @@ impl PyLiveReader {
     /// "stopped", the time each estimate left the compiled sinks or None without any). A
     /// capture its tracker refuses is counted (`rejected`).
     #[pyo3(signature = (timeout_s, gather_s=0.0))]
-    fn take<'py>(
-        &mut self,
-        py: Python<'py>,
-        timeout_s: f64,
-        gather_s: f64,
-    ) -> PyResult<Taken<'py>> {
-        let (reader, consumer) = (&self.reader, &mut self.consumer);
-        let taken = py.detach(|| consumer.take(reader, seconds(timeout_s), seconds(gather_s)));
+    fn take<'py>(&self, py: Python<'py>, timeout_s: f64, gather_s: f64) -> PyResult<Taken<'py>> {
+        let (reader, consumer) = (&self.reader, &self.consumer);
+        let (taken, compiled_sinks) = py.detach(|| {
+            let mut consumer = consumer.lock().unwrap_or_else(|e| e.into_inner());
+            let taken = consumer.take(reader, seconds(timeout_s), seconds(gather_s));
+            (taken, !consumer.sinks.is_empty())
+        });
         let estimates = PyList::empty(py);
-        let captures = self.keep_cir.then(|| PyList::empty(py));
+        let captures = self
+            .keep_cir
+            .load(Ordering::Relaxed)
+            .then(|| PyList::empty(py));
         let mut sent = Vec::with_capacity(taken.sent_s.len());
         for ((c, o), &s) in taken.captures.iter().zip(&taken.outputs).zip(&taken.sent_s) {
             let Some(o) = o else {
-                self.rejected += 1;
+                self.rejected.fetch_add(1, Ordering::Relaxed);
                 continue;
             };
             estimates.append(self.estimate_tuple(py, c, o)?)?;
@@ -203,14 +225,14 @@ impl PyLiveReader {
             Link::Lost => "lost",
             Link::Stopped => "stopped",
         };
-        let sent = (!self.consumer.sinks.is_empty()).then_some(sent);
+        let sent = compiled_sinks.then_some(sent);
         let bytes = PyBytes::new(py, &taken.bytes);
         Ok((estimates, captures, events, bytes, link, sent))
     }
 
     /// Stops the reader thread (within 50 ms); what it queued is still taken.
-    fn stop(&mut self, py: Python<'_>) {
-        let reader = &mut self.reader;
+    fn stop(&self, py: Python<'_>) {
+        let reader = &self.reader;
         py.detach(|| reader.stop());
     }
 
@@ -238,24 +260,24 @@ impl PyLiveReader {
     /// Captures their tracker refused (a channel it has not, non-finite samples).
     #[getter]
     fn rejected(&self) -> u64 {
-        self.rejected
+        self.rejected.load(Ordering::Relaxed)
     }
 
     /// Whether `take` returns the captures too (for the sinks of (capture, estimate) pairs).
     #[getter]
     fn keep_cir(&self) -> bool {
-        self.keep_cir
+        self.keep_cir.load(Ordering::Relaxed)
     }
 
     #[setter]
-    fn set_keep_cir(&mut self, keep: bool) {
-        self.keep_cir = keep;
+    fn set_keep_cir(&self, keep: bool) {
+        self.keep_cir.store(keep, Ordering::Relaxed);
     }
 
     /// Device ids that have a tracker.
     #[getter]
-    fn devices(&self) -> Vec<u8> {
-        self.consumer.trackers.devices()
+    fn devices(&self, py: Python<'_>) -> Vec<u8> {
+        py.detach(|| self.consumer().trackers.devices())
     }
 }
 

@@ -70,7 +70,7 @@ fn take_n(reader: &Reader, n: usize) -> (Vec<QueuedCapture>, Vec<u8>) {
 #[test]
 fn captures_arrive_in_order_with_their_fields_and_every_byte_is_kept() {
     let p = pipe();
-    let mut reader = Reader::new(16, true);
+    let reader = Reader::new(16, true);
     reader.attach(p.read.as_raw_fd()).unwrap();
     let (mut sent, start) = (Vec::new(), unix_now_s());
     for seq in 0..5u32 {
@@ -106,7 +106,7 @@ fn captures_arrive_in_order_with_their_fields_and_every_byte_is_kept() {
 #[test]
 fn a_full_queue_drops_its_oldest_and_counts_them_but_keeps_every_byte() {
     let p = pipe();
-    let mut reader = Reader::new(3, true);
+    let reader = Reader::new(3, true);
     reader.attach(p.read.as_raw_fd()).unwrap();
     let mut sent = Vec::new();
     for seq in 0..10u32 {
@@ -128,7 +128,7 @@ fn a_full_queue_drops_its_oldest_and_counts_them_but_keeps_every_byte() {
 #[test]
 fn the_end_of_the_stream_is_a_lost_link_and_a_new_descriptor_goes_on() {
     let mut p = pipe();
-    let mut reader = Reader::new(16, false);
+    let reader = Reader::new(16, false);
     reader.attach(p.read.as_raw_fd()).unwrap();
     assert!(reader.attach(p.read.as_raw_fd()).is_err()); // (one descriptor at a time)
     let mut torn = frame(0, 0, 5, 0);
@@ -165,7 +165,7 @@ fn the_end_of_the_stream_is_a_lost_link_and_a_new_descriptor_goes_on() {
 #[test]
 fn garbage_is_counted_and_never_stops_the_reader() {
     let p = pipe();
-    let mut reader = Reader::new(16, false);
+    let reader = Reader::new(16, false);
     reader.attach(p.read.as_raw_fd()).unwrap();
     let mut state = 0x1234_5678u32;
     let mut junk = Vec::new();
@@ -187,7 +187,7 @@ fn garbage_is_counted_and_never_stops_the_reader() {
 
 #[test]
 fn a_bad_descriptor_is_an_error_not_a_panic() {
-    let mut reader = Reader::new(0, false);
+    let reader = Reader::new(0, false);
     assert!(reader.attach(-1).is_err());
     assert!(reader.attach(1 << 20).is_err());
     assert_eq!(reader.link(), Link::Stopped);
@@ -210,7 +210,7 @@ fn drain(fd: &OwnedFd) -> Vec<u8> {
 #[test]
 fn the_log_gets_every_byte_as_read_and_a_mark_closes_a_torn_frame() {
     let (p, log) = (pipe(), pipe());
-    let mut reader = Reader::new(1, false); // (a queue of one: the log keeps all the same)
+    let reader = Reader::new(1, false); // (a queue of one: the log keeps all the same)
     let prefix = r#"{"source":"test""#;
     let log_fd = log.write.as_ref().unwrap().as_raw_fd();
     reader.record_to(LogRecorder::new(log_fd, prefix, true).unwrap());
@@ -257,7 +257,7 @@ fn the_consumer_tracks_writes_its_sinks_at_once_and_gathers_a_batch() {
     use crate::testing::rover_ranger;
 
     let (p, out) = (pipe(), pipe());
-    let mut reader = Reader::new(64, false);
+    let reader = Reader::new(64, false);
     reader.attach(p.read.as_raw_fd()).unwrap();
     let template = rover_ranger(Stages::ABCD, RangerParams::defaults(2), 0);
     let mut consumer = Consumer::new(Trackers::new(template));
