@@ -8,6 +8,7 @@ a valid CSV and capture log; a failing sink does not stop the others.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -36,6 +37,7 @@ from uwbphase.evaluate.metrics import truth_at
 from uwbphase.io import read_track_csv
 from uwbphase.io.capture_log import capture_log_to_recording, read_capture_log
 from uwbphase.live import CsvSink, UdpSink
+from uwbphase.live.sinks import estimate_json
 from uwbphase.pipeline import TRACK_COLUMNS, TrackState, track
 from uwbphase.sources.capture import CORRUPT_KINDS
 
@@ -145,10 +147,15 @@ def test_an_unplugged_device_loses_the_track_then_tracks_again(tmp_path, scene, 
         )
     )
     t, errors = _emulate_in_thread(payloads, target, disconnect_at_s=1.5, report=report)
-    csv = tmp_path / "live.csv"
+    csv, log = tmp_path / "live.csv", tmp_path / "live.uwbcap"
     states = []
     with uwbphase.live.open(
-        f"serial:{link}", cfg, sinks=[CsvSink(csv)], queue_size=100_000, reconnect_timeout_s=5.0
+        f"serial:{link}",
+        cfg,
+        sinks=[CsvSink(csv)],
+        queue_size=100_000,
+        reconnect_timeout_s=5.0,
+        record=log,
     ) as live:
         deadline = time.monotonic() + 15.0
         while t.is_alive() and time.monotonic() < deadline:
@@ -171,6 +178,10 @@ def test_an_unplugged_device_loses_the_track_then_tracks_again(tmp_path, scene, 
     assert 1.4 <= first_lost <= 3.6, first_lost
     last_lost = cols["t_s"][np.flatnonzero(lost)[-1]]
     assert last_lost < 4.5, last_lost
+    # the capture log holds every capture tracked, and the reconnect's host-time mark
+    logged = read_capture_log(log)
+    assert logged.n_captures == len(states)
+    assert logged.counters["log_headers"] >= 2
 
 
 def _live_process(tmp_path, scene, frames, *extra):
@@ -465,3 +476,139 @@ def test_emulate_writes_when_it_sent_each_frame(tmp_path):
     assert (rows["kind"] == 1).sum() == n_captures > 100
     assert np.all(np.diff(rows["seq"]) == 1) and np.all(np.diff(rows["sent_unix_s"]) >= 0)
     assert abs(rows["sent_unix_s"][-1] - time.time()) < 60
+
+
+def _pty_run(scene, frames, *, until_s=15.0, lag_s=0.0, **options):
+    """The scene's frames over a pty into ``uwbphase.live.open`` (``lag_s``: the consumer
+    sleeps that long after each poll); returns (estimates, session)."""
+    payloads, _ = inject_faults(frames, 0.0)
+    target = PtyTarget(wait_s=10.0, settle_s=0.2)
+    cfg = PipelineConfig(
+        radar=RadarConfig(
+            tx_position_m=tuple(scene.tx_position_m), rx_position_m=tuple(scene.rx_position_m)
+        )
+    )
+    t, errors = _emulate_in_thread(payloads, target)
+    got = []
+    with uwbphase.live.open(f"serial:{target.path}", cfg, **options) as live:
+        deadline = time.monotonic() + until_s
+        while t.is_alive() and time.monotonic() < deadline:
+            got += live.poll(0.05)
+            time.sleep(lag_s)
+        t.join(5)
+        time.sleep(0.3)
+        got += live.poll(0.2)
+    assert not errors
+    return got, live
+
+
+def _datagrams(sock):
+    out = []
+    sock.settimeout(0.5)
+    with contextlib.suppress(TimeoutError):
+        while True:
+            out.append(sock.recv(65536))
+    return out
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")
+def test_the_compiled_reader_gives_what_the_python_reader_gives(tmp_path, scene, frames):
+    """A serial link is read, decoded and tracked in Rust (live/compiled.py), its CSV and UDP
+    sinks written there: the same estimates, field for field, as the Python source thread's,
+    the same CSV bytes, and each datagram the text of the Python sink's JSON."""
+    import socket
+
+    runs = {}
+    for compiled in (True, False):
+        listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        listener.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        listener.bind(("127.0.0.1", 0))
+        csv = tmp_path / f"compiled-{compiled}.csv"
+        sinks = [CsvSink(csv), UdpSink(*listener.getsockname())]
+        got, live = _pty_run(scene, frames, queue_size=100_000, compiled=compiled, sinks=sinks)
+        assert live.compiled == compiled
+        runs[compiled] = (got, live, csv.read_bytes(), _datagrams(listener))
+        listener.close()
+    (fast, live, fast_csv, fast_udp), (slow, _, slow_csv, slow_udp) = runs[True], runs[False]
+    assert live.devices == [0] and live.sinks.native == {0, 1}
+    assert len(fast) == len(slow) == scene.n_captures
+    values = [[np.array(e.estimate[:-1], float) for e in run] for run in (fast, slow)]
+    np.testing.assert_array_equal(*values)  # (NaN where the other has NaN)
+    assert {(e.stages, e.device_id) for e in fast} == {(slow[0].stages, 0)}
+    assert all(0 < e.arrival_s <= time.time() for e in fast)
+    assert fast_csv == slow_csv
+    assert fast_udp == [estimate_json(e).encode() for e in fast]
+    assert len(slow_udp) == len(fast_udp)
+    assert live.stats.source["captures"] == scene.n_captures
+    assert live.stats.latency_ms(50) > 0
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")
+def test_a_failing_compiled_sink_is_reported_once_and_the_others_go_on(tmp_path, scene, frames):
+    import socket
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # nobody listens there: the datagrams are refused
+    bad = CsvSink(tmp_path / "bad.csv")
+    os.close(bad._fd)  # as if the disk went away: every write fails
+    bad._fd = os.open(os.devnull, os.O_RDONLY)
+    good, warnings = tmp_path / "good.csv", []
+    sinks = [UdpSink("127.0.0.1", port), bad, CsvSink(good)]
+    got, live = _pty_run(scene, frames, queue_size=100_000, sinks=sinks, warn=warnings.append)
+    assert live.compiled and live.sinks.native == {0, 1, 2}
+    assert len(got) == scene.n_captures
+    assert read_track_csv(good)["t_s"].size == len(got)
+    assert len(warnings) == 2, warnings
+    udp = [w for w in warnings if w.startswith(f"udp 127.0.0.1:{port}")]
+    assert len(udp) == 1 and "refused" in udp[0].lower() and "will keep trying" in udp[0]
+    csv = [w for w in warnings if "bad.csv" in w]
+    assert len(csv) == 1 and "no more output" in csv[0]
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")
+def test_a_lagging_consumer_drops_captures_but_the_log_keeps_every_frame(tmp_path, scene, frames):
+    """The compiled reader's queue is bounded: a consumer that lags loses its oldest captures
+    (counted), never silently, and the capture log still gets every frame."""
+    log = tmp_path / "lag.uwbcap"
+    got, live = _pty_run(scene, frames, queue_size=8, lag_s=0.05, record=log)
+    assert live.compiled
+    dropped = live.stats.dropped_backpressure
+    assert dropped > 0
+    assert len(got) + dropped == scene.n_captures
+    rec, _ = capture_log_to_recording(read_capture_log(log))
+    assert rec.n_captures == scene.n_captures
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the compiled reader reads a POSIX descriptor")
+def test_a_compiled_session_closes_from_another_thread(scene, frames):
+    """An application iterating in a worker thread, stopped by ``close`` from its main
+    thread: the iteration ends, nothing raises."""
+    payloads, _ = inject_faults(frames, 0.0)
+    target = PtyTarget(wait_s=10.0, settle_s=0.2)
+    cfg = PipelineConfig(
+        radar=RadarConfig(
+            tx_position_m=tuple(scene.tx_position_m), rx_position_m=tuple(scene.rx_position_m)
+        )
+    )
+    t, errors = _emulate_in_thread(payloads, target)
+    live = uwbphase.live.open(f"serial:{target.path}", cfg, queue_size=100_000)
+    got, failures = [], []
+
+    def consume():
+        try:
+            got.extend(live)
+        except BaseException as exc:  # (reported below)
+            failures.append(exc)
+
+    worker = threading.Thread(target=consume, daemon=True)
+    worker.start()
+    deadline = time.monotonic() + 15.0
+    while len(got) < scene.n_captures and time.monotonic() < deadline:
+        time.sleep(0.05)
+    live.close()  # (the link is gone by now: the source would wait for the device forever)
+    worker.join(5.0)
+    t.join(5.0)
+    assert live.compiled and not worker.is_alive() and not failures and not errors
+    assert len(got) == scene.n_captures
