@@ -1,7 +1,7 @@
-"""Latency and CPU of ``uwbphase live``: ``uwbphase emulate`` over a pty into ``uwbphase live``,
-each its own process, as a robot would run them.
+"""Latency and CPU of ``uwbphase live``: ``uwbphase emulate`` over a pty (or, ``--link tcp``, TCP
+loopback) into ``uwbphase live``, each its own process, as a robot would run them.
 
-    .venv/bin/python benches/live_latency.py [--duration S] [--particles N] [--mcap]
+    .venv/bin/python benches/live_latency.py [--duration S] [--particles N] [--mcap] [--link tcp]
 
 The scene: the plate of scene ``static`` (3.38 m), held for ``--duration`` + 5 s (default 65 s:
 the first 5 s are not measured, so that the window is ``--duration`` seconds of steady state).
@@ -107,6 +107,13 @@ def receive(listener, live, emu, start_s, on_start):
             next_sample = now + 1.0
 
 
+def free_tcp() -> str:
+    """HOST:PORT of a loopback port free at this moment (the emulator listens on it)."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return f"127.0.0.1:{probe.getsockname()[1]}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=60.0, help="measured seconds (default 60)")
@@ -117,6 +124,12 @@ def main() -> None:
         type=int,
         metavar="PRIO",
         help="run emulate and live with real-time priority PRIO (chrt -f; needs the privilege)",
+    )
+    ap.add_argument(
+        "--link",
+        choices=("pty", "tcp"),
+        default="pty",
+        help="emulate -> live over a pty (a serial device's kernel path, default) or TCP loopback",
     )
     ap.add_argument("--py-spy", metavar="OUT", help="profile live with py-spy (raw stacks)")
     ap.add_argument("--perf", metavar="OUT", help="profile live with perf record (perf.data)")
@@ -136,16 +149,19 @@ def main() -> None:
         uwb = [sys.executable, "-m", "uwbphase"]
         if args.chrt is not None:
             uwb = ["chrt", "-f", str(args.chrt), *uwb]
+        to = ["pty", "--link", str(link)] if args.link == "pty" else [f"tcp://{free_tcp()}"]
         emu = subprocess.Popen(
-            [*uwb, "emulate", str(tmp / "scene.h5"), "--to", "pty", "--link", str(link)]
+            [*uwb, "emulate", str(tmp / "scene.h5"), "--to", *to]
             + ["--realtime", "--timestamps", str(sent_csv)],
-            stdout=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            text=True,
             env=env,
         )
-        deadline = time.monotonic() + 60
-        while not link.exists() and time.monotonic() < deadline:
-            time.sleep(0.02)
-        live_cmd = [*uwb, "live", f"serial:{link}", "--config", str(tmp / "radar.toml")]
+        # its first line names what to connect to: "emulate: SCENE -> TARGET"
+        source = emu.stdout.readline().strip().rsplit(" -> ", 1)[-1]
+        if args.link == "pty":
+            source = f"serial:{link}"
+        live_cmd = [*uwb, "live", source, "--config", str(tmp / "radar.toml")]
         live_cmd += ["-o", str(tmp / "live.csv"), "--reconnect-timeout", "1"]
         live_cmd += ["--udp", f"127.0.0.1:{listener.getsockname()[1]}"]
         if args.mcap:
@@ -214,7 +230,7 @@ def main() -> None:
     wall = w1 - w0
     (live_user, live_sys), emu_cpu = l1 - l0, float(np.sum(e1 - e0))
     print(
-        f"emulate -> pty -> live: {len(got)} estimates of {len(captures)} captures sent, "
+        f"emulate -> {args.link} -> live: {len(got)} estimates of {len(captures)} captures sent, "
         f"{args.particles} particles, sinks: CSV, UDP{', MCAP' if args.mcap else ''}"
         + (f", real-time priority {args.chrt}" if args.chrt is not None else "")
     )
