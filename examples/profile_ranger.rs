@@ -1,12 +1,13 @@
-//! A profiling driver: the full pipeline (default parameters, or the paper's with `--paper`;
-//! 1000 particles) over one continuous recording, for `valgrind --tool=callgrind` (instruction
-//! counts per function, repeatable under any load; wall-clock timing is `uwbphase bench`'s).
+//! A profiling driver: the full pipeline (default parameters, or the paper's with `--paper`,
+//! or the defaults without the merged-echo stage with `--no-merged`; 1000 particles) over one
+//! continuous recording, for `valgrind --tool=callgrind` (instruction counts per function,
+//! repeatable under any load; wall-clock timing is `uwbphase bench`'s).
 //!
 //! ```text
 //! cargo build --profile profiling --example profile_ranger
 //! python benches/dump_captures.py /tmp/bench.bin
 //! UWBPHASE_ISA=baseline valgrind --tool=callgrind \
-//!     target/profiling/examples/profile_ranger [--paper] [DUMP] [N]
+//!     target/profiling/examples/profile_ranger [--paper | --no-merged] [DUMP] [N]
 //! ```
 //!
 //! (valgrind hides AVX-512 from the program: under it, `auto` is the AVX2 path.) It prints a
@@ -114,11 +115,15 @@ fn main() {
         None => synthetic(limit.unwrap_or(2200)),
     };
     let n = limit.unwrap_or(caps.cir.len()).min(caps.cir.len());
-    let params = if paper {
+    let mut params = if paper {
         RangerParams::paper_defaults(2)
     } else {
         RangerParams::defaults(2)
     };
+    // the defaults without the merged-echo stage: its cost is the difference
+    if args.iter().any(|a| a == "--no-merged") {
+        params.resolve_merged_echoes = false;
+    }
     let mut ranger = pipeline::Ranger::new(
         &caps.channels,
         &caps.freqs_hz,

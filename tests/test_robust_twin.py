@@ -222,3 +222,43 @@ def test_numpy_gated_unmasking_does_what_the_core_unit_test_checks():
     ca = reference.cfar_noise(a, g, r)
     np.testing.assert_array_equal(reference.smallest_of_in(ca, a, g, r, 55, 65, 0.0), ca)
     assert np.all(reference.smallest_of_in(ca, a, g, r, 70, 82, math.nan) == ca)
+
+
+# --- merged echoes ----------------------------------------------------------------------------
+
+
+def _nearest_candidate_errors_m(rec, cfg):
+    """Per capture, the error of the numpy stage A's candidate nearest the truth (within 0.4
+    m), and the stage-A columns."""
+    ranger = reference.ReferenceRanger.for_recording(rec, "A", cfg)
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    errors, rows = [], []
+    for i in range(rec.n_captures):
+        row = ranger.process(rec.cir[i], rec.fp_index[i], int(rec.channel[i]), rec.t_s[i])
+        rows.append(row)
+        d = ranger.coarse_distance_m(ranger.det.position_bins - row["los_position_bins"])
+        e = d - truth[i]
+        e = e[np.abs(e) < 0.4]
+        errors.append(e[np.argmin(np.abs(e))] if e.size else math.nan)
+    return np.array(errors), {k: np.array([r[k] for r in rows]) for k in rows[0]}
+
+
+def test_merged_echoes_are_split_alike_and_the_target_is_no_longer_biased():
+    # a stronger reflector ~1.5 bins in front of the plate: one merged peak, biased toward it
+    rec, _ = simulate_hard("reflector-30cm-front")
+    sub = rec.select(np.flatnonzero((rec.t_s >= 4.5) & (rec.t_s <= 6.5)))
+    on = PipelineConfig()
+    assert on.cfar.resolve_merged and not PipelineConfig.paper().cfar.resolve_merged
+    off = on.replace(cfar=dataclasses.replace(on.cfar, resolve_merged=False))
+    err_on, ref = _nearest_candidate_errors_m(sub, on)
+    err_off, _ = _nearest_candidate_errors_m(sub, off)
+    # the core's stage A splits the same peaks into the same pulses
+    rust = track(sub, on, stages="A")
+    for name in ("target_position_bins", "coarse_distance_m", "snr_db", "confidence"):
+        np.testing.assert_allclose(
+            getattr(rust, name), ref[name], rtol=1e-6, atol=1e-9, err_msg=name
+        )
+    # the parabola of the merged peak: ~15 cm toward the reflector; the fitted pulse: a few cm
+    assert np.nanmedian(err_off) < -0.10, np.nanmedian(err_off)
+    assert abs(np.nanmedian(err_on)) < 0.06, np.nanmedian(err_on)
+    assert np.nanmean(np.abs(err_on) < 0.05) > np.nanmean(np.abs(err_off) < 0.05) + 0.1

@@ -139,8 +139,13 @@ class CfarConfig:
     #: masking: where one reference window's mean exceeds this many times the other's, the
     #: noise is the quieter side's (variability-index CFAR's mean-ratio test; 0: off, the paper)
     side_ratio: float = 4.0
+    #: merged echoes: a qualifying peak wider than a single pulse (its width learned from the
+    #: LOS's leading side) is fitted with two pulses, which replace it when each passes the
+    #: threshold (a reflector just in front of the target; false: the paper)
+    resolve_merged: bool = True
 
     def __post_init__(self) -> None:
+        _flag(self, "cfar.resolve_merged")
         _check(
             isinstance(self.side_ratio, (int, float))
             and not isinstance(self.side_ratio, bool)
@@ -558,7 +563,7 @@ class PipelineConfig:
         only, no offset diffusion, initialisation on the first coarse range, phase always at
         the highest-SNR target, no continuity check."""
         return cls(
-            cfar=CfarConfig(side_ratio=0.0),
+            cfar=CfarConfig(side_ratio=0.0, resolve_merged=False),
             filter=FilterConfig(
                 range_dof=0.0,
                 range_candidates=1,
@@ -592,6 +597,7 @@ class PipelineConfig:
             "cfar_threshold": float(self.cfar.threshold),
             "cfar_smoothing": self.cfar.smoothing,
             "cfar_side_ratio": float(self.cfar.side_ratio),
+            "cfar_resolve_merged": self.cfar.resolve_merged,
             "los_before_bins": float(self.los.before_bins),
             "los_after_bins": float(self.los.after_bins),
             "los_relative_threshold": float(self.los.relative_threshold),

@@ -213,6 +213,203 @@ def local_maxima(
 
 
 # --------------------------------------------------------------------------------------------
+# A. Merged echoes: two pulses for a peak wider than one (rust/pipeline/merged.rs)
+# --------------------------------------------------------------------------------------------
+
+WIDE_PEAK_RATIO = 1.35
+MIN_SEPARATION_SIGMAS = 1.25
+MIN_AMPLITUDE_RATIO = 0.25
+SEARCH_SIGMAS = 2.5
+TEMPLATE_SIGMAS = 2.5
+WIDTH_ALPHA = 0.05
+MIN_SIGMA_CELLS, MAX_SIGMA_CELLS = 1.0, 16.0
+HWHM_PER_SIGMA = math.sqrt(2.0 * math.log(2.0))  # hwhm = sigma sqrt(2 ln 2)
+
+
+def leading_half_width_cells(a: np.ndarray, cell: int, centre: float, max_cells: int) -> float:
+    """Leading half-width at half maximum, cells from ``centre``: the crossing interpolated
+    linearly between the last cell below ``a[cell] / 2`` and the next; NaN past max_cells."""
+    h = 0.5 * a[cell]
+    stop, k = max(cell - max_cells, 0), cell
+    while k > stop and a[k] >= h:
+        k -= 1
+    if a[k] >= h:
+        return math.nan
+    return centre - (k + (h - a[k]) / (a[k + 1] - a[k]))
+
+
+def full_width_cells(a: np.ndarray, cell: int, max_cells: int) -> float:
+    """Full width at half maximum, cells; inf if a side stays above half within max_cells."""
+    h = 0.5 * a[cell]
+    stop_lo, stop_hi = max(cell - max_cells, 0), min(cell + max_cells, a.size - 1)
+    lo = hi = cell
+    while lo > stop_lo and a[lo] >= h:
+        lo -= 1
+    while hi < stop_hi and a[hi] >= h:
+        hi += 1
+    if a[lo] >= h or a[hi] >= h:
+        return math.inf
+    x_lo = lo + (h - a[lo]) / (a[lo + 1] - a[lo])
+    x_hi = hi - (h - a[hi]) / (a[hi - 1] - a[hi])
+    return x_hi - x_lo
+
+
+def _pair_energy(r, rr, e, i1, i2):
+    """Q = Re(conj(a1) r1 + conj(a2) r2) of two pulses at i1, i2 (arrays), and a1, a2."""
+    rs = rr[np.abs(i2 - i1)]
+    det = e * e - rs * rs
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a1 = (r[i1] * e - r[i2] * rs) / det
+        a2 = (r[i2] * e - r[i1] * rs) / det
+        q = (np.conj(a1) * r[i1] + np.conj(a2) * r[i2]).real
+    return np.where(det > 0.0, q, -np.inf), a1, a2
+
+
+def vertex_2d(lo, mid, hi) -> tuple[float, float]:
+    """Vertex of the quadratic through a 3 x 3 neighbourhood q[1 + d1][1 + d2] of a maximum:
+    d = -H^-1 g clipped to [-0.5, 0.5]; H not negative definite: the 1-D parabolas (0 where
+    not finite)."""
+    q0 = mid[1]
+    g1, g2 = 0.5 * (hi[1] - lo[1]), 0.5 * (mid[2] - mid[0])
+    h11, h22 = hi[1] - 2.0 * q0 + lo[1], mid[2] - 2.0 * q0 + mid[0]
+    h12 = 0.25 * (hi[2] - hi[0] - lo[2] + lo[0])
+    det = h11 * h22 - h12 * h12
+    if h11 < 0.0 and det > 0.0:
+        d1, d2 = -(h22 * g1 - h12 * g2) / det, -(h11 * g2 - h12 * g1) / det
+        if math.isfinite(d1) and math.isfinite(d2):
+            return min(max(d1, -0.5), 0.5), min(max(d2, -0.5), 0.5)
+
+    def parabola(left: float, right: float) -> float:
+        with np.errstate(invalid="ignore"):
+            d = float(parabolic_offset(np.array([left, q0, right]), np.array([1]))[0])
+        return d if math.isfinite(d) else 0.0  # (a neighbour with no fit, -inf: no offset)
+
+    return parabola(lo[1], hi[1]), parabola(mid[0], mid[2])
+
+
+def two_pulse_fit(u: np.ndarray, c: int, sigma_cells: float):
+    """Least squares of two Gaussian pulses about the merged peak at cell c: ((cell,
+    position_cells, amplitude), (...)) or None (rust/pipeline/merged.rs two_pulse_fit)."""
+    if not MIN_SIGMA_CELLS <= sigma_cells <= MAX_SIGMA_CELLS:
+        return None
+    half = math.ceil(TEMPLATE_SIGMAS * sigma_cells)
+    search = math.ceil(SEARCH_SIGMAS * sigma_cells)
+    min_sep = math.ceil(MIN_SEPARATION_SIGMAS * sigma_cells)
+    reach = search + 1 + half
+    if c < reach or c + reach >= u.size:
+        return None
+    first, m = c - search - 1, 2 * search + 3
+    g = np.exp(-0.5 * ((np.arange(2 * half + 1) - half) / sigma_cells) ** 2)
+    rr = np.array([g[: g.size - min(lag, g.size)] @ g[min(lag, g.size) :] for lag in range(m)])
+    r = np.array([g @ u[first + i - half : first + i - half + g.size] for i in range(m)])
+    e, centre = rr[0], search + 1
+    i1, i2 = np.meshgrid(np.arange(1, centre + 1), np.arange(centre, 2 * search + 2), indexing="ij")
+    ok = i2 >= i1 + min_sep
+    i1, i2 = i1[ok], i2[ok]  # (row-major: i1 outer, i2 inner, as the core's loops)
+    if i1.size == 0:
+        return None
+    q_all = _pair_energy(r, rr, e, i1, i2)[0]
+    b = int(np.argmax(q_all))
+    q, j1, j2 = float(q_all[b]), int(i1[b]), int(i2[b])
+    single = float(np.max(np.abs(r) ** 2)) / e
+    if not q > single:
+        return None
+    _, a1, a2 = _pair_energy(r, rr, e, np.array(j1), np.array(j2))
+
+    def q_at(k1: int, k2: int) -> float:
+        return float(_pair_energy(r, rr, e, np.array(k1), np.array(k2))[0])
+
+    nb = [[q if (k1, k2) == (0, 0) else q_at(j1 + k1, j2 + k2) for k2 in (-1, 0, 1)]
+          for k1 in (-1, 0, 1)]  # fmt: skip
+    d1, d2 = vertex_2d(*nb)
+
+    def pulse(j: int, d: float, a) -> tuple[int, float, complex]:
+        return first + j, first + j + d, complex(a)
+
+    return pulse(j1, d1, a1), pulse(j2, d2, a2)
+
+
+class MergedEchoes:
+    """The pulse width learned per channel from the LOS, and the resolution of wide peaks."""
+
+    def __init__(self, n_slots: int) -> None:
+        self.hwhm_bins = [math.nan] * n_slots
+        #: per detection of the capture: a peak wider than one pulse that was not resolved
+        self.merged = np.zeros(0, dtype=bool)
+
+    def is_merged(self, idx) -> np.ndarray:
+        """Per detection index: a wide peak left whole (False past the capture's)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        out = np.zeros(idx.shape, dtype=bool)
+        inside = idx < self.merged.size
+        out[inside] = self.merged[idx[inside]]
+        return out
+
+    def learn_width(self, slot: int, magnitude, los_cell: int, los_pos: float, f: int) -> None:
+        """hwhm <- ema(hwhm, the LOS's leading half-width) on the unsmoothed magnitude."""
+        max_cells = math.ceil(MAX_SIGMA_CELLS * HWHM_PER_SIGMA)
+        hw = leading_half_width_cells(magnitude, los_cell, los_pos * f, max_cells) / f
+        if math.isfinite(hw) and hw > 0.0:
+            self.hwhm_bins[slot] = ema_step(self.hwhm_bins[slot], hw, WIDTH_ALPHA)
+
+    def resolve(self, slot, det: Detections, u, a, noise, f, min_pos, threshold) -> Detections:
+        """Each detection at pos >= min_pos wider than WIDE_PEAK_RATIO pulses replaced by the
+        two fitted pulses if each passes |a| > threshold n and the weaker has
+        MIN_AMPLITUDE_RATIO of the stronger's amplitude; a pulse within the minimum
+        separation of another detection dropped (both: the peak kept, marked merged)."""
+        self.merged = np.zeros(0, dtype=bool)
+        sigma = self.hwhm_bins[slot] * f / HWHM_PER_SIGMA
+        if not MIN_SIGMA_CELLS <= sigma <= MAX_SIGMA_CELLS:
+            return det
+        wide_cells = WIDE_PEAK_RATIO * 2.0 * HWHM_PER_SIGMA * sigma
+        max_cells, min_sep = math.ceil(wide_cells), MIN_SEPARATION_SIGMAS * sigma
+        wide = [
+            bool(det.position_bins[i] >= min_pos)
+            and full_width_cells(a, int(det.index[i]), max_cells) > wide_cells
+            for i in range(det.index.size)
+        ]
+        if not any(wide):
+            return det
+        rows, merged = [], []  # (index, position, value, amplitude, noise, snr); wide, whole
+        for i in range(det.index.size):
+            keep = (
+                det.index[i], det.position_bins[i], det.value[i],
+                det.amplitude[i], det.noise[i], det.snr_db[i],
+            )  # fmt: skip
+            split = two_pulse_fit(u, int(det.index[i]), sigma) if wide[i] else None
+            if split is None:
+                rows.append(keep)
+                merged.append(wide[i])
+                continue
+            mags = [abs(p[2]) for p in split]
+            others = np.delete(det.index, i).astype(float)
+            free = [bool(np.all(np.abs(others - p[1]) >= min_sep)) for p in split]
+            if not (
+                min(mags) >= MIN_AMPLITUDE_RATIO * max(mags)
+                and all(m > threshold * noise[p[0]] for p, m in zip(split, mags, strict=True))
+                and any(free)
+            ):
+                rows.append(keep)
+                merged.append(True)
+                continue
+            for (cell, x, amp), ok in zip(split, free, strict=True):
+                if ok:
+                    n = noise[cell]
+                    rows.append((cell, x / f, amp, abs(amp), n, 20.0 * math.log10(abs(amp) / n)))
+                    merged.append(False)
+        self.merged = np.array(merged, dtype=bool)
+        cols = list(zip(*rows, strict=True))
+        return Detections(
+            index=np.array(cols[0], dtype=np.int64),
+            position_bins=np.array(cols[1], dtype=np.float64),
+            value=np.array(cols[2], dtype=np.complex128),
+            amplitude=np.array(cols[3], dtype=np.float64),
+            noise=np.array(cols[4], dtype=np.float64),
+            snr_db=np.array(cols[5], dtype=np.float64),
+        )
+
+
+# --------------------------------------------------------------------------------------------
 # A/B. LOS peak
 # --------------------------------------------------------------------------------------------
 
@@ -1202,6 +1399,7 @@ class ReferenceRanger:
         )
         self.health = Health(p["lost_after_s"], KEEP_SUPPORT * p["acquisition_min_support"])
         self.fixed_echoes = FixedEchoes()
+        self.merged = MergedEchoes(len(channels))
         self.last_estimate = (math.nan, math.nan, math.nan)
         #: the tracked echo's amplitude relative to the LOS's over its hits, dB (NaN: none)
         self.track_level_db = math.nan
@@ -1298,8 +1496,8 @@ class ReferenceRanger:
 
     def _stage_a(self, cir: np.ndarray, fp_index: float, slot: int, gate) -> tuple[int, float]:
         """Upsampling, the LOS peak, CFAR with the side test (and with it and recovery the
-        unmasking of the tracked peak in the running track's gate); returns the LOS cell and
-        its position."""
+        unmasking of the tracked peak in the running track's gate; with resolve_merged the wide
+        peaks split in two, :class:`MergedEchoes`); returns the LOS cell and its position."""
         p = self.p
         f = p["upsample_factor"]
         self.u = u = upsample(cir, f)
@@ -1317,6 +1515,13 @@ class ReferenceRanger:
             min_a = self.amplitude[los_cell] * 10.0 ** (min_db / 20.0)
             self.noise = smallest_of_in(self.noise, self.amplitude, g, r, lo, hi, min_a)
         self.det = local_maxima(u, self.amplitude, self.noise, f, p["cfar_threshold"])
+        if p["cfar_resolve_merged"]:
+            # the pulse width from the LOS's leading side, then the wide peaks split in two
+            self.merged.learn_width(slot, np.abs(u), los_cell, los_pos, f)
+            min_pos = los_pos + p["los_exclusion_bins"]
+            self.det = self.merged.resolve(
+                slot, self.det, u, self.amplitude, self.noise, f, min_pos, p["cfar_threshold"]
+            )
         return los_cell, los_pos
 
     def _window_end_m(self, m: int, los_pos: float) -> float:
@@ -1466,7 +1671,8 @@ class ReferenceRanger:
 
     def _gated_ranges(self, track, outlier_weight: float):
         """The range term's candidates; with an outlier component only those with
-        |z - (d + v dt)| <= max(5 sqrt(range_std^2 + std^2), 0.25 m) (d + v dt: ``track``'s)."""
+        |z - (d + v dt)| <= max(5 sqrt(range_std^2 + std^2), 0.25 m) (d + v dt: ``track``'s),
+        less the wide peaks that were not resolved (:meth:`MergedEchoes.is_merged`)."""
         z, w = self.candidates.ranges_m, self.candidates.weights
         predicted = math.nan if track is None else track[0]
         s = math.hypot(self.p["range_std_m"], self.last_estimate[2])
@@ -1474,6 +1680,10 @@ class ReferenceRanger:
         if not (outlier_weight > 0 and math.isfinite(predicted) and math.isfinite(s)):
             return z, w
         keep = np.abs(z - predicted) <= gate
+        # a peak wider than one pulse, not resolved, biases the range: the phase carries on
+        c = self.candidates
+        if not c.fallback:
+            keep &= ~self.merged.is_merged(c.r_idx[: c.k_range])[: keep.size]
         return z[keep], w[keep]
 
     def _outliers(self, confidence_: float) -> Outliers:

@@ -181,6 +181,15 @@ impl Candidates {
         &self.z_m[..self.n_range()]
     }
 
+    /// Range candidates' detection indices (the fallback: none).
+    pub fn range_detections(&self) -> &[usize] {
+        if self.fallback {
+            &[]
+        } else {
+            &self.idx[..self.n_range()]
+        }
+    }
+
     /// Range candidates' weights.
     pub fn weights(&self) -> &[f64] {
         &self.w[..self.n_range()]

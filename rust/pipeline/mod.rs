@@ -19,6 +19,7 @@ pub mod acquisition;
 mod candidates;
 pub mod fixed_echoes;
 pub mod health;
+pub mod merged;
 pub mod output;
 pub mod params;
 pub mod stages;
@@ -26,6 +27,7 @@ pub mod stages;
 pub use acquisition::{Acquisition, AcquisitionParams, Fit};
 pub use fixed_echoes::FixedEchoes;
 pub use health::{Health, TrackState};
+pub use merged::MergedEchoes;
 pub use output::{BatchOutput, CaptureOutput, Column, Value, CAPTURE_FIELDS};
 pub use params::RangerParams;
 pub use stages::Stages;
@@ -125,6 +127,8 @@ pub struct Ranger {
     acquisition: Acquisition,
     health: Health,
     fixed_echoes: FixedEchoes,
+    /// The learned pulse width per channel and the resolution of merged echoes.
+    merged: MergedEchoes,
     /// Last posterior (mean d, mean v, std d) of the filter: the health's prediction.
     last_estimate: (f64, f64, f64),
     /// The tracked echo's amplitude relative to the LOS's, averaged over its hits, dB (NaN:
@@ -205,6 +209,7 @@ impl Ranger {
             last_estimate: (f64::NAN, f64::NAN, f64::NAN),
             track_level_db: f64::NAN,
             fixed_echoes: FixedEchoes::new(),
+            merged: MergedEchoes::new(k),
             // the plate cannot be nearer than the antennas: d(L) at L = |tx - rx|
             d_min_m: geometry.distance_m(geometry.direct_path_m()),
             d_max_m: f64::INFINITY,
@@ -403,7 +408,8 @@ impl Ranger {
 
     /// Stage A's signal processing: upsampling, the LOS peak and CFAR (with the side test of
     /// `cfar_side_ratio` against masking, and with it and track recovery the unmasking of the
-    /// tracked echo's peak in the running track's gate); returns the LOS cell and its position.
+    /// tracked echo's peak in the running track's gate; with `resolve_merged_echoes` the
+    /// wide peaks split into two pulses, [`merged`]); returns the LOS cell and its position.
     fn stage_a<T: CirSample>(
         &mut self,
         cir: &[T],
@@ -433,6 +439,15 @@ impl Ranger {
         }
         self.cfar
             .detect(&self.upsampled, f, self.params.cfar.threshold);
+        if self.params.resolve_merged_echoes {
+            // the single pulse's width from the LOS's leading side, then the wide peaks where
+            // targets may be split into their two echoes
+            let m = &mut self.merged;
+            m.learn_width(slot, self.cfar.magnitude(), los_cell, los_pos, f);
+            let min_pos = los_pos + self.params.los_exclusion_bins;
+            let threshold = self.params.cfar.threshold;
+            m.resolve(slot, &mut self.cfar, &self.upsampled, f, min_pos, threshold);
+        }
         Ok((los_cell, los_pos))
     }
 
@@ -669,8 +684,15 @@ impl Ranger {
         let s = self.params.filter.range_std_m.hypot(self.last_estimate.2);
         let gate = (RANGE_GATE_SIGMAS * s).max(MIN_RANGE_GATE_M);
         let gating = outlier_weight > 0.0 && predicted.is_finite() && s.is_finite();
+        let det_idx = c.range_detections();
         let mut n = 0;
-        for (&zk, &wk) in z.iter().zip(w) {
+        for (k, (&zk, &wk)) in z.iter().zip(w).enumerate() {
+            // a peak wider than one pulse and not resolved biases the range: the phase carries
+            // the track across (the acquisition and the health still see it)
+            let merged = gating && det_idx.get(k).is_some_and(|&i| self.merged.is_merged(i));
+            if merged {
+                continue;
+            }
             if !gating || (zk - predicted).abs() <= gate {
                 zs[n] = zk;
                 ws[n] = wk;

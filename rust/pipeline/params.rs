@@ -45,6 +45,10 @@ pub struct RangerParams {
     /// CFAR masking: where one reference window's mean exceeds this many times the other's,
     /// the noise is the quieter side's (docs/robustness.md; 0: cell averaging, the paper).
     pub cfar_side_ratio: f64,
+    /// A qualifying peak wider than a single pulse (its width learned from the LOS) is fitted
+    /// with two pulses, which replace it if each passes the CFAR threshold (a reflector just
+    /// in front of the target; docs/robustness.md; false: the paper).
+    pub resolve_merged_echoes: bool,
     /// Largest speed of the target, m/s: bounds the acquisition's fit and the particles'
     /// velocities (inf: none, the paper).
     pub max_speed_mps: f64,
@@ -82,6 +86,7 @@ impl RangerParams {
             phase_association_gate_m: 0.15,
             phase_continuity_bins: 0.25,
             cfar_side_ratio: 4.0,
+            resolve_merged_echoes: true,
             max_speed_mps: 3.0,
             track_recovery: true,
             acquisition_min_support: 0.6,
@@ -116,6 +121,7 @@ impl RangerParams {
             phase_association_gate_m: 0.0,
             phase_continuity_bins: f64::INFINITY,
             cfar_side_ratio: 0.0,
+            resolve_merged_echoes: false,
             max_speed_mps: f64::INFINITY,
             track_recovery: false,
             lost_after_s: 0.5,

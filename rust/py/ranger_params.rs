@@ -75,6 +75,7 @@ ranger_params! {
     "cfar_threshold" => cfar.threshold: float,
     "cfar_smoothing" => cfar.smoothing: count,
     "cfar_side_ratio" => cfar_side_ratio: float,
+    "cfar_resolve_merged" => resolve_merged_echoes: flag,
     "los_before_bins" => los.before_bins: float,
     "los_after_bins" => los.after_bins: float,
     "los_relative_threshold" => los.relative_threshold: float,
