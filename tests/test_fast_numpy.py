@@ -28,7 +28,9 @@ def test_fast_numpy_matches_the_reference():
     )
     # the fast version is the cell-averaging pipeline before the robustness work (the bench
     # compares the cost of the same kind of work): compare it on the CA-CFAR
-    kwargs = PipelineConfig(cfar=CfarConfig(side_ratio=0.0)).core_kwargs(channels)
+    kwargs = PipelineConfig(cfar=CfarConfig(side_ratio=0.0, resolve_merged=False)).core_kwargs(
+        channels
+    )
     fast = fast_numpy.FastNumpyRanger(*args, seed=1, **kwargs)
     ref = ReferenceRanger(*args, seed=1, **kwargs)
     z_fast, z_ref, d_fast, d_ref = [], [], [], []

@@ -334,11 +334,12 @@ class MergedEchoes:
 
     def __init__(self, n_slots: int) -> None:
         self.hwhm_bins = [math.nan] * n_slots
-        #: per detection of the capture: a peak wider than one pulse that was not resolved
+        #: per detection of the capture, out of the range term: a wide peak left whole, or
+        #: the fitted pulse farther from the track's prediction
         self.merged = np.zeros(0, dtype=bool)
 
     def is_merged(self, idx) -> np.ndarray:
-        """Per detection index: a wide peak left whole (False past the capture's)."""
+        """Per detection index: out of the range term (False past the capture's)."""
         idx = np.asarray(idx, dtype=np.int64)
         out = np.zeros(idx.shape, dtype=bool)
         inside = idx < self.merged.size
@@ -352,19 +353,25 @@ class MergedEchoes:
         if math.isfinite(hw) and hw > 0.0:
             self.hwhm_bins[slot] = ema_step(self.hwhm_bins[slot], hw, WIDTH_ALPHA)
 
-    def resolve(self, slot, det: Detections, u, a, noise, f, min_pos, threshold) -> Detections:
-        """Each detection at pos >= min_pos wider than WIDE_PEAK_RATIO pulses replaced by the
+    def resolve(
+        self, slot, det: Detections, u, a, noise, f, min_pos, threshold, track=None
+    ) -> Detections:
+        """Each detection at pos >= min_pos (with track = (lo, hi, predicted cell): only those
+        in the running track's gate) wider than WIDE_PEAK_RATIO pulses replaced by the
         two fitted pulses if each passes |a| > threshold n and the weaker has
         MIN_AMPLITUDE_RATIO of the stronger's amplitude; a pulse within the minimum
-        separation of another detection dropped (both: the peak kept, marked merged)."""
+        separation of another detection dropped (both: the peak kept, marked merged); of a
+        split pair, the pulse farther from the predicted cell marked too."""
         self.merged = np.zeros(0, dtype=bool)
         sigma = self.hwhm_bins[slot] * f / HWHM_PER_SIGMA
         if not MIN_SIGMA_CELLS <= sigma <= MAX_SIGMA_CELLS:
             return det
         wide_cells = WIDE_PEAK_RATIO * 2.0 * HWHM_PER_SIGMA * sigma
         max_cells, min_sep = math.ceil(wide_cells), MIN_SEPARATION_SIGMAS * sigma
+        lo, hi, predicted = track if track is not None else (0, math.inf, math.nan)
         wide = [
             bool(det.position_bins[i] >= min_pos)
+            and lo <= det.index[i] <= hi
             and full_width_cells(a, int(det.index[i]), max_cells) > wide_cells
             for i in range(det.index.size)
         ]
@@ -392,11 +399,13 @@ class MergedEchoes:
                 rows.append(keep)
                 merged.append(True)
                 continue
-            for (cell, x, amp), ok in zip(split, free, strict=True):
+            # with a track, the pulse farther from its prediction is the other echo
+            far = [abs(p[1] - predicted) > abs(q[1] - predicted) for p, q in (split, split[::-1])]
+            for (cell, x, amp), ok, other in zip(split, free, far, strict=True):
                 if ok:
                     n = noise[cell]
                     rows.append((cell, x / f, amp, abs(amp), n, 20.0 * math.log10(abs(amp) / n)))
-                    merged.append(False)
+                    merged.append(other)
         self.merged = np.array(merged, dtype=bool)
         cols = list(zip(*rows, strict=True))
         return Detections(
@@ -1480,18 +1489,19 @@ class ReferenceRanger:
             return None
         return d + v * dt, Health.gate_m(self.p["range_std_m"], std)
 
-    def _gate_cells(self, slot: int, los_pos: float, gate: tuple[float, float]) -> tuple[int, int]:
-        """Upsampled cells of predicted +- gate: excess (L(d + offset) - |tx - rx|) / (c Ts)."""
-        predicted, g = gate
+    def _distance_cell(self, slot: int, los_pos: float, d: float) -> float:
+        """Upsampled cell of distance d: excess (L(d + offset) - |tx - rx|) / (c Ts)."""
         offset = float(self.p["range_offset_m"][slot])
         plane = plane_geometry(self.tx, self.rx, self.target_normal)
-        f = self.p["upsample_factor"]
+        path = float(path_of_plane_m(max(d + offset, self.d_min_m), plane))
+        excess = (path - self.baseline_m) / (SPEED_OF_LIGHT_AIR_MPS * self.ts)
+        return (los_pos + excess) * self.p["upsample_factor"]
 
-        def cell(d: float) -> float:
-            path = float(path_of_plane_m(max(d + offset, self.d_min_m), plane))
-            return (los_pos + (path - self.baseline_m) / (SPEED_OF_LIGHT_AIR_MPS * self.ts)) * f
-
-        lo, hi = np.floor(cell(predicted - g)), np.ceil(cell(predicted + g))
+    def _gate_cells(self, slot: int, los_pos: float, gate: tuple[float, float]) -> tuple[int, int]:
+        """Upsampled cells of predicted +- gate (:meth:`_distance_cell`)."""
+        predicted, g = gate
+        lo = np.floor(self._distance_cell(slot, los_pos, predicted - g))
+        hi = np.ceil(self._distance_cell(slot, los_pos, predicted + g))
         return _as_usize(float(lo)), _as_usize(float(hi))
 
     def _stage_a(self, cir: np.ndarray, fp_index: float, slot: int, gate) -> tuple[int, float]:
@@ -1517,11 +1527,17 @@ class ReferenceRanger:
         self.det = local_maxima(u, self.amplitude, self.noise, f, p["cfar_threshold"])
         if p["cfar_resolve_merged"]:
             # the pulse width from the LOS's leading side, then the wide peaks split in two
+            # (with a running track only in its gate: the common capture fits nothing)
+            track = None
+            if gate is not None and p["track_recovery"]:
+                lo, hi = self._gate_cells(slot, los_pos, (gate[0], self._range_gate_m()))
+                track = (lo, hi, self._distance_cell(slot, los_pos, gate[0]))
             self.merged.learn_width(slot, np.abs(u), los_cell, los_pos, f)
             min_pos = los_pos + p["los_exclusion_bins"]
             self.det = self.merged.resolve(
-                slot, self.det, u, self.amplitude, self.noise, f, min_pos, p["cfar_threshold"]
-            )
+                slot, self.det, u, self.amplitude, self.noise, f, min_pos, p["cfar_threshold"],
+                track,
+            )  # fmt: skip
         return los_cell, los_pos
 
     def _window_end_m(self, m: int, los_pos: float) -> float:
@@ -1672,12 +1688,11 @@ class ReferenceRanger:
     def _gated_ranges(self, track, outlier_weight: float):
         """The range term's candidates; with an outlier component only those with
         |z - (d + v dt)| <= max(5 sqrt(range_std^2 + std^2), 0.25 m) (d + v dt: ``track``'s),
-        less the wide peaks that were not resolved (:meth:`MergedEchoes.is_merged`)."""
+        less the merged ones (:meth:`MergedEchoes.is_merged`)."""
         z, w = self.candidates.ranges_m, self.candidates.weights
         predicted = math.nan if track is None else track[0]
-        s = math.hypot(self.p["range_std_m"], self.last_estimate[2])
-        gate = max(RANGE_GATE_SIGMAS * s, MIN_RANGE_GATE_M)
-        if not (outlier_weight > 0 and math.isfinite(predicted) and math.isfinite(s)):
+        gate = self._range_gate_m()
+        if not (outlier_weight > 0 and math.isfinite(predicted) and math.isfinite(gate)):
             return z, w
         keep = np.abs(z - predicted) <= gate
         # a peak wider than one pulse, not resolved, biases the range: the phase carries on
@@ -1685,6 +1700,11 @@ class ReferenceRanger:
         if not c.fallback:
             keep &= ~self.merged.is_merged(c.r_idx[: c.k_range])[: keep.size]
         return z[keep], w[keep]
+
+    def _range_gate_m(self) -> float:
+        """max(5 sqrt(range_std^2 + std^2), 0.25 m); NaN without a posterior spread."""
+        s = math.hypot(self.p["range_std_m"], self.last_estimate[2])
+        return max(RANGE_GATE_SIGMAS * s, MIN_RANGE_GATE_M) if math.isfinite(s) else math.nan
 
     def _outliers(self, confidence_: float) -> Outliers:
         """eps and u = 1 / max(d_max - d_min, 1 m); p_in = (1 - w_out) max(confidence, 0.05)

@@ -225,8 +225,9 @@ pub struct MergedEchoes {
     hwhm_bins: Vec<f64>,
     fit: FitScratch,
     resolved: Detections,
-    /// Per detection of the capture (after [`Self::resolve`]): a peak wider than one pulse
-    /// that was not resolved (its position is biased toward the other echo).
+    /// Per detection of the capture (after [`Self::resolve`]), whether it stays out of the
+    /// range term: a peak wider than one pulse that was not resolved (its position is biased
+    /// toward the other echo), or the fitted pulse farther from the track.
     merged: Vec<bool>,
 }
 
@@ -240,7 +241,8 @@ impl MergedEchoes {
         }
     }
 
-    /// Whether detection `i` of this capture is a wide peak left whole.
+    /// Whether detection `i` of this capture stays out of the range term (a wide peak left
+    /// whole, or the other echo of a split pair).
     pub fn is_merged(&self, i: usize) -> bool {
         self.merged.get(i).copied().unwrap_or(false)
     }
@@ -268,22 +270,24 @@ impl MergedEchoes {
         }
     }
 
-    /// Replaces each detection at `pos >= min_pos` (bins) that is wider than
+    /// Replaces each detection at `pos >= min_pos` (bins; with `track = (lo, hi, predicted)`,
+    /// only those in the cells `[lo, hi]`, a running track's gate where the range term looks)
+    /// that is wider than
     /// [`WIDE_PEAK_RATIO`] single pulses by the two pulses of [`two_pulse_fit`], if each would
     /// pass the CFAR test on its own (`|a| > threshold n` at its cell) and the weaker has
     /// [`MIN_AMPLITUDE_RATIO`] of the stronger's amplitude; a pulse within the
     /// minimum separation of another detection is that detection and is dropped (both: the
-    /// peak is kept). A wide peak left whole is marked ([`Self::is_merged`]). The detections
-    /// stay in increasing cell order.
+    /// peak is kept). Marked ([`Self::is_merged`]): a wide peak left whole, and of a split
+    /// pair the pulse farther from the track's `predicted` cell. The detections stay in
+    /// increasing cell order.
     #[allow(clippy::too_many_arguments)]
     pub fn resolve(
         &mut self,
         slot: usize,
         cfar: &mut CfarWorkspace,
         u: &[Complex64],
-        f: usize,
-        min_pos: f64,
-        threshold: f64,
+        (f, min_pos, threshold): (usize, f64, f64),
+        track: Option<(usize, usize, f64)>,
     ) {
         self.merged.clear();
         let sigma_cells = self.hwhm_bins[slot] * f as f64 / HWHM_PER_SIGMA;
@@ -296,8 +300,10 @@ impl MergedEchoes {
         let det = &cfar.detections;
         let a = cfar.amplitude();
         // the common capture: no peak is wide, nothing is copied
+        let (lo, hi, predicted) = track.unwrap_or((0, usize::MAX, f64::NAN));
         let wide = |i: usize| {
             det.position_bins[i] >= min_pos
+                && (lo..=hi).contains(&det.index[i])
                 && full_width_cells(a, det.index[i], max_cells) > wide_cells
         };
         if !(0..det.len()).any(wide) {
@@ -336,10 +342,15 @@ impl MergedEchoes {
                 merged.push(true);
                 continue;
             }
-            for (p, keep) in [(p1, k1), (p2, k2)] {
+            // with a track, the pulse farther from its prediction is the other echo: out of
+            // the range term (at most one of two echoes is the tracked one)
+            let far = |p: &Pulse, q: &Pulse| {
+                (p.position_cells - predicted).abs() > (q.position_cells - predicted).abs()
+            };
+            for (p, keep, other) in [(p1, k1, p2), (p2, k2, p1)] {
                 if keep {
                     push_pulse(&p, noise[p.cell], f, out);
-                    merged.push(false);
+                    merged.push(far(&p, &other));
                 }
             }
         }

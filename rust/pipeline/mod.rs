@@ -382,23 +382,27 @@ impl Ranger {
         ))
     }
 
-    /// The upsampled cells `[lo, hi]` of the distances `predicted +- gate` on this capture's
-    /// channel (its calibrated offset) after the LOS at `los_pos`: excess delay `(L(d +
-    /// offset) - |tx - rx|) / (c_air Ts)`, the plane kept beyond the antennas.
+    /// The upsampled cell (fractional) of the distance `d_m` on this capture's channel (its
+    /// calibrated offset) after the LOS at `los_pos`: excess delay `(L(d + offset) - |tx -
+    /// rx|) / (c_air Ts)`, the plane kept beyond the antennas.
+    fn distance_cell(&self, slot: usize, los_pos: f64, d_m: f64) -> f64 {
+        let g = &self.scale.geometry;
+        let offset = self.params.range_offset_m[slot];
+        let path_m = g.path_m((d_m + offset).max(self.d_min_m));
+        let excess =
+            (path_m - g.direct_path_m()) / (SPEED_OF_LIGHT_AIR_MPS * self.scale.sample_period_s);
+        (los_pos + excess) * self.params.upsample_factor as f64
+    }
+
+    /// The upsampled cells `[lo, hi]` of the distances `predicted +- gate`
+    /// ([`Self::distance_cell`]).
     fn gate_cells(
         &self,
         slot: usize,
         los_pos: f64,
         (predicted, gate): (f64, f64),
     ) -> (usize, usize) {
-        let g = &self.scale.geometry;
-        let offset = self.params.range_offset_m[slot];
-        let cell = |d: f64| {
-            let path_m = g.path_m((d + offset).max(self.d_min_m));
-            let excess = (path_m - g.direct_path_m())
-                / (SPEED_OF_LIGHT_AIR_MPS * self.scale.sample_period_s);
-            (los_pos + excess) * self.params.upsample_factor as f64
-        };
+        let cell = |d: f64| self.distance_cell(slot, los_pos, d);
         // (float to usize saturates: NaN and negatives are 0)
         (
             cell(predicted - gate).floor() as usize,
@@ -442,11 +446,16 @@ impl Ranger {
         if self.params.resolve_merged_echoes {
             // the single pulse's width from the LOS's leading side, then the wide peaks where
             // targets may be split into their two echoes
+            // (with a running track only in its gate: the common capture fits nothing)
+            let track = gate.filter(|_| self.params.track_recovery).map(|(d, _)| {
+                let (lo, hi) = self.gate_cells(slot, los_pos, (d, self.range_gate_m()));
+                (lo, hi, self.distance_cell(slot, los_pos, d))
+            });
             let m = &mut self.merged;
             m.learn_width(slot, self.cfar.magnitude(), los_cell, los_pos, f);
             let min_pos = los_pos + self.params.los_exclusion_bins;
-            let threshold = self.params.cfar.threshold;
-            m.resolve(slot, &mut self.cfar, &self.upsampled, f, min_pos, threshold);
+            let test = (f, min_pos, self.params.cfar.threshold);
+            m.resolve(slot, &mut self.cfar, &self.upsampled, test, track);
         }
         Ok((los_cell, los_pos))
     }
@@ -681,9 +690,8 @@ impl Ranger {
         let (z, w) = (c.ranges_m(), c.weights());
         let (mut zs, mut ws) = ([0.0; MAX_RANGE_CANDIDATES], [0.0; MAX_RANGE_CANDIDATES]);
         let predicted = track.map_or(f64::NAN, |t| t.0);
-        let s = self.params.filter.range_std_m.hypot(self.last_estimate.2);
-        let gate = (RANGE_GATE_SIGMAS * s).max(MIN_RANGE_GATE_M);
-        let gating = outlier_weight > 0.0 && predicted.is_finite() && s.is_finite();
+        let gate = self.range_gate_m();
+        let gating = outlier_weight > 0.0 && predicted.is_finite() && gate.is_finite();
         let det_idx = c.range_detections();
         let mut n = 0;
         for (k, (&zk, &wk)) in z.iter().zip(w).enumerate() {
@@ -700,6 +708,17 @@ impl Ranger {
             }
         }
         (zs, ws, n)
+    }
+
+    /// The range term's validation gate `max(RANGE_GATE_SIGMAS sqrt(range_std^2 + std^2),
+    /// MIN_RANGE_GATE_M)` about the prediction, m (NaN without a posterior spread).
+    fn range_gate_m(&self) -> f64 {
+        let s = self.params.filter.range_std_m.hypot(self.last_estimate.2);
+        if s.is_finite() {
+            (RANGE_GATE_SIGMAS * s).max(MIN_RANGE_GATE_M)
+        } else {
+            f64::NAN
+        }
     }
 
     /// The outlier components of this capture's update: the uniform range term over the
