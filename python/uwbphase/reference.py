@@ -354,23 +354,28 @@ class MergedEchoes:
             self.hwhm_bins[slot] = ema_step(self.hwhm_bins[slot], hw, WIDTH_ALPHA)
 
     def resolve(
-        self, slot, det: Detections, u, a, noise, f, min_pos, threshold, track=None
+        self, slot, det: Detections, u, a, noise, f, los_cell, min_pos, threshold, track=None
     ) -> Detections:
-        """Each detection at pos >= min_pos (with track = (lo, hi, predicted cell): only those
-        in the running track's gate) wider than WIDE_PEAK_RATIO pulses replaced by the
+        """With a running track (lo, hi, predicted cell), each detection in its gate's cells, at
+        pos >= min_pos, its fit's window clear of the LOS's main lobe (from los_cell), wider
+        than WIDE_PEAK_RATIO pulses replaced by the
         two fitted pulses if each passes |a| > threshold n and the weaker has
         MIN_AMPLITUDE_RATIO of the stronger's amplitude; a pulse within the minimum
         separation of another detection dropped (both: the peak kept, marked merged); of a
         split pair, the pulse farther from the predicted cell marked too."""
         self.merged = np.zeros(0, dtype=bool)
         sigma = self.hwhm_bins[slot] * f / HWHM_PER_SIGMA
-        if not MIN_SIGMA_CELLS <= sigma <= MAX_SIGMA_CELLS:
-            return det
+        if track is None or not MIN_SIGMA_CELLS <= sigma <= MAX_SIGMA_CELLS:
+            return det  # (without a running track: the acquisition keeps the plain peaks)
+        # the two-pulse model has no LOS term: its window must clear the LOS's main lobe
+        half, search = math.ceil(TEMPLATE_SIGMAS * sigma), math.ceil(SEARCH_SIGMAS * sigma)
+        first_cell = los_cell + search + 1 + 2 * half
         wide_cells = WIDE_PEAK_RATIO * 2.0 * HWHM_PER_SIGMA * sigma
         max_cells, min_sep = math.ceil(wide_cells), MIN_SEPARATION_SIGMAS * sigma
-        lo, hi, predicted = track if track is not None else (0, math.inf, math.nan)
+        lo, hi, predicted = track
         wide = [
             bool(det.position_bins[i] >= min_pos)
+            and det.index[i] >= first_cell
             and lo <= det.index[i] <= hi
             and full_width_cells(a, int(det.index[i]), max_cells) > wide_cells
             for i in range(det.index.size)
@@ -1527,7 +1532,7 @@ class ReferenceRanger:
         self.det = local_maxima(u, self.amplitude, self.noise, f, p["cfar_threshold"])
         if p["cfar_resolve_merged"]:
             # the pulse width from the LOS's leading side, then the wide peaks split in two
-            # (with a running track only in its gate: the common capture fits nothing)
+            # (only with a running track, in its gate: the common capture fits nothing)
             track = None
             if gate is not None and p["track_recovery"]:
                 lo, hi = self._gate_cells(slot, los_pos, (gate[0], self._range_gate_m()))
@@ -1535,8 +1540,8 @@ class ReferenceRanger:
             self.merged.learn_width(slot, np.abs(u), los_cell, los_pos, f)
             min_pos = los_pos + p["los_exclusion_bins"]
             self.det = self.merged.resolve(
-                slot, self.det, u, self.amplitude, self.noise, f, min_pos, p["cfar_threshold"],
-                track,
+                slot, self.det, u, self.amplitude, self.noise, f, los_cell, min_pos,
+                p["cfar_threshold"], track,
             )  # fmt: skip
         return los_cell, los_pos
 

@@ -270,9 +270,9 @@ impl MergedEchoes {
         }
     }
 
-    /// Replaces each detection at `pos >= min_pos` (bins; with `track = (lo, hi, predicted)`,
-    /// only those in the cells `[lo, hi]`, a running track's gate where the range term looks)
-    /// that is wider than
+    /// With a running track (`track = (lo, hi, predicted)`), replaces each detection in its
+    /// gate's cells `[lo, hi]` (where the range term looks), at `pos >= min_pos` (bins) and
+    /// with the fit's window clear of the LOS's main lobe (from `los_cell`), that is wider than
     /// [`WIDE_PEAK_RATIO`] single pulses by the two pulses of [`two_pulse_fit`], if each would
     /// pass the CFAR test on its own (`|a| > threshold n` at its cell) and the weaker has
     /// [`MIN_AMPLITUDE_RATIO`] of the stronger's amplitude; a pulse within the
@@ -286,23 +286,31 @@ impl MergedEchoes {
         slot: usize,
         cfar: &mut CfarWorkspace,
         u: &[Complex64],
-        (f, min_pos, threshold): (usize, f64, f64),
+        (f, los_cell, min_pos, threshold): (usize, usize, f64, f64),
         track: Option<(usize, usize, f64)>,
     ) {
         self.merged.clear();
+        // (without a running track nothing: the acquisition's window keeps the plain peaks)
+        let Some((lo, hi, predicted)) = track else {
+            return;
+        };
         let sigma_cells = self.hwhm_bins[slot] * f as f64 / HWHM_PER_SIGMA;
         if !(MIN_SIGMA_CELLS..=MAX_SIGMA_CELLS).contains(&sigma_cells) {
             return;
         }
+        // the two-pulse model has no LOS term: its window must clear the LOS's main lobe
+        let half = (TEMPLATE_SIGMAS * sigma_cells).ceil() as usize;
+        let search = (SEARCH_SIGMAS * sigma_cells).ceil() as usize;
+        let first_cell = los_cell + search + 1 + 2 * half;
         let wide_cells = WIDE_PEAK_RATIO * 2.0 * HWHM_PER_SIGMA * sigma_cells;
         let max_cells = wide_cells.ceil() as usize;
         let min_sep_cells = MIN_SEPARATION_SIGMAS * sigma_cells;
         let det = &cfar.detections;
         let a = cfar.amplitude();
         // the common capture: no peak is wide, nothing is copied
-        let (lo, hi, predicted) = track.unwrap_or((0, usize::MAX, f64::NAN));
         let wide = |i: usize| {
             det.position_bins[i] >= min_pos
+                && det.index[i] >= first_cell
                 && (lo..=hi).contains(&det.index[i])
                 && full_width_cells(a, det.index[i], max_cells) > wide_cells
         };

@@ -446,7 +446,7 @@ impl Ranger {
         if self.params.resolve_merged_echoes {
             // the single pulse's width from the LOS's leading side, then the wide peaks where
             // targets may be split into their two echoes
-            // (with a running track only in its gate: the common capture fits nothing)
+            // (only with a running track, in its gate: the common capture fits nothing)
             let track = gate.filter(|_| self.params.track_recovery).map(|(d, _)| {
                 let (lo, hi) = self.gate_cells(slot, los_pos, (d, self.range_gate_m()));
                 (lo, hi, self.distance_cell(slot, los_pos, d))
@@ -454,7 +454,7 @@ impl Ranger {
             let m = &mut self.merged;
             m.learn_width(slot, self.cfar.magnitude(), los_cell, los_pos, f);
             let min_pos = los_pos + self.params.los_exclusion_bins;
-            let test = (f, min_pos, self.params.cfar.threshold);
+            let test = (f, los_cell, min_pos, self.params.cfar.threshold);
             m.resolve(slot, &mut self.cfar, &self.upsampled, test, track);
         }
         Ok((los_cell, los_pos))
