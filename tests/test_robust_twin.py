@@ -227,38 +227,65 @@ def test_numpy_gated_unmasking_does_what_the_core_unit_test_checks():
 # --- merged echoes ----------------------------------------------------------------------------
 
 
-def _nearest_candidate_errors_m(rec, cfg):
-    """Per capture, the error of the numpy stage A's candidate nearest the truth (within 0.4
-    m), and the stage-A columns."""
-    ranger = reference.ReferenceRanger.for_recording(rec, "A", cfg)
+def _nearest_candidate_errors_m(rec, cfg, t0_s):
+    """From t0_s on, per capture, the error of the numpy ranger's (ABCD) candidate nearest
+    the truth (within 0.4 m)."""
+    ranger = reference.ReferenceRanger.for_recording(rec, "ABCD", cfg, seed=1)
     truth = rec.ground_truth.distance_at(rec.t_s)
-    errors, rows = [], []
+    errors = []
     for i in range(rec.n_captures):
         row = ranger.process(rec.cir[i], rec.fp_index[i], int(rec.channel[i]), rec.t_s[i])
-        rows.append(row)
+        if rec.t_s[i] < t0_s:
+            continue
         d = ranger.coarse_distance_m(ranger.det.position_bins - row["los_position_bins"])
         e = d - truth[i]
         e = e[np.abs(e) < 0.4]
         errors.append(e[np.argmin(np.abs(e))] if e.size else math.nan)
-    return np.array(errors), {k: np.array([r[k] for r in rows]) for k in rows[0]}
+    return np.array(errors)
 
 
-def test_merged_echoes_are_split_alike_and_the_target_is_no_longer_biased():
+def test_merged_echoes_split_in_the_track_gate_and_the_target_is_no_longer_biased():
     # a stronger reflector ~1.5 bins in front of the plate: one merged peak, biased toward it
     rec, _ = simulate_hard("reflector-30cm-front")
-    sub = rec.select(np.flatnonzero((rec.t_s >= 4.5) & (rec.t_s <= 6.5)))
+    sub = rec.select(np.flatnonzero((rec.t_s >= 3.0) & (rec.t_s <= 6.0)))
     on = PipelineConfig()
     assert on.cfar.resolve_merged and not PipelineConfig.paper().cfar.resolve_merged
     off = on.replace(cfar=dataclasses.replace(on.cfar, resolve_merged=False))
-    err_on, ref = _nearest_candidate_errors_m(sub, on)
-    err_off, _ = _nearest_candidate_errors_m(sub, off)
-    # the core's stage A splits the same peaks into the same pulses
-    rust = track(sub, on, stages="A")
-    for name in ("target_position_bins", "coarse_distance_m", "snr_db", "confidence"):
-        np.testing.assert_allclose(
-            getattr(rust, name), ref[name], rtol=1e-6, atol=1e-9, err_msg=name
-        )
-    # the parabola of the merged peak: ~15 cm toward the reflector; the fitted pulse: a few cm
-    assert np.nanmedian(err_off) < -0.10, np.nanmedian(err_off)
-    assert abs(np.nanmedian(err_on)) < 0.06, np.nanmedian(err_on)
+    err_on = _nearest_candidate_errors_m(sub, on, 4.5)
+    err_off = _nearest_candidate_errors_m(sub, off, 4.5)
+    # the parabola of the merged peak: ~10 cm toward the reflector; the fitted pulse: a few cm
+    assert np.nanmedian(err_off) < -0.08, np.nanmedian(err_off)
+    assert abs(np.nanmedian(err_on)) < 0.05, np.nanmedian(err_on)
     assert np.nanmean(np.abs(err_on) < 0.05) > np.nanmean(np.abs(err_off) < 0.05) + 0.1
+
+
+def test_numpy_two_pulse_fit_does_what_the_core_unit_test_checks():
+    # rust/pipeline/merged.rs, two_pulses_one_and_a_half_widths_apart_..., same data
+    sigma, target = 3.7, 60.3
+    x = np.arange(120)
+    for k in range(8):
+        ph = k * math.pi / 4 + 0.3
+        u = np.exp(-0.5 * ((x - target) / sigma) ** 2) + 1.3 * np.exp(1j * ph) * np.exp(
+            -0.5 * ((x - target + 6.0) / sigma) ** 2
+        )
+        a = np.abs(u)
+        c = int(np.argmax(a[1:119])) + 1
+        (c1, x1, a1), (c2, x2, a2) = reference.two_pulse_fit(u, c, sigma)
+        assert abs(x2 - target) < 0.3 and abs(x1 - (target - 6.0)) < 1.0, (ph, x1, x2)
+        assert abs(a2 - 1.0) < 0.25, (ph, a2)
+        if ph < 1.0:  # where the echoes add, the merged peak's parabola is over a cell off
+            delta = float(reference.parabolic_offset(a, np.array([c]))[0])
+            assert abs(c + delta - target) > 1.0
+    # a single pulse: no split, or a negligible second pulse; widths as the core measures
+    u = 2j * np.exp(-0.5 * ((np.arange(80) - 40.4) / sigma) ** 2)
+    a = np.abs(u)
+    fwhm = 2.0 * reference.HWHM_PER_SIGMA * sigma
+    assert abs(reference.full_width_cells(a, 40, 20) - fwhm) < 0.05
+    assert abs(reference.leading_half_width_cells(a, 40, 40.4, 20) - fwhm / 2) < 0.05
+    assert math.isinf(reference.full_width_cells(a, 40, 3))
+    split = reference.two_pulse_fit(u, 40, sigma)
+    if split is not None:
+        m = sorted(abs(p[2]) for p in split)
+        assert m[0] < reference.MIN_AMPLITUDE_RATIO * m[1]
+    assert reference.two_pulse_fit(u, 5, sigma) is None
+    assert reference.two_pulse_fit(u, 40, 0.5) is None
