@@ -222,6 +222,7 @@ MIN_AMPLITUDE_RATIO = 0.25
 SEARCH_SIGMAS = 2.5
 TEMPLATE_SIGMAS = 2.5
 WIDTH_ALPHA = 0.05
+TRACK_WIDTH_HITS = 50
 MIN_SIGMA_CELLS, MAX_SIGMA_CELLS = 1.0, 16.0
 HWHM_PER_SIGMA = math.sqrt(2.0 * math.log(2.0))  # hwhm = sigma sqrt(2 ln 2)
 
@@ -334,6 +335,11 @@ class MergedEchoes:
 
     def __init__(self, n_slots: int) -> None:
         self.hwhm_bins = [math.nan] * n_slots
+        #: per slot: the tracked echo's own width at half maximum (cells), the mean over its
+        #: first TRACK_WIDTH_HITS hits, and their count (an extended target is wider than the
+        #: LOS, and not two echoes)
+        self.track_width_cells = [math.nan] * n_slots
+        self.track_width_hits = [0] * n_slots
         #: per detection of the capture, out of the range term: a wide peak left whole, or
         #: the fitted pulse farther from the track's prediction
         self.merged = np.zeros(0, dtype=bool)
@@ -345,6 +351,11 @@ class MergedEchoes:
         inside = idx < self.merged.size
         out[inside] = self.merged[idx[inside]]
         return out
+
+    def forget_track(self) -> None:
+        """A new track: its echo's width is learnt again."""
+        self.track_width_cells = [math.nan] * len(self.track_width_cells)
+        self.track_width_hits = [0] * len(self.track_width_hits)
 
     def learn_width(self, slot: int, magnitude, los_cell: int, los_pos: float, f: int) -> None:
         """hwhm <- ema(hwhm, the LOS's leading half-width) on the unsmoothed magnitude."""
@@ -358,7 +369,7 @@ class MergedEchoes:
     ) -> Detections:
         """With a running track (lo, hi, predicted cell), each detection in its gate's cells, at
         pos >= min_pos, its fit's window clear of the LOS's main lobe (from los_cell), wider
-        than WIDE_PEAK_RATIO pulses replaced by the
+        than WIDE_PEAK_RATIO pulses (or than the tracked echo's own width) replaced by the
         two fitted pulses if each passes |a| > threshold n and the weaker has
         MIN_AMPLITUDE_RATIO of the stronger's amplitude; a pulse within the minimum
         separation of another detection dropped (both: the peak kept, marked merged); of a
@@ -370,9 +381,21 @@ class MergedEchoes:
         # the two-pulse model has no LOS term: its window must clear the LOS's main lobe
         half, search = math.ceil(TEMPLATE_SIGMAS * sigma), math.ceil(SEARCH_SIGMAS * sigma)
         first_cell = los_cell + search + 1 + 2 * half
-        wide_cells = WIDE_PEAK_RATIO * 2.0 * HWHM_PER_SIGMA * sigma
+        # wider than WIDE_PEAK_RATIO single pulses, or than the tracked echo has been
+        pulse_cells, own = 2.0 * HWHM_PER_SIGMA * sigma, self.track_width_cells[slot]
+        wide_cells = WIDE_PEAK_RATIO * (own if own > pulse_cells else pulse_cells)
         max_cells, min_sep = math.ceil(wide_cells), MIN_SEPARATION_SIGMAS * sigma
         lo, hi, predicted = track
+        # the tracked echo (the candidate nearest the prediction in the gate) teaches its width
+        in_gate = np.flatnonzero((det.index >= lo) & (det.index <= hi))
+        if in_gate.size and self.track_width_hits[slot] < TRACK_WIDTH_HITS:
+            i = int(in_gate[np.argmin(np.abs(det.index[in_gate] - predicted))])
+            # mean <- mean + (w - mean) / n over the finite widths (the first: w)
+            w = full_width_cells(a, int(det.index[i]), 4 * max_cells)
+            if math.isfinite(w):
+                self.track_width_hits[slot] += 1
+                mean = w if math.isnan(own) else own
+                self.track_width_cells[slot] = mean + (w - mean) / self.track_width_hits[slot]
         wide = [
             bool(det.position_bins[i] >= min_pos)
             and det.index[i] >= first_cell
@@ -1746,6 +1769,7 @@ class ReferenceRanger:
 
     def _begin(self, slot: int, t_s: float, start: Fit | float, out: dict) -> None:
         """(Re)starts the filter at ``start``."""
+        self.merged.forget_track()
         if isinstance(start, Fit):
             fp = self.p
             # the fit's standard errors, widened: the filter refines what the fit gives

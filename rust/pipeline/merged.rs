@@ -30,6 +30,9 @@ pub const SEARCH_SIGMAS: f64 = 2.5;
 pub const TEMPLATE_SIGMAS: f64 = 2.5;
 /// Weight of the newest LOS in the learned pulse width (about 20 captures per channel).
 pub const WIDTH_ALPHA: f64 = 0.05;
+/// The tracked echo's own width is the mean over this many first hits per channel of a track
+/// (then held: a mean that kept learning would learn the merged widths it is to catch).
+pub const TRACK_WIDTH_HITS: u32 = 50;
 /// The fit runs only for a learned sigma within these bounds, upsampled cells (a template
 /// narrower than a cell has no shape; a very wide one is no pulse of a UWB radar).
 const MIN_SIGMA_CELLS: f64 = 1.0;
@@ -223,6 +226,12 @@ fn vertex_2d(lo: [f64; 3], mid: [f64; 3], hi: [f64; 3]) -> (f64, f64) {
 pub struct MergedEchoes {
     /// Per slot: the LOS's leading half-width at half maximum, bins (EMA; NaN: none yet).
     hwhm_bins: Vec<f64>,
+    /// Per slot: the tracked echo's own width at half maximum, cells, the mean over its first
+    /// [`TRACK_WIDTH_HITS`] hits (NaN: none since the track started), and their count. An
+    /// extended target (a plate with its own multipath) is wider than the LOS, and not two
+    /// echoes.
+    track_width_cells: Vec<f64>,
+    track_width_hits: Vec<u32>,
     fit: FitScratch,
     resolved: Detections,
     /// Per detection of the capture (after [`Self::resolve`]), whether it stays out of the
@@ -235,6 +244,8 @@ impl MergedEchoes {
     pub fn new(n_slots: usize) -> Self {
         Self {
             hwhm_bins: vec![f64::NAN; n_slots],
+            track_width_cells: vec![f64::NAN; n_slots],
+            track_width_hits: vec![0; n_slots],
             fit: FitScratch::default(),
             resolved: Detections::default(),
             merged: Vec::new(),
@@ -245,6 +256,12 @@ impl MergedEchoes {
     /// whole, or the other echo of a split pair).
     pub fn is_merged(&self, i: usize) -> bool {
         self.merged.get(i).copied().unwrap_or(false)
+    }
+
+    /// A new track: its echo's width is learnt again.
+    pub fn forget_track(&mut self) {
+        self.track_width_cells.fill(f64::NAN);
+        self.track_width_hits.fill(0);
     }
 
     /// The learned half-width at half maximum of slot `slot`, bins (NaN: none yet).
@@ -273,7 +290,8 @@ impl MergedEchoes {
     /// With a running track (`track = (lo, hi, predicted)`), replaces each detection in its
     /// gate's cells `[lo, hi]` (where the range term looks), at `pos >= min_pos` (bins) and
     /// with the fit's window clear of the LOS's main lobe (from `los_cell`), that is wider than
-    /// [`WIDE_PEAK_RATIO`] single pulses by the two pulses of [`two_pulse_fit`], if each would
+    /// [`WIDE_PEAK_RATIO`] single pulses (or than the tracked echo's own width, the mean over
+    /// its first hits) by the two pulses of [`two_pulse_fit`], if each would
     /// pass the CFAR test on its own (`|a| > threshold n` at its cell) and the weaker has
     /// [`MIN_AMPLITUDE_RATIO`] of the stronger's amplitude; a pulse within the
     /// minimum separation of another detection is that detection and is dropped (both: the
@@ -302,11 +320,34 @@ impl MergedEchoes {
         let half = (TEMPLATE_SIGMAS * sigma_cells).ceil() as usize;
         let search = (SEARCH_SIGMAS * sigma_cells).ceil() as usize;
         let first_cell = los_cell + search + 1 + 2 * half;
-        let wide_cells = WIDE_PEAK_RATIO * 2.0 * HWHM_PER_SIGMA * sigma_cells;
+        // wider than WIDE_PEAK_RATIO single pulses, or than the tracked echo has been
+        let pulse_cells = 2.0 * HWHM_PER_SIGMA * sigma_cells;
+        let own = self.track_width_cells[slot];
+        let wide_cells = WIDE_PEAK_RATIO * if own > pulse_cells { own } else { pulse_cells };
         let max_cells = wide_cells.ceil() as usize;
         let min_sep_cells = MIN_SEPARATION_SIGMAS * sigma_cells;
         let det = &cfar.detections;
         let a = cfar.amplitude();
+        // the tracked echo (the candidate nearest the prediction in the gate) teaches its width
+        let nearest = (0..det.len())
+            .filter(|&i| (lo..=hi).contains(&det.index[i]))
+            .min_by(|&i, &j| {
+                let (di, dj) = (
+                    det.index[i] as f64 - predicted,
+                    det.index[j] as f64 - predicted,
+                );
+                di.abs().total_cmp(&dj.abs())
+            });
+        let hits = &mut self.track_width_hits[slot];
+        if let Some(i) = nearest.filter(|_| *hits < TRACK_WIDTH_HITS) {
+            // mean <- mean + (w - mean) / n over the finite widths (the first: w)
+            let w = full_width_cells(a, det.index[i], 4 * max_cells);
+            if w.is_finite() {
+                *hits += 1;
+                let mean = if own.is_nan() { w } else { own };
+                self.track_width_cells[slot] = mean + (w - mean) / *hits as f64;
+            }
+        }
         // the common capture: no peak is wide, nothing is copied
         let wide = |i: usize| {
             det.position_bins[i] >= min_pos

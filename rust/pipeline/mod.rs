@@ -773,6 +773,7 @@ impl Ranger {
         let Some(pf) = self.filter.as_mut() else {
             return Ok(false);
         };
+        self.merged.forget_track();
         match start {
             Start::Fixed(d) => pf.initialize(d, 0.0)?,
             Start::Fitted(fit) => {
