@@ -247,7 +247,7 @@ def _nearest_candidate_errors_m(rec, cfg, t0_s):
 def test_merged_echoes_split_in_the_track_gate_and_the_target_is_no_longer_biased():
     # a stronger reflector ~1.5 bins in front of the plate: one merged peak, biased toward it
     rec, _ = simulate_hard("reflector-30cm-front")
-    sub = rec.select(np.flatnonzero((rec.t_s >= 3.0) & (rec.t_s <= 6.0)))
+    sub = rec.select(np.flatnonzero((rec.t_s >= 2.0) & (rec.t_s <= 6.0)))
     on = PipelineConfig()
     assert on.cfar.resolve_merged and not PipelineConfig.paper().cfar.resolve_merged
     off = on.replace(cfar=dataclasses.replace(on.cfar, resolve_merged=False))

@@ -3,12 +3,15 @@
 //! peak, and its parabolic position lies between them, pulled toward the stronger: capture
 //! after capture the same 10-20 cm bias, which the range term turns into a drift.
 //!
-//! A qualifying peak wider at half maximum than [`WIDE_PEAK_RATIO`] single pulses is fitted
-//! with two pulses ([`two_pulse_fit`]); if both fitted pulses would pass the CFAR threshold on
-//! their own, they replace the peak as two detections (position, complex amplitude, SNR). The
-//! single pulse's width is learned per channel from the LOS's leading side (nothing arrives
-//! before the direct path), so no pulse shape is assumed beyond a Gaussian main lobe of that
-//! width. docs/robustness.md has the measurements.
+//! With a running track, a qualifying peak in its range gate, wider at half maximum than
+//! [`WIDE_PEAK_RATIO`] single pulses (or than the tracked echo's own width) and far enough
+//! from the LOS, is fitted with two pulses ([`two_pulse_fit`]); if both fitted pulses would
+//! pass the CFAR threshold on their own, they replace the peak as two detections (position,
+//! complex amplitude, SNR), and the one farther from the prediction, like a wide peak left
+//! whole, stays out of the range term ([`MergedEchoes::is_merged`]). The single pulse's width
+//! is learned per channel from the LOS's leading side (nothing arrives before the direct
+//! path), so no pulse shape is assumed beyond a Gaussian main lobe of that width.
+//! docs/robustness.md has the measurements.
 
 use crate::cfar::{CfarWorkspace, Detections};
 use crate::math::ema_step;
@@ -291,14 +294,13 @@ impl MergedEchoes {
     /// gate's cells `[lo, hi]` (where the range term looks), at `pos >= min_pos` (bins) and
     /// with the fit's window clear of the LOS's main lobe (from `los_cell`), that is wider than
     /// [`WIDE_PEAK_RATIO`] single pulses (or than the tracked echo's own width, the mean over
-    /// its first hits) by the two pulses of [`two_pulse_fit`], if each would
-    /// pass the CFAR test on its own (`|a| > threshold n` at its cell) and the weaker has
-    /// [`MIN_AMPLITUDE_RATIO`] of the stronger's amplitude; a pulse within the
-    /// minimum separation of another detection is that detection and is dropped (both: the
+    /// its first hits) by the two pulses of [`two_pulse_fit`], if each would pass the CFAR
+    /// test on its own (`|a| > threshold n` at its cell) and the weaker has
+    /// [`MIN_AMPLITUDE_RATIO`] of the stronger's amplitude; a pulse within the minimum
+    /// separation of another detection is that detection and is dropped (both: the
     /// peak is kept). Marked ([`Self::is_merged`]): a wide peak left whole, and of a split
     /// pair the pulse farther from the track's `predicted` cell. The detections stay in
     /// increasing cell order.
-    #[allow(clippy::too_many_arguments)]
     pub fn resolve(
         &mut self,
         slot: usize,

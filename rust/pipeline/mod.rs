@@ -695,8 +695,8 @@ impl Ranger {
         let det_idx = c.range_detections();
         let mut n = 0;
         for (k, (&zk, &wk)) in z.iter().zip(w).enumerate() {
-            // a peak wider than one pulse and not resolved biases the range: the phase carries
-            // the track across (the acquisition and the health still see it)
+            // a wide peak left whole biases the range, the farther pulse of a split pair is the
+            // other echo: the phase carries the track (acquisition and health still see them)
             let merged = gating && det_idx.get(k).is_some_and(|&i| self.merged.is_merged(i));
             if merged {
                 continue;
