@@ -19,6 +19,7 @@ pub mod acquisition;
 mod candidates;
 pub mod fixed_echoes;
 pub mod health;
+pub mod merged;
 pub mod output;
 pub mod params;
 pub mod stages;
@@ -26,6 +27,7 @@ pub mod stages;
 pub use acquisition::{Acquisition, AcquisitionParams, Fit};
 pub use fixed_echoes::FixedEchoes;
 pub use health::{Health, TrackState};
+pub use merged::MergedEchoes;
 pub use output::{BatchOutput, CaptureOutput, Column, Value, CAPTURE_FIELDS};
 pub use params::RangerParams;
 pub use stages::Stages;
@@ -125,6 +127,8 @@ pub struct Ranger {
     acquisition: Acquisition,
     health: Health,
     fixed_echoes: FixedEchoes,
+    /// The learned pulse width per channel and the resolution of merged echoes.
+    merged: MergedEchoes,
     /// Last posterior (mean d, mean v, std d) of the filter: the health's prediction.
     last_estimate: (f64, f64, f64),
     /// The tracked echo's amplitude relative to the LOS's, averaged over its hits, dB (NaN:
@@ -205,6 +209,7 @@ impl Ranger {
             last_estimate: (f64::NAN, f64::NAN, f64::NAN),
             track_level_db: f64::NAN,
             fixed_echoes: FixedEchoes::new(),
+            merged: MergedEchoes::new(k),
             // the plate cannot be nearer than the antennas: d(L) at L = |tx - rx|
             d_min_m: geometry.distance_m(geometry.direct_path_m()),
             d_max_m: f64::INFINITY,
@@ -377,23 +382,27 @@ impl Ranger {
         ))
     }
 
-    /// The upsampled cells `[lo, hi]` of the distances `predicted +- gate` on this capture's
-    /// channel (its calibrated offset) after the LOS at `los_pos`: excess delay `(L(d +
-    /// offset) - |tx - rx|) / (c_air Ts)`, the plane kept beyond the antennas.
+    /// The upsampled cell (fractional) of the distance `d_m` on this capture's channel (its
+    /// calibrated offset) after the LOS at `los_pos`: excess delay `(L(d + offset) - |tx -
+    /// rx|) / (c_air Ts)`, the plane kept beyond the antennas.
+    fn distance_cell(&self, slot: usize, los_pos: f64, d_m: f64) -> f64 {
+        let g = &self.scale.geometry;
+        let offset = self.params.range_offset_m[slot];
+        let path_m = g.path_m((d_m + offset).max(self.d_min_m));
+        let excess =
+            (path_m - g.direct_path_m()) / (SPEED_OF_LIGHT_AIR_MPS * self.scale.sample_period_s);
+        (los_pos + excess) * self.params.upsample_factor as f64
+    }
+
+    /// The upsampled cells `[lo, hi]` of the distances `predicted +- gate`
+    /// ([`Self::distance_cell`]).
     fn gate_cells(
         &self,
         slot: usize,
         los_pos: f64,
         (predicted, gate): (f64, f64),
     ) -> (usize, usize) {
-        let g = &self.scale.geometry;
-        let offset = self.params.range_offset_m[slot];
-        let cell = |d: f64| {
-            let path_m = g.path_m((d + offset).max(self.d_min_m));
-            let excess = (path_m - g.direct_path_m())
-                / (SPEED_OF_LIGHT_AIR_MPS * self.scale.sample_period_s);
-            (los_pos + excess) * self.params.upsample_factor as f64
-        };
+        let cell = |d: f64| self.distance_cell(slot, los_pos, d);
         // (float to usize saturates: NaN and negatives are 0)
         (
             cell(predicted - gate).floor() as usize,
@@ -403,7 +412,8 @@ impl Ranger {
 
     /// Stage A's signal processing: upsampling, the LOS peak and CFAR (with the side test of
     /// `cfar_side_ratio` against masking, and with it and track recovery the unmasking of the
-    /// tracked echo's peak in the running track's gate); returns the LOS cell and its position.
+    /// tracked echo's peak in the running track's gate; with `resolve_merged_echoes` the
+    /// wide peaks split into two pulses, [`merged`]); returns the LOS cell and its position.
     fn stage_a<T: CirSample>(
         &mut self,
         cir: &[T],
@@ -433,6 +443,20 @@ impl Ranger {
         }
         self.cfar
             .detect(&self.upsampled, f, self.params.cfar.threshold);
+        if self.params.resolve_merged_echoes {
+            // the single pulse's width from the LOS's leading side, then the wide peaks where
+            // targets may be split into their two echoes
+            // (only with a running track, in its gate: the common capture fits nothing)
+            let track = gate.filter(|_| self.params.track_recovery).map(|(d, _)| {
+                let (lo, hi) = self.gate_cells(slot, los_pos, (d, self.range_gate_m()));
+                (lo, hi, self.distance_cell(slot, los_pos, d))
+            });
+            let m = &mut self.merged;
+            m.learn_width(slot, self.cfar.magnitude(), los_cell, los_pos, f);
+            let min_pos = los_pos + self.params.los_exclusion_bins;
+            let test = (f, los_cell, min_pos, self.params.cfar.threshold);
+            m.resolve(slot, &mut self.cfar, &self.upsampled, test, track);
+        }
         Ok((los_cell, los_pos))
     }
 
@@ -669,11 +693,17 @@ impl Ranger {
         let (z, w) = (c.ranges_m(), c.weights());
         let (mut zs, mut ws) = ([0.0; MAX_RANGE_CANDIDATES], [0.0; MAX_RANGE_CANDIDATES]);
         let predicted = track.map_or(f64::NAN, |t| t.0);
-        let s = self.params.filter.range_std_m.hypot(self.last_estimate.2);
-        let gate = (RANGE_GATE_SIGMAS * s).max(MIN_RANGE_GATE_M);
-        let gating = outlier_weight > 0.0 && predicted.is_finite() && s.is_finite();
+        let gate = self.range_gate_m();
+        let gating = outlier_weight > 0.0 && predicted.is_finite() && gate.is_finite();
+        let det_idx = c.range_detections();
         let mut n = 0;
-        for (&zk, &wk) in z.iter().zip(w) {
+        for (k, (&zk, &wk)) in z.iter().zip(w).enumerate() {
+            // a wide peak left whole biases the range, the farther pulse of a split pair is the
+            // other echo: the phase carries the track (acquisition and health still see them)
+            let merged = gating && det_idx.get(k).is_some_and(|&i| self.merged.is_merged(i));
+            if merged {
+                continue;
+            }
             if !gating || (zk - predicted).abs() <= gate {
                 zs[n] = zk;
                 ws[n] = wk;
@@ -681,6 +711,17 @@ impl Ranger {
             }
         }
         (zs, ws, n)
+    }
+
+    /// The range term's validation gate `max(RANGE_GATE_SIGMAS sqrt(range_std^2 + std^2),
+    /// MIN_RANGE_GATE_M)` about the prediction, m (NaN without a posterior spread).
+    fn range_gate_m(&self) -> f64 {
+        let s = self.params.filter.range_std_m.hypot(self.last_estimate.2);
+        if s.is_finite() {
+            (RANGE_GATE_SIGMAS * s).max(MIN_RANGE_GATE_M)
+        } else {
+            f64::NAN
+        }
     }
 
     /// The outlier components of this capture's update: the uniform range term over the
@@ -735,6 +776,7 @@ impl Ranger {
         let Some(pf) = self.filter.as_mut() else {
             return Ok(false);
         };
+        self.merged.forget_track();
         match start {
             Start::Fixed(d) => pf.initialize(d, 0.0)?,
             Start::Fitted(fit) => {
