@@ -22,7 +22,7 @@ import pytest
 
 import uwbphase
 import uwbphase.live
-from uwbphase.cli import main
+from uwbphase.cli import LIVE_GATHER_S, main
 from uwbphase.config import PipelineConfig, RadarConfig, config_from_dict
 from uwbphase.emulate import (
     FileTarget,
@@ -381,7 +381,8 @@ def test_mcap_holds_a_range_and_an_estimate_per_capture(tmp_path, scene, frames)
 
 def test_a_sigkilled_live_leaves_an_mcap_whose_messages_read(tmp_path, scene, frames):
     """SIGKILL: no summary is written, yet every estimate written before the kill reads back
-    (the file has no chunks: each message is its own record, written as it is made)."""
+    (the file has no chunks: each message is its own record; a poll's records are written
+    together, so the bag lags the CSV by at most one gathering, ``LIVE_GATHER_S``)."""
     pytest.importorskip("mcap_ros2", reason="the [ros] extra (mcap, mcap-ros2-support)")
     from mcap.exceptions import EndOfFile
     from mcap.reader import NonSeekingReader
@@ -392,7 +393,8 @@ def test_a_sigkilled_live_leaves_an_mcap_whose_messages_read(tmp_path, scene, fr
     assert proc.poll() is None, proc.communicate()
     proc.kill()
     proc.communicate(timeout=10)
-    rows = read_track_csv(csv)["t_s"].size
+    track = read_track_csv(csv)
+    rows = track["t_s"].size
     # (no footer, so no summary to seek to: the records are read in file order, as a stream,
     # to the end of the file, where the reader says it ended early; in log-time order it
     # would sort them first, and so yield nothing before that end)
@@ -403,8 +405,12 @@ def test_a_sigkilled_live_leaves_an_mcap_whose_messages_read(tmp_path, scene, fr
             msgs.append((c.topic, m))
     ests = [m for topic, m in msgs if topic == "/uwbphase/device0/estimate"]
     ranges = [m for topic, m in msgs if topic == "/uwbphase/device0/range"]
-    # (the CSV sink goes first: the kill may fall between its row and the bag's messages)
-    assert rows - 1 <= len(ests) <= rows and len(ranges) == len(ests) > 60
+    # (the CSV rows leave the core as each capture is tracked; the bag gets a poll's
+    # estimates together: it lags by at most one gathering's worth, and one more estimate if
+    # the kill fell between the rows and the bag's messages)
+    rate_hz = (rows - 1) / (track["t_s"][-1] - track["t_s"][0])
+    lag = math.ceil(LIVE_GATHER_S * rate_hz) + 1
+    assert rows - lag <= len(ests) <= rows and len(ranges) == len(ests) > 60 - lag
     assert {e.state for e in ests} >= {TrackState.ACQUIRING}
     assert all(e.channel in (5, 9) for e in ests)
     t.join(10)

@@ -325,6 +325,7 @@ class LiveSession(Iterator[LiveEstimate]):
             est = self._track(*item)
             if est is not None:
                 out.append(est)
+        self.sinks.end_batch()
         self.stats.queue_depth = len(self._queue)
         if done and not items:
             self._ended = True
@@ -342,20 +343,23 @@ class LiveSession(Iterator[LiveEstimate]):
             reader.core.keep_cir = want_cir
         stats, sinks = self.stats, self.sinks
         reader.bind(sinks)  # (sinks may be added after the start: the CLI does)
-        in_python = sinks.in_python
-        # (estimates gathered only when no sink is left for Python to write at once)
-        gather_s = 0.0 if in_python or done else self.gather_s
+        in_python, at_once = sinks.in_python, sinks.realtime_in_python
+        # (estimates gathered only when no sink is left for Python to write at once: the
+        # batched ones, a bag, take a poll's estimates together)
+        gather_s = 0.0 if at_once or done else self.gather_s
         estimates, captures, sent = reader.take(0.0 if done else timeout_s, gather_s)
         out = list(map(_new_live, estimates))
         for k, live in enumerate(out):
-            if in_python or sent is None:
+            if in_python:
                 sinks.write(live)
+            if at_once or sent is None:
                 left_s = time.time()
             else:
-                left_s = sent[k]  # (the compiled sinks' time: they are all there is)
+                left_s = sent[k]  # (the compiled sinks' time: a batched log is no consumer)
             stats.record(live, left_s - live.arrival_s)
             if captures is not None:  # (after the estimate's latency: it has left already)
                 self.capture_sinks.write((Capture(*captures[k]), live))
+        sinks.end_batch()
         for k, exc in reader.sink_failures():
             sinks.failed(k, exc)
         core = reader.core

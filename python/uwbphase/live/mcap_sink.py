@@ -51,7 +51,10 @@ ESTIMATE_MSGDEF = (
 
 
 class McapSink(Sink):
-    """Writes every estimate as a Range and a RangeEstimate message."""
+    """Writes every estimate as a Range and a RangeEstimate message; the records of a poll's
+    estimates reach the file together (:meth:`end_batch`)."""
+
+    batched = True
 
     def __init__(self, path: str | Path, max_range_m: float | None = None) -> None:
         require("ros", "--mcap")
@@ -118,7 +121,10 @@ class McapSink(Sink):
             "phase_used": bool(est.phase_used),
         }
         self._publish(f"{topic}/estimate", "uwbphase_msgs/msg/RangeEstimate", estimate_msg, ns)
-        self._file.flush()  # (one write of both records: in the file when the estimate is out)
+
+    def end_batch(self) -> None:
+        # (one write of the poll's records: complete records in the file, whatever kills us)
+        self._file.flush()
 
     def close(self) -> None:
         if self._file.closed:

@@ -80,13 +80,20 @@ def estimate_json(est: Any) -> str:
 
 
 class Sink:
-    """One output. ``recovers``: keep calling :meth:`write` after a failure."""
+    """One output. ``recovers``: keep calling :meth:`write` after a failure. ``batched``: a log
+    no one reads while it is written (a bag), so its estimates may reach it a batch at a time
+    (the compiled reader's gathering, at most ``gather_s`` late) and it may hold them until
+    :meth:`end_batch`."""
 
     name = "sink"
     recovers = False
+    batched = False
 
     def write(self, est: Any) -> None:
         raise NotImplementedError
+
+    def end_batch(self) -> None:
+        """The estimates of one poll are written: a batched sink puts them in its file."""
 
     def native(self) -> tuple[str, int, tuple[str, ...]] | None:
         """(kind, file descriptor, columns) for the compiled reader to write this sink itself,
@@ -224,6 +231,22 @@ class SinkSet:
     def in_python(self) -> bool:
         """Whether :meth:`write` still has a sink to call."""
         return len(self._skip) < len(self.sinks)
+
+    @property
+    def realtime_in_python(self) -> bool:
+        """Whether :meth:`write` has a sink to call at once, each estimate as it comes (one
+        that is not :attr:`Sink.batched`)."""
+        return any(k not in self._skip and not sink.batched for k, sink in enumerate(self.sinks))
+
+    def end_batch(self) -> None:
+        """After the writes of one poll: the batched sinks put them in their files."""
+        for k, sink in enumerate(self.sinks):
+            if k in self._skip or not sink.batched:
+                continue
+            try:
+                sink.end_batch()
+            except (OSError, ValueError) as exc:
+                self._failed(k, sink, exc)
 
     def write(self, est: Any) -> None:
         for k, sink in enumerate(self.sinks):
