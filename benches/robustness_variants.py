@@ -1,6 +1,6 @@
 """Hard scenes the suite does not contain: other seeds, speeds, reflector placements, stops.
 
-    .venv/bin/python benches/robustness_variants.py [seeds] [variants]
+    .venv/bin/python benches/robustness_variants.py [seeds] [variants] [halls]
 
 The demo's robustness table runs each hard scene of `uwbphase.simulator.hard` once, with its
 default seed. A tracker can pass that table by luck, so this program asks what a different
@@ -8,7 +8,8 @@ realisation of the noise and the capture times (``seeds``), or a scene of the sa
 nobody tuned anything on (``variants``: faster shuttles, shorter stops, a longer occlusion
 while moving fast, 3x the noise, persistent reflectors beside the plate, docking at 0.5-0.8 m,
 tracking started while standing still near a wall, the radar mounted at 12 or 45 cm instead of
-25 cm), does. Scored as the demo scores (errors
+25 cm), does, and ``halls`` runs the hard scenes in other halls (the benchmark hall's diffuse
+scatterers drawn from :data:`OTHER_HALLS`). Scored as the demo scores (errors
 from one second after the start, outside each occlusion plus one second; a missing estimate
 is off). A program, not a test: it prints what it measures.
 """
@@ -20,6 +21,8 @@ from dataclasses import replace
 
 from uwbphase.evaluate.robustness import row_for
 from uwbphase.pipeline import track
+from uwbphase.simulator import hard
+from uwbphase.simulator.environment import hall
 from uwbphase.simulator.hard import HARD_SCENES, HardScene, Reflector, simulate_hard
 from uwbphase.simulator.radar import RadarModel
 from uwbphase.simulator.scenes import HALL
@@ -27,6 +30,8 @@ from uwbphase.simulator.trajectories import Hold, Move, Trajectory
 
 #: Seeds besides each scene's default.
 OTHER_SEEDS = (7, 21)
+#: Hall seeds besides the benchmark's (2025).
+OTHER_HALLS = (1, 2, 3)
 
 
 def shuttle(a_m: float, b_m: float, speed_mps: float, legs: int) -> Trajectory:
@@ -81,8 +86,20 @@ def score(label: str, scene: HardScene | str, seed: int) -> None:
     )
 
 
+def in_other_halls() -> None:
+    """Each hard scene, with its default seed, in each of :data:`OTHER_HALLS`."""
+    benchmark = hard.HALL
+    try:
+        for hall_seed in OTHER_HALLS:
+            hard.HALL = hall(hall_seed)  # (the hard scenes' environment is this module's HALL)
+            for name in HARD_SCENES:
+                score(f"{name}, hall {hall_seed}", name, HARD_SCENES[name].default_seed)
+    finally:
+        hard.HALL = benchmark
+
+
 def main(argv: list[str]) -> None:
-    which = set(argv) or {"seeds", "variants"}
+    which = set(argv) or {"seeds", "variants", "halls"}
     print("| scene | seed | MedAE (cm) | AE90 (cm) | % > 20 cm | (re)acquire (s) |")
     print("|---|---:|---:|---:|---:|---:|")
     if "seeds" in which:
@@ -94,6 +111,8 @@ def main(argv: list[str]) -> None:
             # (the mount-height variants keep their scene's own seed)
             seed = scene.default_seed if scene.name != "v" else 3
             score(label, scene, seed)
+    if "halls" in which:
+        in_other_halls()
 
 
 if __name__ == "__main__":
