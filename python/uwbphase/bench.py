@@ -165,9 +165,10 @@ BATCH_CHUNK_CAPTURES = 100
 
 def _batch_us(ranger, data: tuple, warmup: int) -> float:
     """Median per-capture cost of ``process_batch`` over chunks of
-    :data:`BATCH_CHUNK_CAPTURES` after the warm-up: a median like the streaming figure's, so
-    the two compare like with like (a mean over one long batch carries every scheduler
-    hiccup)."""
+    :data:`BATCH_CHUNK_CAPTURES` after the warm-up: a median, as the streaming figure is (a
+    mean over one long batch carries every scheduler hiccup), but each chunk's mean includes
+    the rare costly captures (an acquisition fit, a look) that a median of single captures
+    leaves out."""
     cir, fp, ch, t = data
     ranger.process_batch(cir[:warmup], fp[:warmup], ch[:warmup], t[:warmup])
     per_capture_ns = []
