@@ -25,6 +25,14 @@ impl RangeScale {
             + SPEED_OF_LIGHT_AIR_MPS * excess_bins * self.sample_period_s;
         self.geometry.distance_m(path_m) - self.offset_m
     }
+
+    /// The inverse for a channel offset `offset_m`: `excess = (L(d + offset) - |tx - rx|) /
+    /// (c_air Ts)`, the plane kept at least `d_min_m` from the antennas.
+    #[inline]
+    pub fn excess_bins(&self, d_m: f64, offset_m: f64, d_min_m: f64) -> f64 {
+        let path_m = self.geometry.path_m((d_m + offset_m).max(d_min_m));
+        (path_m - self.geometry.direct_path_m()) / (SPEED_OF_LIGHT_AIR_MPS * self.sample_period_s)
+    }
 }
 
 /// A target peak of one capture (NaN fields: none).
@@ -277,6 +285,22 @@ mod tests {
             sample_period_s: 1.0016e-9,
             offset_m: 0.0,
         }
+    }
+
+    #[test]
+    fn excess_bins_inverts_the_coarse_distance() {
+        let mut sc = scale();
+        sc.offset_m = 0.03;
+        let d_min = sc.geometry.distance_m(sc.geometry.direct_path_m());
+        for d in [0.4, 1.0, 2.5, 6.0] {
+            let excess = sc.excess_bins(d, sc.offset_m, d_min);
+            assert!((sc.coarse_distance_m(excess) - d).abs() < 1e-9, "{d}");
+            // the bistatic path grows by about twice the distance: ~2 d / (c Ts) bins
+            let far = sc.excess_bins(d + 0.15, sc.offset_m, d_min) - excess;
+            assert!((far - 0.3 / (SPEED_OF_LIGHT_AIR_MPS * sc.sample_period_s)).abs() < 0.1);
+        }
+        // nearer than the antennas: the plane stays there (the LOS itself, excess 0)
+        assert!(sc.excess_bins(-1.0, 0.0, d_min).abs() < 1e-12);
     }
 
     #[test]

@@ -386,11 +386,9 @@ impl Ranger {
     /// calibrated offset) after the LOS at `los_pos`: excess delay `(L(d + offset) - |tx -
     /// rx|) / (c_air Ts)`, the plane kept beyond the antennas.
     fn distance_cell(&self, slot: usize, los_pos: f64, d_m: f64) -> f64 {
-        let g = &self.scale.geometry;
+        // (the slot's own offset: the scale carries the previous capture's until the candidates)
         let offset = self.params.range_offset_m[slot];
-        let path_m = g.path_m((d_m + offset).max(self.d_min_m));
-        let excess =
-            (path_m - g.direct_path_m()) / (SPEED_OF_LIGHT_AIR_MPS * self.scale.sample_period_s);
+        let excess = self.scale.excess_bins(d_m, offset, self.d_min_m);
         (los_pos + excess) * self.params.upsample_factor as f64
     }
 
