@@ -102,15 +102,20 @@ def test_live_on_a_capture_log_is_the_offline_track_of_its_captures(tmp_path, sc
     assert live.stats.dropped_backpressure == 0 and live.stats.corrupt == 0
 
 
-def test_one_percent_faults_over_a_pty_are_counted_and_cost_no_accuracy(scene, frames):
-    payloads, report = inject_faults(frames, 0.01, seed=12)
-    assert report.corrupted
-    target = PtyTarget(wait_s=10.0, settle_s=0.2)
-    cfg = PipelineConfig(
+def _radar_config(scene):
+    """The default pipeline with the scene's antenna positions (what ``live`` needs)."""
+    return PipelineConfig(
         radar=RadarConfig(
             tx_position_m=tuple(scene.tx_position_m), rx_position_m=tuple(scene.rx_position_m)
         )
     )
+
+
+def test_one_percent_faults_over_a_pty_are_counted_and_cost_no_accuracy(scene, frames):
+    payloads, report = inject_faults(frames, 0.01, seed=12)
+    assert report.corrupted
+    target = PtyTarget(wait_s=10.0, settle_s=0.2)
+    cfg = _radar_config(scene)
     t, errors = _emulate_in_thread(payloads, target)
     got = []
     with uwbphase.live.open(f"serial:{target.path}", cfg, queue_size=100_000) as live:
@@ -141,11 +146,7 @@ def test_an_unplugged_device_loses_the_track_then_tracks_again(tmp_path, scene, 
     payloads = [(f, p) for f, p in payloads if not 1.5 <= f.t_s < 3.5]
     link = tmp_path / "ttyUWB"
     target = PtyTarget(link=link, wait_s=10.0, settle_s=0.2)
-    cfg = PipelineConfig(
-        radar=RadarConfig(
-            tx_position_m=tuple(sc.tx_position_m), rx_position_m=tuple(sc.rx_position_m)
-        )
-    )
+    cfg = _radar_config(sc)
     t, errors = _emulate_in_thread(payloads, target, disconnect_at_s=1.5, report=report)
     csv, log = tmp_path / "live.csv", tmp_path / "live.uwbcap"
     states = []
@@ -489,11 +490,7 @@ def _pty_run(scene, frames, *, until_s=15.0, lag_s=0.0, **options):
     sleeps that long after each poll); returns (estimates, session)."""
     payloads, _ = inject_faults(frames, 0.0)
     target = PtyTarget(wait_s=10.0, settle_s=0.2)
-    cfg = PipelineConfig(
-        radar=RadarConfig(
-            tx_position_m=tuple(scene.tx_position_m), rx_position_m=tuple(scene.rx_position_m)
-        )
-    )
+    cfg = _radar_config(scene)
     t, errors = _emulate_in_thread(payloads, target)
     got = []
     with uwbphase.live.open(f"serial:{target.path}", cfg, **options) as live:
@@ -593,11 +590,7 @@ def test_a_compiled_session_closes_from_another_thread(scene, frames):
     thread: the iteration ends, nothing raises."""
     payloads, _ = inject_faults(frames, 0.0)
     target = PtyTarget(wait_s=10.0, settle_s=0.2)
-    cfg = PipelineConfig(
-        radar=RadarConfig(
-            tx_position_m=tuple(scene.tx_position_m), rx_position_m=tuple(scene.rx_position_m)
-        )
-    )
+    cfg = _radar_config(scene)
     t, errors = _emulate_in_thread(payloads, target)
     live = uwbphase.live.open(f"serial:{target.path}", cfg, queue_size=100_000)
     got, failures = [], []
