@@ -195,17 +195,45 @@ def test_both_rangers_go_lost_acquiring_tracking_after_a_time_jump():
         assert after[1] == reference.ACQUIRING  # lost for the declaring capture only
 
 
-def test_a_stronger_reflector_beside_the_plate_does_not_take_the_track_in_either():
+@pytest.mark.parametrize(
+    ("scene", "from_s", "to_s", "scored_from_s"),
+    [("reflector-elsewhere", 3.5, 7.5, 4.5), ("reflector-30cm-front", 2.0, 8.0, 3.0)],
+)
+def test_a_reflector_near_the_plate_takes_the_track_in_neither(scene, from_s, to_s, scored_from_s):
     # reflector-elsewhere from 3.5 s: for 3 s a point reflector 1-2x the plate's echo sits
     # ~0.75 m in front (~5 bins: in the plate's lagging CFAR window); both rangers stay on
-    # the plate (the gated unmasking, rust/cfar.rs smallest_of_in and its twin)
-    rec, _ = simulate_hard("reflector-elsewhere")
-    rec = rec.select(np.flatnonzero((rec.t_s >= 3.5) & (rec.t_s < 7.5)))
+    # the plate (the gated unmasking, rust/cfar.rs smallest_of_in and its twin).
+    # reflector-30cm-front: for 3 s such a reflector travels 0.3 m in front of the plate, the
+    # plate missed on channel 9 most of that time; the range term used to walk the cloud onto
+    # it (15 % of samples off): both rangers learn it as a companion
+    # (rust/pipeline/companions.rs and its twin; fails with the exclusion off in the twin)
+    rec, _ = simulate_hard(scene)
+    rec = rec.select(np.flatnonzero((rec.t_s >= from_s) & (rec.t_s < to_s)))
     truth = rec.ground_truth.distance_at(rec.t_s)
-    scored = rec.t_s >= 4.5
+    scored = rec.t_s >= scored_from_s
     for d in (track(rec, seed=1).distance_m, numpy_columns(rec)["distance_m"]):
         err = np.where(np.isfinite(d), np.abs(d - truth), np.inf)[scored]
         assert np.mean(err > 0.2) <= 0.005, np.mean(err > 0.2)
+
+
+def test_numpy_companions_do_what_the_core_unit_test_checks():
+    # rust/pipeline/companions.rs an_echo_at_a_steady_offset_becomes_a_companion_..., same data
+    c = reference.Companions()
+    for _ in range(10):
+        c.learn([-0.3])
+    assert not c.covers([-0.3])[0]
+    for i in range(200):
+        jitter = 0.02 * ((i % 5) - 2.0) / 2.0
+        c.learn([] if i % 3 == 0 else [-0.3 + jitter])
+    assert c.covers([-0.3, -0.27, -0.33]).all()
+    assert not c.covers([0.3, -0.45, 0.0, math.nan]).any()
+    own = reference.Companions()
+    for _ in range(200):
+        own.learn([0.1, -0.12, 0.149])
+    assert not own.covers([0.1, -0.12, 0.149]).any()
+    for _ in range(200):
+        c.learn([])
+    assert not c.covers([-0.3])[0]
 
 
 def test_numpy_gated_unmasking_does_what_the_core_unit_test_checks():

@@ -38,10 +38,13 @@ def test_evaluation_bookkeeping():
     assert row.medae_cm == 0.0
 
 
-@pytest.mark.parametrize("scene", ["fast-start", "occlusion", "reflector-elsewhere"])
+@pytest.mark.parametrize(
+    "scene", ["fast-start", "occlusion", "reflector-elsewhere", "reflector-30cm-front"]
+)
 def test_hard_scenes_track_without_staying_lost(scene):
     # the bar: at most 0.5 % of the scored samples off by more than 20 cm, and the
-    # target (re-)acquired within about 0.5 s
+    # target (re-)acquired within about 0.5 s (reflector-30cm-front: 15 % off before the
+    # companion echoes, rust/pipeline/companions.rs)
     row = hard_scene_row(scene)
     assert row.off_percent <= 0.5, row
     assert row.reacquire_s <= 0.6, row

@@ -1253,6 +1253,47 @@ class FixedEchoes:
         return (c >= 0) & self.fixed[np.maximum(c, 0)]
 
 
+class Companions:
+    """Echoes at a steady offset from the track (rust/pipeline/companions.rs): over the captures
+    with a hit, o <- (1 - a) o + a hit per 0.05 m cell of offset z - (d + v dt) in [-0.6, 0.6)
+    (a = 1/50; a candidate marks its cell and the two beside it), a companion at o >= 0.3, free
+    below 0.15; offsets under 0.15 m are the track's own echo."""
+
+    CELL_M = 0.05
+    N_CELLS = 24
+    MAX_OFFSET_M = 0.5 * N_CELLS * CELL_M
+    MIN_OFFSET_M = 0.15
+    MEMORY_HITS = 50.0
+    MARK = 0.3
+    UNMARK = 0.15
+
+    def __init__(self) -> None:
+        self.occupancy = np.zeros(self.N_CELLS)
+        self.marked = np.zeros(self.N_CELLS, dtype=bool)
+
+    def _cells(self, offsets_m) -> np.ndarray:
+        o = np.asarray(offsets_m, float)
+        c = (o + self.MAX_OFFSET_M) / self.CELL_M
+        with np.errstate(invalid="ignore"):
+            ok = (np.abs(o) >= self.MIN_OFFSET_M) & (c >= 0) & (c < self.N_CELLS)
+        return np.where(ok, c, -1.0).astype(np.int64)  # -1: none
+
+    def learn(self, offsets_m) -> None:
+        """One capture with a hit: the other ranked candidates' offsets from the prediction."""
+        hit = np.zeros(self.N_CELLS + 2, dtype=bool)  # padded: cell c marks c-1, c, c+1
+        c = self._cells(offsets_m)
+        c = c[c >= 0]
+        hit[c] = hit[c + 1] = hit[c + 2] = True
+        a = 1.0 / self.MEMORY_HITS
+        self.occupancy = (1.0 - a) * self.occupancy + np.where(hit[1:-1], a, 0.0)
+        keep = self.marked & ~(self.occupancy < self.UNMARK)
+        self.marked = (self.occupancy >= self.MARK) | keep
+
+    def covers(self, offsets_m) -> np.ndarray:
+        c = self._cells(offsets_m)
+        return (c >= 0) & self.marked[np.maximum(c, 0)]
+
+
 # --------------------------------------------------------------------------------------------
 # A. Candidates: qualification, ranking, weights, fallback (rust/pipeline/candidates.rs)
 # --------------------------------------------------------------------------------------------
@@ -1465,6 +1506,7 @@ class ReferenceRanger:
         )
         self.health = Health(p["lost_after_s"], KEEP_SUPPORT * p["acquisition_min_support"])
         self.fixed_echoes = FixedEchoes()
+        self.companions = Companions()
         self.merged = MergedEchoes(len(channels))
         self.last_estimate = (math.nan, math.nan, math.nan)
         #: the tracked echo's amplitude relative to the LOS's over its hits, dB (NaN: none)
@@ -1668,6 +1710,9 @@ class ReferenceRanger:
             if math.isfinite(level_db):
                 self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA)
             hit_snr_db = float(self.det.snr_db[near[0]])
+            # the other echoes seen with the track's own: their offsets from the prediction
+            c = self.candidates
+            self.companions.learn(c.z_m[c.r_idx != near[0]] - predicted)
         self.health.observe_rival(self.candidates.strongest_outside(predicted, gate), hit_snr_db)
         return hit_snr_db
 
@@ -1747,7 +1792,7 @@ class ReferenceRanger:
     def _gated_ranges(self, track, outlier_weight: float):
         """The range term's candidates; with an outlier component only those with
         |z - (d + v dt)| <= max(5 sqrt(range_std^2 + std^2), 0.25 m) (d + v dt: ``track``'s),
-        less the merged ones (:meth:`MergedEchoes.is_merged`)."""
+        less the merged ones (:meth:`MergedEchoes.is_merged`) and those on a companion."""
         z, w = self.candidates.ranges_m, self.candidates.weights
         predicted = math.nan if track is None else track[0]
         gate = self._range_gate_m()
@@ -1758,6 +1803,8 @@ class ReferenceRanger:
         c = self.candidates
         if not c.fallback:
             keep &= ~self.merged.is_merged(c.r_idx[: c.k_range])[: keep.size]
+        # a steady second echo beside the target walks the cloud onto it
+        keep &= ~self.companions.covers(z - predicted)
         return z[keep], w[keep]
 
     def _range_gate_m(self) -> float:
@@ -1801,6 +1848,7 @@ class ReferenceRanger:
     def _begin(self, slot: int, t_s: float, start: Fit | float, out: dict) -> None:
         """(Re)starts the filter at ``start``."""
         self.merged.forget_track()
+        self.companions = Companions()
         if isinstance(start, Fit):
             fp = self.p
             # the fit's standard errors, widened: the filter refines what the fit gives

@@ -214,6 +214,16 @@ impl Candidates {
         )
     }
 
+    /// The distances of the ranked detections other than detection `i`, m.
+    pub fn ranked_other_than(&self, i: usize) -> impl Iterator<Item = f64> + '_ {
+        let n = if self.fallback { 0 } else { self.n };
+        self.idx[..n]
+            .iter()
+            .zip(&self.z_m[..n])
+            .filter(move |(&j, _)| j != i)
+            .map(|(_, &d)| d)
+    }
+
     /// The SNR of the highest-SNR ranked detection farther than `gate_m` from `to_m` (NaN:
     /// none): a running track's rival.
     pub fn strongest_outside(&self, to_m: f64, gate_m: f64) -> f64 {

@@ -17,6 +17,7 @@
 
 pub mod acquisition;
 mod candidates;
+pub mod companions;
 pub mod fixed_echoes;
 pub mod health;
 pub mod merged;
@@ -25,6 +26,7 @@ pub mod params;
 pub mod stages;
 
 pub use acquisition::{Acquisition, AcquisitionParams, Fit};
+pub use companions::Companions;
 pub use fixed_echoes::FixedEchoes;
 pub use health::{Health, TrackState};
 pub use merged::MergedEchoes;
@@ -127,6 +129,8 @@ pub struct Ranger {
     acquisition: Acquisition,
     health: Health,
     fixed_echoes: FixedEchoes,
+    /// Echoes at a steady offset from the track (not the target: kept out of the range term).
+    companions: Companions,
     /// The learned pulse width per channel and the resolution of merged echoes.
     merged: MergedEchoes,
     /// Last posterior (mean d, mean v, std d) of the filter: the health's prediction.
@@ -209,6 +213,7 @@ impl Ranger {
             last_estimate: (f64::NAN, f64::NAN, f64::NAN),
             track_level_db: f64::NAN,
             fixed_echoes: FixedEchoes::new(),
+            companions: Companions::new(),
             merged: MergedEchoes::new(k),
             // the plate cannot be nearer than the antennas: d(L) at L = |tx - rx|
             d_min_m: geometry.distance_m(geometry.direct_path_m()),
@@ -532,6 +537,9 @@ impl Ranger {
                 if level_db.is_finite() {
                     self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA);
                 }
+                // the other echoes seen with the track's own: their offsets from the prediction
+                let others = self.candidates.ranked_other_than(i);
+                self.companions.learn(others.map(|d| d - predicted));
                 det.snr_db[i]
             }
             _ => f64::NAN,
@@ -699,7 +707,8 @@ impl Ranger {
             // a wide peak left whole biases the range, the farther pulse of a split pair is the
             // other echo: the phase carries the track (acquisition and health still see them)
             let merged = gating && det_idx.get(k).is_some_and(|&i| self.merged.is_merged(i));
-            if merged {
+            // a steady second echo beside the target walks the cloud onto it
+            if merged || (gating && self.companions.covers(zk - predicted)) {
                 continue;
             }
             if !gating || (zk - predicted).abs() <= gate {
@@ -775,6 +784,7 @@ impl Ranger {
             return Ok(false);
         };
         self.merged.forget_track();
+        self.companions.clear();
         match start {
             Start::Fixed(d) => pf.initialize(d, 0.0)?,
             Start::Fitted(fit) => {

@@ -416,3 +416,33 @@ fn a_track_started_on_weak_clutter_yields_to_a_far_stronger_target() {
         "{start} {end}"
     );
 }
+
+#[test]
+fn a_second_echo_at_a_steady_offset_leaves_the_range_term() {
+    // a target approaching at 0.5 m/s; from 0.8 s a stronger echo moves with it 0.34 m
+    // behind (a reflector static in the same world): once seen beside the track's own echo for
+    // a while it is a companion, and its candidates are left to the outlier term (the phase
+    // sees only changes of d: a steady candidate in the gate would walk the cloud onto it)
+    let mut r = defaults();
+    let d_at = |step: usize| 3.5 - 0.5 * step as f64 * 0.008;
+    let kept = |r: &mut Ranger, step: usize| -> (bool, bool) {
+        let d = d_at(step);
+        let other = if step >= 100 { 1.3 } else { 0.0 };
+        let (cir, ch, t) = capture_with(&[(d, 1.0), (d + 0.34, other)], step);
+        r.process(&cir, 10.0, ch, t).unwrap();
+        let track = r.track_gate(t + 0.008);
+        let (z, _, n) = r.gated_ranges(track, 0.05);
+        let near = |x: f64| z[..n].iter().any(|&zk| (zk - x).abs() < 0.1);
+        (near(d), near(d + 0.34))
+    };
+    for step in 0..101 {
+        kept(&mut r, step);
+    }
+    // newly seen: still in the range term; then a companion, while the target stays in
+    assert_eq!(kept(&mut r, 101), (true, true));
+    for step in 102..200 {
+        kept(&mut r, step);
+    }
+    assert_eq!(kept(&mut r, 200), (true, false));
+    assert_eq!(r.health.state(), TrackState::Tracking);
+}

@@ -1,0 +1,140 @@
+//! Echoes that travel with the track: a second reflection at a steady offset from the tracked
+//! one. A reflector standing near the target, static in the same world (a post 30 cm in front
+//! of a wall, a shelf beside it), approaches the robot at the robot's speed, so its coarse
+//! range stays `d + delta` while the track moves, and while the robot stands still every
+//! static echo does. Inside the range term's validation gate it is a candidate the mixture
+//! cannot tell from the target: the phase term sees only the change of `d`, so the cloud's
+//! absolute distance follows the range term, and a steady second candidate there walks the
+//! cloud onto it within a second or two whenever the target's own echo is missed (merged with
+//! it, faded on one channel).
+//!
+//! The offset of every other ranked candidate from the prediction `d + v dt` is counted in
+//! cells of [`CELL_M`], over the captures in which the track's own echo was seen (a hit: the
+//! health's association); a candidate counts for its cell and the two beside it. Occupancy is
+//! an exponential average `o <- (1 - a) o + a hit`, `a = 1 / MEMORY_HITS`; a cell is a
+//! companion once `o >= MARK` and free again below `UNMARK` (hysteresis). Range candidates on a
+//! companion cell are left to the outlier term. Offsets under [`MIN_OFFSET_M`] are the track's
+//! own echo (its coarse ranges scatter by the range noise; two echoes closer than about a
+//! pulse merge into one peak, the merged-echo fit's case) and are never marked.
+
+/// Cell width, m of distance (a third of a CIR bin).
+pub const CELL_M: f64 = 0.05;
+const N_CELLS: usize = 24;
+/// Offsets watched: `[-MAX_OFFSET_M, MAX_OFFSET_M)`, 0.6 m (the widest validation gate with a
+/// spread posterior).
+pub const MAX_OFFSET_M: f64 = 0.5 * N_CELLS as f64 * CELL_M;
+/// Nearer than this to the prediction a candidate is the track's own echo, m (about one CIR
+/// bin of distance, twice the range noise).
+pub const MIN_OFFSET_M: f64 = 0.15;
+/// Hits the average remembers (about 0.4 s at 125 captures/s).
+const MEMORY_HITS: f64 = 50.0;
+const MARK: f64 = 0.3;
+const UNMARK: f64 = 0.15;
+
+/// The companion-echo map of one ranger.
+#[derive(Debug, Clone)]
+pub struct Companions {
+    occupancy: [f64; N_CELLS],
+    marked: [bool; N_CELLS],
+}
+
+impl Default for Companions {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Companions {
+    pub fn new() -> Self {
+        Self {
+            occupancy: [0.0; N_CELLS],
+            marked: [false; N_CELLS],
+        }
+    }
+
+    /// Forgets every companion (a new track starts with none).
+    pub fn clear(&mut self) {
+        *self = Self::new();
+    }
+
+    /// The cell of an offset `z - (d + v dt)`, m; None outside the watched span or nearer
+    /// than [`MIN_OFFSET_M`].
+    fn cell(offset_m: f64) -> Option<usize> {
+        // (NaN: no cell)
+        if offset_m.is_nan() || offset_m.abs() < MIN_OFFSET_M {
+            return None;
+        }
+        let c = (offset_m + MAX_OFFSET_M) / CELL_M;
+        (c >= 0.0 && c < N_CELLS as f64).then_some(c as usize)
+    }
+
+    /// One capture in which the track's echo was seen: the other ranked candidates' offsets
+    /// from the prediction, m (the hit's own offset is under [`MIN_OFFSET_M`] or excluded by
+    /// the caller).
+    pub fn learn(&mut self, offsets_m: impl Iterator<Item = f64>) {
+        let mut hit = [false; N_CELLS];
+        for o in offsets_m {
+            if let Some(c) = Self::cell(o) {
+                hit[c.saturating_sub(1)..(c + 2).min(N_CELLS)].fill(true);
+            }
+        }
+        let a = 1.0 / MEMORY_HITS;
+        for ((o, marked), &h) in self.occupancy.iter_mut().zip(&mut self.marked).zip(&hit) {
+            // o <- (1 - a) o + a hit
+            *o = (1.0 - a) * *o + if h { a } else { 0.0 };
+            if *o >= MARK {
+                *marked = true;
+            } else if *o < UNMARK {
+                *marked = false;
+            }
+        }
+    }
+
+    /// Whether a candidate at `offset_m` from the prediction lies on a companion.
+    pub fn covers(&self, offset_m: f64) -> bool {
+        Self::cell(offset_m).is_some_and(|c| self.marked[c])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_echo_at_a_steady_offset_becomes_a_companion_and_is_freed_when_gone() {
+        let mut c = Companions::new();
+        for _ in 0..10 {
+            c.learn([-0.3].into_iter());
+        }
+        assert!(!c.covers(-0.3), "seen for 10 hits only");
+        for i in 0..200 {
+            // a reflector 0.3 m in front in 2 captures of 3, jittering by +-2 cm
+            let jitter = 0.02 * ((i % 5) as f64 - 2.0) / 2.0;
+            let others: &[f64] = if i % 3 == 0 { &[] } else { &[-0.3 + jitter] };
+            c.learn(others.iter().copied());
+        }
+        assert!(c.covers(-0.3) && c.covers(-0.27) && c.covers(-0.33));
+        assert!(!c.covers(0.3) && !c.covers(-0.45) && !c.covers(0.0) && !c.covers(f64::NAN));
+        // junk that lands anywhere marks nothing
+        let mut junk = Companions::new();
+        for i in 0..400 {
+            let o = -0.55 + 1.1 * ((i * 37) % 101) as f64 / 101.0;
+            junk.learn([o].into_iter());
+        }
+        assert!((0..=24).all(|k| !junk.covers(-0.6 + 0.05 * k as f64)));
+        // the reflector gone, the cell is freed
+        for _ in 0..200 {
+            c.learn([].into_iter());
+        }
+        assert!(!c.covers(-0.3));
+    }
+
+    #[test]
+    fn the_tracks_own_scatter_is_never_a_companion() {
+        let mut c = Companions::new();
+        for _ in 0..200 {
+            c.learn([0.1, -0.12, 0.149].into_iter());
+        }
+        assert!(!c.covers(0.1) && !c.covers(-0.12) && !c.covers(0.149));
+    }
+}
