@@ -16,6 +16,7 @@ is off). A program, not a test: it prints what it measures.
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import replace
 
@@ -60,6 +61,7 @@ def variants() -> list[tuple[str, HardScene]]:
         refl = (Reflector((px - front, lateral, 0.3), rho),)
         label = f"reflector {lateral} m beside, {front} m in front, always"
         scenes.append((label, HardScene("v", "", beside, reflectors=refl)))
+    scenes += travelling_reflectors(px)
     for stop_m in (0.5, 0.65, 0.8):
         dock = Trajectory(2.5, (Move(stop_m, 0.5), Hold(2.0), Move(1.5, 0.5)), 1.0)
         scenes.append((f"docking: stop 2 s at {stop_m} m", HardScene("v", "", dock)))
@@ -72,6 +74,36 @@ def variants() -> list[tuple[str, HardScene]]:
             other = replace(HARD_SCENES[name], radar=RadarModel(mount_height_m=height_m))
             scenes.append((f"{name}, radar {height_m} m above the floor", other))
     return scenes
+
+
+def travelling_reflectors(px: float) -> list[tuple[str, HardScene]]:
+    """A reflector near the plate, static in the same world (it approaches the robot with the
+    plate): reflector-30cm-front with other distances, strengths, speeds and durations."""
+
+    def approach(speed_mps: float) -> Trajectory:
+        return Trajectory(5.2, (Hold(1.0), Move(1.6, speed_mps), Hold(1.5)), 1.5)
+
+    def near(front_m: float, rho: float, on_off_s=(4.0, 7.0), lateral_m=0.3, height_m=0.45):
+        on_s, off_s = on_off_s
+        return (Reflector((px - front_m, lateral_m, height_m), rho, on_s=on_s, off_s=off_s),)
+
+    legs = tuple(Move(4.0 if k % 2 == 0 else 2.0, 0.8) for k in range(4))
+    cases = [
+        ("0.3 m in front, 2x", approach(0.5), near(0.3, 2.0)),
+        ("0.3 m behind, 2x", approach(0.5), near(-0.3, 2.0)),
+        ("0.2 m in front, 2x", approach(0.5), near(0.2, 2.0)),
+        ("0.45 m in front, 2x", approach(0.5), near(0.45, 2.0)),
+        ("0.3 m in front, 0.8 m aside", approach(0.5), near(0.3, 1.3, lateral_m=0.8, height_m=0.3)),
+        ("0.3 m in front, at 1 m/s", approach(1.0), near(0.3, 1.3, (2.5, 4.0))),
+        ("0.25 m in front, shuttle", Trajectory(2.0, legs, 1.0), near(0.25, 1.0, (2.0, 8.0))),
+        ("0.3 m in front from the start", approach(0.5), near(0.3, 1.3, (0.0, math.inf))),
+        ("0.3 m in front, 2x, from 7 s on", approach(0.5), near(0.3, 2.0, (7.0, math.inf))),
+        ("0.3 m in front, at 1 m/s, from 4 s on", approach(1.0), near(0.3, 1.3, (4.0, math.inf))),
+    ]
+    return [
+        (f"travelling reflector {label}", HardScene("v", "", traj, reflectors=refl))
+        for label, traj, refl in cases
+    ]
 
 
 def score(label: str, scene: HardScene | str, seed: int) -> None:

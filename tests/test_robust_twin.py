@@ -221,19 +221,19 @@ def test_numpy_companions_do_what_the_core_unit_test_checks():
     c = reference.Companions()
     for _ in range(10):
         c.learn([-0.3])
-    assert not c.covers([-0.3])[0]
+    assert not c.claims([-0.3])[0]
     for i in range(200):
         jitter = 0.02 * ((i % 5) - 2.0) / 2.0
         c.learn([] if i % 3 == 0 else [-0.3 + jitter])
-    assert c.covers([-0.3, -0.27, -0.33]).all()
-    assert not c.covers([0.3, -0.45, 0.0, math.nan]).any()
+    assert c.claims([-0.3, -0.27, -0.33, -0.2, -0.42]).all()
+    assert not c.claims([0.3, -0.5, 0.0, math.nan, -0.14]).any()
     own = reference.Companions()
     for _ in range(200):
         own.learn([0.1, -0.12, 0.149])
-    assert not own.covers([0.1, -0.12, 0.149]).any()
+    assert not own.claims([0.1, -0.12, 0.149]).any()
     for _ in range(200):
         c.learn([])
-    assert not c.covers([-0.3])[0]
+    assert not c.claims([-0.3])[0]
 
 
 def test_numpy_gated_unmasking_does_what_the_core_unit_test_checks():

@@ -1257,7 +1257,8 @@ class Companions:
     """Echoes at a steady offset from the track (rust/pipeline/companions.rs): over the captures
     with a hit, o <- (1 - a) o + a hit per 0.05 m cell of offset z - (d + v dt) in [-0.6, 0.6)
     (a = 1/50; a candidate marks its cell and the two beside it), a companion at o >= 0.3, free
-    below 0.15; offsets under 0.15 m are the track's own echo."""
+    below 0.15; it claims the candidates within 2 cells of it. Offsets under 0.15 m are the
+    track's own echo (never marked, never claimed)."""
 
     CELL_M = 0.05
     N_CELLS = 24
@@ -1266,6 +1267,7 @@ class Companions:
     MEMORY_HITS = 50.0
     MARK = 0.3
     UNMARK = 0.15
+    CLAIM_CELLS = 2
 
     def __init__(self) -> None:
         self.occupancy = np.zeros(self.N_CELLS)
@@ -1289,9 +1291,15 @@ class Companions:
         keep = self.marked & ~(self.occupancy < self.UNMARK)
         self.marked = (self.occupancy >= self.MARK) | keep
 
-    def covers(self, offsets_m) -> np.ndarray:
+    def claims(self, offsets_m) -> np.ndarray:
+        """Whether candidates at these offsets are a companion's (within 2 cells of one)."""
         c = self._cells(offsets_m)
-        return (c >= 0) & self.marked[np.maximum(c, 0)]
+        k = self.CLAIM_CELLS
+        padded = np.concatenate([np.zeros(k, bool), self.marked, np.zeros(k, bool)])
+        near = np.zeros(c.shape, bool)
+        for j in range(2 * k + 1):  # cell c - k + j, padded index c + j
+            near |= padded[np.clip(c, 0, None) + j]
+        return (c >= 0) & near
 
 
 # --------------------------------------------------------------------------------------------
@@ -1710,9 +1718,11 @@ class ReferenceRanger:
             if math.isfinite(level_db):
                 self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA)
             hit_snr_db = float(self.det.snr_db[near[0]])
-            # the other echoes seen with the track's own: their offsets from the prediction
+            # the other echoes seen with the track's own: their offsets from it (echo to echo,
+            # so a cloud drifting off does not move them)
             c = self.candidates
-            self.companions.learn(c.z_m[c.r_idx != near[0]] - predicted)
+            hit_m = c.q_d[c.q_idx == near[0]][0]
+            self.companions.learn(c.z_m[c.r_idx != near[0]] - hit_m)
         self.health.observe_rival(self.candidates.strongest_outside(predicted, gate), hit_snr_db)
         return hit_snr_db
 
@@ -1804,7 +1814,7 @@ class ReferenceRanger:
         if not c.fallback:
             keep &= ~self.merged.is_merged(c.r_idx[: c.k_range])[: keep.size]
         # a steady second echo beside the target walks the cloud onto it
-        keep &= ~self.companions.covers(z - predicted)
+        keep &= ~self.companions.claims(z - predicted)
         return z[keep], w[keep]
 
     def _range_gate_m(self) -> float:

@@ -214,6 +214,14 @@ impl Candidates {
         )
     }
 
+    /// The coarse distance of qualifying detection `i`, m (NaN: not qualifying).
+    pub fn qualifying_distance_m(&self, i: usize) -> f64 {
+        self.qualifying
+            .iter()
+            .find(|q| q.0 == i)
+            .map_or(f64::NAN, |q| q.1)
+    }
+
     /// The distances of the ranked detections other than detection `i`, m.
     pub fn ranked_other_than(&self, i: usize) -> impl Iterator<Item = f64> + '_ {
         let n = if self.fallback { 0 } else { self.n };

@@ -8,14 +8,19 @@
 //! cloud onto it within a second or two whenever the target's own echo is missed (merged with
 //! it, faded on one channel).
 //!
-//! The offset of every other ranked candidate from the prediction `d + v dt` is counted in
-//! cells of [`CELL_M`], over the captures in which the track's own echo was seen (a hit: the
-//! health's association); a candidate counts for its cell and the two beside it. Occupancy is
-//! an exponential average `o <- (1 - a) o + a hit`, `a = 1 / MEMORY_HITS`; a cell is a
-//! companion once `o >= MARK` and free again below `UNMARK` (hysteresis). Range candidates on a
-//! companion cell are left to the outlier term. Offsets under [`MIN_OFFSET_M`] are the track's
-//! own echo (its coarse ranges scatter by the range noise; two echoes closer than about a
-//! pulse merge into one peak, the merged-echo fit's case) and are never marked.
+//! Over the captures in which the track's own echo was seen (a hit: the health's association),
+//! the offset of every other ranked candidate from that hit is counted in cells of [`CELL_M`]
+//! (echo to echo: counted from the prediction, the map followed a cloud drifting off and began
+//! to claim the target's own candidates); a candidate counts for its cell and the two beside
+//! it. Occupancy is an exponential average `o <- (1 - a) o + a hit`, `a = 1 / MEMORY_HITS`; a
+//! cell is a companion once `o >= MARK` and free again below `UNMARK` (hysteresis). Range
+//! candidates whose offset from the prediction lies within [`CLAIM_CELLS`] cells of a
+//! companion are left to the outlier term: a cloud that has drifted a few centimetres toward
+//! the companion sees its echo that much nearer (traced: a drift of 5 cm let a reflector 0.3 m
+//! in front back into the range term, which then pulled the cloud onto it). Offsets under
+//! [`MIN_OFFSET_M`] are the track's own echo (its coarse ranges scatter by the range noise;
+//! two echoes closer than about a pulse merge into one peak, the merged-echo fit's case):
+//! never marked, never claimed.
 
 /// Cell width, m of distance (a third of a CIR bin).
 pub const CELL_M: f64 = 0.05;
@@ -23,13 +28,15 @@ const N_CELLS: usize = 24;
 /// Offsets watched: `[-MAX_OFFSET_M, MAX_OFFSET_M)`, 0.6 m (the widest validation gate with a
 /// spread posterior).
 pub const MAX_OFFSET_M: f64 = 0.5 * N_CELLS as f64 * CELL_M;
-/// Nearer than this to the prediction a candidate is the track's own echo, m (about one CIR
-/// bin of distance, twice the range noise).
+/// Nearer than this (to the hit, to the prediction) a candidate is the track's own echo, m
+/// (about one CIR bin of distance, twice the range noise).
 pub const MIN_OFFSET_M: f64 = 0.15;
 /// Hits the average remembers (about 0.4 s at 125 captures/s).
 const MEMORY_HITS: f64 = 50.0;
 const MARK: f64 = 0.3;
 const UNMARK: f64 = 0.15;
+/// A companion claims the candidates within this many cells of it (+-0.1 m).
+pub const CLAIM_CELLS: usize = 2;
 
 /// The companion-echo map of one ranger.
 #[derive(Debug, Clone)]
@@ -57,8 +64,8 @@ impl Companions {
         *self = Self::new();
     }
 
-    /// The cell of an offset `z - (d + v dt)`, m; None outside the watched span or nearer
-    /// than [`MIN_OFFSET_M`].
+    /// The cell of an offset (m); None outside the watched span or nearer than
+    /// [`MIN_OFFSET_M`].
     fn cell(offset_m: f64) -> Option<usize> {
         // (NaN: no cell)
         if offset_m.is_nan() || offset_m.abs() < MIN_OFFSET_M {
@@ -69,8 +76,7 @@ impl Companions {
     }
 
     /// One capture in which the track's echo was seen: the other ranked candidates' offsets
-    /// from the prediction, m (the hit's own offset is under [`MIN_OFFSET_M`] or excluded by
-    /// the caller).
+    /// from it, m.
     pub fn learn(&mut self, offsets_m: impl Iterator<Item = f64>) {
         let mut hit = [false; N_CELLS];
         for o in offsets_m {
@@ -90,9 +96,13 @@ impl Companions {
         }
     }
 
-    /// Whether a candidate at `offset_m` from the prediction lies on a companion.
-    pub fn covers(&self, offset_m: f64) -> bool {
-        Self::cell(offset_m).is_some_and(|c| self.marked[c])
+    /// Whether a candidate at `offset_m` from the prediction is a companion's: at least
+    /// [`MIN_OFFSET_M`] off, within [`CLAIM_CELLS`] of a companion cell.
+    pub fn claims(&self, offset_m: f64) -> bool {
+        Self::cell(offset_m).is_some_and(|c| {
+            let near = c.saturating_sub(CLAIM_CELLS)..(c + CLAIM_CELLS + 1).min(N_CELLS);
+            self.marked[near].iter().any(|&m| m)
+        })
     }
 }
 
@@ -106,27 +116,30 @@ mod tests {
         for _ in 0..10 {
             c.learn([-0.3].into_iter());
         }
-        assert!(!c.covers(-0.3), "seen for 10 hits only");
+        assert!(!c.claims(-0.3), "seen for 10 hits only");
         for i in 0..200 {
             // a reflector 0.3 m in front in 2 captures of 3, jittering by +-2 cm
             let jitter = 0.02 * ((i % 5) as f64 - 2.0) / 2.0;
             let others: &[f64] = if i % 3 == 0 { &[] } else { &[-0.3 + jitter] };
             c.learn(others.iter().copied());
         }
-        assert!(c.covers(-0.3) && c.covers(-0.27) && c.covers(-0.33));
-        assert!(!c.covers(0.3) && !c.covers(-0.45) && !c.covers(0.0) && !c.covers(f64::NAN));
+        assert!(c.claims(-0.3) && c.claims(-0.27) && c.claims(-0.33));
+        // (a cloud drifted 10 cm either way still sees it as the companion's)
+        assert!(c.claims(-0.2) && c.claims(-0.42));
+        assert!(!c.claims(0.3) && !c.claims(-0.5) && !c.claims(0.0) && !c.claims(f64::NAN));
+        assert!(!c.claims(-0.14), "the track's own scatter");
         // junk that lands anywhere marks nothing
         let mut junk = Companions::new();
         for i in 0..400 {
             let o = -0.55 + 1.1 * ((i * 37) % 101) as f64 / 101.0;
             junk.learn([o].into_iter());
         }
-        assert!((0..=24).all(|k| !junk.covers(-0.6 + 0.05 * k as f64)));
+        assert!((0..=24).all(|k| !junk.claims(-0.6 + 0.05 * k as f64)));
         // the reflector gone, the cell is freed
         for _ in 0..200 {
             c.learn([].into_iter());
         }
-        assert!(!c.covers(-0.3));
+        assert!(!c.claims(-0.3));
     }
 
     #[test]
@@ -135,6 +148,6 @@ mod tests {
         for _ in 0..200 {
             c.learn([0.1, -0.12, 0.149].into_iter());
         }
-        assert!(!c.covers(0.1) && !c.covers(-0.12) && !c.covers(0.149));
+        assert!(!c.claims(0.1) && !c.claims(-0.12) && !c.claims(0.149));
     }
 }

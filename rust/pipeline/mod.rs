@@ -537,9 +537,11 @@ impl Ranger {
                 if level_db.is_finite() {
                     self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA);
                 }
-                // the other echoes seen with the track's own: their offsets from the prediction
+                // the other echoes seen with the track's own: their offsets from it (echo to
+                // echo, so a cloud drifting off does not move them)
+                let hit_m = self.candidates.qualifying_distance_m(i);
                 let others = self.candidates.ranked_other_than(i);
-                self.companions.learn(others.map(|d| d - predicted));
+                self.companions.learn(others.map(|d| d - hit_m));
                 det.snr_db[i]
             }
             _ => f64::NAN,
@@ -708,7 +710,7 @@ impl Ranger {
             // other echo: the phase carries the track (acquisition and health still see them)
             let merged = gating && det_idx.get(k).is_some_and(|&i| self.merged.is_merged(i));
             // a steady second echo beside the target walks the cloud onto it
-            if merged || (gating && self.companions.covers(zk - predicted)) {
+            if merged || (gating && self.companions.claims(zk - predicted)) {
                 continue;
             }
             if !gating || (zk - predicted).abs() <= gate {
