@@ -1217,6 +1217,17 @@ class Health:
         return not remembered or snr_db >= self.strength_db - self.STRENGTH_MARGIN_DB
 
 
+def occupancy_step(occupancy, marked, cells, a: float, mark: float, unmark: float):
+    """One observation of an occupancy map (rust/pipeline/occupancy.rs): o <- (1 - a) o + a hit
+    per cell, a hit in cell c (-1: none) counting for c-1, c, c+1; marked at o >= mark, free
+    below unmark. Returns the new (occupancy, marked)."""
+    hit = np.zeros(occupancy.size + 2, dtype=bool)  # padded: cell c marks c-1, c, c+1
+    c = cells[cells >= 0]
+    hit[c] = hit[c + 1] = hit[c + 2] = True
+    occupancy = (1.0 - a) * occupancy + np.where(hit[1:-1], a, 0.0)
+    return occupancy, (occupancy >= mark) | (marked & ~(occupancy < unmark))
+
+
 class FixedEchoes:
     """Excess-delay cells that stay occupied while the track moves: echoes fixed to the robot.
     o <- (1 - a) o + a hit per 0.25-bin cell (a = 1/250), fixed at o >= 0.4, free below 0.2."""
@@ -1240,13 +1251,14 @@ class FixedEchoes:
         """One capture's candidates, counted only while the track moves (NaN: no track)."""
         if math.isnan(track_speed_mps) or abs(track_speed_mps) < self.MOVING_MPS:
             return
-        hit = np.zeros(self.N_CELLS + 2, dtype=bool)  # padded: cell c marks c-1, c, c+1
-        c = self._cells(excess_bins)
-        c = c[c >= 0]
-        hit[c] = hit[c + 1] = hit[c + 2] = True
-        a = 1.0 / self.MEMORY_CAPTURES
-        self.occupancy = (1.0 - a) * self.occupancy + np.where(hit[1:-1], a, 0.0)
-        self.fixed = (self.occupancy >= self.MARK) | (self.fixed & ~(self.occupancy < self.UNMARK))
+        self.occupancy, self.fixed = occupancy_step(
+            self.occupancy,
+            self.fixed,
+            self._cells(excess_bins),
+            1.0 / self.MEMORY_CAPTURES,
+            self.MARK,
+            self.UNMARK,
+        )
 
     def is_fixed(self, excess_bins) -> np.ndarray:
         c = self._cells(excess_bins)
@@ -1282,14 +1294,14 @@ class Companions:
 
     def learn(self, offsets_m) -> None:
         """One capture with a hit: the other ranked candidates' offsets from the prediction."""
-        hit = np.zeros(self.N_CELLS + 2, dtype=bool)  # padded: cell c marks c-1, c, c+1
-        c = self._cells(offsets_m)
-        c = c[c >= 0]
-        hit[c] = hit[c + 1] = hit[c + 2] = True
-        a = 1.0 / self.MEMORY_HITS
-        self.occupancy = (1.0 - a) * self.occupancy + np.where(hit[1:-1], a, 0.0)
-        keep = self.marked & ~(self.occupancy < self.UNMARK)
-        self.marked = (self.occupancy >= self.MARK) | keep
+        self.occupancy, self.marked = occupancy_step(
+            self.occupancy,
+            self.marked,
+            self._cells(offsets_m),
+            1.0 / self.MEMORY_HITS,
+            self.MARK,
+            self.UNMARK,
+        )
 
     def claims(self, offsets_m) -> np.ndarray:
         """Whether candidates at these offsets are a companion's (within 2 cells of one)."""

@@ -38,11 +38,12 @@ const UNMARK: f64 = 0.15;
 /// A companion claims the candidates within this many cells of it (+-0.1 m).
 pub const CLAIM_CELLS: usize = 2;
 
+use super::occupancy::Occupancy;
+
 /// The companion-echo map of one ranger.
 #[derive(Debug, Clone)]
 pub struct Companions {
-    occupancy: [f64; N_CELLS],
-    marked: [bool; N_CELLS],
+    cells: Occupancy<N_CELLS>,
 }
 
 impl Default for Companions {
@@ -54,8 +55,7 @@ impl Default for Companions {
 impl Companions {
     pub fn new() -> Self {
         Self {
-            occupancy: [0.0; N_CELLS],
-            marked: [false; N_CELLS],
+            cells: Occupancy::new(),
         }
     }
 
@@ -78,30 +78,16 @@ impl Companions {
     /// One capture in which the track's echo was seen: the other ranked candidates' offsets
     /// from it, m.
     pub fn learn(&mut self, offsets_m: impl Iterator<Item = f64>) {
-        let mut hit = [false; N_CELLS];
-        for o in offsets_m {
-            if let Some(c) = Self::cell(o) {
-                hit[c.saturating_sub(1)..(c + 2).min(N_CELLS)].fill(true);
-            }
-        }
-        let a = 1.0 / MEMORY_HITS;
-        for ((o, marked), &h) in self.occupancy.iter_mut().zip(&mut self.marked).zip(&hit) {
-            // o <- (1 - a) o + a hit
-            *o = (1.0 - a) * *o + if h { a } else { 0.0 };
-            if *o >= MARK {
-                *marked = true;
-            } else if *o < UNMARK {
-                *marked = false;
-            }
-        }
+        let cells = offsets_m.filter_map(Self::cell);
+        self.cells.observe(cells, 1.0 / MEMORY_HITS, (MARK, UNMARK));
     }
 
     /// Whether a candidate at `offset_m` from the prediction is a companion's: at least
     /// [`MIN_OFFSET_M`] off, within [`CLAIM_CELLS`] of a companion cell.
     pub fn claims(&self, offset_m: f64) -> bool {
         Self::cell(offset_m).is_some_and(|c| {
-            let near = c.saturating_sub(CLAIM_CELLS)..(c + CLAIM_CELLS + 1).min(N_CELLS);
-            self.marked[near].iter().any(|&m| m)
+            self.cells
+                .any_marked(c.saturating_sub(CLAIM_CELLS), c + CLAIM_CELLS)
         })
     }
 }

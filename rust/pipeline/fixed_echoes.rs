@@ -22,11 +22,12 @@ const MEMORY_CAPTURES: f64 = 250.0;
 const MARK: f64 = 0.4;
 const UNMARK: f64 = 0.2;
 
+use super::occupancy::Occupancy;
+
 /// The fixed-echo map of one ranger.
 #[derive(Debug, Clone)]
 pub struct FixedEchoes {
-    occupancy: [f64; N_CELLS],
-    fixed: [bool; N_CELLS],
+    cells: Occupancy<N_CELLS>,
 }
 
 impl Default for FixedEchoes {
@@ -38,8 +39,7 @@ impl Default for FixedEchoes {
 impl FixedEchoes {
     pub fn new() -> Self {
         Self {
-            occupancy: [0.0; N_CELLS],
-            fixed: [false; N_CELLS],
+            cells: Occupancy::new(),
         }
     }
 
@@ -54,29 +54,14 @@ impl FixedEchoes {
         if track_speed_mps.is_nan() || track_speed_mps.abs() < MOVING_MPS {
             return;
         }
-        // a detection counts for its cell and the two beside it (its position jitters by a
-        // fraction of a bin)
-        let mut hit = [false; N_CELLS];
-        for &e in excess_bins {
-            if let Some(c) = Self::cell(e) {
-                hit[c.saturating_sub(1)..(c + 2).min(N_CELLS)].fill(true);
-            }
-        }
-        let a = 1.0 / MEMORY_CAPTURES;
-        for ((o, fixed), &h) in self.occupancy.iter_mut().zip(&mut self.fixed).zip(&hit) {
-            // o <- (1 - a) o + a hit
-            *o = (1.0 - a) * *o + if h { a } else { 0.0 };
-            if *o >= MARK {
-                *fixed = true;
-            } else if *o < UNMARK {
-                *fixed = false;
-            }
-        }
+        let cells = excess_bins.iter().filter_map(|&e| Self::cell(e));
+        self.cells
+            .observe(cells, 1.0 / MEMORY_CAPTURES, (MARK, UNMARK));
     }
 
     /// Whether an excess delay (bins) falls on a fixed echo.
     pub fn is_fixed(&self, excess_bins: f64) -> bool {
-        Self::cell(excess_bins).is_some_and(|c| self.fixed[c])
+        Self::cell(excess_bins).is_some_and(|c| self.cells.any_marked(c, c))
     }
 }
 

@@ -21,6 +21,7 @@ pub mod companions;
 pub mod fixed_echoes;
 pub mod health;
 pub mod merged;
+mod occupancy;
 pub mod output;
 pub mod params;
 pub mod stages;
