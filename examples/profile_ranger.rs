@@ -124,6 +124,10 @@ fn main() {
     if args.iter().any(|a| a == "--no-merged") {
         params.resolve_merged_echoes = false;
     }
+    // the defaults without the radar's own echoes subtracted
+    if args.iter().any(|a| a == "--no-own-echoes") {
+        params.subtract_own_echoes = false;
+    }
     let mut ranger = pipeline::Ranger::new(
         &caps.channels,
         &caps.freqs_hz,

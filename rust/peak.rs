@@ -56,6 +56,11 @@ pub struct LosParams {
     pub after_bins: f64,
     /// Without `fp_index`: first local maximum with `a >= relative_threshold * max(a)`.
     pub relative_threshold: f64,
+    /// With `fp_index`: the first local maximum of the window with `a >= first_peak_fraction *
+    /// max(window)`, not the window's largest (nothing arrives before the direct path: a
+    /// target 0.5-0.8 m away is stronger than the LOS 1.5-4 bins after it, inside the window);
+    /// 0: the window's largest (the paper).
+    pub first_peak_fraction: f64,
 }
 
 impl Default for LosParams {
@@ -64,6 +69,7 @@ impl Default for LosParams {
             before_bins: 2.0,
             after_bins: 4.0,
             relative_threshold: 0.5,
+            first_peak_fraction: 0.0,
         }
     }
 }
@@ -74,6 +80,7 @@ impl LosParams {
         check_finite("before_bins", self.before_bins)?;
         check_finite("after_bins", self.after_bins)?;
         check_finite("relative_threshold", self.relative_threshold)?;
+        check_finite("first_peak_fraction", self.first_peak_fraction)?;
         Ok(())
     }
 }
@@ -82,7 +89,9 @@ impl LosParams {
 ///
 /// - `fp_index` finite: argmax (first on ties) over cells
 ///   `[round((fp - before) f), round((fp + after) f)]` clipped to `[0, M-1]` (halves rounded
-///   away from zero; ends swapped if reversed).
+///   away from zero; ends swapped if reversed); with `first_peak_fraction > 0` the first
+///   interior local maximum of that window with `a[k] >= first_peak_fraction * max(window)`
+///   instead (none: the argmax).
 /// - `fp_index` NaN: first interior local maximum (`a[k] >= a[k-1]`, `a[k] > a[k+1]`) with
 ///   `a[k] >= relative_threshold * max(a)`; none: global argmax.
 ///
@@ -123,9 +132,27 @@ pub fn find_los(
         let lo = clip_cell(round_to_i64((fp_index - params.before_bins) * f), n);
         let hi = clip_cell(round_to_i64((fp_index + params.after_bins) * f), n);
         let (lo, hi) = if hi < lo { (hi, lo) } else { (lo, hi) };
-        lo + argmax(&magnitude[lo..=hi])
+        let best = lo + argmax(&magnitude[lo..=hi]);
+        first_peak(
+            magnitude,
+            lo,
+            hi,
+            params.first_peak_fraction * magnitude[best],
+        )
+        .unwrap_or(best)
     };
     Ok((cell, refine_cell(magnitude, cell) / f))
+}
+
+/// The first interior local maximum (`a[k] >= a[k-1]`, `a[k] > a[k+1]`) among cells `[lo, hi]`
+/// with `a[k] >= floor`; None for a floor that is not positive (off) or without one.
+fn first_peak(a: &[f64], lo: usize, hi: usize, floor: f64) -> Option<usize> {
+    // (NaN: off)
+    if floor.is_nan() || floor <= 0.0 {
+        return None;
+    }
+    (lo.max(1)..=hi.min(a.len().saturating_sub(2)))
+        .find(|&k| a[k] >= a[k - 1] && a[k] > a[k + 1] && a[k] >= floor)
 }
 
 #[cfg(test)]
@@ -160,6 +187,40 @@ mod tests {
     }
 
     #[test]
+    fn los_with_a_first_peak_fraction_is_the_first_strong_peak_of_the_window() {
+        // the LOS at cell 8, a target 3x stronger 6 cells later (both in the window), a
+        // precursor at cell 5 under 0.3 of the largest
+        let mut a = vec![0.0; 40];
+        a[5] = 0.5;
+        a[7] = 0.8;
+        a[8] = 1.0;
+        a[9] = 0.9;
+        a[13] = 2.0;
+        a[14] = 3.0;
+        a[15] = 2.5;
+        let first = LosParams {
+            first_peak_fraction: 0.3,
+            ..LosParams::default()
+        };
+        assert_eq!(find_los(&a, 2, 4.0, &LosParams::default()).unwrap().0, 14);
+        assert_eq!(find_los(&a, 2, 4.0, &first).unwrap().0, 8);
+        // a LOS under the fraction: the largest; no interior local maximum: the largest
+        a[8] = 0.85;
+        let strict = LosParams {
+            first_peak_fraction: 0.5,
+            ..LosParams::default()
+        };
+        assert_eq!(find_los(&a, 2, 4.0, &strict).unwrap().0, 14);
+        let ramp: Vec<f64> = (0..10).map(|k| k as f64).collect();
+        assert_eq!(find_los(&ramp, 1, 5.0, &first).unwrap().0, 9);
+        let nan = LosParams {
+            first_peak_fraction: f64::NAN,
+            ..LosParams::default()
+        };
+        assert!(find_los(&a, 2, 4.0, &nan).is_err());
+    }
+
+    #[test]
     fn los_without_fp_index_takes_first_strong_local_max() {
         let mut a = vec![0.0; 40];
         a[5] = 1.0; // local max, too weak (< 0.5 * 10)
@@ -191,7 +252,7 @@ mod tests {
         let reversed = LosParams {
             before_bins: -3.4,
             after_bins: 1.5,
-            relative_threshold: 0.5,
+            ..LosParams::default()
         };
         assert_eq!(find_los(&ramp, 1, 0.0, &reversed).unwrap().0, 2);
     }

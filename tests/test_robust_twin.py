@@ -307,3 +307,127 @@ def test_numpy_two_pulse_fit_does_what_the_core_unit_test_checks():
         assert m[0] < reference.MIN_AMPLITUDE_RATIO * m[1]
     assert reference.two_pulse_fit(u, 5, sigma) is None
     assert reference.two_pulse_fit(u, 40, 0.5) is None
+
+
+# --- the LOS beside a near target --------------------------------------------------------------
+
+
+def _standing_start(start_m):
+    """Tracking starts with the plate standing start_m from the radar, then it moves (the
+    plate outshines the LOS 1.5-3 bins after it, inside the LOS search window)."""
+    from uwbphase.simulator.hard import HardScene
+    from uwbphase.simulator.trajectories import Hold, Move, Trajectory
+
+    near = Trajectory(start_m, (Hold(0.5), Move(1.0, 0.3), Move(0.55, 0.2)), 1.0)
+    return simulate_hard(HardScene("v", "", near), 3)
+
+
+def test_the_los_is_the_first_strong_peak_when_a_near_plate_outshines_it_in_both():
+    rec, _ = _standing_start(0.6)
+    full = PipelineConfig()
+    assert full.los.first_peak_fraction > 0 and PipelineConfig.paper().los.first_peak_fraction == 0
+    first = full.replace(cfar=dataclasses.replace(full.cfar, subtract_own_echoes=False))
+    largest = first.replace(los=dataclasses.replace(first.los, first_peak_fraction=0.0))
+    # the direct path's peak follows the first-path index by ~0.75 bin in every capture; the
+    # window's largest peak is the plate in 59 % of them, the first strong one in 12 % (where
+    # the two merge into one peak), and after the first second (the offset's start on merged
+    # peaks) none once a merged peak is put where the LOS follows the first-path index
+    late = {}
+    after_1s = rec.t_s >= rec.t_s[0] + 1.0
+    for name, cfg in (("full", full), ("first", first), ("largest", largest)):
+        los = track(rec, cfg, seed=1).los_position_bins
+        late[name] = np.mean((los - rec.fp_index > 1.5)[after_1s])
+    assert late["first"] < 0.2 and late["largest"] > late["first"] + 0.3, late
+    assert late["full"] < 0.005, late
+    # the numpy ranger's stage A puts the LOS at the same place in every capture
+    for cfg in (full, first):
+        sub = rec.select(np.arange(0, rec.n_captures, 5))
+        core = track(sub, cfg, seed=1).los_position_bins
+        np.testing.assert_allclose(numpy_columns(sub, cfg)["los_position_bins"], core, atol=1e-9)
+
+
+def test_a_start_standing_near_the_plate_is_tracked():
+    # was 23-27 % of samples off by more than 20 cm: the plate taken for the LOS (the first
+    # strong peak alone, without the radar's own echoes subtracted)
+    from uwbphase.evaluate.robustness import row_for
+
+    rec, sc = _standing_start(0.6)
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    cfg = PipelineConfig()
+    cfg = cfg.replace(cfar=dataclasses.replace(cfg.cfar, subtract_own_echoes=False))
+    largest = cfg.replace(los=dataclasses.replace(cfg.los, first_peak_fraction=0.0))
+    rows = {}
+    for name, c in (("first", cfg), ("largest", largest)):
+        d = track(rec, c, seed=3).distance_m
+        rows[name] = row_for(name, [(rec.t_s, d, truth, float(rec.t_s[0]), sc.occlusions_s)])
+    assert rows["first"].off_percent <= 0.5 and rows["first"].medae_cm <= 2.0, rows
+    assert rows["largest"].off_percent > 5.0, rows
+
+
+# --- the radar's own echoes ------------------------------------------------------------------
+
+
+def test_numpy_self_echoes_and_los_anchor_do_what_the_core_unit_tests_check():
+    # rust/pipeline/self_echoes.rs and los_anchor.rs, same data
+    def capture(los_rad, echo_rad):
+        u = np.zeros(40, complex)
+        los = np.exp(1j * los_rad)
+        u[10], u[18], u[20] = los, los * 0.4 * np.exp(1j), 0.5 * np.exp(1j * echo_rad)
+        return u
+
+    s = reference.SelfEchoes(2, 4)
+    assert not s.subtract(0, capture(0.3, 0.0), 10, 10.0)
+    for i in range(400):
+        s.learn(0, capture(0.01 * i, 0.9 * i), 10, 10.0, 0.5)
+    t = s.template[0]
+    assert abs(t[0] - 1.0) < 1e-9 and abs(t[8] - 0.4 * np.exp(1j)) < 1e-9 and abs(t[10]) < 0.05
+    u = capture(2.0, 0.7)
+    assert s.subtract(0, u, 10, 10.0)
+    assert abs(u[18]) < 1e-9 and abs(abs(u[20]) - 0.5) < 0.05
+    before = t.copy()
+    s.learn(0, capture(0.0, 0.0), 10, 10.0, 0.05)  # standing: nothing learnt
+    s.learn(0, capture(0.0, 0.0), 10, 10.0, math.nan)
+    np.testing.assert_array_equal(s.template[0], before)
+    a = reference.LosAnchor(2)
+    for k in range(100):
+        assert a.observe(0, 10.75 + 0.1 * (k % 5 - 2), 10.0) is None
+    o = a.offset[0]
+    assert abs(o - 0.75) < 0.1 and a.observe(0, 24.0, 22.0) == 22.0 + o and a.offset[0] == o
+    for _ in range(150):
+        a.observe(1, 12.5, 10.0)
+        a.observe(1, 10.75, 10.0)
+    assert abs(a.offset[1] - 0.75) < 0.05 and a.observe(1, 12.5, 10.0) is not None
+
+
+def _close_range_mount(height_m):
+    from uwbphase.simulator.hard import HARD_SCENES
+    from uwbphase.simulator.radar import RadarModel
+
+    spec = dataclasses.replace(
+        HARD_SCENES["close-range"], radar=RadarModel(mount_height_m=height_m)
+    )
+    return simulate_hard(spec, 100)
+
+
+def test_the_radar_s_own_echoes_subtracted_a_near_plate_is_tracked_in_both():
+    # a 45 cm mount puts the floor bounce 2.3 bins after the LOS, and the plate standing at
+    # 0.5 m 2.6 bins after it merges with both: was 60 % of samples off by over 20 cm, 14 %
+    # with the LOS taken as the first strong peak alone
+    from uwbphase.evaluate.robustness import row_for
+
+    rec, sc = _close_range_mount(0.45)
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    on = PipelineConfig()
+    assert on.cfar.subtract_own_echoes and not PipelineConfig.paper().cfar.subtract_own_echoes
+    off = on.replace(cfar=dataclasses.replace(on.cfar, subtract_own_echoes=False))
+
+    def row(d):
+        return row_for("", [(rec.t_s, d, truth, float(rec.t_s[0]), sc.occlusions_s)])
+
+    core_on, core_off = (
+        row(track(rec, on, seed=100).distance_m),
+        row(track(rec, off, seed=100).distance_m),
+    )
+    assert core_on.off_percent <= 0.5 and core_off.off_percent > 5.0, (core_on, core_off)
+    numpy_on = row(numpy_columns(rec, on, seed=100)["distance_m"])
+    assert numpy_on.off_percent <= 0.5, numpy_on

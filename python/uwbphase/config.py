@@ -143,9 +143,15 @@ class CfarConfig:
     #: LOS's leading side) is fitted with two pulses, which replace it when each passes the
     #: threshold (a reflector just in front of the target; false: the paper)
     resolve_merged: bool = True
+    #: the radar's own echoes (the LOS's tail, its floor bounce), learnt per channel as a
+    #: LOS-referenced template while the track moves, are subtracted before CFAR and the
+    #: phase read, and a LOS peak merged with a later echo is put where the LOS follows the
+    #: first-path index (a target at 0.5-0.8 m; false: the paper)
+    subtract_own_echoes: bool = True
 
     def __post_init__(self) -> None:
         _flag(self, "cfar.resolve_merged")
+        _flag(self, "cfar.subtract_own_echoes")
         _check(
             isinstance(self.side_ratio, (int, float))
             and not isinstance(self.side_ratio, bool)
@@ -182,6 +188,10 @@ class LosConfig:
     relative_threshold: float = 0.5
     #: targets are searched this many bins after the LOS peak (its main lobe)
     exclusion_bins: float = 1.5
+    #: with a first-path index: the first local maximum of the window above this fraction of
+    #: the window's maximum, not the maximum itself (a target 0.5-0.8 m away outshines the LOS
+    #: inside the window; 0: the maximum, the paper)
+    first_peak_fraction: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("before_bins", "after_bins", "exclusion_bins"):
@@ -195,6 +205,11 @@ class LosConfig:
             _in(self.relative_threshold, 0.0, 1.0) and self.relative_threshold > 0,
             "los.relative_threshold",
             f"expected a number in (0, 1], got {self.relative_threshold!r}",
+        )
+        _check(
+            _in(self.first_peak_fraction, 0.0, 1.0),
+            "los.first_peak_fraction",
+            f"expected a number in [0, 1], got {self.first_peak_fraction!r}",
         )
 
 
@@ -563,7 +578,8 @@ class PipelineConfig:
         only, no offset diffusion, initialisation on the first coarse range, phase always at
         the highest-SNR target, no continuity check."""
         return cls(
-            cfar=CfarConfig(side_ratio=0.0, resolve_merged=False),
+            cfar=CfarConfig(side_ratio=0.0, resolve_merged=False, subtract_own_echoes=False),
+            los=LosConfig(first_peak_fraction=0.0),
             filter=FilterConfig(
                 range_dof=0.0,
                 range_candidates=1,
@@ -598,9 +614,11 @@ class PipelineConfig:
             "cfar_smoothing": self.cfar.smoothing,
             "cfar_side_ratio": float(self.cfar.side_ratio),
             "cfar_resolve_merged": self.cfar.resolve_merged,
+            "cfar_subtract_own_echoes": self.cfar.subtract_own_echoes,
             "los_before_bins": float(self.los.before_bins),
             "los_after_bins": float(self.los.after_bins),
             "los_relative_threshold": float(self.los.relative_threshold),
+            "los_first_peak_fraction": float(self.los.first_peak_fraction),
             "los_exclusion_bins": float(self.los.exclusion_bins),
             "max_distance_m": math.nan
             if self.max_distance_m is None

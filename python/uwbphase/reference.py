@@ -458,8 +458,11 @@ def find_los(
     before_bins: float = 2.0,
     after_bins: float = 4.0,
     relative_threshold: float = 0.5,
+    first_peak_fraction: float = 0.0,
 ) -> tuple[int, float]:
-    """(cell, position_bins) of the LOS peak: near fp_index, else the first strong peak."""
+    """(cell, position_bins) of the LOS peak: near fp_index (the window's largest, or with
+    first_peak_fraction > 0 its first local maximum of at least that fraction of the largest),
+    else the first strong peak."""
     a = np.abs(np.asarray(upsampled))
     n = a.size
     if math.isfinite(fp_index):
@@ -468,6 +471,11 @@ def find_los(
         if hi < lo:
             lo, hi = hi, lo
         cell = lo + int(np.argmax(a[lo : hi + 1]))
+        floor = first_peak_fraction * a[cell]
+        if floor > 0:
+            k = np.arange(max(lo, 1), min(hi, n - 2) + 1)
+            peak = (a[k] >= a[k - 1]) & (a[k] > a[k + 1]) & (a[k] >= floor)
+            cell = int(k[peak][0]) if peak.any() else cell
     else:
         k = np.arange(1, n - 1)
         strong = (a[k] >= a[k - 1]) & (a[k] > a[k + 1]) & (a[k] >= relative_threshold * a.max())
@@ -1253,6 +1261,83 @@ class FixedEchoes:
         return (c >= 0) & self.fixed[np.maximum(c, 0)]
 
 
+class LosAnchor:
+    """Where the LOS peak follows the first-path index, per channel (rust/pipeline/
+    los_anchor.rs): o <- (1 - a) o + a x, x = los_pos - fp, over the captures with x <= o + 0.5
+    bins; a later peak is merged with an echo, and the LOS is put at fp + o."""
+
+    ALPHA = 0.05
+    TOL_BINS = 0.5
+
+    def __init__(self, n_slots: int) -> None:
+        self.offset = [math.nan] * n_slots
+
+    def observe(self, slot: int, los_pos: float, fp_index: float) -> float | None:
+        """None for a clean capture (learnt), or the anchored LOS position fp + o."""
+        x = los_pos - fp_index
+        if not math.isfinite(x):
+            return None
+        o = self.offset[slot]
+        if x > o + self.TOL_BINS:  # (NaN o: the first capture, clean)
+            return fp_index + o
+        self.offset[slot] = ema_step(o, x, self.ALPHA)
+        return None
+
+
+class SelfEchoes:
+    """The radar's own echoes as a learnt LOS-referenced template per channel
+    (rust/pipeline/self_echoes.rs): T(k) = mean(u(x + k) / u(x)), k = 0 .. ceil(6 f) cells after
+    the refined LOS position x (u between cells linearly interpolated), over the captures where
+    the track moves (|v| >= 0.1 m/s); a running mean up to 250 captures, an exponential average
+    after; once 125 were learnt, u[j] -= u(x) T(j - x) for the cells j after the LOS cell."""
+
+    TEMPLATE_BINS = 6.0
+    MOVING_MPS = 0.1
+    MEMORY_CAPTURES = 250.0
+    MIN_LEARNT = 125
+
+    def __init__(self, n_slots: int, factor: int) -> None:
+        self.cells = int(math.ceil(self.TEMPLATE_BINS * factor)) + 1
+        self.template = np.zeros((n_slots, self.cells), dtype=np.complex128)
+        self.learnt = [0] * n_slots
+
+    @staticmethod
+    def _interp(v: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """v at fractional indices x (linear; 0 outside [0, len - 1))."""
+        j = np.floor(x).astype(np.int64)
+        w = x - j
+        ok = (j >= 0) & (j + 1 < v.size)
+        jj = np.where(ok, j, 0)
+        return np.where(ok, (1.0 - w) * v[jj] + w * v[np.minimum(jj + 1, v.size - 1)], 0.0)
+
+    def _reference(self, u: np.ndarray, los_cell: int, los_x: float) -> complex:
+        """u(x), or u[l] where that is 0 (outside the window)."""
+        v = complex(self._interp(u, np.array([los_x]))[0])
+        return v if v != 0 else complex(u[los_cell])
+
+    def learn(self, slot, u, los_cell: int, los_x: float, track_speed_mps: float) -> None:
+        if not abs(track_speed_mps) >= self.MOVING_MPS or los_cell >= u.size:
+            return
+        los = self._reference(u, los_cell, los_x)
+        p = abs(los) ** 2
+        if not (p > 0 and math.isfinite(p)):
+            return
+        n = self.learnt[slot] + 1
+        a = max(1.0 / n, 1.0 / self.MEMORY_CAPTURES)
+        # x_k = u(x + k) conj(u(x)) / |u(x)|^2
+        x = self._interp(u, los_x + np.arange(self.cells)) * (np.conj(los) / p)
+        self.template[slot] += (x - self.template[slot]) * a
+        self.learnt[slot] = n
+
+    def subtract(self, slot, u, los_cell: int, los_x: float) -> bool:
+        if self.learnt[slot] < self.MIN_LEARNT or los_cell >= u.size:
+            return False
+        los = self._reference(u, los_cell, los_x)
+        j = np.arange(los_cell + 1, min(u.size, los_cell + self.cells))
+        u[j] -= los * self._interp(self.template[slot], j - los_x)
+        return True
+
+
 # --------------------------------------------------------------------------------------------
 # A. Candidates: qualification, ranking, weights, fallback (rust/pipeline/candidates.rs)
 # --------------------------------------------------------------------------------------------
@@ -1466,6 +1551,8 @@ class ReferenceRanger:
         self.health = Health(p["lost_after_s"], KEEP_SUPPORT * p["acquisition_min_support"])
         self.fixed_echoes = FixedEchoes()
         self.merged = MergedEchoes(len(channels))
+        self.self_echoes = SelfEchoes(len(channels), p["upsample_factor"])
+        self.los_anchor = LosAnchor(len(channels))
         self.last_estimate = (math.nan, math.nan, math.nan)
         #: the tracked echo's amplitude relative to the LOS's over its hits, dB (NaN: none)
         self.track_level_db = math.nan
@@ -1569,8 +1656,11 @@ class ReferenceRanger:
         f = p["upsample_factor"]
         self.u = u = upsample(cir, f)
         los_cell, los_pos = find_los(
-            u, f, fp_index, p["los_before_bins"], p["los_after_bins"], p["los_relative_threshold"]
-        )
+            u, f, fp_index, p["los_before_bins"], p["los_after_bins"], p["los_relative_threshold"],
+            p["los_first_peak_fraction"],
+        )  # fmt: skip
+        if p["cfar_subtract_own_echoes"]:
+            los_cell, los_pos = self._subtract_own_echoes(slot, fp_index, (los_cell, los_pos), gate)
         self.amplitude = smooth(np.abs(u), p["cfar_smoothing"])
         g, r = p["cfar_guard_bins"] * f, p["cfar_reference_bins"] * f
         self.noise = cfar_noise(self.amplitude, g, r, p["cfar_side_ratio"])
@@ -1595,6 +1685,30 @@ class ReferenceRanger:
                 slot, self.det, u, self.amplitude, self.noise, f, los_cell, min_pos,
                 p["cfar_threshold"], track,
             )  # fmt: skip
+        return los_cell, los_pos
+
+    def _subtract_own_echoes(self, slot: int, fp_index: float, los, gate):
+        """The radar's own echoes: a capture with a clean LOS (:class:`LosAnchor`) is learnt
+        into the template while the track moves; with a running track predicted within the
+        template, a LOS peak merged with a later echo is put at fp + o and the template is
+        subtracted from self.u after the LOS (:class:`SelfEchoes`). Returns the LOS cell and
+        position."""
+        f = self.p["upsample_factor"]
+        los_cell, los_pos = los
+        anchored = self.los_anchor.observe(slot, los_pos, fp_index)
+        if anchored is None:
+            # the previous capture's state and velocity (this capture's come after stage A)
+            speed = self.last_estimate[1] if self.health.state == TRACKING else math.nan
+            self.self_echoes.learn(slot, self.u, los_cell, los_pos * f, speed)
+        near = gate is not None and (
+            self._distance_cell(slot, los_pos, gate[0]) < los_cell + self.self_echoes.cells
+        )
+        if not near:
+            return los_cell, los_pos
+        if anchored is not None:
+            los_pos = anchored
+            los_cell = int(np.clip(_round_half_away(anchored * f), 0, self.u.size - 1))
+        self.self_echoes.subtract(slot, self.u, los_cell, los_pos * f)
         return los_cell, los_pos
 
     def _window_end_m(self, m: int, los_pos: float) -> float:

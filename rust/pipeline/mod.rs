@@ -19,17 +19,21 @@ pub mod acquisition;
 mod candidates;
 pub mod fixed_echoes;
 pub mod health;
+pub mod los_anchor;
 pub mod merged;
 pub mod output;
 pub mod params;
+pub mod self_echoes;
 pub mod stages;
 
 pub use acquisition::{Acquisition, AcquisitionParams, Fit};
 pub use fixed_echoes::FixedEchoes;
 pub use health::{Health, TrackState};
+pub use los_anchor::LosAnchor;
 pub use merged::MergedEchoes;
 pub use output::{BatchOutput, CaptureOutput, Column, Value, CAPTURE_FIELDS};
 pub use params::RangerParams;
+pub use self_echoes::SelfEchoes;
 pub use stages::Stages;
 
 use crate::cfar::CfarWorkspace;
@@ -127,6 +131,10 @@ pub struct Ranger {
     acquisition: Acquisition,
     health: Health,
     fixed_echoes: FixedEchoes,
+    /// The radar's own echoes, learnt per channel and subtracted after the LOS, and where the
+    /// LOS follows the first-path index.
+    self_echoes: SelfEchoes,
+    los_anchor: LosAnchor,
     /// The learned pulse width per channel and the resolution of merged echoes.
     merged: MergedEchoes,
     /// Last posterior (mean d, mean v, std d) of the filter: the health's prediction.
@@ -209,6 +217,8 @@ impl Ranger {
             last_estimate: (f64::NAN, f64::NAN, f64::NAN),
             track_level_db: f64::NAN,
             fixed_echoes: FixedEchoes::new(),
+            self_echoes: SelfEchoes::new(k, params.upsample_factor),
+            los_anchor: LosAnchor::new(k),
             merged: MergedEchoes::new(k),
             // the plate cannot be nearer than the antennas: d(L) at L = |tx - rx|
             d_min_m: geometry.distance_m(geometry.direct_path_m()),
@@ -408,10 +418,12 @@ impl Ranger {
         )
     }
 
-    /// Stage A's signal processing: upsampling, the LOS peak and CFAR (with the side test of
-    /// `cfar_side_ratio` against masking, and with it and track recovery the unmasking of the
-    /// tracked echo's peak in the running track's gate; with `resolve_merged_echoes` the
-    /// wide peaks split into two pulses, [`merged`]); returns the LOS cell and its position.
+    /// Stage A's signal processing: upsampling, the LOS peak (with `subtract_own_echoes` the
+    /// radar's own echoes subtracted after it near a running track, [`self_echoes`]) and CFAR
+    /// (with the side test of `cfar_side_ratio` against masking, and with it and track
+    /// recovery the unmasking of the tracked echo's peak in the running track's gate; with
+    /// `resolve_merged_echoes` the wide peaks split into two pulses, [`merged`]); returns the
+    /// LOS cell and its position.
     fn stage_a<T: CirSample>(
         &mut self,
         cir: &[T],
@@ -426,7 +438,15 @@ impl Ranger {
         }
         self.upsampler.upsample_into(cir, f, &mut self.upsampled)?;
         self.cfar.prepare(&self.upsampled, f, &self.params.cfar)?;
-        let (los_cell, los_pos) = find_los(self.cfar.magnitude(), f, fp_index, &self.params.los)?;
+        let mut los = find_los(self.cfar.magnitude(), f, fp_index, &self.params.los)?;
+        if self.params.subtract_own_echoes {
+            let subtracted;
+            (los, subtracted) = self.subtract_own_echoes(slot, fp_index, los, gate);
+            if subtracted {
+                self.cfar.prepare(&self.upsampled, f, &self.params.cfar)?;
+            }
+        }
+        let (los_cell, los_pos) = los;
         self.cfar.choose_sides(self.params.cfar_side_ratio);
         // (the masking remedies are off with the side test, as in the paper)
         let unmask = self.params.track_recovery && self.params.cfar_side_ratio > 1.0;
@@ -456,6 +476,53 @@ impl Ranger {
             m.resolve(slot, &mut self.cfar, &self.upsampled, test, track);
         }
         Ok((los_cell, los_pos))
+    }
+
+    /// The radar's own echoes ([`self_echoes`]): a capture with a clean LOS ([`los_anchor`])
+    /// is learnt into the channel's template while the track moves; with a running track whose
+    /// predicted distance (`gate`, [`Self::track_gate`]) lies within the template, a LOS peak
+    /// merged with a later echo is put where the LOS follows the first-path index and the
+    /// template is subtracted after the LOS (far from it, the radar's own echoes mask nothing
+    /// the track needs, and unmasking static clutter just beyond them let a coasting track
+    /// settle on it). Returns the LOS (cell, position in bins) and whether it subtracted (the
+    /// CFAR's magnitude must then be prepared again).
+    fn subtract_own_echoes(
+        &mut self,
+        slot: usize,
+        fp_index: f64,
+        los: (usize, f64),
+        gate: Option<(f64, f64)>,
+    ) -> ((usize, f64), bool) {
+        let f = self.params.upsample_factor as f64;
+        let anchored = self.los_anchor.observe(slot, los.1, fp_index);
+        if anchored.is_none() {
+            // (the previous capture's state and velocity: this capture's come after stage A)
+            let speed = if self.health.state() == TrackState::Tracking {
+                self.last_estimate.1
+            } else {
+                f64::NAN
+            };
+            self.self_echoes
+                .learn(slot, &self.upsampled, (los.0, los.1 * f), speed);
+        }
+        let reach = (los.0 + self.self_echoes.cells()) as f64;
+        let near = gate.is_some_and(|(d, _)| self.distance_cell(slot, los.1, d) < reach);
+        if !near {
+            return (los, false);
+        }
+        let los = match anchored {
+            // (float to usize saturates: negatives are 0)
+            Some(pos) => (
+                ((pos * f).round() as usize).min(self.upsampled.len().saturating_sub(1)),
+                pos,
+            ),
+            None => los,
+        };
+        let at = (los.0, los.1 * f);
+        (
+            los,
+            self.self_echoes.subtract(slot, &mut self.upsampled, at),
+        )
     }
 
     /// Qualifying candidates, the ranked candidates and their weights; returns the stage-A

@@ -49,6 +49,12 @@ pub struct RangerParams {
     /// with two pulses, which replace it if each passes the CFAR threshold (a reflector just
     /// in front of the target; docs/robustness.md; false: the paper).
     pub resolve_merged_echoes: bool,
+    /// The radar's own echoes (the LOS's tail, its floor bounce), learnt per channel as a
+    /// LOS-referenced template while the track moves, are subtracted after the LOS before CFAR
+    /// and the phase read, and a LOS peak merged with a later echo is put where the LOS
+    /// follows the first-path index (a target at 0.5-0.8 m; docs/robustness.md; false: the
+    /// paper).
+    pub subtract_own_echoes: bool,
     /// Largest speed of the target, m/s: bounds the acquisition's fit and the particles'
     /// velocities (inf: none, the paper).
     pub max_speed_mps: f64,
@@ -87,6 +93,11 @@ impl RangerParams {
             phase_continuity_bins: 0.25,
             cfar_side_ratio: 4.0,
             resolve_merged_echoes: true,
+            subtract_own_echoes: true,
+            los: LosParams {
+                first_peak_fraction: 0.3,
+                ..LosParams::default()
+            },
             max_speed_mps: 3.0,
             track_recovery: true,
             acquisition_min_support: 0.6,
@@ -122,6 +133,7 @@ impl RangerParams {
             phase_continuity_bins: f64::INFINITY,
             cfar_side_ratio: 0.0,
             resolve_merged_echoes: false,
+            subtract_own_echoes: false,
             max_speed_mps: f64::INFINITY,
             track_recovery: false,
             lost_after_s: 0.5,

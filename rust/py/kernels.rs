@@ -116,6 +116,7 @@ fn find_los(
         before_bins,
         after_bins,
         relative_threshold,
+        ..LosParams::default()
     };
     let u = data(&upsampled);
     let (cell, pos) = py.detach(|| {
