@@ -289,7 +289,11 @@ def test_a_wall_at_15_degrees_tracks_as_the_perpendicular_one_when_the_normal_is
     """Geometry alone, at matched echo SNR, pooled over three radar seeds: the turned wall
     with its normal named tracks within 1.5 mm MAE and 2 mm bias of the perpendicular one
     (their per-seed spread is ~1 mm); taken as +x it is biased by d_x(L) - d_n(L) (+3.2 mm of
-    coarse range) and its MAE grows by more than 2 mm: the test fails if the normal is lost.
+    coarse range) and its MAE grows by more than 1 mm: the test fails if the normal is lost.
+    (Measured: +2.0 mm of bias and +1.5 mm of MAE; +5.6 and +4.5 mm before the companion
+    echoes: in this bare room the numpy ranger marks companions at -0.45..-0.4 and
+    +0.35..+0.45 m, the pulse's sidelobes (~2.9 bins of path either side) and the plate's floor
+    paths, which no longer enter the range term.)
     The velocity is the rate along the normal (0.5 m/s), not the robot's speed along x
     (0.5 / cos 15 = 0.518 m/s)."""
     flat_e, named_e, plus_x_e = [], [], []
@@ -318,8 +322,8 @@ def test_a_wall_at_15_degrees_tracks_as_the_perpendicular_one_when_the_normal_is
     assert abs(named.mae_cm - flat.mae_cm) < 0.15
     assert abs(named.ae90_cm - flat.ae90_cm) < 0.3
     assert abs(named.bias_cm - flat.bias_cm) < 0.2
-    assert plus_x.mae_cm > named.mae_cm + 0.2
-    assert 0.25 < plus_x.bias_cm - named.bias_cm < 0.6
+    assert plus_x.mae_cm > named.mae_cm + 0.1
+    assert 0.1 < plus_x.bias_cm - named.bias_cm < 0.6
 
 
 def test_a_wall_at_15_degrees_in_the_benchmark_hall_and_where_the_normal_comes_from():
