@@ -71,8 +71,12 @@ pub fn ema_step(avg: f64, x: f64, alpha: f64) -> f64 {
 
 /// Wraps an angle to (-pi, pi]: `wrap(x) = x - 2 pi round(x / 2 pi)`, then the edge -pi -> pi.
 ///
-/// Branch-free (selects only) and vectorisable with plain SSE2: the rounding uses the
-/// `1.5 * 2^52` magic constant (round half to even), exact for |x| < 2^51 * 2 pi; NaN propagates.
+/// Branch-free and vectorisable with plain SSE2: the rounding uses the `1.5 * 2^52` magic
+/// constant (round half to even), exact for |x| < 2^51 * 2 pi; NaN propagates. The two edge
+/// corrections subtract a masked constant (`r - 2 pi` or `r - 0`, and `r - (-2 pi)` or
+/// `r - 0`) instead of selecting between `r` and `r -+ 2 pi`: the same bits (`r - 0 = r` for
+/// every `r`, -0 included; `r - (-2 pi) = r + 2 pi` exactly), and on SSE2, which has no blend,
+/// a compare and an and instead of a compare and three logical operations.
 #[inline(always)]
 pub fn wrap_rad(x: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
@@ -80,12 +84,17 @@ pub fn wrap_rad(x: f64) -> f64 {
     let k = (x * (1.0 / TAU) + ROUND_MAGIC) - ROUND_MAGIC;
     // r = x - 2 pi k, in [-pi, pi] up to rounding
     let r = x - TAU * k;
-    let r = if r > PI { r - TAU } else { r };
-    if r <= -PI {
-        r + TAU
-    } else {
-        r
-    }
+    // r > pi: r - 2 pi
+    let r = r - masked(r > PI, TAU);
+    // r <= -pi: r + 2 pi
+    r - masked(r <= -PI, -TAU)
+}
+
+/// `if c { x } else { 0.0 }` as an and of `x`'s bits with a mask, so that the compiler emits
+/// a compare and an and rather than folding a subtraction of it back into a select.
+#[inline(always)]
+fn masked(c: bool, x: f64) -> f64 {
+    f64::from_bits(x.to_bits() & (c as u64).wrapping_neg())
 }
 
 /// Relative log weight below which a particle's weight is exactly 0.
@@ -156,7 +165,8 @@ pub fn ln_positive(x: f64) -> f64 {
 pub fn ln_at_least_one(x: f64) -> f64 {
     let (m, e) = ln_split(x);
     let r = ln_assemble(m, e);
-    if x < f64::INFINITY {
+    // (`x <= MAX` is one ordered compare, false for +inf and NaN)
+    if x <= f64::MAX {
         r
     } else {
         x
@@ -236,6 +246,54 @@ mod tests {
         assert_eq!(wrap_rad(PI), PI);
         assert_eq!(wrap_rad(-PI), PI);
         assert!(wrap_rad(f64::NAN).is_nan());
+    }
+
+    /// `wrap_rad` as it was written before the masked corrections (two selects): the
+    /// reference for its bits.
+    fn wrap_rad_by_selects(x: f64) -> f64 {
+        let k = (x * (1.0 / TAU) + ROUND_MAGIC) - ROUND_MAGIC;
+        let r = x - TAU * k;
+        let r = if r > PI { r - TAU } else { r };
+        if r <= -PI {
+            r + TAU
+        } else {
+            r
+        }
+    }
+
+    #[test]
+    fn wrap_gives_the_bits_of_the_select_form() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            PI,
+            -PI,
+            TAU,
+            -TAU,
+            3.0 * PI,
+            -3.0 * PI,
+            1e300,
+            f64::NAN,
+        ];
+        for k in -40..=40 {
+            // the edges: odd multiples of pi and their neighbours
+            let edge = f64::from(2 * k + 1) * PI;
+            xs.extend([edge, edge.next_up(), edge.next_down(), -edge]);
+        }
+        for _ in 0..20_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            xs.push((state >> 11) as f64 * 2f64.powi(-53) * 200.0 - 100.0);
+        }
+        for x in xs {
+            let (a, b) = (wrap_rad(x), wrap_rad_by_selects(x));
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "{x:e}"
+            );
+        }
     }
 
     #[test]
