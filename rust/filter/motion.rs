@@ -91,22 +91,36 @@ pub struct StateBounds {
 /// blends).
 #[inline(always)]
 pub(crate) fn clamp_state(d: &mut [f64], v: &mut [f64], bounds: StateBounds) {
+    let (lo, hi, vm) = clamp_limits(bounds);
+    for x in d.iter_mut() {
+        *x = clamp_one(*x, lo, hi);
+    }
+    for u in v.iter_mut() {
+        *u = clamp_one(*u, -vm, vm);
+    }
+}
+
+/// `(lo, hi, v_max)` of [`clamp_state`]: a NaN upper bound, or one below the lower bound,
+/// clamps nothing: +inf (decided once, not per particle).
+#[inline(always)]
+fn clamp_limits(bounds: StateBounds) -> (f64, f64, f64) {
     let lo = bounds.d_min_m;
-    // a NaN upper bound, or one below the lower bound, clamps nothing: +inf (decided once,
-    // not per particle)
     let hi = if bounds.d_max_m >= lo {
         bounds.d_max_m
     } else {
         f64::INFINITY
     };
-    for x in d.iter_mut() {
-        let y = if *x < lo { lo } else { *x };
-        *x = if y > hi { hi } else { y };
-    }
-    let vm = bounds.v_max_mps;
-    for u in v.iter_mut() {
-        let y = if *u < -vm { -vm } else { *u };
-        *u = if y > vm { vm } else { y };
+    (lo, hi, bounds.v_max_mps)
+}
+
+/// `x` raised to `lo`, then lowered to `hi` (selects: NaN bounds change nothing).
+#[inline(always)]
+fn clamp_one(x: f64, lo: f64, hi: f64) -> f64 {
+    let y = if x < lo { lo } else { x };
+    if y > hi {
+        hi
+    } else {
+        y
     }
 }
 
@@ -175,45 +189,75 @@ struct Drawing<'a> {
 impl Kernel for Drawing<'_> {
     type Output = ();
 
-    /// The loop of [`predict_drawing_within`].
+    /// The loop of [`predict_drawing_within`], monomorphised on whether there is an offset
+    /// diffusion and a clamp (so that the per-particle pass has no test of either).
     #[inline(always)]
     fn run(self) {
+        match (self.noise.offset_m > 0.0, self.bounds) {
+            (false, None) => self.blocks::<false, false>(NO_BOUNDS),
+            (true, None) => self.blocks::<true, false>(NO_BOUNDS),
+            (false, Some(b)) => self.blocks::<false, true>(b),
+            (true, Some(b)) => self.blocks::<true, true>(b),
+        }
+    }
+}
+
+/// A placeholder for the loops without a clamp (never read by them).
+const NO_BOUNDS: StateBounds = StateBounds {
+    d_min_m: f64::NEG_INFINITY,
+    d_max_m: f64::INFINITY,
+    v_max_mps: f64::INFINITY,
+};
+
+impl Drawing<'_> {
+    /// Block by block: the draws of `e_d`, `e_v` (and `delta` with `DIFFUSE`), then one pass
+    /// over the block's particles doing, per particle, what the separate passes did (the
+    /// prediction, `d += delta`, the clamp with `CLAMP`): the same operations in the same
+    /// order per particle, so the same bits, with each `d` and `v` loaded and stored once;
+    /// then `prev_d[c] += delta` per slot.
+    #[inline(always)]
+    fn blocks<const DIFFUSE: bool, const CLAMP: bool>(self, bounds: StateBounds) {
         let (d, v, noise, dt_s) = (&mut *self.d, &mut *self.v, self.noise, self.dt_s);
         let n = d.len();
-        let diffuse = noise.offset_m > 0.0;
+        let (lo, hi, vm) = clamp_limits(bounds);
         // the generator state in a local, so it stays in registers
         let mut g = self.normals.clone();
         // the draws stay single precision until used: `e = sigma f64(z)`
         let (mut zd, mut zv, mut zo) = ([0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK]);
+        let mut delta = [0.0; BLOCK];
         let mut start = 0;
         while start < n {
             let end = (start + BLOCK).min(n);
             let (db, vb) = (&mut d[start..end], &mut v[start..end]);
             g.standard_block_f32(self.isa, &mut zd);
             g.standard_block_f32(self.isa, &mut zv);
-            for ((x, u), (a, b)) in db.iter_mut().zip(vb.iter_mut()).zip(zd.iter().zip(&zv)) {
-                // d_i = d_{i-1} + v_{i-1} dt + e_d ; v_i = v_{i-1} + e_v
-                *x += *u * dt_s + noise.d_m * f64::from(*a);
-                *u += noise.v_mps * f64::from(*b);
-            }
-            if diffuse {
+            if DIFFUSE {
                 g.standard_block_f32(self.isa, &mut zo);
-                let mut delta = [0.0; BLOCK];
                 for (e, z) in delta.iter_mut().zip(&zo) {
                     *e = f64::from(*z) * noise.offset_m;
                 }
-                // d += delta; prev_d[c] += delta for every slot (NaN + delta = NaN)
-                for (x, z) in db.iter_mut().zip(&delta) {
-                    *x += z;
+            }
+            let draws = zd.iter().zip(&zv).zip(&delta);
+            for ((x, u), ((a, b), e)) in db.iter_mut().zip(vb.iter_mut()).zip(draws) {
+                // d_i = d_{i-1} + v_{i-1} dt + e_d ; v_i = v_{i-1} + e_v
+                let mut xi = *x + (*u * dt_s + noise.d_m * f64::from(*a));
+                let mut ui = *u + noise.v_mps * f64::from(*b);
+                if DIFFUSE {
+                    // d += delta
+                    xi += e;
                 }
+                if CLAMP {
+                    (xi, ui) = (clamp_one(xi, lo, hi), clamp_one(ui, -vm, vm));
+                }
+                (*x, *u) = (xi, ui);
+            }
+            if DIFFUSE {
+                // prev_d[c] += delta for every slot (NaN + delta = NaN)
                 for row in self.prev_d.chunks_exact_mut(n) {
                     for (x, z) in row[start..end].iter_mut().zip(&delta) {
                         *x += z;
                     }
                 }
-            }
-            if let Some(bounds) = self.bounds {
-                clamp_state(db, vb, bounds);
             }
             start = end;
         }

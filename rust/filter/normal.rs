@@ -165,7 +165,9 @@ impl NormalStream {
     #[inline(always)]
     pub fn standard_block_f32(&mut self, isa: Isa, out: &mut [f32; BLOCK]) {
         // split the words first, so the f32 work below runs over all PAIRS lanes at once
-        let (lo, hi) = self.halves(isa);
+        // (written in place: returned by value, the arrays were copied once more)
+        let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
+        self.halves(isa, &mut lo, &mut hi);
         let (cos_part, sin_part) = out.split_at_mut(PAIRS);
         for k in 0..PAIRS {
             (cos_part[k], sin_part[k]) = box_muller(lo[k], hi[k]);
@@ -178,13 +180,12 @@ impl NormalStream {
     /// operations), since LLVM keeps the portable loop scalar there: SSE2 has no 64-bit
     /// rotation.
     #[inline(always)]
-    fn halves(&mut self, isa: Isa) -> ([u32; PAIRS], [u32; PAIRS]) {
+    fn halves(&mut self, isa: Isa, lo: &mut [u32; PAIRS], hi: &mut [u32; PAIRS]) {
         #[cfg(target_arch = "x86_64")]
         if isa == Isa::Baseline {
-            return self.halves_sse2();
+            return self.halves_sse2(lo, hi);
         }
         let _ = isa;
-        let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
         let (first, second) = self.next_two();
         for (half, words) in [first, second].iter().enumerate() {
             for (l, &word) in words.iter().enumerate() {
@@ -192,7 +193,6 @@ impl NormalStream {
                 hi[half * LANES + l] = (word >> 32) as u32;
             }
         }
-        (lo, hi)
     }
 
     /// [`halves`](Self::halves) in SSE2 (part of every x86-64 CPU): each group of two lanes'
@@ -201,7 +201,7 @@ impl NormalStream {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     #[allow(unused_unsafe)] // the intrinsics are safe functions since Rust 1.87 (MSRV 1.85)
-    fn halves_sse2(&mut self) -> ([u32; PAIRS], [u32; PAIRS]) {
+    fn halves_sse2(&mut self, lo: &mut [u32; PAIRS], hi: &mut [u32; PAIRS]) {
         use std::arch::x86_64::{
             __m128i, _mm_add_epi64, _mm_castps_si128, _mm_castsi128_ps, _mm_loadu_si128,
             _mm_or_si128, _mm_setzero_si128, _mm_shuffle_ps, _mm_slli_epi64, _mm_srli_epi64,
@@ -235,7 +235,6 @@ impl NormalStream {
                 unsafe { _mm_storeu_si128(row[at..at + 2].as_mut_ptr().cast(), v) };
             }
         }
-        let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
         for (half, w) in words.iter().enumerate() {
             for j in 0..LANES / 4 {
                 let at = half * LANES + 4 * j;
@@ -249,7 +248,6 @@ impl NormalStream {
                 }
             }
         }
-        (lo, hi)
     }
 
     /// [`standard_block_f32`](Self::standard_block_f32) widened to `f64` (exactly).
@@ -565,7 +563,8 @@ mod tests {
         let (mut a, mut b) = (NormalStream::new(23), NormalStream::new(23));
         for _ in 0..500 {
             let (first, second) = a.next_two();
-            let (lo, hi) = b.halves(Isa::Baseline);
+            let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
+            b.halves(Isa::Baseline, &mut lo, &mut hi);
             for (half, words) in [first, second].iter().enumerate() {
                 for (l, &word) in words.iter().enumerate() {
                     assert_eq!(lo[half * LANES + l], word as u32);
