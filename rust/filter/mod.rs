@@ -632,6 +632,7 @@ impl ParticleFilter {
         // with the offset diffusion on, the cached L(prev_d) is never read, so not gathered
         let with_paths = self.caches_paths();
         let arrays = Gathered {
+            isa: self.isa,
             u0,
             w: &self.w[..n],
             marks: &mut self.marks,
@@ -802,6 +803,7 @@ impl<const RANGE: u8, const PHASE: bool, const FRESH: bool> Kernel
 /// Operands of one resampling: the uniform, weights, scratch, and `(particles, gathered copy)`
 /// per array (the per-slot arrays slot-major, `n` per slot).
 struct Gathered<'a> {
+    isa: Isa,
     u0: f64,
     w: &'a [f64],
     marks: &'a mut [u32],
@@ -819,7 +821,7 @@ impl<'a> Kernel for Gathered<'a> {
     /// every array, four arrays per pass (one index load for four copies).
     #[inline(always)]
     fn run(self) {
-        resample::systematic_unchecked(self.w, self.u0, self.marks, self.idx);
+        resample::systematic_unchecked(self.isa, self.w, self.u0, self.marks, self.idx);
         let idx = &*self.idx;
         let n = idx.len();
         let rows = |(src, out): (&'a [f64], &'a mut [f64])| {

@@ -1,6 +1,7 @@
 //! Systematic resampling with the uniform passed in (index-for-index comparable with a numpy
 //! implementation).
 
+use crate::isa::Isa;
 use crate::{check_len, CoreError, CoreResult};
 
 /// Fraction bits `S` of the fixed-point weights for `n` particles: `min(51, 62 - bits(n))`,
@@ -30,13 +31,20 @@ pub fn fixed_point_bits(n: usize) -> u32 {
 ///    decreases). One integer add per particle on the loop-carried chain.
 /// 2. `idx[j] = #{i : K_i <= j} = max_{k <= j} marks[k]`, a running maximum, taken over
 ///    blocks of [`SCAN`] in `log2(SCAN)` vector steps ([`prefix_max`]). Every index is
-///    below `N` (the last particle marks nothing below `N`).
+///    below `N` (the last particle marks nothing below `N`). On the x86-64 baseline, four
+///    marks at a time in SSE2 ([`last_marks_sse2`]: the same integers).
 ///
 /// The data-dependent merge loop this replaces mispredicted about once per particle; a
 /// scalar running maximum is turned back into a branch by the compiler, and a floating-point
 /// cumulative sum is a chain of 4-cycle adds.
 #[inline(always)]
-pub(crate) fn systematic_unchecked(w: &[f64], u0: f64, marks: &mut [u32], idx: &mut [u32]) {
+pub(crate) fn systematic_unchecked(
+    isa: Isa,
+    w: &[f64],
+    u0: f64,
+    marks: &mut [u32],
+    idx: &mut [u32],
+) {
     const TWO52: f64 = 4_503_599_627_370_496.0;
     let n = w.len();
     let bits = fixed_point_bits(n);
@@ -60,6 +68,11 @@ pub(crate) fn systematic_unchecked(w: &[f64], u0: f64, marks: &mut [u32], idx: &
     }
     // (the last particle has K_{N-1} = N: it marks no pointer below N)
     let (idx, marks) = (&mut idx[..n], &marks[..n]);
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Baseline {
+        return last_marks_sse2(marks, idx);
+    }
+    let _ = isa;
     let mut running = 0;
     let mut outs = idx.chunks_exact_mut(SCAN);
     let mut ins = marks.chunks_exact(SCAN);
@@ -93,6 +106,51 @@ fn prefix_max(b: &mut [u32; SCAN], carry: u32) -> u32 {
         *x = (*x).max(carry);
     }
     b[SCAN - 1]
+}
+
+/// Pass 2 of [`systematic_unchecked`] in SSE2 (part of every x86-64 CPU), which has no
+/// unsigned 32-bit maximum (LLVM keeps [`prefix_max`] scalar there): `idx[j] = max_{k <= j}
+/// marks[k]` as "the last nonzero mark up to `j`" (0 if none), which is the same integer
+/// because the nonzero marks increase with `k` (`K` never decreases, so a mark at a larger
+/// `k` comes from a larger `i`). Per four marks `v`: `fill(v, t) = v | (t & (v == 0))` with
+/// `t` = `v` shifted up one lane, then two lanes (the last nonzero within the four), then
+/// with `t` = the previous four's last value (a compare, an and and an or per step).
+///
+/// Not inlined: one call per resampling, and inlined, its vectors pushed the gather loop
+/// after it (rust/filter/mod.rs) to spill a pointer on every particle.
+#[cfg(target_arch = "x86_64")]
+#[inline(never)]
+#[allow(unused_unsafe)] // the intrinsics are safe functions since Rust 1.87 (MSRV 1.85)
+fn last_marks_sse2(marks: &[u32], idx: &mut [u32]) {
+    use std::arch::x86_64::{
+        __m128i, _mm_and_si128, _mm_cmpeq_epi32, _mm_cvtsi128_si32, _mm_loadu_si128, _mm_or_si128,
+        _mm_setzero_si128, _mm_shuffle_epi32, _mm_slli_si128, _mm_storeu_si128,
+    };
+    let n = marks.len().min(idx.len());
+    // SAFETY (every block below): SSE2 is in the x86-64 baseline; the unaligned loads and
+    // stores touch four in-bounds u32 (`j + 4 <= n`).
+    let fill = |v: __m128i, t: __m128i| unsafe {
+        _mm_or_si128(v, _mm_and_si128(t, _mm_cmpeq_epi32(v, _mm_setzero_si128())))
+    };
+    let mut carry = unsafe { _mm_setzero_si128() };
+    let mut j = 0;
+    while j + 4 <= n {
+        unsafe {
+            let v = _mm_loadu_si128(marks[j..j + 4].as_ptr().cast());
+            let v = fill(v, _mm_slli_si128::<4>(v));
+            let v = fill(v, _mm_slli_si128::<8>(v));
+            let v = fill(v, carry);
+            _mm_storeu_si128(idx[j..j + 4].as_mut_ptr().cast(), v);
+            // the last value in every lane
+            carry = _mm_shuffle_epi32::<0b11_11_11_11>(v);
+        }
+        j += 4;
+    }
+    let mut running = unsafe { _mm_cvtsi128_si32(carry) } as u32;
+    for (o, &m) in idx[j..n].iter_mut().zip(&marks[j..n]) {
+        running = running.max(m);
+        *o = running;
+    }
 }
 
 /// Brute-force definition (tests only): first `i` with `N C_i > j 2^S + U0` in the fixed
@@ -152,7 +210,8 @@ pub fn systematic_resample_into(w: &[f64], u0: f64, idx: &mut [usize]) -> CoreRe
     }
     let mut marks = vec![0; w.len() + 1];
     let mut idx32 = vec![0; w.len()];
-    systematic_unchecked(w, u0, &mut marks, &mut idx32);
+    // (this wrapper is compiled for the baseline only)
+    systematic_unchecked(Isa::Baseline, w, u0, &mut marks, &mut idx32);
     for (o, &i) in idx.iter_mut().zip(&idx32) {
         *o = i as usize;
     }
@@ -260,6 +319,45 @@ mod tests {
                 }
                 let textbook = cumsum.iter().position(|&c| c > ptr).unwrap_or(n - 1);
                 assert_eq!(i, textbook, "pointer {j}");
+            }
+        }
+    }
+
+    #[test]
+    fn every_path_gives_the_same_indices() {
+        // the baseline's SSE2 pass (x86-64) against the portable running maximum, with runs
+        // of unmarked pointers (heavy particles) and of particles without a copy
+        let mut state = 99u64;
+        for &n in &[1usize, 3, 4, 5, 17, 64, 1000, 1003] {
+            for trial in 0..20 {
+                let raw: Vec<f64> = (0..n)
+                    .map(|_| {
+                        state ^= state << 13;
+                        state ^= state >> 7;
+                        state ^= state << 17;
+                        let x = (state >> 11) as f64 / (1u64 << 53) as f64;
+                        if trial % 2 == 0 && x < 0.8 {
+                            0.0
+                        } else {
+                            x.powi(1 + trial % 7)
+                        }
+                    })
+                    .collect();
+                let total: f64 = raw.iter().sum();
+                if total == 0.0 {
+                    continue;
+                }
+                let w: Vec<f64> = raw.iter().map(|x| x / total).collect();
+                let u0 = (state >> 11) as f64 / (1u64 << 53) as f64;
+                let run = |isa: Isa| {
+                    let (mut marks, mut idx) = (vec![7; n + 1], vec![0; n]);
+                    systematic_unchecked(isa, &w, u0, &mut marks, &mut idx);
+                    idx
+                };
+                let expect = run(Isa::Avx2); // portable loop (never the SSE2 pass)
+                for isa in Isa::ALL {
+                    assert_eq!(run(isa), expect, "{isa} n={n}");
+                }
             }
         }
     }
