@@ -131,6 +131,35 @@ pub fn exp_non_positive(x: f64) -> f64 {
     }
 }
 
+/// [`exp_non_positive`] of `L` values at once, each step of it over all the lanes before the
+/// next (the same operations per lane, so the same bits): `L / 2` independent SSE2 vectors
+/// side by side, so that the polynomial's chain of dependent multiply-adds of one vector does
+/// not leave the two-lane path waiting (the wider paths hold the lanes in fewer registers).
+#[inline(always)]
+pub fn exp_non_positive_lanes<const L: usize>(x: [f64; L]) -> [f64; L] {
+    const LOG2_E: f64 = std::f64::consts::LOG2_E;
+    let xc = x.map(|v| if v < EXP_CUTOFF { EXP_CUTOFF } else { v });
+    let shifted = xc.map(|v| v * LOG2_E + ROUND_MAGIC);
+    let mut r = [0.0; L];
+    for k in 0..L {
+        let kf = shifted[k] - ROUND_MAGIC;
+        r[k] = (xc[k] - kf * LN2_HI) - kf * LN2_LO;
+    }
+    let mut p = [INV_FACTORIALS[0]; L];
+    for &c in &INV_FACTORIALS[1..] {
+        for k in 0..L {
+            p[k] = p[k] * r[k] + c;
+        }
+    }
+    let mut out = [0.0; L];
+    for k in 0..L {
+        let e = (shifted[k].to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
+        let scale = f64::from_bits((e.wrapping_add(1023) as u64) << 52);
+        out[k] = if x[k] < EXP_CUTOFF { 0.0 } else { p[k] * scale };
+    }
+    out
+}
+
 /// `ln x` for `x > 0`, branch-free and vectorisable (selects, no calls).
 ///
 /// `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, `ln x = e ln 2 + 2 atanh(f)`,
@@ -319,6 +348,33 @@ mod tests {
         assert_eq!(exp_non_positive(-1e6), 0.0);
         assert_eq!(exp_non_positive(f64::NEG_INFINITY), 0.0);
         assert!(exp_non_positive(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn exp_lanes_give_the_bits_of_exp() {
+        let mut xs: Vec<f64> = (0..=20_000)
+            .map(|i| EXP_CUTOFF * 1.01 * (f64::from(i) / 20_000.0).powi(3))
+            .collect();
+        xs.extend([
+            0.0,
+            -0.0,
+            EXP_CUTOFF,
+            EXP_CUTOFF.next_up(),
+            -1e300,
+            f64::NEG_INFINITY,
+        ]);
+        xs.push(f64::NAN);
+        for chunk in xs.chunks(8) {
+            let mut x = [0.0; 8];
+            x[..chunk.len()].copy_from_slice(chunk);
+            for (a, &v) in exp_non_positive_lanes(x).iter().zip(&x) {
+                let b = exp_non_positive(v);
+                assert!(
+                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                    "{v:e}"
+                );
+            }
+        }
     }
 
     /// `ln_positive` as it was written before the exponent trick (the mantissa halved and the

@@ -172,9 +172,16 @@ fn normalize_body(isa: Isa, log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreR
     let (log_w, w) = (&mut log_w[..n], &mut w[..n]);
     // e_i = exp(lw_i - max) in [0, 1], then their sum: two passes, so that the exponential's
     // loop has the registers for its constants (with the 32 accumulators beside it, SSE2's
-    // sixteen registers spilled and shuffled them every vector); the sum's bits are the same
-    for (wi, lw) in w.iter_mut().zip(log_w.iter()) {
-        *wi = exp_non_positive(*lw - max);
+    // sixteen registers spilled and shuffled them every vector); the sum's bits are the same.
+    // On the baseline, eight at a time (four SSE2 vectors' polynomials side by side: one
+    // vector's chain of dependent multiply-adds left the two-lane path waiting, 3-4 % of the
+    // update measured by examples/kernel_times.rs)
+    if isa == Isa::Baseline {
+        exp_lanes_into(w, log_w, max);
+    } else {
+        for (wi, lw) in w.iter_mut().zip(log_w.iter()) {
+            *wi = exp_non_positive(*lw - max);
+        }
     }
     let sum = sum_pairs(isa, w, w, |wi, _| wi);
     // the maximum contributes exp(0) = 1; anything else is NaN / inf / all -inf
@@ -196,6 +203,23 @@ fn normalize_body(isa: Isa, log_w: &mut [f64], w: &mut [f64], max: f64) -> CoreR
         x * x
     });
     Ok((1.0 / sum_sq).clamp(1.0, n as f64))
+}
+
+/// Lanes of [`exp_lanes_into`]: four SSE2 vectors.
+const EXP_LANES: usize = 8;
+
+/// `w_i = exp(lw_i - max)` [`EXP_LANES`] at a time ([`exp_non_positive_lanes`]), the rest one
+/// by one: the bits of the one-by-one loop.
+#[inline(always)]
+fn exp_lanes_into(w: &mut [f64], log_w: &[f64], max: f64) {
+    let (mut wc, mut lc) = (w.chunks_exact_mut(EXP_LANES), log_w.chunks_exact(EXP_LANES));
+    for (wo, li) in (&mut wc).zip(&mut lc) {
+        let x: [f64; EXP_LANES] = std::array::from_fn(|k| li[k] - max);
+        wo.copy_from_slice(&crate::math::exp_non_positive_lanes(x));
+    }
+    for (wi, lw) in wc.into_remainder().iter_mut().zip(lc.remainder()) {
+        *wi = exp_non_positive(*lw - max);
+    }
 }
 
 /// Normalises `log_w` in place (to normalised log weights) and writes `w`; returns the ESS.
