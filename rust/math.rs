@@ -202,6 +202,32 @@ pub fn ln_at_least_one(x: f64) -> f64 {
     }
 }
 
+/// [`ln_at_least_one`] of `L` values at once, each step over all the lanes before the next
+/// (the same operations per lane, so the same bits; see [`exp_non_positive_lanes`]).
+#[inline(always)]
+pub fn ln_at_least_one_lanes<const L: usize>(x: [f64; L]) -> [f64; L] {
+    let (mut m, mut e) = ([0.0; L], [0.0; L]);
+    for k in 0..L {
+        (m[k], e[k]) = ln_split(x[k]);
+    }
+    // ln_assemble, step by step over the lanes
+    let f: [f64; L] = std::array::from_fn(|k| (m[k] - 1.0) / (m[k] + 1.0));
+    let f2 = f.map(|v| v * v);
+    let mut p = [INV_ODD[0]; L];
+    for &c in &INV_ODD[1..] {
+        for k in 0..L {
+            p[k] = p[k] * f2[k] + c;
+        }
+    }
+    let mut out = [0.0; L];
+    for k in 0..L {
+        let ln_m = 2.0 * f[k] + 2.0 * f[k] * (f2[k] * p[k]);
+        let r = e[k] * LN2_HI + (ln_m + e[k] * LN2_LO);
+        out[k] = if x[k] <= f64::MAX { r } else { x[k] };
+    }
+    out
+}
+
 /// `(m, e)` with `x = 2^e m`, `m` in `[sqrt(1/2), sqrt(2))`, for a normal `x > 0`.
 ///
 /// Without a comparison or select: adding `C = bits(1) - bits(sqrt(1/2))` to the bits of `x`
@@ -369,6 +395,32 @@ mod tests {
             x[..chunk.len()].copy_from_slice(chunk);
             for (a, &v) in exp_non_positive_lanes(x).iter().zip(&x) {
                 let b = exp_non_positive(v);
+                assert!(
+                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                    "{v:e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn ln_lanes_give_the_bits_of_ln() {
+        let mut xs: Vec<f64> = (0..20_000)
+            .map(|i| 1.0 + (f64::from(i) * 0.37).powi(5))
+            .collect();
+        xs.extend([
+            1.0,
+            1.0f64.next_up(),
+            std::f64::consts::SQRT_2,
+            f64::MAX,
+            f64::INFINITY,
+        ]);
+        xs.push(f64::NAN);
+        for chunk in xs.chunks(8) {
+            let mut x = [1.0; 8];
+            x[..chunk.len()].copy_from_slice(chunk);
+            for (a, &v) in ln_at_least_one_lanes(x).iter().zip(&x) {
+                let b = ln_at_least_one(v);
                 assert!(
                     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
                     "{v:e}"

@@ -8,7 +8,7 @@ use std::f64::consts::{PI, TAU};
 /// Most range candidates one update can carry (`range_candidates` is validated against it).
 pub const MAX_RANGE_CANDIDATES: usize = 16;
 
-pub use crate::math::{ln_at_least_one, ln_gamma, ln_positive};
+pub use crate::math::{ln_at_least_one, ln_at_least_one_lanes, ln_gamma, ln_positive};
 
 /// The range noise model: Student-t with `dof` degrees of freedom and scale `sigma`, or a
 /// Gaussian (`dof = 0`, the paper).
@@ -304,6 +304,27 @@ impl RangeMixture {
         )
     }
 
+    /// `out[i] = log_t3_single(d_m[i])` (its bits), eight at a time: each step of the
+    /// logarithm over four SSE2 vectors side by side ([`ln_at_least_one_lanes`]).
+    #[inline(always)]
+    pub fn log_t3_single_into(&self, d_m: &[f64], out: &mut [f64]) {
+        const L: usize = 8;
+        let (mut oc, mut dc) = (out.chunks_exact_mut(L), d_m.chunks_exact(L));
+        for (o, d) in (&mut oc).zip(&mut dc) {
+            let q: [f64; L] = std::array::from_fn(|k| {
+                let r = d[k] - self.z_m[0];
+                1.0 + r * r * self.noise.inv_scale
+            });
+            let l = ln_at_least_one_lanes(q);
+            for (ok, lk) in o.iter_mut().zip(l) {
+                *ok = self.floored(self.noise.log_norm - 2.0 * lk);
+            }
+        }
+        for (o, &d) in oc.into_remainder().iter_mut().zip(dc.remainder()) {
+            *o = self.log_t3_single(d);
+        }
+    }
+
     /// Student-t, nu = 3 (power -2, no log or pow per term):
     /// `log p = log_norm + log sum_k pi_k (1 + (z_k - d)^2 / (3 sigma^2))^-2`.
     #[inline(always)]
@@ -518,6 +539,30 @@ mod tests {
                 wk / total * f
             })
             .sum()
+    }
+
+    #[test]
+    fn t3_single_lanes_give_its_bits() {
+        // eight at a time and the remainder one by one, with and without the outlier floor,
+        // far tails (the floor), the candidate itself, NaN
+        let noise = RangeNoise::new(0.07, 3.0).unwrap();
+        for eps in [0.0, 0.05] {
+            let lik = RangeMixture::new(noise, &[2.0], &[1.0])
+                .unwrap()
+                .with_outliers(eps, 0.1)
+                .unwrap();
+            let mut d: Vec<f64> = (0..1003).map(|i| -3.0 + 0.0071 * f64::from(i)).collect();
+            d.extend([2.0, 1e150, -1e150, f64::NAN, 2.0 + 1e-300]);
+            let mut out = vec![0.0; d.len()];
+            lik.log_t3_single_into(&d, &mut out);
+            for (&x, &o) in d.iter().zip(&out) {
+                let e = lik.log_t3_single(x);
+                assert!(
+                    o.to_bits() == e.to_bits() || (o.is_nan() && e.is_nan()),
+                    "{x}"
+                );
+            }
+        }
     }
 
     #[test]

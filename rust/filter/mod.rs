@@ -590,6 +590,8 @@ impl ParticleFilter {
             log_w: &mut self.log_w[..n],
             prev_d_m: &mut self.prev_d_m[slot * n..(slot + 1) * n],
             prev_path_m: &mut self.prev_path_m[slot * n..(slot + 1) * n],
+            // (the resampling's scratch, free between resamplings)
+            range_scratch: (self.isa == Isa::Baseline).then(|| &mut self.d_tmp[..n]),
         };
         self.isa.run(pass)
     }
@@ -743,6 +745,9 @@ struct Pass<'a, const RANGE: u8, const PHASE: bool, const FRESH: bool> {
     log_w: &'a mut [f64],
     prev_d_m: &'a mut [f64],
     prev_path_m: &'a mut [f64],
+    /// On the baseline path: where the Student-t range terms go in a first pass, eight
+    /// particles side by side (see [`Pass::run`]); `None`: computed in the main loop.
+    range_scratch: Option<&'a mut [f64]>,
 }
 
 impl<const RANGE: u8, const PHASE: bool, const FRESH: bool> Kernel
@@ -754,8 +759,40 @@ impl<const RANGE: u8, const PHASE: bool, const FRESH: bool> Kernel
     /// returns the maximum log weight. `FRESH`: recompute `L(prev_d)` (the offset diffusion
     /// moved `prev_d`) instead of using the cache. No reductions and no data-dependent
     /// branches in the main loop (vectorisable); the maximum is a second pass.
+    ///
+    /// On the baseline path the Student-t range term (its logarithm a division and a chain of
+    /// nine dependent multiply-adds) goes first, eight particles side by side into the scratch
+    /// ([`RangeMixture::log_t3_single_lanes`], the same bits), and the main loop reads it:
+    /// one SSE2 vector's chain at a time left the two-lane path waiting.
     #[inline(always)]
-    fn run(self) -> f64 {
+    fn run(mut self) -> f64 {
+        let n = self.d_m.len();
+        match self.range_scratch.take() {
+            Some(scratch) if RANGE == range_code::STUDENT_T3_SINGLE => {
+                let scratch = &mut scratch[..n];
+                self.range.log_t3_single_into(self.d_m, scratch);
+                self.main_loop(|i, _| scratch[i])
+            }
+            _ => {
+                let range = self.range;
+                self.main_loop(|_, d| match RANGE {
+                    range_code::GAUSSIAN_SINGLE => range.log_gaussian_single(d),
+                    range_code::GAUSSIAN_MIXTURE => range.log_gaussian_mixture(d),
+                    range_code::STUDENT_T3_SINGLE => range.log_t3_single(d),
+                    range_code::STUDENT_T3 => range.log_t3(d),
+                    range_code::STUDENT_T3_FIXED => range.log_t3_fixed(d),
+                    range_code::STUDENT_T => range.log_t(d),
+                    _ => 0.0,
+                })
+            }
+        }
+    }
+}
+
+impl<const RANGE: u8, const PHASE: bool, const FRESH: bool> Pass<'_, RANGE, PHASE, FRESH> {
+    /// The loop of [`Pass::run`], `range_of(i, d)` the range term of particle `i` at `d`.
+    #[inline(always)]
+    fn main_loop(self, range_of: impl Fn(usize, f64) -> f64) -> f64 {
         let n = self.d_m.len();
         let (log_w, prev_d, prev_path) = (
             &mut self.log_w[..n],
@@ -768,15 +805,7 @@ impl<const RANGE: u8, const PHASE: bool, const FRESH: bool> Kernel
             let path = self.geometry.path_m(d);
             let mut ll = 0.0;
             // log p(z | d) = log sum_k pi_k f(z_k - d)
-            ll += match RANGE {
-                range_code::GAUSSIAN_SINGLE => self.range.log_gaussian_single(d),
-                range_code::GAUSSIAN_MIXTURE => self.range.log_gaussian_mixture(d),
-                range_code::STUDENT_T3_SINGLE => self.range.log_t3_single(d),
-                range_code::STUDENT_T3 => self.range.log_t3(d),
-                range_code::STUDENT_T3_FIXED => self.range.log_t3_fixed(d),
-                range_code::STUDENT_T => self.range.log_t(d),
-                _ => 0.0,
-            };
+            ll += range_of(i, d);
             if PHASE {
                 // L(prev_d): NaN without a previous distance on this slot
                 let lp = if FRESH {
