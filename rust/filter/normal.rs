@@ -169,8 +169,16 @@ impl NormalStream {
         let (mut lo, mut hi) = ([0u32; PAIRS], [0u32; PAIRS]);
         self.halves(isa, &mut lo, &mut hi);
         let (cos_part, sin_part) = out.split_at_mut(PAIRS);
-        for k in 0..PAIRS {
-            (cos_part[k], sin_part[k]) = box_muller(lo[k], hi[k]);
+        if isa == Isa::Baseline {
+            // the logarithm's steps over the four SSE2 vectors side by side (on the wider
+            // paths, which hold the lanes in one or two vectors, this was slower)
+            let cos_part: &mut [f32; PAIRS] = cos_part.try_into().expect("PAIRS outputs");
+            let sin_part: &mut [f32; PAIRS] = sin_part.try_into().expect("PAIRS outputs");
+            box_muller_lanes(&lo, &hi, cos_part, sin_part);
+        } else {
+            for k in 0..PAIRS {
+                (cos_part[k], sin_part[k]) = box_muller(lo[k], hi[k]);
+            }
         }
     }
 
@@ -331,27 +339,48 @@ fn uniforms(lo: u32, hi: u32) -> (f32, f32) {
 /// is a flip of the sign bit, so the bits are those of `-x`.
 #[inline(always)]
 fn box_muller(lo: u32, hi: u32) -> (f32, f32) {
+    let (mut c, mut s) = ([0.0], [0.0]);
+    box_muller_lanes(&[lo], &[hi], &mut c, &mut s);
+    (c[0], s[0])
+}
+
+/// [`box_muller`] of `L` words at once (`cos_out[k]`, `sin_out[k]` from `lo[k]`, `hi[k]`), the
+/// logarithm's steps over all the lanes side by side ([`ln_unit_lanes`]): the same operations
+/// per lane, so the same bits, with the polynomial chains of several SSE2 vectors interleaved
+/// (one at a time left the four-lane path waiting).
+#[inline(always)]
+fn box_muller_lanes<const L: usize>(
+    lo: &[u32; L],
+    hi: &[u32; L],
+    cos_out: &mut [f32; L],
+    sin_out: &mut [f32; L],
+) {
     const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: round to nearest
-    let (u1, t) = uniforms(lo, hi);
-    // r = sqrt(-2 ln u1)
-    let r = (-2.0 * ln_unit(u1)).sqrt();
-    // quadrant q = round(t) in {0, .., 4}, x = (t - q) pi / 2 in [-pi/4, pi/4] (t - q exact);
-    // t + MAGIC holds q in its low mantissa bits (its unit in the last place is 1)
-    let shifted = t + MAGIC;
-    let q = shifted - MAGIC;
-    let q_bits = shifted.to_bits();
-    let x = (t - q) * std::f32::consts::FRAC_PI_2;
-    let (s, c) = sin_cos_kernel(x);
-    // swap (cos, sin) when q is odd: all-ones mask from bit 0
-    let odd = ((q_bits << 31) as i32 >> 31) as u32;
-    let swap = (c.to_bits() ^ s.to_bits()) & odd;
-    let (cq, sq) = (c.to_bits() ^ swap, s.to_bits() ^ swap);
-    // sign bits: cosine negated for q mod 4 in {1, 2}, sine for q mod 4 in {2, 3}
-    let neg_c = (q_bits ^ (q_bits >> 1)) << 31;
-    let neg_s = (q_bits >> 1) << 31;
-    let cos_t = f32::from_bits(cq ^ neg_c);
-    let sin_t = f32::from_bits(sq ^ neg_s);
-    (r * cos_t, r * sin_t)
+    let (mut u1, mut t) = ([0f32; L], [0f32; L]);
+    for k in 0..L {
+        (u1[k], t[k]) = uniforms(lo[k], hi[k]);
+    }
+    let ln_u1 = ln_unit_lanes(u1);
+    for k in 0..L {
+        // r = sqrt(-2 ln u1)
+        let r = (-2.0 * ln_u1[k]).sqrt();
+        // quadrant q = round(t) in {0, .., 4}, x = (t - q) pi / 2 in [-pi/4, pi/4] (t - q
+        // exact); t + MAGIC holds q in its low mantissa bits (its unit in the last place is 1)
+        let shifted = t[k] + MAGIC;
+        let q = shifted - MAGIC;
+        let q_bits = shifted.to_bits();
+        let x = (t[k] - q) * std::f32::consts::FRAC_PI_2;
+        let (s, c) = sin_cos_kernel(x);
+        // swap (cos, sin) when q is odd: all-ones mask from bit 0
+        let odd = ((q_bits << 31) as i32 >> 31) as u32;
+        let swap = (c.to_bits() ^ s.to_bits()) & odd;
+        let (cq, sq) = (c.to_bits() ^ swap, s.to_bits() ^ swap);
+        // sign bits: cosine negated for q mod 4 in {1, 2}, sine for q mod 4 in {2, 3}
+        let neg_c = (q_bits ^ (q_bits >> 1)) << 31;
+        let neg_s = (q_bits >> 1) << 31;
+        cos_out[k] = r * f32::from_bits(cq ^ neg_c);
+        sin_out[k] = r * f32::from_bits(sq ^ neg_s);
+    }
 }
 
 /// `ln x` for normal `x` in `(0, 1]` (Cephes `logf`, ~1 ulp; no division):
@@ -363,30 +392,52 @@ fn box_muller(lo: u32, hi: u32) -> (f32, f32) {
 /// difference shifted right by 23 is `e` and its mantissa field plus `sqrt(1/2)`'s bits is
 /// `m` (`1.M`, or `1.M / 2` with `e` one up): the values of halving `m >= sqrt 2` and
 /// bumping `e`, exactly.
+#[cfg(test)]
+fn ln_unit(x: f32) -> f32 {
+    ln_unit_lanes([x])[0]
+}
+
+/// [`ln_unit`] of `L` values, each step over all the lanes before the next (the same
+/// operations per lane, so the same bits).
 #[inline(always)]
 #[allow(clippy::excessive_precision)] // Cephes' decimal literals, kept verbatim
-fn ln_unit(x: f32) -> f32 {
+fn ln_unit_lanes<const L: usize>(x: [f32; L]) -> [f32; L] {
     const SQRT_HALF_BITS: u32 = 0x3f35_04f3; // (sqrt 2 as f32) / 2
-    let t = x.to_bits().wrapping_sub(SQRT_HALF_BITS);
-    let m = f32::from_bits((t & 0x007f_ffff).wrapping_add(SQRT_HALF_BITS));
-    // (arithmetic shift: the difference is negative for x < sqrt(1/2))
-    let e = ((t as i32) >> 23) as f32;
-    let f = m - 1.0;
-    let z = f * f;
-    let mut p = 7.037_683_629_2e-2;
-    p = p * f - 1.151_461_031_0e-1;
-    p = p * f + 1.167_699_874_0e-1;
-    p = p * f - 1.242_014_084_6e-1;
-    p = p * f + 1.424_932_278_7e-1;
-    p = p * f - 1.666_805_766_5e-1;
-    p = p * f + 2.000_071_476_5e-1;
-    p = p * f - 2.499_999_399_3e-1;
-    p = p * f + 3.333_333_117_4e-1;
-    let mut y = f * z * p;
-    // ln 2 = 0.693359375 - 2.12194440e-4 (the first part exact in a few bits)
-    y += -2.121_944_4e-4 * e;
-    y += -0.5 * z;
-    (f + y) + 0.693_359_375 * e
+                                             // P's coefficients after the first, signs included (`p f - c` is `p f + (-c)` exactly)
+    const P: [f32; 8] = [
+        -1.151_461_031_0e-1,
+        1.167_699_874_0e-1,
+        -1.242_014_084_6e-1,
+        1.424_932_278_7e-1,
+        -1.666_805_766_5e-1,
+        2.000_071_476_5e-1,
+        -2.499_999_399_3e-1,
+        3.333_333_117_4e-1,
+    ];
+    let (mut f, mut e) = ([0f32; L], [0f32; L]);
+    for k in 0..L {
+        let t = x[k].to_bits().wrapping_sub(SQRT_HALF_BITS);
+        let m = f32::from_bits((t & 0x007f_ffff).wrapping_add(SQRT_HALF_BITS));
+        // (arithmetic shift: the difference is negative for x < sqrt(1/2))
+        e[k] = ((t as i32) >> 23) as f32;
+        f[k] = m - 1.0;
+    }
+    let z = f.map(|v| v * v);
+    let mut p = [7.037_683_629_2e-2f32; L];
+    for c in P {
+        for k in 0..L {
+            p[k] = p[k] * f[k] + c;
+        }
+    }
+    let mut out = [0f32; L];
+    for k in 0..L {
+        let mut y = f[k] * z[k] * p[k];
+        // ln 2 = 0.693359375 - 2.12194440e-4 (the first part exact in a few bits)
+        y += -2.121_944_4e-4 * e[k];
+        y += -0.5 * z[k];
+        out[k] = (f[k] + y) + 0.693_359_375 * e[k];
+    }
+    out
 }
 
 /// `(sin x, cos x)` for `|x| <= pi/4` (Cephes `sinf` / `cosf` kernels, ~1 ulp).
