@@ -8,10 +8,14 @@
 //! `a * b + c`), so every path gives the same bits; what can differ between machines is only
 //! the platform's libm, which the hot loops do not call.
 //!
-//! One exception to "written once": the prediction's normal generator (rust/filter/normal.rs)
-//! has an SSE2 variant of its integer steps for the x86-64 baseline, since LLVM keeps the
-//! portable loop scalar there (SSE2 has no 64-bit rotation); a test checks it gives the
-//! portable loop's words.
+//! Exceptions to "written once", all for the x86-64 baseline and each tested against the
+//! portable form: SSE2 variants of the normal generator's integer steps (rust/filter/normal.rs;
+//! SSE2 has no 64-bit rotation) and of resampling's running maximum (rust/filter/resample.rs;
+//! no unsigned 32-bit maximum), where LLVM keeps the portable loops scalar; and the weights'
+//! exponential, the Student-t range term and the Box-Muller logarithm computed several
+//! vectors side by side (`*_lanes` in rust/math.rs, rust/filter/likelihood.rs and normal.rs:
+//! the same operations per lane), which hides their polynomials' latency on two-lane SSE2
+//! (the Box-Muller form was slower on AVX-512; the others were not tried on the wider paths).
 //!
 //! The path is chosen once per process ([`Isa::selected`]): the best this CPU has, or the one
 //! named by the environment variable `UWBPHASE_ISA` (`baseline`, `avx2`, `avx512`, or `auto`).
