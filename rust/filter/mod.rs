@@ -762,7 +762,7 @@ impl<const RANGE: u8, const PHASE: bool, const FRESH: bool> Kernel
     ///
     /// On the baseline path the Student-t range term (its logarithm a division and a chain of
     /// nine dependent multiply-adds) goes first, eight particles side by side into the scratch
-    /// ([`RangeMixture::log_t3_single_lanes`], the same bits), and the main loop reads it:
+    /// ([`RangeMixture::log_t3_single_into`], the same bits), and the main loop reads it:
     /// one SSE2 vector's chain at a time left the two-lane path waiting.
     #[inline(always)]
     fn run(mut self) -> f64 {
