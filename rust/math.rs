@@ -71,8 +71,12 @@ pub fn ema_step(avg: f64, x: f64, alpha: f64) -> f64 {
 
 /// Wraps an angle to (-pi, pi]: `wrap(x) = x - 2 pi round(x / 2 pi)`, then the edge -pi -> pi.
 ///
-/// Branch-free (selects only) and vectorisable with plain SSE2: the rounding uses the
-/// `1.5 * 2^52` magic constant (round half to even), exact for |x| < 2^51 * 2 pi; NaN propagates.
+/// Branch-free and vectorisable with plain SSE2: the rounding uses the `1.5 * 2^52` magic
+/// constant (round half to even), exact for |x| < 2^51 * 2 pi; NaN propagates. The two edge
+/// corrections subtract a masked constant (`r - 2 pi` or `r - 0`, and `r - (-2 pi)` or
+/// `r - 0`) instead of selecting between `r` and `r -+ 2 pi`: the same bits (`r - 0 = r` for
+/// every `r`, -0 included; `r - (-2 pi) = r + 2 pi` exactly), and on SSE2, which has no blend,
+/// a compare and an and instead of a compare and three logical operations.
 #[inline(always)]
 pub fn wrap_rad(x: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
@@ -80,12 +84,17 @@ pub fn wrap_rad(x: f64) -> f64 {
     let k = (x * (1.0 / TAU) + ROUND_MAGIC) - ROUND_MAGIC;
     // r = x - 2 pi k, in [-pi, pi] up to rounding
     let r = x - TAU * k;
-    let r = if r > PI { r - TAU } else { r };
-    if r <= -PI {
-        r + TAU
-    } else {
-        r
-    }
+    // r > pi: r - 2 pi
+    let r = r - masked(r > PI, TAU);
+    // r <= -pi: r + 2 pi
+    r - masked(r <= -PI, -TAU)
+}
+
+/// `if c { x } else { 0.0 }` as an and of `x`'s bits with a mask, so that the compiler emits
+/// a compare and an and rather than folding a subtraction of it back into a select.
+#[inline(always)]
+fn masked(c: bool, x: f64) -> f64 {
+    f64::from_bits(x.to_bits() & (c as u64).wrapping_neg())
 }
 
 /// Relative log weight below which a particle's weight is exactly 0.
@@ -122,6 +131,35 @@ pub fn exp_non_positive(x: f64) -> f64 {
     }
 }
 
+/// [`exp_non_positive`] of `L` values at once, each step of it over all the lanes before the
+/// next (the same operations per lane, so the same bits): `L / 2` independent SSE2 vectors
+/// side by side, so that the polynomial's chain of dependent multiply-adds of one vector does
+/// not leave the two-lane path waiting (the wider paths hold the lanes in fewer registers).
+#[inline(always)]
+pub fn exp_non_positive_lanes<const L: usize>(x: [f64; L]) -> [f64; L] {
+    const LOG2_E: f64 = std::f64::consts::LOG2_E;
+    let xc = x.map(|v| if v < EXP_CUTOFF { EXP_CUTOFF } else { v });
+    let shifted = xc.map(|v| v * LOG2_E + ROUND_MAGIC);
+    let mut r = [0.0; L];
+    for k in 0..L {
+        let kf = shifted[k] - ROUND_MAGIC;
+        r[k] = (xc[k] - kf * LN2_HI) - kf * LN2_LO;
+    }
+    let mut p = [INV_FACTORIALS[0]; L];
+    for &c in &INV_FACTORIALS[1..] {
+        for k in 0..L {
+            p[k] = p[k] * r[k] + c;
+        }
+    }
+    let mut out = [0.0; L];
+    for k in 0..L {
+        let e = (shifted[k].to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
+        let scale = f64::from_bits((e.wrapping_add(1023) as u64) << 52);
+        out[k] = if x[k] < EXP_CUTOFF { 0.0 } else { p[k] * scale };
+    }
+    out
+}
+
 /// `ln x` for `x > 0`, branch-free and vectorisable (selects, no calls).
 ///
 /// `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, `ln x = e ln 2 + 2 atanh(f)`,
@@ -156,11 +194,38 @@ pub fn ln_positive(x: f64) -> f64 {
 pub fn ln_at_least_one(x: f64) -> f64 {
     let (m, e) = ln_split(x);
     let r = ln_assemble(m, e);
-    if x < f64::INFINITY {
+    // (`x <= MAX` is one ordered compare, false for +inf and NaN)
+    if x <= f64::MAX {
         r
     } else {
         x
     }
+}
+
+/// [`ln_at_least_one`] of `L` values at once, each step over all the lanes before the next
+/// (the same operations per lane, so the same bits; see [`exp_non_positive_lanes`]).
+#[inline(always)]
+pub fn ln_at_least_one_lanes<const L: usize>(x: [f64; L]) -> [f64; L] {
+    let (mut m, mut e) = ([0.0; L], [0.0; L]);
+    for k in 0..L {
+        (m[k], e[k]) = ln_split(x[k]);
+    }
+    // ln_assemble, step by step over the lanes
+    let f: [f64; L] = std::array::from_fn(|k| (m[k] - 1.0) / (m[k] + 1.0));
+    let f2 = f.map(|v| v * v);
+    let mut p = [INV_ODD[0]; L];
+    for &c in &INV_ODD[1..] {
+        for k in 0..L {
+            p[k] = p[k] * f2[k] + c;
+        }
+    }
+    let mut out = [0.0; L];
+    for k in 0..L {
+        let ln_m = 2.0 * f[k] + 2.0 * f[k] * (f2[k] * p[k]);
+        let r = e[k] * LN2_HI + (ln_m + e[k] * LN2_LO);
+        out[k] = if x[k] <= f64::MAX { r } else { x[k] };
+    }
+    out
 }
 
 /// `(m, e)` with `x = 2^e m`, `m` in `[sqrt(1/2), sqrt(2))`, for a normal `x > 0`.
@@ -238,6 +303,54 @@ mod tests {
         assert!(wrap_rad(f64::NAN).is_nan());
     }
 
+    /// `wrap_rad` as it was written before the masked corrections (two selects): the
+    /// reference for its bits.
+    fn wrap_rad_by_selects(x: f64) -> f64 {
+        let k = (x * (1.0 / TAU) + ROUND_MAGIC) - ROUND_MAGIC;
+        let r = x - TAU * k;
+        let r = if r > PI { r - TAU } else { r };
+        if r <= -PI {
+            r + TAU
+        } else {
+            r
+        }
+    }
+
+    #[test]
+    fn wrap_gives_the_bits_of_the_select_form() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            PI,
+            -PI,
+            TAU,
+            -TAU,
+            3.0 * PI,
+            -3.0 * PI,
+            1e300,
+            f64::NAN,
+        ];
+        for k in -40..=40 {
+            // the edges: odd multiples of pi and their neighbours
+            let edge = f64::from(2 * k + 1) * PI;
+            xs.extend([edge, edge.next_up(), edge.next_down(), -edge]);
+        }
+        for _ in 0..20_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            xs.push((state >> 11) as f64 * 2f64.powi(-53) * 200.0 - 100.0);
+        }
+        for x in xs {
+            let (a, b) = (wrap_rad(x), wrap_rad_by_selects(x));
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "{x:e}"
+            );
+        }
+    }
+
     #[test]
     fn wrap_near_plus_minus_pi() {
         let e = 1e-9;
@@ -261,6 +374,59 @@ mod tests {
         assert_eq!(exp_non_positive(-1e6), 0.0);
         assert_eq!(exp_non_positive(f64::NEG_INFINITY), 0.0);
         assert!(exp_non_positive(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn exp_lanes_give_the_bits_of_exp() {
+        let mut xs: Vec<f64> = (0..=20_000)
+            .map(|i| EXP_CUTOFF * 1.01 * (f64::from(i) / 20_000.0).powi(3))
+            .collect();
+        xs.extend([
+            0.0,
+            -0.0,
+            EXP_CUTOFF,
+            EXP_CUTOFF.next_up(),
+            -1e300,
+            f64::NEG_INFINITY,
+        ]);
+        xs.push(f64::NAN);
+        for chunk in xs.chunks(8) {
+            let mut x = [0.0; 8];
+            x[..chunk.len()].copy_from_slice(chunk);
+            for (a, &v) in exp_non_positive_lanes(x).iter().zip(&x) {
+                let b = exp_non_positive(v);
+                assert!(
+                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                    "{v:e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn ln_lanes_give_the_bits_of_ln() {
+        let mut xs: Vec<f64> = (0..20_000)
+            .map(|i| 1.0 + (f64::from(i) * 0.37).powi(5))
+            .collect();
+        xs.extend([
+            1.0,
+            1.0f64.next_up(),
+            std::f64::consts::SQRT_2,
+            f64::MAX,
+            f64::INFINITY,
+        ]);
+        xs.push(f64::NAN);
+        for chunk in xs.chunks(8) {
+            let mut x = [1.0; 8];
+            x[..chunk.len()].copy_from_slice(chunk);
+            for (a, &v) in ln_at_least_one_lanes(x).iter().zip(&x) {
+                let b = ln_at_least_one(v);
+                assert!(
+                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                    "{v:e}"
+                );
+            }
+        }
     }
 
     /// `ln_positive` as it was written before the exponent trick (the mantissa halved and the
