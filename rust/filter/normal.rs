@@ -397,23 +397,28 @@ fn ln_unit(x: f32) -> f32 {
     ln_unit_lanes([x])[0]
 }
 
+/// Cephes' `logf` polynomial: its coefficients after the first (7.037_683_629_2e-2), signs
+/// included (`p f - c` is `p f + (-c)` exactly).
+#[allow(clippy::excessive_precision)] // Cephes' decimal literals, kept verbatim
+const LN_P: [f32; 8] = [
+    -1.151_461_031_0e-1,
+    1.167_699_874_0e-1,
+    -1.242_014_084_6e-1,
+    1.424_932_278_7e-1,
+    -1.666_805_766_5e-1,
+    2.000_071_476_5e-1,
+    -2.499_999_399_3e-1,
+    3.333_333_117_4e-1,
+];
+
 /// [`ln_unit`] of `L` values, each step over all the lanes before the next (the same
 /// operations per lane, so the same bits).
 #[inline(always)]
 #[allow(clippy::excessive_precision)] // Cephes' decimal literals, kept verbatim
 fn ln_unit_lanes<const L: usize>(x: [f32; L]) -> [f32; L] {
-    const SQRT_HALF_BITS: u32 = 0x3f35_04f3; // (sqrt 2 as f32) / 2
-                                             // P's coefficients after the first, signs included (`p f - c` is `p f + (-c)` exactly)
-    const P: [f32; 8] = [
-        -1.151_461_031_0e-1,
-        1.167_699_874_0e-1,
-        -1.242_014_084_6e-1,
-        1.424_932_278_7e-1,
-        -1.666_805_766_5e-1,
-        2.000_071_476_5e-1,
-        -2.499_999_399_3e-1,
-        3.333_333_117_4e-1,
-    ];
+    // (sqrt 2 as f32) / 2
+    const SQRT_HALF_BITS: u32 = 0x3f35_04f3;
+    const P: [f32; 8] = LN_P;
     let (mut f, mut e) = ([0f32; L], [0f32; L]);
     for k in 0..L {
         let t = x[k].to_bits().wrapping_sub(SQRT_HALF_BITS);
@@ -548,16 +553,7 @@ mod tests {
             let f = m - 1.0;
             let z = f * f;
             let mut p = 7.037_683_629_2e-2;
-            for c in [
-                -1.151_461_031_0e-1,
-                1.167_699_874_0e-1,
-                -1.242_014_084_6e-1,
-                1.424_932_278_7e-1,
-                -1.666_805_766_5e-1,
-                2.000_071_476_5e-1,
-                -2.499_999_399_3e-1,
-                3.333_333_117_4e-1,
-            ] {
+            for c in LN_P {
                 p = p * f + c;
             }
             let mut y = f * z * p;
