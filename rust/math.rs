@@ -390,11 +390,22 @@ mod tests {
             f64::NEG_INFINITY,
         ]);
         xs.push(f64::NAN);
+        assert_lanes_give_the_scalar_bits(&xs, 0.0, exp_non_positive_lanes, exp_non_positive);
+    }
+
+    /// `lanes` over `xs` in chunks of 8 (the last padded with `fill`) against `scalar`, value
+    /// by value: the same bits (NaN: any NaN).
+    fn assert_lanes_give_the_scalar_bits(
+        xs: &[f64],
+        fill: f64,
+        lanes: impl Fn([f64; 8]) -> [f64; 8],
+        scalar: impl Fn(f64) -> f64,
+    ) {
         for chunk in xs.chunks(8) {
-            let mut x = [0.0; 8];
+            let mut x = [fill; 8];
             x[..chunk.len()].copy_from_slice(chunk);
-            for (a, &v) in exp_non_positive_lanes(x).iter().zip(&x) {
-                let b = exp_non_positive(v);
+            for (a, &v) in lanes(x).iter().zip(&x) {
+                let b = scalar(v);
                 assert!(
                     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
                     "{v:e}"
@@ -416,17 +427,7 @@ mod tests {
             f64::INFINITY,
         ]);
         xs.push(f64::NAN);
-        for chunk in xs.chunks(8) {
-            let mut x = [1.0; 8];
-            x[..chunk.len()].copy_from_slice(chunk);
-            for (a, &v) in ln_at_least_one_lanes(x).iter().zip(&x) {
-                let b = ln_at_least_one(v);
-                assert!(
-                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
-                    "{v:e}"
-                );
-            }
-        }
+        assert_lanes_give_the_scalar_bits(&xs, 1.0, ln_at_least_one_lanes, ln_at_least_one);
     }
 
     /// `ln_positive` as it was written before the exponent trick (the mantissa halved and the
