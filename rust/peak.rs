@@ -121,36 +121,26 @@ pub fn find_los(
     let cell = if fp_index.is_nan() {
         let a_max = magnitude.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let floor = params.relative_threshold * a_max;
-        (1..n.saturating_sub(1))
-            .find(|&k| {
-                let a = magnitude[k];
-                a >= magnitude[k - 1] && a > magnitude[k + 1] && a >= floor
-            })
-            .unwrap_or_else(|| argmax(magnitude))
+        first_local_max(magnitude, 0, n - 1, floor).unwrap_or_else(|| argmax(magnitude))
     } else {
         // window [round((fp - before) f), round((fp + after) f)] clipped to [0, M-1]
         let lo = clip_cell(round_to_i64((fp_index - params.before_bins) * f), n);
         let hi = clip_cell(round_to_i64((fp_index + params.after_bins) * f), n);
         let (lo, hi) = if hi < lo { (hi, lo) } else { (lo, hi) };
         let best = lo + argmax(&magnitude[lo..=hi]);
-        first_peak(
-            magnitude,
-            lo,
-            hi,
-            params.first_peak_fraction * magnitude[best],
-        )
-        .unwrap_or(best)
+        // (a floor that is not positive, or NaN: off)
+        let floor = params.first_peak_fraction * magnitude[best];
+        (floor > 0.0)
+            .then(|| first_local_max(magnitude, lo, hi, floor))
+            .flatten()
+            .unwrap_or(best)
     };
     Ok((cell, refine_cell(magnitude, cell) / f))
 }
 
 /// The first interior local maximum (`a[k] >= a[k-1]`, `a[k] > a[k+1]`) among cells `[lo, hi]`
-/// with `a[k] >= floor`; None for a floor that is not positive (off) or without one.
-fn first_peak(a: &[f64], lo: usize, hi: usize, floor: f64) -> Option<usize> {
-    // (NaN: off)
-    if floor.is_nan() || floor <= 0.0 {
-        return None;
-    }
+/// with `a[k] >= floor` (None: there is none).
+fn first_local_max(a: &[f64], lo: usize, hi: usize, floor: f64) -> Option<usize> {
     (lo.max(1)..=hi.min(a.len().saturating_sub(2)))
         .find(|&k| a[k] >= a[k - 1] && a[k] > a[k + 1] && a[k] >= floor)
 }
