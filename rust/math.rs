@@ -52,6 +52,19 @@ fn horner<const N: usize>(coefficients: &[f64; N], x: f64) -> f64 {
     p
 }
 
+/// [`horner`] of `L` values, each coefficient's step over all the lanes before the next (the
+/// same operations per lane, so the same bits; the lanes' chains run side by side).
+#[inline(always)]
+fn horner_lanes<const N: usize, const L: usize>(coefficients: &[f64; N], x: &[f64; L]) -> [f64; L] {
+    let mut p = [coefficients[0]; L];
+    for &c in &coefficients[1..] {
+        for k in 0..L {
+            p[k] = p[k] * x[k] + c;
+        }
+    }
+    p
+}
+
 /// fdlibm's split `ln 2 = LN2_HI + LN2_LO`, `LN2_HI` with 32 trailing zero bits (so `k LN2_HI`
 /// is exact for the exponents of an `f64`).
 pub(crate) const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
@@ -145,12 +158,7 @@ pub fn exp_non_positive_lanes<const L: usize>(x: [f64; L]) -> [f64; L] {
         let kf = shifted[k] - ROUND_MAGIC;
         r[k] = (xc[k] - kf * LN2_HI) - kf * LN2_LO;
     }
-    let mut p = [INV_FACTORIALS[0]; L];
-    for &c in &INV_FACTORIALS[1..] {
-        for k in 0..L {
-            p[k] = p[k] * r[k] + c;
-        }
-    }
+    let p = horner_lanes(&INV_FACTORIALS, &r);
     let mut out = [0.0; L];
     for k in 0..L {
         let e = (shifted[k].to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
@@ -213,12 +221,7 @@ pub fn ln_at_least_one_lanes<const L: usize>(x: [f64; L]) -> [f64; L] {
     // ln_assemble, step by step over the lanes
     let f: [f64; L] = std::array::from_fn(|k| (m[k] - 1.0) / (m[k] + 1.0));
     let f2 = f.map(|v| v * v);
-    let mut p = [INV_ODD[0]; L];
-    for &c in &INV_ODD[1..] {
-        for k in 0..L {
-            p[k] = p[k] * f2[k] + c;
-        }
-    }
+    let p = horner_lanes(&INV_ODD, &f2);
     let mut out = [0.0; L];
     for k in 0..L {
         let ln_m = 2.0 * f[k] + 2.0 * f[k] * (f2[k] * p[k]);
