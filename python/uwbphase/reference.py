@@ -1464,12 +1464,12 @@ class Candidates:
         return float(snr[outside[0]]) if outside.size else math.nan
 
     def nearest(self, to_m: float) -> tuple[int, float] | None:
-        """The qualifying candidate nearest to_m: (detection index, |d - to_m|)."""
+        """The qualifying candidate nearest to_m (first on ties): (detection index, coarse
+        distance m)."""
         if self.q_idx.size == 0:
             return None
-        e = np.abs(self.q_d - to_m)
-        j = 0 if math.isnan(to_m) else int(np.argmin(e))
-        return int(self.q_idx[j]), float(e[j])
+        j = 0 if math.isnan(to_m) else int(np.argmin(np.abs(self.q_d - to_m)))
+        return int(self.q_idx[j]), float(self.q_d[j])
 
 
 # --------------------------------------------------------------------------------------------
@@ -1836,7 +1836,7 @@ class ReferenceRanger:
         predicted, gate = track
         near = self.candidates.nearest(predicted)
         hit_snr_db = math.nan
-        if near and near[1] <= gate:
+        if near and abs(near[1] - predicted) <= gate:
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = self.det.amplitude[near[0]] / self.amplitude[los_cell]
                 level_db = float(20.0 * np.log10(ratio))
@@ -1847,8 +1847,7 @@ class ReferenceRanger:
             # the other echoes seen with the track's own: their offsets from it (echo to echo,
             # so a cloud drifting off does not move them)
             c = self.candidates
-            hit_m = c.q_d[c.q_idx == near[0]][0]
-            self.companions.learn(c.z_m[c.r_idx != near[0]] - hit_m)
+            self.companions.learn(c.z_m[c.r_idx != near[0]] - near[1])
         self.health.observe_rival(self.candidates.strongest_outside(predicted, gate), hit_snr_db)
         return hit_snr_db
 
@@ -1869,7 +1868,7 @@ class ReferenceRanger:
         if not (gate > 0 and math.isfinite(predicted_m)):
             return stage_a
         near = self.candidates.nearest(predicted_m)
-        if near and near[1] <= gate:
+        if near and abs(near[1] - predicted_m) <= gate:
             return target_of_detection(self.det, near[0], math.nan)
         return NO_TARGET
 

@@ -214,14 +214,6 @@ impl Candidates {
         )
     }
 
-    /// The coarse distance of qualifying detection `i`, m (NaN: not qualifying).
-    pub fn qualifying_distance_m(&self, i: usize) -> f64 {
-        self.qualifying
-            .iter()
-            .find(|q| q.0 == i)
-            .map_or(f64::NAN, |q| q.1)
-    }
-
     /// The distances of the ranked detections other than detection `i`, m.
     pub fn ranked_other_than(&self, i: usize) -> impl Iterator<Item = f64> + '_ {
         let n = if self.fallback { 0 } else { self.n };
@@ -243,17 +235,17 @@ impl Candidates {
             .map_or(f64::NAN, |(_, &s)| s)
     }
 
-    /// The qualifying candidate nearest `to_m`: (detection index, |d - to_m|); the
-    /// association of the phase target and of the track's health.
+    /// The qualifying candidate nearest `to_m` (first on ties): (detection index, coarse
+    /// distance m); the association of the phase target and of the track's health.
     pub fn nearest(&self, to_m: f64) -> Option<(usize, f64)> {
-        let mut nearest: Option<(usize, f64)> = None;
+        let mut nearest: Option<(usize, f64, f64)> = None;
         for &(i, d) in &self.qualifying {
             let e = (d - to_m).abs();
-            if nearest.is_none_or(|(_, b)| e < b) {
-                nearest = Some((i, e));
+            if nearest.is_none_or(|(_, _, b)| e < b) {
+                nearest = Some((i, d, e));
             }
         }
-        nearest
+        nearest.map(|(i, d, _)| (i, d))
     }
 }
 

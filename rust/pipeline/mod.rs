@@ -598,7 +598,7 @@ impl Ranger {
             return f64::NAN;
         };
         let hit_snr_db = match self.candidates.nearest(predicted) {
-            Some((i, e)) if e <= gate => {
+            Some((i, hit_m)) if (hit_m - predicted).abs() <= gate => {
                 let det = &self.cfar.detections;
                 let level_db = 20.0 * (det.amplitude[i] / self.cfar.amplitude()[los_cell]).log10();
                 // level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
@@ -607,7 +607,6 @@ impl Ranger {
                 }
                 // the other echoes seen with the track's own: their offsets from it (echo to
                 // echo, so a cloud drifting off does not move them)
-                let hit_m = self.candidates.qualifying_distance_m(i);
                 let others = self.candidates.ranked_other_than(i);
                 self.companions.learn(others.map(|d| d - hit_m));
                 det.snr_db[i]
@@ -651,7 +650,9 @@ impl Ranger {
         }
         match self.candidates.nearest(predicted_m) {
             // coarse_m not used: coarse_distance_m is stage A's
-            Some((i, e)) if e <= gate => Target::of_detection(&self.cfar.detections, i, f64::NAN),
+            Some((i, d)) if (d - predicted_m).abs() <= gate => {
+                Target::of_detection(&self.cfar.detections, i, f64::NAN)
+            }
             _ => Target::NONE,
         }
     }
