@@ -236,6 +236,30 @@ def test_numpy_companions_do_what_the_core_unit_test_checks():
     assert not c.claims([-0.3])[0]
 
 
+def test_numpy_velocity_check_does_what_the_core_unit_tests_check():
+    # rust/pipeline/velocity_check.rs, same data
+    c = reference.VelocityCheck()
+    assert not c.looks(0.0, (0.95, True), 12.0, 12.0)
+    assert not c.looks(0.0, (0.7, False), 12.0, 12.0)
+    assert not c.looks(0.0, (0.7, True), 5.9, 12.0)
+    assert not c.looks(0.0, (0.7, True), math.nan, 12.0)
+    assert not c.looks(0.0, (math.nan, True), 12.0, 12.0)
+    assert c.looks(0.0, (0.7, True), 6.1, 12.0)
+    assert not c.looks(0.2, (0.7, True), 12.0, 12.0)
+    assert c.looks(0.25, (0.7, True), 12.0, 12.0)
+
+    def fit(d_m, v_mps, snr_db, v_std_mps=0.05):
+        return reference.Fit(d_m, v_mps, 0.01, v_std_mps, 0.9, snr_db)
+
+    takes = reference.VelocityCheck.takes_over
+    assert takes(fit(2.3, 0.4, 14.0), 2.0, -0.9, 13.0)
+    assert not takes(fit(2.3, -0.7, 14.0), 2.0, -0.9, 13.0)
+    assert not takes(fit(3.1, 0.4, 14.0), 2.0, -0.9, 13.0)
+    assert not takes(fit(2.3, 0.4, 9.9), 2.0, -0.9, 13.0)
+    assert not takes(fit(2.3, 0.4, 14.0, v_std_mps=0.5), 2.0, -0.9, 13.0)
+    assert not takes(fit(2.3, math.nan, 14.0), 2.0, -0.9, 13.0)
+
+
 def test_numpy_gated_unmasking_does_what_the_core_unit_test_checks():
     # rust/cfar.rs a_tracked_echo_beside_a_stronger_one_is_unmasked_only_at_its_peak, same data
     a = np.ones(200)

@@ -73,6 +73,26 @@ def test_the_occlusion_scene_on_another_seed_and_another_radar_mount(scene, seed
     assert row.reacquire_s <= 0.6, row
 
 
+@pytest.mark.parametrize("filter_seed", [3, 8])
+def test_the_occlusion_scene_in_another_hall_at_filter_seeds_that_failed(monkeypatch, filter_seed):
+    # hall 1 (other diffuse scatterers): the plate reverses while hidden for 1 s; at these
+    # filter seeds the cloud came back to it at a phase alias of its velocity (+1.3 m/s off)
+    # and swung across it for 2 s (7.4 and 2.4 % off); a troubled track now checks its
+    # velocity against the window's line (rust/pipeline/velocity_check.rs)
+    from uwbphase.pipeline import track
+    from uwbphase.simulator import hard
+    from uwbphase.simulator.environment import hall
+
+    monkeypatch.setattr(hard, "HALL", hall(1))
+    rec, sc = hard.simulate_hard("occlusion")
+    trk = track(rec, None, seed=filter_seed)
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    row = row_for(
+        "occlusion", [(rec.t_s, trk.distance_m, truth, float(rec.t_s[0]), sc.occlusions_s)]
+    )
+    assert row.off_percent <= 0.5, row
+
+
 def test_the_state_column_and_enum_follow_the_core():
     assert "state" in _core.CAPTURE_FIELDS and "state" in TRACK_COLUMNS
     assert [s.value for s in TrackState] == [0, 1, 2, 3]

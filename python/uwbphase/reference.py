@@ -1131,6 +1131,16 @@ class Health:
         h = np.bincount(slots, weights=recent[:, 2], minlength=self.MAX_SLOTS)
         return not bool(np.any((n > 0) & (h >= self.min_support * n)))
 
+    def best_support(self) -> float:
+        """The best channel's fraction of hits over the recent window (NaN: no capture)."""
+        if not self.recent:
+            return math.nan
+        recent = np.array(self.recent, dtype=np.float64)
+        slots = np.minimum(recent[:, 1].astype(np.int64), self.MAX_SLOTS - 1)
+        n = np.bincount(slots, minlength=self.MAX_SLOTS)
+        h = np.bincount(slots, weights=recent[:, 2], minlength=self.MAX_SLOTS)
+        return float(np.max(h[n > 0] / n[n > 0]))
+
     def looks(self, t_s: float) -> bool:
         """A provisional track looks for the lost target every 0.25 s, for 3 s; a doubtful
         one every 0.25 s while doubtful; a challenged one every 0.5 s while challenged."""
@@ -1271,6 +1281,43 @@ class FixedEchoes:
     def is_fixed(self, excess_bins) -> np.ndarray:
         c = self._cells(excess_bins)
         return (c >= 0) & self.fixed[np.maximum(c, 0)]
+
+
+class VelocityCheck:
+    """A troubled track (best channel's recent hit fraction under TROUBLED_SUPPORT) that
+    coasts while a target-strong echo lies near it, outside its gate, fits the window, at most
+    every CHECK_S s; a line that near and that strong moving at another velocity (a phase
+    alias) restarts the filter (rust/pipeline/velocity_check.rs)."""
+
+    TROUBLED_SUPPORT = 0.9
+    CHECK_S = 0.25
+    NEAR_M = 1.0
+    MISMATCH_MPS = 0.5
+
+    def __init__(self) -> None:
+        self.next_check_s = -math.inf
+
+    def looks(self, t_s: float, troubled, near_snr_db: float, long_db: float) -> bool:
+        support, coasting = troubled
+        if not (
+            support < self.TROUBLED_SUPPORT
+            and coasting
+            and t_s >= self.next_check_s
+            and near_snr_db >= long_db - Health.STRENGTH_MARGIN_DB
+        ):
+            return False
+        self.next_check_s = t_s + self.CHECK_S
+        return True
+
+    @classmethod
+    def takes_over(cls, fit: Fit, predicted_m: float, v_mps: float, long_db: float) -> bool:
+        mismatch = abs(fit.v_mps - v_mps)
+        return (
+            abs(fit.d_m - predicted_m) <= cls.NEAR_M
+            and fit.snr_db >= long_db - Health.PROVISIONAL_MARGIN_DB
+            and mismatch > cls.MISMATCH_MPS
+            and mismatch > 3.0 * fit.v_std_mps
+        )
 
 
 class Companions:
@@ -1463,6 +1510,14 @@ class Candidates:
         outside = np.flatnonzero(np.abs(z - to_m) > gate_m)
         return float(snr[outside[0]]) if outside.size else math.nan
 
+    def strongest_between(self, to_m: float, gate_m: float, near_m: float) -> float:
+        """SNR of the highest-SNR ranked detection farther than gate_m from to_m but within
+        near_m (NaN: none)."""
+        z, _, snr, _ = self.ranked()
+        e = np.abs(z - to_m)
+        between = np.flatnonzero((e > gate_m) & (e <= near_m))
+        return float(snr[between[0]]) if between.size else math.nan
+
     def nearest(self, to_m: float) -> tuple[int, float] | None:
         """The qualifying candidate nearest to_m (first on ties): (detection index, coarse
         distance m)."""
@@ -1611,6 +1666,7 @@ class ReferenceRanger:
         )
         self.health = Health(p["lost_after_s"], KEEP_SUPPORT * p["acquisition_min_support"])
         self.fixed_echoes = FixedEchoes()
+        self.velocity_check = VelocityCheck()
         self.companions = Companions()
         self.merged = MergedEchoes(len(channels))
         self.self_echoes = SelfEchoes(len(channels), p["upsample_factor"])
@@ -1970,7 +2026,11 @@ class ReferenceRanger:
         """A provisional or doubtful track's look: the window's best line if it lies outside
         the track's gate (``track``: _track_gate's) and is strong enough to take the track
         over."""
-        if not self.p["track_recovery"] or not self.health.looks(t_s) or track is None:
+        if not self.p["track_recovery"]:
+            return None
+        if not self.health.looks(t_s):
+            return self._velocity_takeover(t_s, track)
+        if track is None:
             return None
         predicted, gate = track
         fit = self._fit_window(t_s)
@@ -1979,6 +2039,24 @@ class ReferenceRanger:
         elsewhere = abs(fit.d_m - predicted) > gate
         takes_over = self.health.takes_over(t_s, fit.snr_db, fit.d_m, predicted)
         return fit if elsewhere and takes_over else None
+
+    def _velocity_takeover(self, t_s: float, track) -> Fit | None:
+        """A coasting track's velocity check (VelocityCheck): the window's best line if it
+        is near the track, as strong as its target and moving at another velocity."""
+        if track is None:
+            return None
+        predicted, gate = track
+        coasting = self.health.state == COASTING
+        support = self.health.best_support() if coasting else math.nan
+        long_db = self.health.long_strength_db
+        near_db = self.candidates.strongest_between(predicted, gate, VelocityCheck.NEAR_M)
+        if not self.velocity_check.looks(t_s, (support, coasting), near_db, long_db):
+            return None
+        fit = self._fit_window(t_s)
+        if fit is None:
+            return None
+        v_mps = self.last_estimate[1]
+        return fit if VelocityCheck.takes_over(fit, predicted, v_mps, long_db) else None
 
     def _begin(self, slot: int, t_s: float, start: Fit | float, out: dict) -> None:
         """(Re)starts the filter at ``start``."""

@@ -235,6 +235,19 @@ impl Candidates {
             .map_or(f64::NAN, |(_, &s)| s)
     }
 
+    /// The SNR of the strongest ranked candidate outside `to_m +- gate_m` but within
+    /// `to_m +- near_m`, dB (NaN: none).
+    pub fn strongest_between(&self, to_m: f64, gate_m: f64, near_m: f64) -> f64 {
+        let (z, _, snr, _) = self.ranked();
+        z.iter()
+            .zip(snr)
+            .find(|(&d, _)| {
+                let e = (d - to_m).abs();
+                e > gate_m && e <= near_m
+            })
+            .map_or(f64::NAN, |(_, &s)| s)
+    }
+
     /// The qualifying candidate nearest `to_m` (first on ties): (detection index, coarse
     /// distance m); the association of the phase target and of the track's health.
     pub fn nearest(&self, to_m: f64) -> Option<(usize, f64)> {

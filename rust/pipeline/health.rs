@@ -180,6 +180,11 @@ impl Health {
         self.state
     }
 
+    /// Long-term average SNR of the running track's hits, dB (NaN: none).
+    pub fn long_strength_db(&self) -> f64 {
+        self.long_strength_db
+    }
+
     /// Whether a track has run before (false until the first start).
     pub fn ever_started(&self) -> bool {
         self.ever_started
@@ -376,6 +381,21 @@ impl Health {
             self.state = TrackState::Coasting;
         }
         self.state
+    }
+
+    /// The best channel's fraction of hits over the recent window (NaN: no capture).
+    pub fn best_support(&self) -> f64 {
+        let mut counts = [(0usize, 0usize); MAX_SLOTS];
+        for &(_, slot, hit) in &self.recent {
+            let c = &mut counts[slot.min(MAX_SLOTS - 1)];
+            c.0 += 1;
+            c.1 += usize::from(hit);
+        }
+        counts
+            .iter()
+            .filter(|c| c.0 > 0)
+            .map(|&(n, h)| h as f64 / n as f64)
+            .fold(f64::NAN, f64::max)
     }
 
     /// Over a full window (the track is at least `lost_after_s` old), fewer than

@@ -27,6 +27,7 @@ pub mod output;
 pub mod params;
 pub mod self_echoes;
 pub mod stages;
+pub mod velocity_check;
 
 pub use acquisition::{Acquisition, AcquisitionParams, Fit};
 pub use companions::Companions;
@@ -38,6 +39,7 @@ pub use output::{BatchOutput, CaptureOutput, Column, Value, CAPTURE_FIELDS};
 pub use params::RangerParams;
 pub use self_echoes::SelfEchoes;
 pub use stages::Stages;
+pub use velocity_check::VelocityCheck;
 
 use crate::cfar::CfarWorkspace;
 use crate::filter::likelihood::MAX_RANGE_CANDIDATES;
@@ -134,6 +136,7 @@ pub struct Ranger {
     acquisition: Acquisition,
     health: Health,
     fixed_echoes: FixedEchoes,
+    velocity_check: VelocityCheck,
     /// Echoes at a steady offset from the track (not the target: kept out of the range term).
     companions: Companions,
     /// The radar's own echoes, learnt per channel and subtracted after the LOS, and where the
@@ -222,6 +225,7 @@ impl Ranger {
             last_estimate: (f64::NAN, f64::NAN, f64::NAN),
             track_level_db: f64::NAN,
             fixed_echoes: FixedEchoes::new(),
+            velocity_check: VelocityCheck::new(),
             companions: Companions::new(),
             self_echoes: SelfEchoes::new(k, params.upsample_factor),
             los_anchor: LosAnchor::new(k),
@@ -833,14 +837,43 @@ impl Ranger {
     /// it lies outside the track's gate (`track`, [`Self::track_gate`]) and is strong enough to
     /// take the track over.
     fn takeover(&mut self, t_s: f64, track: Option<(f64, f64)>) -> Option<Fit> {
-        if !self.params.track_recovery || !self.health.looks(t_s) {
+        if !self.params.track_recovery {
             return None;
+        }
+        if !self.health.looks(t_s) {
+            return self.velocity_takeover(t_s, track);
         }
         let (predicted, gate) = track?;
         let fit = self.fit_window(t_s)?;
         let elsewhere = (fit.d_m - predicted).abs() > gate;
         let takes_over = self.health.takes_over(t_s, fit.snr_db, fit.d_m, predicted);
         (elsewhere && takes_over).then_some(fit)
+    }
+
+    /// A troubled track's velocity check ([`velocity_check`]): the window's best line, if it
+    /// is near the track, as strong as its target and moving at another velocity.
+    fn velocity_takeover(&mut self, t_s: f64, track: Option<(f64, f64)>) -> Option<Fit> {
+        let (predicted, gate) = track?;
+        let coasting = self.health.state() == TrackState::Coasting;
+        // (the support only when coasting: it counts the recent window)
+        let support = if coasting {
+            self.health.best_support()
+        } else {
+            f64::NAN
+        };
+        let long_db = self.health.long_strength_db();
+        let near_db = self
+            .candidates
+            .strongest_between(predicted, gate, velocity_check::NEAR_M);
+        if !self
+            .velocity_check
+            .looks(t_s, (support, coasting), near_db, long_db)
+        {
+            return None;
+        }
+        let fit = self.fit_window(t_s)?;
+        let v_mps = self.last_estimate.1;
+        VelocityCheck::takes_over(&fit, predicted, v_mps, long_db).then_some(fit)
     }
 
     /// Starts (or restarts) the filter at `start`; returns whether it started.

@@ -446,3 +446,39 @@ fn a_second_echo_at_a_steady_offset_leaves_the_range_term() {
     assert_eq!(kept(&mut r, 200), (true, false));
     assert_eq!(r.health.state(), TrackState::Tracking);
 }
+
+#[test]
+fn a_track_near_its_target_at_an_aliased_velocity_is_restarted_from_the_coarse_ranges() {
+    // a target receding at 0.5 m/s, tracked; at 1.52 s the cloud is put 0.4 m behind it at
+    // +1.8 m/s, about where an occlusion's coast and the range term's pull leave it (1.3 m/s
+    // off: both channels' phases nearly agree again there). The coasting, troubled track sees
+    // its target near it, fits the window and restarts at the target's velocity: off by
+    // over 0.2 m for 7 captures (without the check the range term and the phase take 40)
+    let mut r = defaults();
+    let d_at = |step: usize| 2.0 + 0.5 * step as f64 * 0.008;
+    let mut off = 0;
+    let mut last = None;
+    for step in 0..400 {
+        if step == 190 {
+            let pf = r.filter.as_mut().unwrap();
+            pf.initialize_with_spread(d_at(step) + 0.4, 1.8, 0.01, 0.05)
+                .unwrap();
+        }
+        let (cir, ch, t) = capture_at(d_at(step), step);
+        let o = r.process(&cir, 10.0, ch, t).unwrap();
+        off += usize::from(step > 190 && (o.distance_m - d_at(step)).abs() > 0.2);
+        last = Some(o);
+    }
+    assert!(
+        r.velocity_check.looked(),
+        "the track never checked its velocity"
+    );
+    assert!(off <= 15, "{off} captures off by over 0.2 m");
+    let o = last.unwrap();
+    assert!((o.velocity_mps - 0.5).abs() < 0.15, "v {}", o.velocity_mps);
+    assert!(
+        (o.distance_m - d_at(399)).abs() < 0.05,
+        "d {}",
+        o.distance_m
+    );
+}

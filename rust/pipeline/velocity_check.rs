@@ -1,0 +1,157 @@
+//! A track on its own echo with the wrong velocity.
+//!
+//! A phase change fixes the velocity only modulo `lambda / (2 dt)` per channel: 1.44 m/s on
+//! channel 5 and 1.17 m/s on channel 9 at 62.5 captures/s each, and the two nearly agree
+//! again about 1.3 m/s away (0.91 and 1.12 turns). A cloud that lost its target (an occlusion
+//! across a reversal, a fade) is pulled back by the range term with the velocity of the pull,
+//! and the phase can hold that alias: the cloud swings across its own target for seconds,
+//! kept alive by the hits of each pass. The coarse ranges carry no such ambiguity. So a
+//! troubled track (its best channel hit under [`TROUBLED_SUPPORT`] of its recent captures)
+//! that coasts (no hit in this capture) while an echo as strong as its target (within
+//! [`STRENGTH_MARGIN_DB`] of the long-term strength) lies within [`NEAR_M`] but outside its
+//! gate fits the window, at most every [`CHECK_S`]. A line that near, within
+//! [`PROVISIONAL_MARGIN_DB`] of the long-term strength (the target as strong as it was, not
+//! the clutter that an occlusion leaves), whose velocity differs from the track's by over
+//! [`MISMATCH_MPS`] (and three of its standard errors) restarts the filter from the line. A reflector that travels with the target has
+//! the track's velocity and never takes it; a healthy track is never checked (a reflector
+//! appearing beside it can fool the line fit, which joins the target's earlier points to the
+//! reflector's new ones).
+
+use super::acquisition::Fit;
+use super::health::{PROVISIONAL_MARGIN_DB, STRENGTH_MARGIN_DB};
+
+/// A track whose best channel hit less than this fraction of its recent captures is
+/// troubled (one on its target misses it seldom).
+pub const TROUBLED_SUPPORT: f64 = 0.9;
+/// A troubled, coasting track fits at most this often, s.
+pub const CHECK_S: f64 = 0.25;
+/// The echo and the line must be this near the track's prediction, m (a coast of 1 s across
+/// a reversal at 1 m/s ends ~0.4 m off).
+pub const NEAR_M: f64 = 1.0;
+/// A line whose velocity differs from the track's by more than this takes over, m/s (under
+/// half the aliases' spacing, and ~8 standard errors of a 0.5 s fit with 7 cm range noise).
+pub const MISMATCH_MPS: f64 = 0.5;
+
+/// When a troubled track last looked.
+#[derive(Debug, Clone)]
+pub struct VelocityCheck {
+    next_check_s: f64,
+}
+
+impl Default for VelocityCheck {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl VelocityCheck {
+    pub fn new() -> Self {
+        Self {
+            next_check_s: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Whether the track looks at `t_s`: `support` is its best channel's recent hit fraction,
+    /// `coasting` that this capture had no hit, `near_snr_db` the strongest echo near it
+    /// outside its gate (NaN: none) and `long_db` its long-term strength.
+    pub fn looks(
+        &mut self,
+        t_s: f64,
+        (support, coasting): (f64, bool),
+        near_snr_db: f64,
+        long_db: f64,
+    ) -> bool {
+        let troubled = support < TROUBLED_SUPPORT && coasting;
+        if !(troubled && t_s >= self.next_check_s && near_snr_db >= long_db - STRENGTH_MARGIN_DB) {
+            return false;
+        }
+        self.next_check_s = t_s + CHECK_S;
+        true
+    }
+
+    /// Whether the track has looked since the ranger was made.
+    pub fn looked(&self) -> bool {
+        self.next_check_s > f64::NEG_INFINITY
+    }
+
+    /// Whether `fit` takes over a track predicted at `predicted_m` moving at `v_mps` whose
+    /// long-term strength is `long_db`.
+    pub fn takes_over(fit: &Fit, predicted_m: f64, v_mps: f64, long_db: f64) -> bool {
+        let mismatch_mps = (fit.v_mps - v_mps).abs();
+        // (a NaN standard error never passes)
+        (fit.d_m - predicted_m).abs() <= NEAR_M
+            && fit.snr_db >= long_db - PROVISIONAL_MARGIN_DB
+            && mismatch_mps > MISMATCH_MPS
+            && mismatch_mps > 3.0 * fit.v_std_mps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fit(d_m: f64, v_mps: f64, snr_db: f64) -> Fit {
+        Fit {
+            d_m,
+            v_mps,
+            d_std_m: 0.01,
+            v_std_mps: 0.05,
+            support: 0.9,
+            snr_db,
+        }
+    }
+
+    #[test]
+    fn only_a_troubled_coasting_track_near_a_strong_echo_looks_and_not_too_often() {
+        let mut c = VelocityCheck::new();
+        // healthy, or not coasting, or the echo weak (6 dB under the 12 dB track) or none
+        assert!(!c.looks(0.0, (0.95, true), 12.0, 12.0));
+        assert!(!c.looks(0.0, (0.7, false), 12.0, 12.0));
+        assert!(!c.looks(0.0, (0.7, true), 5.9, 12.0));
+        assert!(!c.looks(0.0, (0.7, true), f64::NAN, 12.0));
+        assert!(!c.looks(0.0, (f64::NAN, true), 12.0, 12.0));
+        assert!(c.looks(0.0, (0.7, true), 6.1, 12.0));
+        assert!(!c.looks(0.2, (0.7, true), 12.0, 12.0));
+        assert!(c.looks(0.25, (0.7, true), 12.0, 12.0));
+    }
+
+    #[test]
+    fn a_near_strong_line_at_another_velocity_takes_over() {
+        // a track at 2.0 m moving at -0.9 m/s; the line at 2.3 m at +0.4 m/s (an alias away)
+        assert!(VelocityCheck::takes_over(
+            &fit(2.3, 0.4, 14.0),
+            2.0,
+            -0.9,
+            13.0
+        ));
+        // the same velocity (a reflector travelling with the target): no
+        assert!(!VelocityCheck::takes_over(
+            &fit(2.3, -0.7, 14.0),
+            2.0,
+            -0.9,
+            13.0
+        ));
+        // too far, too weak, or too uncertain a velocity: no
+        assert!(!VelocityCheck::takes_over(
+            &fit(3.1, 0.4, 14.0),
+            2.0,
+            -0.9,
+            13.0
+        ));
+        assert!(!VelocityCheck::takes_over(
+            &fit(2.3, 0.4, 6.9),
+            2.0,
+            -0.9,
+            13.0
+        ));
+        let mut vague = fit(2.3, 0.4, 14.0);
+        vague.v_std_mps = 0.5;
+        assert!(!VelocityCheck::takes_over(&vague, 2.0, -0.9, 13.0));
+        assert!(!VelocityCheck::takes_over(
+            &fit(2.3, f64::NAN, 14.0),
+            2.0,
+            -0.9,
+            13.0
+        ));
+    }
+}
