@@ -1125,20 +1125,22 @@ class Health:
         """Over a full window, fewer than min_support of every channel's captures were hits."""
         if not (self.recent and t_s - self.recent[0][0] >= self.FULL * self.lost_after_s):
             return False
-        recent = np.array(self.recent, dtype=np.float64)  # rows (t, slot, hit)
+        n, h = self._slot_counts()
+        return not bool(np.any((n > 0) & (h >= self.min_support * n)))
+
+    def _slot_counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(captures, hits) per channel slot over the recent window."""
+        recent = np.array(self.recent, dtype=np.float64).reshape(-1, 3)  # rows (t, slot, hit)
         slots = np.minimum(recent[:, 1].astype(np.int64), self.MAX_SLOTS - 1)
         n = np.bincount(slots, minlength=self.MAX_SLOTS)
         h = np.bincount(slots, weights=recent[:, 2], minlength=self.MAX_SLOTS)
-        return not bool(np.any((n > 0) & (h >= self.min_support * n)))
+        return n, h
 
     def best_support(self) -> float:
         """The best channel's fraction of hits over the recent window (NaN: no capture)."""
         if not self.recent:
             return math.nan
-        recent = np.array(self.recent, dtype=np.float64)
-        slots = np.minimum(recent[:, 1].astype(np.int64), self.MAX_SLOTS - 1)
-        n = np.bincount(slots, minlength=self.MAX_SLOTS)
-        h = np.bincount(slots, weights=recent[:, 2], minlength=self.MAX_SLOTS)
+        n, h = self._slot_counts()
         return float(np.max(h[n > 0] / n[n > 0]))
 
     def looks(self, t_s: float) -> bool:

@@ -383,8 +383,8 @@ impl Health {
         self.state
     }
 
-    /// The best channel's fraction of hits over the recent window (NaN: no capture).
-    pub fn best_support(&self) -> f64 {
+    /// (captures, hits) per channel slot over the recent window.
+    fn slot_counts(&self) -> [(usize, usize); MAX_SLOTS] {
         let mut counts = [(0usize, 0usize); MAX_SLOTS];
         for &(_, slot, hit) in &self.recent {
             let c = &mut counts[slot.min(MAX_SLOTS - 1)];
@@ -392,6 +392,11 @@ impl Health {
             c.1 += usize::from(hit);
         }
         counts
+    }
+
+    /// The best channel's fraction of hits over the recent window (NaN: no capture).
+    pub fn best_support(&self) -> f64 {
+        self.slot_counts()
             .iter()
             .filter(|c| c.0 > 0)
             .map(|&(n, h)| h as f64 / n as f64)
@@ -408,13 +413,8 @@ impl Health {
         if !full {
             return false;
         }
-        let mut counts = [(0usize, 0usize); MAX_SLOTS]; // (captures, hits) per slot
-        for &(_, slot, hit) in &self.recent {
-            let c = &mut counts[slot.min(MAX_SLOTS - 1)];
-            c.0 += 1;
-            c.1 += usize::from(hit);
-        }
-        !counts
+        !self
+            .slot_counts()
             .iter()
             .any(|&(n, h)| n > 0 && h as f64 >= self.min_support * n as f64)
     }

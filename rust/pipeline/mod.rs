@@ -833,9 +833,9 @@ impl Ranger {
         self.begin(slot, t_s, start, out)
     }
 
-    /// A provisional or doubtful track's look ([`Health::looks`]): the window's best line, if
-    /// it lies outside the track's gate (`track`, [`Self::track_gate`]) and is strong enough to
-    /// take the track over.
+    /// A provisional, doubtful or challenged track's look ([`Health::looks`]): the window's
+    /// best line, if it lies outside the track's gate (`track`, [`Self::track_gate`]) and is
+    /// strong enough to take the track over; without one, the velocity check.
     fn takeover(&mut self, t_s: f64, track: Option<(f64, f64)>) -> Option<Fit> {
         if !self.params.track_recovery {
             return None;
