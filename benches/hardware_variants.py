@@ -1,5 +1,5 @@
 """Hard scenes on radars nobody tuned on: one channel, other capture rates, another antenna
-spacing.
+spacing, a wider beam, a weaker direct path.
 
     .venv/bin/python benches/hardware_variants.py [variant ...]
 
@@ -27,6 +27,8 @@ VARIANTS = {
     "60 captures/s": RadarModel(capture_rate_hz=60.0),
     "250 captures/s": RadarModel(capture_rate_hz=250.0),
     "tx 0.3 m ahead, 0.1 m up": RadarModel(tx_position_m=(0.3, 0.0, 0.1)),
+    "antenna beam wider (pattern exponent 1)": RadarModel(antenna_pattern_exponent=1.0),
+    "LOS 2.4x weaker (absorber 0.25)": RadarModel(los_attenuation=0.25),
 }
 SCENES = ("fast-start", "shuttle-2s", "stop-and-go", "occlusion", "reflector-30cm-front")
 
