@@ -71,6 +71,18 @@ pub(crate) const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
 /// See [`LN2_HI`].
 pub(crate) const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
 
+/// The weight of the newest sample in an exponential average with time constant `tau_s` over
+/// samples `dt_s` apart: `alpha = 1 - exp(-dt / tau)`, the continuous-time average
+/// `d avg / dt = (x - avg) / tau` sampled (so the memory in seconds does not depend on the
+/// rate). `dt_s` is clamped to `[0, tau_s]` (NaN: 0, nothing learnt): no one sample more than
+/// `1 - 1/e` of the average. `-expm1(-x)` is `1 - exp(-x)` without the cancellation at small `x`.
+#[inline]
+pub fn ema_weight(dt_s: f64, tau_s: f64) -> f64 {
+    // (NaN compares false: 0)
+    let dt = if dt_s > 0.0 { dt_s.min(tau_s) } else { 0.0 };
+    -(-dt / tau_s).exp_m1()
+}
+
 /// An exponential average's step: `avg <- (1 - alpha) avg + alpha x`; the first value
 /// (`avg` NaN: none yet) is `x`.
 #[inline]

@@ -21,6 +21,9 @@ from uwbphase.config import CfarConfig, FilterConfig, PipelineConfig
 from uwbphase.pipeline import track
 from uwbphase.simulator.hard import simulate_hard
 
+#: the capture interval of the unit tests' streams, s (125 captures/s; a channel's is twice it)
+DT_S = 0.008
+
 
 def numpy_columns(rec, cfg=None, stages="ABCD", seed=1):
     """The reference ranger's records of ``rec`` as columns."""
@@ -220,19 +223,19 @@ def test_numpy_companions_do_what_the_core_unit_test_checks():
     # rust/pipeline/companions.rs an_echo_at_a_steady_offset_becomes_a_companion_..., same data
     c = reference.Companions()
     for _ in range(10):
-        c.learn([-0.3])
+        c.learn([-0.3], DT_S)
     assert not c.claims([-0.3])[0]
     for i in range(200):
         jitter = 0.02 * ((i % 5) - 2.0) / 2.0
-        c.learn([] if i % 3 == 0 else [-0.3 + jitter])
+        c.learn([] if i % 3 == 0 else [-0.3 + jitter], DT_S)
     assert c.claims([-0.3, -0.27, -0.33, -0.2, -0.42]).all()
     assert not c.claims([0.3, -0.5, 0.0, math.nan, -0.14]).any()
     own = reference.Companions()
     for _ in range(200):
-        own.learn([0.1, -0.12, 0.149])
+        own.learn([0.1, -0.12, 0.149], DT_S)
     assert not own.claims([0.1, -0.12, 0.149]).any()
     for _ in range(200):
-        c.learn([])
+        c.learn([], DT_S)
     assert not c.claims([-0.3])[0]
 
 
@@ -406,25 +409,26 @@ def test_numpy_self_echoes_and_los_anchor_do_what_the_core_unit_tests_check():
     s = reference.SelfEchoes(2, 4)
     assert not s.subtract(0, capture(0.3, 0.0), 10, 10.0)
     for i in range(400):
-        s.learn(0, capture(0.01 * i, 0.9 * i), 10, 10.0, 0.5)
+        s.learn(0, capture(0.01 * i, 0.9 * i), 10, 10.0, 0.5, 2 * DT_S)
     t = s.template[0]
     assert abs(t[0] - 1.0) < 1e-9 and abs(t[8] - 0.4 * np.exp(1j)) < 1e-9 and abs(t[10]) < 0.05
     u = capture(2.0, 0.7)
     assert s.subtract(0, u, 10, 10.0)
     assert abs(u[18]) < 1e-9 and abs(abs(u[20]) - 0.5) < 0.05
     before = t.copy()
-    s.learn(0, capture(0.0, 0.0), 10, 10.0, 0.05)  # standing: nothing learnt
-    s.learn(0, capture(0.0, 0.0), 10, 10.0, math.nan)
+    s.learn(0, capture(0.0, 0.0), 10, 10.0, 0.05, 2 * DT_S)  # standing: nothing learnt
+    s.learn(0, capture(0.0, 0.0), 10, 10.0, math.nan, 2 * DT_S)
     np.testing.assert_array_equal(s.template[0], before)
     a = reference.LosAnchor(2)
     for k in range(100):
-        assert a.observe(0, 10.75 + 0.1 * (k % 5 - 2), 10.0) is None
+        assert a.observe(0, 10.75 + 0.1 * (k % 5 - 2), 10.0, 2 * DT_S) is None
     o = a.offset[0]
-    assert abs(o - 0.75) < 0.1 and a.observe(0, 24.0, 22.0) == 22.0 + o and a.offset[0] == o
+    assert abs(o - 0.75) < 0.1 and a.offset[0] == o
+    assert a.observe(0, 24.0, 22.0, 2 * DT_S) == 22.0 + o and a.offset[0] == o
     for _ in range(150):
-        a.observe(1, 12.5, 10.0)
-        a.observe(1, 10.75, 10.0)
-    assert abs(a.offset[1] - 0.75) < 0.05 and a.observe(1, 12.5, 10.0) is not None
+        a.observe(1, 12.5, 10.0, 2 * DT_S)
+        a.observe(1, 10.75, 10.0, 2 * DT_S)
+    assert abs(a.offset[1] - 0.75) < 0.05 and a.observe(1, 12.5, 10.0, 2 * DT_S) is not None
 
 
 def _close_range_mount(height_m):

@@ -221,8 +221,8 @@ MIN_SEPARATION_SIGMAS = 1.25
 MIN_AMPLITUDE_RATIO = 0.25
 SEARCH_SIGMAS = 2.5
 TEMPLATE_SIGMAS = 2.5
-WIDTH_ALPHA = 0.05
-TRACK_WIDTH_HITS = 50
+WIDTH_TAU_S = 0.32  # s: 20 captures per channel at 62.5 per channel
+TRACK_WIDTH_HITS = 50  # a count of hits: the mean's precision
 MIN_SIGMA_CELLS, MAX_SIGMA_CELLS = 1.0, 16.0
 HWHM_PER_SIGMA = math.sqrt(2.0 * math.log(2.0))  # hwhm = sigma sqrt(2 ln 2)
 
@@ -357,12 +357,16 @@ class MergedEchoes:
         self.track_width_cells = [math.nan] * len(self.track_width_cells)
         self.track_width_hits = [0] * len(self.track_width_hits)
 
-    def learn_width(self, slot: int, magnitude, los_cell: int, los_pos: float, f: int) -> None:
-        """hwhm <- ema(hwhm, the LOS's leading half-width) on the unsmoothed magnitude."""
+    def learn_width(
+        self, slot: int, magnitude, los_cell: int, los_pos: float, f: int, interval_s: float
+    ) -> None:
+        """hwhm <- ema(hwhm, the LOS's leading half-width) on the unsmoothed magnitude, weight
+        1 - exp(-dt / WIDTH_TAU_S) (dt: the channel's mean capture interval)."""
         max_cells = math.ceil(MAX_SIGMA_CELLS * HWHM_PER_SIGMA)
         hw = leading_half_width_cells(magnitude, los_cell, los_pos * f, max_cells) / f
         if math.isfinite(hw) and hw > 0.0:
-            self.hwhm_bins[slot] = ema_step(self.hwhm_bins[slot], hw, WIDTH_ALPHA)
+            alpha = ema_weight(interval_s, WIDTH_TAU_S)
+            self.hwhm_bins[slot] = ema_step(self.hwhm_bins[slot], hw, alpha)
 
     def resolve(
         self, slot, det: Detections, u, a, noise, f, los_cell, min_pos, threshold, track=None
@@ -497,6 +501,38 @@ def _round_half_away(x: float) -> float:
 def ema_step(avg: float, x: float, alpha: float) -> float:
     """avg <- (1 - alpha) avg + alpha x; the first value (avg NaN) is x (rust/math.rs)."""
     return (1.0 - alpha) * avg + alpha * x if math.isfinite(avg) else x
+
+
+def ema_weight(dt_s: float, tau_s: float) -> float:
+    """alpha = 1 - exp(-dt / tau), dt clamped to [0, tau] (NaN: 0) (rust/math.rs)."""
+    dt = min(dt_s, tau_s) if dt_s > 0.0 else 0.0
+    return -math.expm1(-dt / tau_s)
+
+
+class CaptureClock:
+    """The mean interval between a stream's captures (rust/pipeline/clock.rs): a running mean
+    of the intervals (clamped to 0.1 s; time going backwards is none) over the first 16, an
+    exponential average with weight 1/16 after; NaN before the second capture."""
+
+    MEAN_SAMPLES = 16
+    MAX_INTERVAL_S = 0.1
+
+    def __init__(self) -> None:
+        self.last_t_s = math.nan
+        self.interval_s = math.nan
+        self.n = 0
+
+    def tick(self, t_s: float) -> None:
+        dt = t_s - self.last_t_s
+        if dt >= 0.0:
+            self.n = min(self.n + 1, self.MEAN_SAMPLES)
+            x = min(dt, self.MAX_INTERVAL_S)
+            mean = x if math.isnan(self.interval_s) else self.interval_s
+            self.interval_s = mean + (x - mean) / self.n
+        self.last_t_s = t_s
+
+    def weight(self, tau_s: float) -> float:
+        return ema_weight(self.interval_s, tau_s)
 
 
 def confidence(snr_db, slope_per_db: float = 0.3, midpoint_db: float = 5.0) -> np.ndarray:
@@ -1015,7 +1051,7 @@ class Health:
 
     GATE_SIGMAS = 3.0
     MIN_GATE_M = 0.15
-    STRENGTH_ALPHA = 0.02
+    STRENGTH_TAU_S = 0.4
     STRENGTH_MARGIN_DB = 6.0
     FORGET_STRENGTH_S = 3.0
     FULL = 0.9
@@ -1026,7 +1062,7 @@ class Health:
     PROVISIONAL_CHECK_S = 0.25
     STRENGTH_DECAY_DB_PER_S = 2.0
     PROVISIONAL_JUMP_M = 0.5
-    LONG_STRENGTH_ALPHA = 0.001
+    LONG_STRENGTH_TAU_S = 8.0
     DOUBT_MARGIN_DB = 6.0
     CHALLENGE_CHECK_S = 0.5
     CHALLENGE_MARGIN_DB = 10.0
@@ -1094,8 +1130,11 @@ class Health:
         """The peak-hold at t_s: peak - 2 dB/s (t_s - t_peak)."""
         return self.peak[0] - self.STRENGTH_DECAY_DB_PER_S * (t_s - self.peak[1])
 
-    def observe(self, t_s: float, slot: int, hit_snr_db: float, recovery: bool) -> int:
-        """One capture of a running track (hit_snr_db NaN: no hit); returns the new state."""
+    def observe(
+        self, t_s: float, slot: int, hit_snr_db: float, recovery: bool, interval_s: float
+    ) -> int:
+        """One capture of a running track (hit_snr_db NaN: no hit; interval_s the mean capture
+        interval); returns the new state."""
         hit = math.isfinite(hit_snr_db)
         rec = self.recent
         while rec and (rec[0][0] < t_s - self.lost_after_s or len(rec) >= self.RECENT_CAPACITY):
@@ -1106,11 +1145,12 @@ class Health:
             return self.state
         if hit:
             self.last_hit_s = t_s
-            # strength <- (1 - alpha) strength + alpha snr, the long-term one likewise
-            self.strength_db = ema_step(self.strength_db, hit_snr_db, self.STRENGTH_ALPHA)
-            self.long_strength_db = ema_step(
-                self.long_strength_db, hit_snr_db, self.LONG_STRENGTH_ALPHA
-            )
+            # strength <- (1 - alpha) strength + alpha snr, alpha = 1 - exp(-dt / tau); the
+            # long-term one likewise
+            alpha = ema_weight(interval_s, self.STRENGTH_TAU_S)
+            self.strength_db = ema_step(self.strength_db, hit_snr_db, alpha)
+            alpha_long = ema_weight(interval_s, self.LONG_STRENGTH_TAU_S)
+            self.long_strength_db = ema_step(self.long_strength_db, hit_snr_db, alpha_long)
             held = self._held_strength_db(t_s)
             if math.isnan(held) or held < self.strength_db:
                 self.peak = (self.strength_db, t_s)
@@ -1123,7 +1163,11 @@ class Health:
 
     def _support_too_low(self, t_s: float) -> bool:
         """Over a full window, fewer than min_support of every channel's captures were hits."""
-        if not (self.recent and t_s - self.recent[0][0] >= self.FULL * self.lost_after_s):
+        # (at capacity the window is the last RECENT_CAPACITY captures)
+        full = len(self.recent) >= self.RECENT_CAPACITY or (
+            self.recent and t_s - self.recent[0][0] >= self.FULL * self.lost_after_s
+        )
+        if not full:
             return False
         recent = np.array(self.recent, dtype=np.float64)  # rows (t, slot, hit)
         slots = np.minimum(recent[:, 1].astype(np.int64), self.MAX_SLOTS - 1)
@@ -1164,12 +1208,14 @@ class Health:
             self.rival_db >= self.strength_db + self.CHALLENGE_MARGIN_DB
         )
 
-    def observe_rival(self, rival_snr_db: float, hit_snr_db: float) -> None:
+    def observe_rival(self, rival_snr_db: float, hit_snr_db: float, interval_s: float) -> None:
         """rival <- (1 - alpha) rival + alpha x: x the strongest candidate outside the gate, or
-        the track's own hit when there is none; neither: unchanged."""
+        the track's own hit when there is none; neither: unchanged; alpha = 1 - exp(-dt /
+        tau)."""
         x = rival_snr_db if math.isfinite(rival_snr_db) else hit_snr_db
         if math.isfinite(x):
-            self.rival_db = ema_step(self.rival_db, x, self.STRENGTH_ALPHA)
+            alpha = ema_weight(interval_s, self.STRENGTH_TAU_S)
+            self.rival_db = ema_step(self.rival_db, x, alpha)
 
     def _forget_lost_track(self) -> None:
         self.lost_db = math.nan
@@ -1238,12 +1284,13 @@ def occupancy_step(occupancy, marked, cells, a: float, mark: float, unmark: floa
 
 class FixedEchoes:
     """Excess-delay cells that stay occupied while the track moves: echoes fixed to the robot.
-    o <- (1 - a) o + a hit per 0.25-bin cell (a = 1/250), fixed at o >= 0.4, free below 0.2."""
+    o <- (1 - a) o + a hit per 0.25-bin cell (a = 1 - exp(-dt / 2 s)), fixed at o >= 0.4, free
+    below 0.2."""
 
     CELL_BINS = 0.25
     N_CELLS = 32
     MOVING_MPS = 0.2
-    MEMORY_CAPTURES = 250.0
+    MEMORY_S = 2.0
     MARK = 0.4
     UNMARK = 0.2
 
@@ -1255,7 +1302,7 @@ class FixedEchoes:
         c = np.asarray(excess_bins, float) / self.CELL_BINS
         return np.where((c >= 0) & (c < self.N_CELLS), c, -1.0).astype(np.int64)  # -1: none
 
-    def learn(self, excess_bins, track_speed_mps: float) -> None:
+    def learn(self, excess_bins, track_speed_mps: float, interval_s: float) -> None:
         """One capture's candidates, counted only while the track moves (NaN: no track)."""
         if math.isnan(track_speed_mps) or abs(track_speed_mps) < self.MOVING_MPS:
             return
@@ -1263,7 +1310,7 @@ class FixedEchoes:
             self.occupancy,
             self.fixed,
             self._cells(excess_bins),
-            1.0 / self.MEMORY_CAPTURES,
+            ema_weight(interval_s, self.MEMORY_S),
             self.MARK,
             self.UNMARK,
         )
@@ -1276,15 +1323,16 @@ class FixedEchoes:
 class Companions:
     """Echoes at a steady offset from the track (rust/pipeline/companions.rs): over the captures
     with a hit, o <- (1 - a) o + a hit per 0.05 m cell of offset z - z_hit in [-0.6, 0.6)
-    (a = 1/50; a candidate marks its cell and the two beside it), a companion at o >= 0.3, free
-    below 0.15; it claims the candidates whose offset z - (d + v dt) lies within 2 cells of
-    it. Offsets under 0.15 m are the track's own echo (never marked, never claimed)."""
+    (a = 1 - exp(-dt / 0.4 s); a candidate marks its cell and the two beside it), a companion
+    at o >= 0.3, free below 0.15; it claims the candidates whose offset z - (d + v dt) lies
+    within 2 cells of it. Offsets under 0.15 m are the track's own echo (never marked, never
+    claimed)."""
 
     CELL_M = 0.05
     N_CELLS = 24
     MAX_OFFSET_M = 0.5 * N_CELLS * CELL_M
     MIN_OFFSET_M = 0.15
-    MEMORY_HITS = 50.0
+    MEMORY_S = 0.4
     MARK = 0.3
     UNMARK = 0.15
     CLAIM_CELLS = 2
@@ -1300,13 +1348,13 @@ class Companions:
             ok = (np.abs(o) >= self.MIN_OFFSET_M) & (c >= 0) & (c < self.N_CELLS)
         return np.where(ok, c, -1.0).astype(np.int64)  # -1: none
 
-    def learn(self, offsets_m) -> None:
-        """One capture with a hit: the other ranked candidates' offsets from the prediction."""
+    def learn(self, offsets_m, interval_s: float) -> None:
+        """One capture with a hit: the other ranked candidates' offsets from the hit."""
         self.occupancy, self.marked = occupancy_step(
             self.occupancy,
             self.marked,
             self._cells(offsets_m),
-            1.0 / self.MEMORY_HITS,
+            ema_weight(interval_s, self.MEMORY_S),
             self.MARK,
             self.UNMARK,
         )
@@ -1324,16 +1372,19 @@ class Companions:
 
 class LosAnchor:
     """Where the LOS peak follows the first-path index, per channel (rust/pipeline/
-    los_anchor.rs): o <- (1 - a) o + a x, x = los_pos - fp, over the captures with x <= o + 0.5
-    bins; a later peak is merged with an echo, and the LOS is put at fp + o."""
+    los_anchor.rs): o <- (1 - a) o + a x, x = los_pos - fp, a = 1 - exp(-dt / 0.32 s), over the
+    captures with x <= o + 0.5 bins; a later peak is merged with an echo, and the LOS is put at
+    fp + o."""
 
-    ALPHA = 0.05
+    TAU_S = 0.32
     TOL_BINS = 0.5
 
     def __init__(self, n_slots: int) -> None:
         self.offset = [math.nan] * n_slots
 
-    def observe(self, slot: int, los_pos: float, fp_index: float) -> float | None:
+    def observe(
+        self, slot: int, los_pos: float, fp_index: float, interval_s: float
+    ) -> float | None:
         """None for a clean capture (learnt), or the anchored LOS position fp + o."""
         x = los_pos - fp_index
         if not math.isfinite(x):
@@ -1341,7 +1392,7 @@ class LosAnchor:
         o = self.offset[slot]
         if x > o + self.TOL_BINS:  # (NaN o: the first capture, clean)
             return fp_index + o
-        self.offset[slot] = ema_step(o, x, self.ALPHA)
+        self.offset[slot] = ema_step(o, x, ema_weight(interval_s, self.TAU_S))
         return None
 
 
@@ -1349,18 +1400,20 @@ class SelfEchoes:
     """The radar's own echoes as a learnt LOS-referenced template per channel
     (rust/pipeline/self_echoes.rs): T(k) = mean(u(x + k) / u(x)), k = 0 .. ceil(6 f) cells after
     the refined LOS position x (u between cells linearly interpolated), over the captures where
-    the track moves (|v| >= 0.1 m/s); a running mean up to 250 captures, an exponential average
-    after; once 125 were learnt, u[j] -= u(x) T(j - x) for the cells j after the LOS cell."""
+    the track moves (|v| >= 0.1 m/s); a running mean at first, an exponential average with time
+    constant 4 s after; once the learnt captures span 2 s, u[j] -= u(x) T(j - x) for the cells j
+    after the LOS cell."""
 
     TEMPLATE_BINS = 6.0
     MOVING_MPS = 0.1
-    MEMORY_CAPTURES = 250.0
-    MIN_LEARNT = 125
+    MEMORY_S = 4.0
+    MIN_LEARNT_S = 2.0
 
     def __init__(self, n_slots: int, factor: int) -> None:
         self.cells = int(math.ceil(self.TEMPLATE_BINS * factor)) + 1
         self.template = np.zeros((n_slots, self.cells), dtype=np.complex128)
         self.learnt = [0] * n_slots
+        self.learnt_s = [0.0] * n_slots  # the time the learnt captures span
 
     @staticmethod
     def _interp(v: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -1376,7 +1429,9 @@ class SelfEchoes:
         v = complex(self._interp(u, np.array([los_x]))[0])
         return v if v != 0 else complex(u[los_cell])
 
-    def learn(self, slot, u, los_cell: int, los_x: float, track_speed_mps: float) -> None:
+    def learn(
+        self, slot, u, los_cell: int, los_x: float, track_speed_mps: float, interval_s: float
+    ) -> None:
         if not abs(track_speed_mps) >= self.MOVING_MPS or los_cell >= u.size:
             return
         los = self._reference(u, los_cell, los_x)
@@ -1384,14 +1439,16 @@ class SelfEchoes:
         if not (p > 0 and math.isfinite(p)):
             return
         n = self.learnt[slot] + 1
-        a = max(1.0 / n, 1.0 / self.MEMORY_CAPTURES)
+        a = max(1.0 / n, ema_weight(interval_s, self.MEMORY_S))
         # x_k = u(x + k) conj(u(x)) / |u(x)|^2
         x = self._interp(u, los_x + np.arange(self.cells)) * (np.conj(los) / p)
         self.template[slot] += (x - self.template[slot]) * a
         self.learnt[slot] = n
+        if interval_s > 0.0:  # (NaN: no time)
+            self.learnt_s[slot] += interval_s
 
     def subtract(self, slot, u, los_cell: int, los_x: float) -> bool:
-        if self.learnt[slot] < self.MIN_LEARNT or los_cell >= u.size:
+        if self.learnt_s[slot] < self.MIN_LEARNT_S - 1e-9 or los_cell >= u.size:
             return False
         los = self._reference(u, los_cell, los_x)
         j = np.arange(los_cell + 1, min(u.size, los_cell + self.cells))
@@ -1495,7 +1552,7 @@ MIN_GATE_SPAN_M = 1.0
 #: soft gating keeps at least this inlier probability
 MIN_PHASE_INLIER = 0.05
 #: weight of the newest hit in the tracked echo's level
-LEVEL_ALPHA = 0.02
+LEVEL_TAU_S = 0.4  # s: 50 captures at 125 captures/s
 
 
 class PhaseOutcome(NamedTuple):
@@ -1600,6 +1657,9 @@ class ReferenceRanger:
         self.prev_phase = [math.nan] * len(channels)
         self.prev_excess_bins = [math.nan] * len(channels)
         self.last_t_s = math.nan
+        #: the mean capture interval, of all channels and per slot (CaptureClock)
+        self.clock = CaptureClock()
+        self.slot_clocks = [CaptureClock() for _ in channels]
         self.candidates = Candidates()
         self.acquisition = Acquisition(
             AcquisitionParams(
@@ -1649,6 +1709,8 @@ class ReferenceRanger:
         if not self.p["track_recovery"] and self._running() and t_s < self.last_t_s:
             raise ValueError(f"t_s: expected a time >= the previous capture's, got {t_s}")
         out = empty_record(t_s, channel)
+        self.clock.tick(t_s)
+        self.slot_clocks[slot].tick(t_s)
         # the running track's prediction and gate, once (stage A's unmasking, the health's
         # association, the range term's validation gate and a look read it)
         track = self._track_gate(t_s)
@@ -1741,7 +1803,8 @@ class ReferenceRanger:
             if gate is not None and p["track_recovery"]:
                 lo, hi = self._gate_cells(slot, los_pos, (gate[0], self._range_gate_m()))
                 track = (lo, hi, self._distance_cell(slot, los_pos, gate[0]))
-            self.merged.learn_width(slot, np.abs(u), los_cell, los_pos, f)
+            dt = self.slot_clocks[slot].interval_s
+            self.merged.learn_width(slot, np.abs(u), los_cell, los_pos, f, dt)
             min_pos = los_pos + p["los_exclusion_bins"]
             self.det = self.merged.resolve(
                 slot, self.det, u, self.amplitude, self.noise, f, los_cell, min_pos,
@@ -1757,11 +1820,12 @@ class ReferenceRanger:
         position."""
         f = self.p["upsample_factor"]
         los_cell, los_pos = los
-        anchored = self.los_anchor.observe(slot, los_pos, fp_index)
+        dt = self.slot_clocks[slot].interval_s
+        anchored = self.los_anchor.observe(slot, los_pos, fp_index, dt)
         if anchored is None:
             # the previous capture's state and velocity (this capture's come after stage A)
             speed = self.last_estimate[1] if self.health.state == TRACKING else math.nan
-            self.self_echoes.learn(slot, self.u, los_cell, los_pos * f, speed)
+            self.self_echoes.learn(slot, self.u, los_cell, los_pos * f, speed, dt)
         near = gate is not None and (
             self._distance_cell(slot, los_pos, gate[0]) < los_cell + self.self_echoes.cells
         )
@@ -1824,7 +1888,7 @@ class ReferenceRanger:
         fixed-echo map while the track moves."""
         z, w, snr, excess = self.candidates.ranked()
         speed = self.last_estimate[1] if self.health.state == TRACKING else math.nan
-        self.fixed_echoes.learn(excess, speed)
+        self.fixed_echoes.learn(excess, speed, self.clock.interval_s)
         keep = ~self.fixed_echoes.is_fixed(excess)
         self.acquisition.push(t_s, list(zip(z[keep], w[keep], snr[keep], strict=True)))
 
@@ -1842,13 +1906,15 @@ class ReferenceRanger:
                 level_db = float(20.0 * np.log10(ratio))
             # level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
             if math.isfinite(level_db):
-                self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA)
+                alpha = self.clock.weight(LEVEL_TAU_S)
+                self.track_level_db = ema_step(self.track_level_db, level_db, alpha)
             hit_snr_db = float(self.det.snr_db[near[0]])
             # the other echoes seen with the track's own: their offsets from it (echo to echo,
             # so a cloud drifting off does not move them)
             c = self.candidates
-            self.companions.learn(c.z_m[c.r_idx != near[0]] - near[1])
-        self.health.observe_rival(self.candidates.strongest_outside(predicted, gate), hit_snr_db)
+            self.companions.learn(c.z_m[c.r_idx != near[0]] - near[1], self.clock.interval_s)
+        rival_snr_db = self.candidates.strongest_outside(predicted, gate)
+        self.health.observe_rival(rival_snr_db, hit_snr_db, self.clock.interval_s)
         return hit_snr_db
 
     def _predict(self, t_s: float) -> float:
@@ -1899,7 +1965,9 @@ class ReferenceRanger:
         hit_snr_db, track = hit_and_track
         running = self._running()
         if running:
-            state = self.health.observe(t_s, slot, hit_snr_db, self.p["track_recovery"])
+            state = self.health.observe(
+                t_s, slot, hit_snr_db, self.p["track_recovery"], self.clock.interval_s
+            )
             if state == LOST:
                 d, v, _ = self.last_estimate
                 self.health.remember_lost_track(d, v, self.last_t_s)

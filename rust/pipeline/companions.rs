@@ -12,7 +12,8 @@
 //! the offset of every other ranked candidate from that hit is counted in cells of [`CELL_M`]
 //! (echo to echo: counted from the prediction, the map followed a cloud drifting off and began
 //! to claim the target's own candidates); a candidate counts for its cell and the two beside
-//! it. Occupancy is an exponential average `o <- (1 - a) o + a hit`, `a = 1 / MEMORY_HITS`; a
+//! it. Occupancy is an exponential average `o <- (1 - a) o + a hit`, `a = 1 - exp(-dt /
+//! MEMORY_S)` (`dt` the mean capture interval: a hit weighs the interval it was seen in); a
 //! cell is a companion once `o >= MARK` and free again below `UNMARK` (hysteresis). Range
 //! candidates whose offset from the prediction lies within [`CLAIM_CELLS`] cells of a
 //! companion are left to the outlier term: a cloud that has drifted a few centimetres toward
@@ -31,14 +32,15 @@ pub const MAX_OFFSET_M: f64 = 0.5 * N_CELLS as f64 * CELL_M;
 /// Nearer than this (to the hit, to the prediction) a candidate is the track's own echo, m
 /// (about one CIR bin of distance, twice the range noise).
 pub const MIN_OFFSET_M: f64 = 0.15;
-/// Hits the average remembers (about 0.4 s at 125 captures/s).
-const MEMORY_HITS: f64 = 50.0;
+/// Time constant of the average, s (50 hits at 125 captures/s).
+pub const MEMORY_S: f64 = 0.4;
 const MARK: f64 = 0.3;
 const UNMARK: f64 = 0.15;
 /// A companion claims the candidates within this many cells of it (+-0.1 m).
 pub const CLAIM_CELLS: usize = 2;
 
 use super::occupancy::Occupancy;
+use crate::math::ema_weight;
 
 /// The companion-echo map of one ranger.
 #[derive(Debug, Clone)]
@@ -76,10 +78,11 @@ impl Companions {
     }
 
     /// One capture in which the track's echo was seen: the other ranked candidates' offsets
-    /// from it, m.
-    pub fn learn(&mut self, offsets_m: impl Iterator<Item = f64>) {
+    /// from it, m; `interval_s` the mean interval between captures ([`super::clock`]).
+    pub fn learn(&mut self, offsets_m: impl Iterator<Item = f64>, interval_s: f64) {
         let cells = offsets_m.filter_map(Self::cell);
-        self.cells.observe(cells, 1.0 / MEMORY_HITS, (MARK, UNMARK));
+        let a = ema_weight(interval_s, MEMORY_S);
+        self.cells.observe(cells, a, (MARK, UNMARK));
     }
 
     /// Whether a candidate at `offset_m` from the prediction is a companion's: at least
@@ -96,18 +99,21 @@ impl Companions {
 mod tests {
     use super::*;
 
+    /// The capture interval of the tests' streams, s (125 captures/s).
+    const DT: f64 = 0.008;
+
     #[test]
     fn an_echo_at_a_steady_offset_becomes_a_companion_and_is_freed_when_gone() {
         let mut c = Companions::new();
         for _ in 0..10 {
-            c.learn([-0.3].into_iter());
+            c.learn([-0.3].into_iter(), DT);
         }
         assert!(!c.claims(-0.3), "seen for 10 hits only");
         for i in 0..200 {
             // a reflector 0.3 m in front in 2 captures of 3, jittering by +-2 cm
             let jitter = 0.02 * ((i % 5) as f64 - 2.0) / 2.0;
             let others: &[f64] = if i % 3 == 0 { &[] } else { &[-0.3 + jitter] };
-            c.learn(others.iter().copied());
+            c.learn(others.iter().copied(), DT);
         }
         assert!(c.claims(-0.3) && c.claims(-0.27) && c.claims(-0.33));
         // (a cloud drifted 10 cm either way still sees it as the companion's)
@@ -118,12 +124,12 @@ mod tests {
         let mut junk = Companions::new();
         for i in 0..400 {
             let o = -0.55 + 1.1 * ((i * 37) % 101) as f64 / 101.0;
-            junk.learn([o].into_iter());
+            junk.learn([o].into_iter(), DT);
         }
         assert!((0..=24).all(|k| !junk.claims(-0.6 + 0.05 * k as f64)));
         // the reflector gone, the cell is freed
         for _ in 0..200 {
-            c.learn([].into_iter());
+            c.learn([].into_iter(), DT);
         }
         assert!(!c.claims(-0.3));
     }
@@ -132,8 +138,26 @@ mod tests {
     fn the_tracks_own_scatter_is_never_a_companion() {
         let mut c = Companions::new();
         for _ in 0..200 {
-            c.learn([0.1, -0.12, 0.149].into_iter());
+            c.learn([0.1, -0.12, 0.149].into_iter(), DT);
         }
         assert!(!c.claims(0.1) && !c.claims(-0.12) && !c.claims(0.149));
+    }
+
+    #[test]
+    fn a_companion_is_marked_after_the_same_time_at_any_capture_rate() {
+        // a reflector 0.3 m in front in every hit: o = 1 - exp(-t / MEMORY_S) crosses MARK
+        // (0.3) at 0.143 s, at 60 captures/s as at 250 (with a = 1/50 per hit: 0.30 s at
+        // 60/s, 0.07 s at 250)
+        for rate_hz in [60.0, 250.0] {
+            let mut c = Companions::new();
+            let dt = 1.0 / rate_hz;
+            let mut t = 0.0;
+            while !c.claims(-0.3) {
+                c.learn([-0.3].into_iter(), dt);
+                t += dt;
+                assert!(t < 1.0, "never marked");
+            }
+            assert!((t - 0.143).abs() <= dt + 1e-9, "{rate_hz}: {t}");
+        }
     }
 }

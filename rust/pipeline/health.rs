@@ -35,7 +35,7 @@
 //! A track need not be lost to be on the wrong reflection: through an occlusion it can coast
 //! on scattered junk hits onto clutter that then moves with the robot like the plate. A running
 //! track whose recent strength (the average above) has fallen over [`DOUBT_MARGIN_DB`] below
-//! its long-term strength (a slower average, [`LONG_STRENGTH_ALPHA`]) is doubtful, and looks
+//! its long-term strength (a slower average, [`LONG_STRENGTH_TAU_S`]) is doubtful, and looks
 //! too: a line outside its gate [`PROVISIONAL_MARGIN_DB`] stronger than the track is now, and
 //! within [`STRENGTH_MARGIN_DB`] of the long-term strength, takes over.
 //!
@@ -68,11 +68,12 @@ pub enum TrackState {
 pub const GATE_SIGMAS: f64 = 3.0;
 /// Smallest gate, m (half a CIR bin of distance: a coarse range is no finer).
 pub const MIN_GATE_M: f64 = 0.15;
-/// Weight of the newest hit in the strength average (about 50 captures).
-const STRENGTH_ALPHA: f64 = 0.02;
-/// Weight of the newest hit in the long-term strength average (about 1000 hits, 8-16 s: a
+/// Time constant of the strength average, s (50 captures at 125 captures/s; each hit weighs
+/// the capture interval it was seen in, [`super::clock`]).
+pub const STRENGTH_TAU_S: f64 = 0.4;
+/// Time constant of the long-term strength average, s (1000 captures at 125 captures/s: a
 /// drop of ~8 dB from the short average then shows for a second).
-pub const LONG_STRENGTH_ALPHA: f64 = 0.001;
+pub const LONG_STRENGTH_TAU_S: f64 = 8.0;
 /// A running track looks this often for a much stronger line elsewhere, s.
 pub const CHALLENGE_CHECK_S: f64 = 0.5;
 /// A line this much stronger than a running track takes it over, dB.
@@ -97,14 +98,15 @@ pub const PROVISIONAL_CHECK_S: f64 = 0.25;
 pub const STRENGTH_DECAY_DB_PER_S: f64 = 2.0;
 /// The support test waits until the window spans this fraction of `lost_after_s`.
 const FULL: f64 = 0.9;
-/// Most captures the support window keeps.
+/// Most captures the support window keeps (8 s at 125 captures/s, 2 s at 500; a window at
+/// capacity counts as full).
 const RECENT_CAPACITY: usize = 1024;
 /// Channel slots told apart by the support test (more share the last count).
 const MAX_SLOTS: usize = 8;
 
 use std::collections::VecDeque;
 
-use crate::math::ema_step;
+use crate::math::{ema_step, ema_weight};
 
 /// Health bookkeeping of one track.
 #[derive(Debug, Clone)]
@@ -281,17 +283,18 @@ impl Health {
     }
 
     /// One capture's rival of a running track: the SNR of the strongest candidate outside the
-    /// track's gate (NaN: none), and of the track's own hit (NaN: no hit).
-    pub fn observe_rival(&mut self, rival_snr_db: f64, hit_snr_db: f64) {
+    /// track's gate (NaN: none), and of the track's own hit (NaN: no hit); `interval_s` is the
+    /// mean interval between captures ([`super::clock`]).
+    pub fn observe_rival(&mut self, rival_snr_db: f64, hit_snr_db: f64, interval_s: f64) {
         // rival <- (1 - alpha) rival + alpha x, x the rival's SNR, or the hit's when there is
-        // none (nothing stronger elsewhere); neither: unchanged
+        // none (nothing stronger elsewhere); neither: unchanged; alpha = 1 - exp(-dt / tau)
         let x = if rival_snr_db.is_finite() {
             rival_snr_db
         } else {
             hit_snr_db
         };
         if x.is_finite() {
-            self.rival_db = ema_step(self.rival_db, x, STRENGTH_ALPHA);
+            self.rival_db = ema_step(self.rival_db, x, ema_weight(interval_s, STRENGTH_TAU_S));
         }
     }
 
@@ -336,12 +339,13 @@ impl Health {
     }
 
     /// One capture of a running track: `hit_snr_db` is the SNR of the associated candidate
-    /// (NaN: no hit). Returns the new state; `Lost` when no hit came for `lost_after_s`.
+    /// (NaN: no hit), `interval_s` the mean interval between captures ([`super::clock`]).
+    /// Returns the new state; `Lost` when no hit came for `lost_after_s`.
     pub fn observe(
         &mut self,
         t_s: f64,
         slot: usize,
-        hit_snr_db: f64,
+        (hit_snr_db, interval_s): (f64, f64),
         recovery: bool,
     ) -> TrackState {
         let hit = hit_snr_db.is_finite();
@@ -360,10 +364,12 @@ impl Health {
         }
         if hit {
             self.last_hit_s = t_s;
-            // strength <- (1 - alpha) strength + alpha snr, the long-term one likewise
-            self.strength_db = ema_step(self.strength_db, hit_snr_db, STRENGTH_ALPHA);
-            self.long_strength_db =
-                ema_step(self.long_strength_db, hit_snr_db, LONG_STRENGTH_ALPHA);
+            // strength <- (1 - alpha) strength + alpha snr, alpha = 1 - exp(-dt / tau); the
+            // long-term one likewise
+            let alpha = ema_weight(interval_s, STRENGTH_TAU_S);
+            self.strength_db = ema_step(self.strength_db, hit_snr_db, alpha);
+            let alpha_long = ema_weight(interval_s, LONG_STRENGTH_TAU_S);
+            self.long_strength_db = ema_step(self.long_strength_db, hit_snr_db, alpha_long);
             // (a NaN hold is replaced)
             let held = self.held_strength_db(t_s);
             if held.is_nan() || held < self.strength_db {
@@ -381,10 +387,13 @@ impl Health {
     /// Over a full window (the track is at least `lost_after_s` old), fewer than
     /// `min_support` of the captures of every channel were hits.
     fn support_too_low(&self, t_s: f64) -> bool {
-        let full = self
-            .recent
-            .front()
-            .is_some_and(|r| t_s - r.0 >= FULL * self.lost_after_s);
+        // (at capacity the window is the last RECENT_CAPACITY captures: a fast radar with a
+        // long `lost_after_s` would otherwise never fill it, and never test its support)
+        let full = self.recent.len() >= RECENT_CAPACITY
+            || self
+                .recent
+                .front()
+                .is_some_and(|r| t_s - r.0 >= FULL * self.lost_after_s);
         if !full {
             return false;
         }
@@ -424,21 +433,33 @@ impl Health {
 mod tests {
     use super::*;
 
+    /// The capture interval of the tests' streams, s (125 captures/s).
+    const DT: f64 = 0.008;
+
     #[test]
     fn hits_track_misses_coast_then_lose() {
         let mut h = Health::new(0.5, 0.3);
         assert_eq!(h.state(), TrackState::Acquiring);
         h.started(0.0, 20.0, f64::NAN);
-        assert_eq!(h.observe(0.1, 0, 21.0, true), TrackState::Tracking);
-        assert_eq!(h.observe(0.4, 0, f64::NAN, true), TrackState::Coasting);
-        assert_eq!(h.observe(0.45, 0, 21.0, true), TrackState::Tracking);
-        assert_eq!(h.observe(0.5, 0, f64::NAN, true), TrackState::Coasting);
+        assert_eq!(h.observe(0.1, 0, (21.0, DT), true), TrackState::Tracking);
+        assert_eq!(
+            h.observe(0.4, 0, (f64::NAN, DT), true),
+            TrackState::Coasting
+        );
+        assert_eq!(h.observe(0.45, 0, (21.0, DT), true), TrackState::Tracking);
+        assert_eq!(
+            h.observe(0.5, 0, (f64::NAN, DT), true),
+            TrackState::Coasting
+        );
         // 1 hit in the last 4 captures of a full window: under 30 %
-        assert_eq!(h.observe(0.9, 0, f64::NAN, true), TrackState::Lost);
+        assert_eq!(h.observe(0.9, 0, (f64::NAN, DT), true), TrackState::Lost);
         // without recovery (the paper) it coasts for ever
         let mut p = Health::new(0.5, 0.3);
         p.started(0.0, 20.0, f64::NAN);
-        assert_eq!(p.observe(10.0, 0, f64::NAN, false), TrackState::Coasting);
+        assert_eq!(
+            p.observe(10.0, 0, (f64::NAN, DT), false),
+            TrackState::Coasting
+        );
     }
 
     #[test]
@@ -449,7 +470,7 @@ mod tests {
         // one hit in four captures (junk falling into the gate) for a second
         for i in 0..125 {
             let snr = if i % 4 == 0 { 12.0 } else { f64::NAN };
-            state = h.observe(0.008 * i as f64, 0, snr, true);
+            state = h.observe(0.008 * i as f64, 0, (snr, DT), true);
             if state == TrackState::Lost {
                 assert!(
                     0.008 * i as f64 >= 0.45,
@@ -464,7 +485,10 @@ mod tests {
         h.started(0.0, 20.0, f64::NAN);
         for i in 0..250 {
             let snr = if i % 4 != 0 { 20.0 } else { f64::NAN };
-            assert_ne!(h.observe(0.008 * i as f64, 0, snr, true), TrackState::Lost);
+            assert_ne!(
+                h.observe(0.008 * i as f64, 0, (snr, DT), true),
+                TrackState::Lost
+            );
         }
     }
 
@@ -476,7 +500,7 @@ mod tests {
         for i in 0..250 {
             let (slot, snr) = if i % 2 == 0 { (0, 20.0) } else { (1, f64::NAN) };
             assert_ne!(
-                h.observe(0.008 * i as f64, slot, snr, true),
+                h.observe(0.008 * i as f64, slot, (snr, DT), true),
                 TrackState::Lost
             );
         }
@@ -485,7 +509,7 @@ mod tests {
         h.started(0.0, 20.0, f64::NAN);
         let lost = (0..250).any(|i| {
             let snr = if i % 5 < 2 { 12.0 } else { f64::NAN };
-            h.observe(0.008 * i as f64, i % 2, snr, true) == TrackState::Lost
+            h.observe(0.008 * i as f64, i % 2, (snr, DT), true) == TrackState::Lost
         });
         assert!(lost);
     }
@@ -515,7 +539,7 @@ mod tests {
     fn a_lost_track_waits_for_a_reflection_as_strong_as_before_then_forgets() {
         let mut h = Health::new(0.5, 0.3);
         h.started(0.0, 20.0, f64::NAN);
-        h.observe(0.1, 0, 20.0, true);
+        h.observe(0.1, 0, (20.0, DT), true);
         h.lose(1.0);
         assert!(!h.accepts(1.2, 10.0)); // 10 dB weaker: clutter
         assert!(h.accepts(1.2, 16.0));
@@ -530,10 +554,10 @@ mod tests {
         h.started(0.0, 20.0, f64::NAN);
         h.next_challenge_s = f64::INFINITY; // (the provisional looks alone)
         assert!(!h.looks(0.3)); // the first start is not provisional
-        h.observe(0.1, 0, 20.0, true);
+        h.observe(0.1, 0, (20.0, DT), true);
         // the target fades (weak hits) before the loss: the peak-hold remembers 20 dB
         for k in 0..20 {
-            h.observe(0.2 + 0.02 * k as f64, 0, 8.0, true);
+            h.observe(0.2 + 0.02 * k as f64, 0, (8.0, DT), true);
         }
         h.lose(1.0); // held: 20 - 2 dB/s x 0.9 s = 18.2 dB
         assert!((h.lost_db - 18.2).abs() < 1e-9, "{}", h.lost_db);
@@ -568,7 +592,7 @@ mod tests {
         let mut h = Health::new(0.5, 0.3);
         h.started(0.0, 18.0, 2.0);
         for k in 1..400 {
-            h.observe(0.008 * k as f64, k % 2, 18.0, true);
+            h.observe(0.008 * k as f64, k % 2, (18.0, DT), true);
         }
         // not doubtful: a line 7 dB stronger does not take over
         assert!(!h.doubtful() && !h.takes_over(3.3, 25.0, 4.0, 2.0));
@@ -576,7 +600,7 @@ mod tests {
         let mut t = 3.2;
         while !h.doubtful() {
             t += 0.008;
-            h.observe(t, 0, 8.0, true);
+            h.observe(t, 0, (8.0, DT), true);
             assert!(t < 4.5, "never doubtful");
         }
         h.next_challenge_s = f64::INFINITY; // (the doubtful looks alone)
@@ -587,7 +611,7 @@ mod tests {
         let mut g = Health::new(0.5, 0.3);
         g.started(0.0, 18.0, 2.0);
         for k in 1..400 {
-            g.observe(0.008 * k as f64, 0, 18.0, true);
+            g.observe(0.008 * k as f64, 0, (18.0, DT), true);
         }
         assert!(!g.doubtful());
     }
@@ -597,8 +621,8 @@ mod tests {
         let mut h = Health::new(0.5, 0.3);
         h.started(0.0, 7.0, 4.0); // a weak start (clutter), nothing lost to compare with
         for k in 1..200 {
-            h.observe_rival(9.0, 7.0); // a rival, but no stronger than the track's order
-            h.observe(0.008 * k as f64, k % 2, 7.0, true);
+            h.observe_rival(9.0, 7.0, DT); // a rival, but no stronger than the track's order
+            h.observe(0.008 * k as f64, k % 2, (7.0, DT), true);
         }
         assert!(!h.looks(1.6));
         // a rival 20 dB stronger: challenged, it looks every CHALLENGE_CHECK_S, though neither
@@ -606,8 +630,8 @@ mod tests {
         let mut t = 1.6;
         while !h.challenged() {
             t += 0.008;
-            h.observe_rival(27.0, 7.0);
-            h.observe(t, 0, 7.0, true);
+            h.observe_rival(27.0, 7.0, DT);
+            h.observe(t, 0, (7.0, DT), true);
             assert!(t < 2.5, "never challenged");
         }
         assert!(!h.doubtful() && h.looks(t) && !h.looks(t + 0.01));
@@ -617,5 +641,40 @@ mod tests {
         // lost: no challenge (the acquisition starts it again)
         h.lose(2.0);
         assert!(!h.looks(2.0 + CHALLENGE_CHECK_S));
+    }
+
+    #[test]
+    fn the_strength_average_forgets_in_seconds_at_any_capture_rate() {
+        // hits at 20 dB, then at 10 dB for 0.4 s (one time constant): the average has come
+        // down to 10 + 10 / e at 60 and at 250 captures/s alike (with per-capture weights it
+        // was 10 + 10 exp(-24 / 50) at 60/s, 10 + 10 exp(-100 / 50) at 250)
+        let after = |rate_hz: f64| {
+            let dt = 1.0 / rate_hz;
+            let mut h = Health::new(0.5, 0.3);
+            h.started(0.0, 20.0, f64::NAN);
+            let n = (0.4 * rate_hz).round() as usize;
+            for k in 1..=n {
+                h.observe(k as f64 * dt, 0, (10.0, dt), true);
+            }
+            h.strength_db
+        };
+        let expected = 10.0 + 10.0 * (-1.0f64).exp();
+        for rate_hz in [60.0, 125.0, 250.0] {
+            let s = after(rate_hz);
+            assert!((s - expected).abs() < 0.05, "{rate_hz}: {s} vs {expected}");
+        }
+    }
+
+    #[test]
+    fn a_support_window_at_capacity_is_tested() {
+        // 2000 captures/s with lost_after_s = 1 s: the window holds 1024 captures (0.51 s),
+        // and junk at one hit in four still loses the track
+        let mut h = Health::new(1.0, 0.3);
+        h.started(0.0, 20.0, f64::NAN);
+        let lost = (1..3000).any(|i| {
+            let snr = if i % 4 == 0 { 12.0 } else { f64::NAN };
+            h.observe(0.0005 * i as f64, 0, (snr, 0.0005), true) == TrackState::Lost
+        });
+        assert!(lost);
     }
 }

@@ -14,7 +14,7 @@
 //! docs/robustness.md has the measurements.
 
 use crate::cfar::{CfarWorkspace, Detections};
-use crate::math::ema_step;
+use crate::math::{ema_step, ema_weight};
 use crate::peak::parabolic_offset;
 use crate::Complex64;
 
@@ -31,10 +31,12 @@ pub const MIN_AMPLITUDE_RATIO: f64 = 0.25;
 pub const SEARCH_SIGMAS: f64 = 2.5;
 /// The Gaussian template is cut at this many sigmas.
 pub const TEMPLATE_SIGMAS: f64 = 2.5;
-/// Weight of the newest LOS in the learned pulse width (about 20 captures per channel).
-pub const WIDTH_ALPHA: f64 = 0.05;
+/// Time constant of the learned pulse width, s (20 captures per channel at 62.5 per channel).
+pub const WIDTH_TAU_S: f64 = 0.32;
 /// The tracked echo's own width is the mean over this many first hits per channel of a track
-/// (then held: a mean that kept learning would learn the merged widths it is to catch).
+/// (then held: a mean that kept learning would learn the merged widths it is to catch). A count
+/// of hits, not a time: it sets the mean's precision (its scatter over `sqrt(n)` widths), and
+/// the width does not change with time.
 pub const TRACK_WIDTH_HITS: u32 = 50;
 /// The fit runs only for a learned sigma within these bounds, upsampled cells (a template
 /// narrower than a cell has no shape; a very wide one is no pulse of a UWB radar).
@@ -273,20 +275,23 @@ impl MergedEchoes {
     }
 
     /// Learns the pulse width from this capture's LOS (cell `los_cell`, refined position
-    /// `los_pos` bins) on the unsmoothed magnitude: `hwhm <- ema(hwhm, leading half-width)`.
+    /// `los_pos` bins) on the unsmoothed magnitude: `hwhm <- ema(hwhm, leading half-width)`,
+    /// weight `1 - exp(-dt / WIDTH_TAU_S)` with `interval_s` the channel's mean interval
+    /// between captures ([`super::clock`]).
     pub fn learn_width(
         &mut self,
         slot: usize,
         magnitude: &[f64],
-        los_cell: usize,
-        los_pos: f64,
+        (los_cell, los_pos): (usize, f64),
         f: usize,
+        interval_s: f64,
     ) {
         let max_cells = (MAX_SIGMA_CELLS * HWHM_PER_SIGMA).ceil() as usize;
         let hw =
             leading_half_width_cells(magnitude, los_cell, los_pos * f as f64, max_cells) / f as f64;
         if hw.is_finite() && hw > 0.0 {
-            self.hwhm_bins[slot] = ema_step(self.hwhm_bins[slot], hw, WIDTH_ALPHA);
+            let alpha = ema_weight(interval_s, WIDTH_TAU_S);
+            self.hwhm_bins[slot] = ema_step(self.hwhm_bins[slot], hw, alpha);
         }
     }
 

@@ -17,6 +17,7 @@
 
 pub mod acquisition;
 mod candidates;
+pub mod clock;
 pub mod companions;
 pub mod fixed_echoes;
 pub mod health;
@@ -29,6 +30,7 @@ pub mod self_echoes;
 pub mod stages;
 
 pub use acquisition::{Acquisition, AcquisitionParams, Fit};
+pub use clock::CaptureClock;
 pub use companions::Companions;
 pub use fixed_echoes::FixedEchoes;
 pub use health::{Health, TrackState};
@@ -102,8 +104,9 @@ const MAX_START_SPEED_STD_MPS: f64 = 0.4;
 const MIN_OUTLIER_SPAN_M: f64 = 1.0;
 /// Soft gating keeps at least this inlier probability (the hard gate has passed).
 const MIN_PHASE_INLIER: f64 = 0.05;
-/// Weight of the newest hit in the tracked echo's level (about 50 captures).
-const LEVEL_ALPHA: f64 = 0.02;
+/// Time constant of the tracked echo's level, s (50 captures at 125 captures/s; a hit weighs
+/// the capture interval, [`clock`]).
+const LEVEL_TAU_S: f64 = 0.4;
 
 /// The acquisition window: `init_window_s`, or [`DEFAULT_ACQUISITION_WINDOW_S`] when 0.
 fn acquisition_window_s(p: &RangerParams) -> f64 {
@@ -130,6 +133,10 @@ pub struct Ranger {
     filter: Option<ParticleFilter>,
     /// Time of the last capture processed by the filter (NaN: none).
     last_t_s: f64,
+    /// The mean interval between captures, of all channels and per slot: what the averages'
+    /// time constants are turned into weights with ([`clock`]).
+    clock: CaptureClock,
+    slot_clocks: Vec<CaptureClock>,
     /// Recent captures' ranked candidates, for the (re-)acquisition's fit.
     acquisition: Acquisition,
     health: Health,
@@ -209,6 +216,8 @@ impl Ranger {
             candidates: Candidates::new(),
             filter,
             last_t_s: f64::NAN,
+            clock: CaptureClock::new(),
+            slot_clocks: vec![CaptureClock::new(); k],
             acquisition: Acquisition::new(AcquisitionParams {
                 window_s: acquisition_window_s(&params),
                 max_speed_mps: params.max_speed_mps.min(MAX_FIT_SPEED_MPS),
@@ -286,11 +295,21 @@ impl Ranger {
     ) -> CoreResult<CaptureOutput> {
         let slot = self.check_capture(fp_index, channel, t_s)?;
         let mut out = CaptureOutput::empty(t_s, channel);
+        // (committed once stage A has taken the capture: an error leaves the clocks as well)
+        let (clock, slot_clock) = (self.clock, self.slot_clocks[slot]);
+        self.clock = clock.ticked(t_s);
+        self.slot_clocks[slot] = slot_clock.ticked(t_s);
         // the running track's prediction and gate, once: stage A's unmasking, the health's
         // association, the range term's validation gate and a look all read it
         let track = self.track_gate(t_s);
         // --- A: upsampling, CFAR, LOS; candidates, the stage-A target ---
-        let (los_cell, los_pos) = self.stage_a(cir, fp_index, slot, track)?;
+        let (los_cell, los_pos) = match self.stage_a(cir, fp_index, slot, track) {
+            Ok(los) => los,
+            Err(e) => {
+                (self.clock, self.slot_clocks[slot]) = (clock, slot_clock);
+                return Err(e);
+            }
+        };
         let los_value = self.upsampled[los_cell];
         let (stage_a, detected) = self.choose_candidates(slot, los_pos);
         // (after the candidates: the scale carries this capture's channel offset now)
@@ -476,7 +495,8 @@ impl Ranger {
                 (lo, hi, self.distance_cell(slot, los_pos, d))
             });
             let m = &mut self.merged;
-            m.learn_width(slot, self.cfar.magnitude(), los_cell, los_pos, f);
+            let dt = self.slot_clocks[slot].interval_s();
+            m.learn_width(slot, self.cfar.magnitude(), (los_cell, los_pos), f, dt);
             let min_pos = los_pos + self.params.los_exclusion_bins;
             let test = (f, los_cell, min_pos, self.params.cfar.threshold);
             m.resolve(slot, &mut self.cfar, &self.upsampled, test, track);
@@ -500,7 +520,8 @@ impl Ranger {
         gate: Option<(f64, f64)>,
     ) -> ((usize, f64), bool) {
         let f = self.params.upsample_factor as f64;
-        let anchored = self.los_anchor.observe(slot, los.1, fp_index);
+        let dt = self.slot_clocks[slot].interval_s();
+        let anchored = self.los_anchor.observe(slot, (los.1, fp_index), dt);
         if anchored.is_none() {
             // (the previous capture's state and velocity: this capture's come after stage A)
             let speed = if self.health.state() == TrackState::Tracking {
@@ -509,7 +530,7 @@ impl Ranger {
                 f64::NAN
             };
             self.self_echoes
-                .learn(slot, &self.upsampled, (los.0, los.1 * f), speed);
+                .learn(slot, &self.upsampled, (los.0, los.1 * f), speed, dt);
         }
         let reach = (los.0 + self.self_echoes.cells()) as f64;
         let near = gate.is_some_and(|(d, _)| self.distance_cell(slot, los.1, d) < reach);
@@ -577,7 +598,8 @@ impl Ranger {
         } else {
             f64::NAN
         };
-        self.fixed_echoes.learn(excess, speed);
+        self.fixed_echoes
+            .learn(excess, speed, self.clock.interval_s());
         let mut keep = [(0.0, 0.0, 0.0); MAX_RANGE_CANDIDATES];
         let mut n = 0;
         for k in 0..z.len() {
@@ -601,20 +623,24 @@ impl Ranger {
             Some((i, hit_m)) if (hit_m - predicted).abs() <= gate => {
                 let det = &self.cfar.detections;
                 let level_db = 20.0 * (det.amplitude[i] / self.cfar.amplitude()[los_cell]).log10();
-                // level <- (1 - alpha) level + alpha hit (a zero amplitude teaches nothing)
+                // level <- (1 - alpha) level + alpha hit, alpha = 1 - exp(-dt / tau) (a zero
+                // amplitude teaches nothing)
                 if level_db.is_finite() {
-                    self.track_level_db = ema_step(self.track_level_db, level_db, LEVEL_ALPHA);
+                    let alpha = self.clock.weight(LEVEL_TAU_S);
+                    self.track_level_db = ema_step(self.track_level_db, level_db, alpha);
                 }
                 // the other echoes seen with the track's own: their offsets from it (echo to
                 // echo, so a cloud drifting off does not move them)
                 let others = self.candidates.ranked_other_than(i);
-                self.companions.learn(others.map(|d| d - hit_m));
+                let dt = self.clock.interval_s();
+                self.companions.learn(others.map(|d| d - hit_m), dt);
                 det.snr_db[i]
             }
             _ => f64::NAN,
         };
         let rival_snr_db = self.candidates.strongest_outside(predicted, gate);
-        self.health.observe_rival(rival_snr_db, hit_snr_db);
+        let dt = self.clock.interval_s();
+        self.health.observe_rival(rival_snr_db, hit_snr_db, dt);
         hit_snr_db
     }
 
@@ -714,9 +740,10 @@ impl Ranger {
     ) -> CoreResult<()> {
         let mut running = self.filter_initialized();
         if running {
+            let hit = (hit_snr_db, self.clock.interval_s());
             let state = self
                 .health
-                .observe(t_s, slot, hit_snr_db, self.params.track_recovery);
+                .observe(t_s, slot, hit, self.params.track_recovery);
             if state == TrackState::Lost {
                 let (d, v, _) = self.last_estimate;
                 self.health.remember_lost_track(d, v, self.last_t_s);

@@ -15,13 +15,17 @@
 //! included, then rotates against the LOS (by `4 pi v / lambda` rad/s for a bistatic path
 //! changing by `2 v`: 54 rad/s at 0.2 m/s on channel 5) and averages out; only the radar's
 //! own echoes stay. Nothing is learnt while standing (a standing target would be learnt), and
-//! nothing is subtracted before [`MIN_LEARNT`] captures of the channel were learnt. Then
+//! nothing is subtracted before captures spanning [`MIN_LEARNT_S`] of the channel were learnt
+//! (the world's echoes average out over time, not over a count: at a higher rate each capture
+//! rotates them less). Then
 //! `u[j] <- u[j] - u(x_los) T(j - x_los)` for the cells `j` after the LOS cell `l` (`T`
 //! interpolated linearly); the LOS cell itself, the phase reference, is kept.
 //!
-//! The average is a running mean up to [`MEMORY_CAPTURES`] and an exponential average after:
-//! `T <- T + a (x - T)`, `a = max(1 / n, 1 / MEMORY_CAPTURES)`.
+//! The average is a running mean at first and an exponential average with time constant
+//! [`MEMORY_S`] after: `T <- T + a (x - T)`, `a = max(1 / n, 1 - exp(-dt / MEMORY_S))`, `dt`
+//! the channel's mean interval between captures ([`super::clock`]).
 
+use crate::math::ema_weight;
 use crate::Complex64;
 
 /// Bins after the LOS the template covers (the radar's own echoes are close to the LOS: the
@@ -29,10 +33,11 @@ use crate::Complex64;
 pub const TEMPLATE_BINS: f64 = 6.0;
 /// The track must move at least this fast for a capture to be learnt, m/s.
 pub const MOVING_MPS: f64 = 0.1;
-/// Captures per channel the average remembers (4 s at 62.5 captures/s per channel).
-pub const MEMORY_CAPTURES: f64 = 250.0;
-/// Captures per channel learnt before anything is subtracted.
-pub const MIN_LEARNT: u32 = 125;
+/// Time constant of the average, s (250 captures at 62.5 captures/s per channel).
+pub const MEMORY_S: f64 = 4.0;
+/// Time a channel's learnt captures span before anything is subtracted, s (125 captures at
+/// 62.5 captures/s per channel).
+pub const MIN_LEARNT_S: f64 = 2.0;
 
 const ZERO: Complex64 = Complex64::new(0.0, 0.0);
 
@@ -67,6 +72,8 @@ pub struct SelfEchoes {
     template: Vec<Complex64>,
     /// Captures learnt per slot.
     learnt: Vec<u32>,
+    /// Time the learnt captures span per slot (the sum of their intervals), s.
+    learnt_s: Vec<f64>,
 }
 
 impl SelfEchoes {
@@ -77,6 +84,7 @@ impl SelfEchoes {
             cells,
             template: vec![ZERO; n_slots * cells],
             learnt: vec![0; n_slots],
+            learnt_s: vec![0.0; n_slots],
         }
     }
 
@@ -98,13 +106,15 @@ impl SelfEchoes {
 
     /// Learns one capture of `slot` (upsampled `u`, LOS cell `los_cell`, refined LOS position
     /// `los_x` in cells) if the track moves at `track_speed_mps` (NaN: no track, nothing
-    /// learnt); a zero LOS teaches nothing.
+    /// learnt); `interval_s` is the channel's mean interval between captures (NaN: unknown,
+    /// the capture spans no time); a zero LOS teaches nothing.
     pub fn learn(
         &mut self,
         slot: usize,
         u: &[Complex64],
         (los_cell, los_x): (usize, f64),
         track_speed_mps: f64,
+        interval_s: f64,
     ) {
         // (NaN: no track)
         if track_speed_mps.is_nan()
@@ -121,7 +131,7 @@ impl SelfEchoes {
         // x_k = u(x_los + k) / u(x_los) = u(x_los + k) conj(u(x_los)) / |u(x_los)|^2
         let r = los.conj() / p;
         let n = self.learnt[slot].saturating_add(1);
-        let a = (1.0 / n as f64).max(1.0 / MEMORY_CAPTURES);
+        let a = (1.0 / n as f64).max(ema_weight(interval_s, MEMORY_S));
         let c = self.cells;
         for (k, t) in self.template[slot * c..(slot + 1) * c]
             .iter_mut()
@@ -131,17 +141,28 @@ impl SelfEchoes {
             *t += (x - *t) * a;
         }
         self.learnt[slot] = n;
+        // (NaN or negative: no time)
+        if interval_s > 0.0 {
+            self.learnt_s[slot] += interval_s;
+        }
+    }
+
+    /// Time the learnt captures of `slot` span, s (0 for an unknown slot).
+    pub fn learnt_s(&self, slot: usize) -> f64 {
+        self.learnt_s.get(slot).copied().unwrap_or(0.0)
     }
 
     /// Subtracts the template of `slot` from `u` after the LOS cell `l`: `u[j] -= u(x_los) T(j -
-    /// x_los)`. Returns whether it did (a template learnt from [`MIN_LEARNT`] captures).
+    /// x_los)`. Returns whether it did (a template learnt over [`MIN_LEARNT_S`]).
     pub fn subtract(
         &self,
         slot: usize,
         u: &mut [Complex64],
         (los_cell, los_x): (usize, f64),
     ) -> bool {
-        if self.learnt(slot) < MIN_LEARNT || los_cell >= u.len() {
+        // (a nanosecond's slack: the sum of 125 intervals of 16 ms may fall short of 2 s by
+        // rounding)
+        if self.learnt_s(slot) < MIN_LEARNT_S - 1e-9 || los_cell >= u.len() {
             return false;
         }
         // (before any cell changes)
@@ -159,6 +180,9 @@ impl SelfEchoes {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A channel's capture interval in the tests, s (62.5 captures/s per channel).
+    const DT: f64 = 0.016;
 
     /// A capture: the LOS at cell 10 (amplitude 1, phase `los_rad`), a fixed echo 8 cells
     /// later (0.4, +1 rad against the LOS) and a moving one at cell 20 (0.5, phase `echo_rad`).
@@ -182,7 +206,7 @@ mod tests {
         for i in 0..400 {
             // the LOS phase wanders (carrier offsets), the world echo rotates against it
             let los_rad = 0.01 * i as f64;
-            s.learn(0, &capture(los_rad, 0.9 * i as f64), (10, 10.0), 0.5);
+            s.learn(0, &capture(los_rad, 0.9 * i as f64), (10, 10.0), 0.5, DT);
         }
         let t = s.template(0);
         assert!((t[0] - Complex64::new(1.0, 0.0)).norm() < 1e-9);
@@ -198,8 +222,8 @@ mod tests {
         assert!((u[20].norm() - 0.5).abs() < 0.05);
         // standing still, or without a track, nothing is learnt; the other slot has nothing
         let before = s.template(0).to_vec();
-        s.learn(0, &capture(0.0, 0.0), (10, 10.0), 0.05);
-        s.learn(0, &capture(0.0, 0.0), (10, 10.0), f64::NAN);
+        s.learn(0, &capture(0.0, 0.0), (10, 10.0), 0.05, DT);
+        s.learn(0, &capture(0.0, 0.0), (10, 10.0), f64::NAN, DT);
         assert_eq!(s.template(0), &before[..]);
         assert_eq!(s.learnt(1), 0);
         let mut v = capture(0.0, 0.0);
@@ -220,7 +244,7 @@ mod tests {
         let residual = |(learnt_x, now_x): (f64, f64)| {
             let mut s = SelfEchoes::new(1, 4);
             for _ in 0..200 {
-                s.learn(0, &capture(10.25), (10, learnt_x), 1.0);
+                s.learn(0, &capture(10.25), (10, learnt_x), 1.0, DT);
             }
             let mut u = capture(10.75);
             assert!(s.subtract(0, &mut u, (10, now_x)));
@@ -235,16 +259,62 @@ mod tests {
         let mut s = SelfEchoes::new(1, 4);
         let short = vec![Complex64::new(1.0, 0.0); 5];
         for _ in 0..200 {
-            s.learn(0, &short, (2, 2.0), 1.0); // the window ends inside the template
-            s.learn(0, &short, (99, 99.0), 1.0); // no LOS cell
-            s.learn(0, &[ZERO; 8], (1, 1.0), 1.0); // a zero LOS
-            s.learn(0, &short, (2, f64::NAN), 1.0); // no position: zeros learnt
-            s.learn(3, &short, (2, 2.0), 1.0); // no such slot
+            s.learn(0, &short, (2, 2.0), 1.0, DT); // the window ends inside the template
+            s.learn(0, &short, (99, 99.0), 1.0, DT); // no LOS cell
+            s.learn(0, &[ZERO; 8], (1, 1.0), 1.0, DT); // a zero LOS
+            s.learn(0, &short, (2, f64::NAN), 1.0, DT); // no position: zeros learnt
+            s.learn(3, &short, (2, 2.0), 1.0, DT); // no such slot
         }
         assert_eq!(s.learnt(0), 400);
         let mut u = short.clone();
         assert!(s.subtract(0, &mut u, (2, 2.0)));
         assert!(u.iter().all(|v| v.norm().is_finite()) && u[2].norm() == 1.0);
         assert!(!s.subtract(0, &mut u, (99, 99.0)) && !s.subtract(5, &mut u, (0, 0.0)));
+    }
+
+    #[test]
+    fn subtraction_starts_after_the_same_time_at_any_capture_rate() {
+        // 30 and 125 captures/s per channel: nothing subtracted before 2 s of learnt captures,
+        // then subtracted (with a count of 125 it began after 4.2 s and after 1 s)
+        for rate_hz in [30.0, 125.0] {
+            let dt = 1.0 / rate_hz;
+            let mut s = SelfEchoes::new(1, 4);
+            let mut k = 0;
+            loop {
+                let mut u = capture(0.3, 0.0);
+                if s.subtract(0, &mut u, (10, 10.0)) {
+                    break;
+                }
+                s.learn(
+                    0,
+                    &capture(0.01 * k as f64, 0.9 * k as f64),
+                    (10, 10.0),
+                    0.5,
+                    dt,
+                );
+                k += 1;
+            }
+            let t = k as f64 * dt;
+            assert!((t - MIN_LEARNT_S).abs() <= dt + 1e-9, "{rate_hz}: {t}");
+        }
+        // the exponential average's weight follows the rate too: learnt long enough, the
+        // template forgets a changed echo in MEMORY_S at either rate
+        for rate_hz in [30.0, 125.0] {
+            let dt = 1.0 / rate_hz;
+            let mut s = SelfEchoes::new(1, 4);
+            let n = (10.0 * rate_hz) as usize;
+            for k in 0..n {
+                s.learn(0, &capture(0.0, 0.9 * k as f64), (10, 10.0), 0.5, dt);
+            }
+            // the fixed echo vanishes; one time constant later a fraction 1/e of it remains
+            let m = (MEMORY_S * rate_hz).round() as usize;
+            for k in 0..m {
+                let mut u = capture(0.0, 0.9 * k as f64);
+                u[18] = ZERO;
+                s.learn(0, &u, (10, 10.0), 0.5, dt);
+            }
+            let left = s.template(0)[8].norm() / 0.4;
+            assert!((left - (-1.0f64).exp()).abs() < 0.02, "{rate_hz}: {left}");
+        }
     }
 }
