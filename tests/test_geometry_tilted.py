@@ -4,6 +4,7 @@ config / recording / pipeline threading of the normal, and a wall met at 15 degr
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import h5py
@@ -286,26 +287,28 @@ def _bare_pair(seed: int, duration_s: float = 8.0):
 
 
 def test_a_wall_at_15_degrees_tracks_as_the_perpendicular_one_when_the_normal_is_named():
-    """Geometry alone, at matched echo SNR, pooled over three radar seeds: the turned wall
-    with its normal named tracks within 1.5 mm MAE and 2 mm bias of the perpendicular one
-    (their per-seed spread is ~1 mm); taken as +x it is biased by d_x(L) - d_n(L) (+3.2 mm of
-    coarse range) and its MAE grows by more than 1 mm: the test fails if the normal is lost.
-    (Measured: +2.0 mm of bias and +1.5 mm of MAE; +5.6 and +4.5 mm before the companion
-    echoes: in this bare room the numpy ranger marks companions at -0.45..-0.4 and
-    +0.35..+0.45 m, the pulse's sidelobes (~2.9 bins of path either side) and the plate's floor
-    paths, which no longer enter the range term.)
+    """Geometry alone, at matched echo SNR, pooled over three radar seeds and two filter
+    seeds: the turned wall with its normal named tracks within 1.5 mm MAE and 2 mm bias of the
+    perpendicular one (their per-seed spread is ~1 mm); taken as +x it is biased by d_x(L) -
+    d_n(L) (+3.2 mm of coarse range) and its MAE grows by more than 1 mm: the test fails if the
+    normal is lost. (Measured: +4.6 mm of bias and +3.3 mm of MAE; with filter seed 0 alone
+    the bias difference ranged over +2.7..+6.6 mm for filter seeds 0-3 once the continuity
+    test counted the track's motion, hence the two seeds; +2.0 and +1.5 mm at seed 0 before
+    that, +5.6 and +4.5 mm before the companion echoes: in this bare room the numpy ranger
+    marks companions at -0.45..-0.4 and +0.35..+0.45 m, the pulse's sidelobes (~2.9 bins of
+    path either side) and the plate's floor paths, which no longer enter the range term.)
     The velocity is the rate along the normal (0.5 m/s), not the robot's speed along x
     (0.5 / cos 15 = 0.518 m/s)."""
     flat_e, named_e, plus_x_e = [], [], []
     spec = SCENES["traj1-approach"]
-    for seed in (1, 2, 3):
+    for seed, filter_seed in itertools.product((1, 2, 3), (0, 1)):
         rec_flat, rec_wall = _bare_pair(seed)
         unnamed = dataclasses.replace(rec_wall, target_normal=None)
         named = PipelineConfig(radar=RadarConfig(tuple(rec_wall.target_normal)))
-        flat_e.append(_errors_m(track(rec_flat, seed=0), rec_flat))
-        trk_named = track(unnamed, named, seed=0)
+        flat_e.append(_errors_m(track(rec_flat, seed=filter_seed), rec_flat))
+        trk_named = track(unnamed, named, seed=filter_seed)
         named_e.append(_errors_m(trk_named, rec_wall))
-        plus_x_e.append(_errors_m(track(unnamed, seed=0), rec_wall))
+        plus_x_e.append(_errors_m(track(unnamed, seed=filter_seed), rec_wall))
         moving = (trk_named.t_s > 4.0) & (trk_named.t_s < 7.9)  # at 0.5 m/s from 3.33 s on
         v_true = spec.velocity_mps(trk_named.t_s[moving])
         assert np.all(np.abs(v_true + 0.5) < 1e-9)

@@ -1656,6 +1656,7 @@ class ReferenceRanger:
         self.target_normal = params.get("target_normal")
         self.prev_phase = [math.nan] * len(channels)
         self.prev_excess_bins = [math.nan] * len(channels)
+        self.prev_excess_t_s = [math.nan] * len(channels)  # the time of that capture
         self.last_t_s = math.nan
         #: the mean capture interval, of all channels and per slot (CaptureClock)
         self.clock = CaptureClock()
@@ -1727,7 +1728,7 @@ class ReferenceRanger:
         hit_snr_db = self._health_association(track, los_cell)
         target = self._associate(stage_a, self._predict(t_s))
         # --- B and C: LOS-referenced phase of the phase target, its gate ---
-        phase = self._phase_and_gate(slot, target, los_pos, self.u[los_cell])
+        phase = self._phase_and_gate(slot, target, los_pos, self.u[los_cell], t_s, track)
         out.update(
             los_position_bins=los_pos,
             target_position_bins=target.pos,
@@ -1757,13 +1758,16 @@ class ReferenceRanger:
             return None
         return d + v * dt, Health.gate_m(self.p["range_std_m"], std)
 
-    def _distance_cell(self, slot: int, los_pos: float, d: float) -> float:
-        """Upsampled cell of distance d: excess (L(d + offset) - |tx - rx|) / (c Ts)."""
+    def _excess_bins(self, slot: int, d: float) -> float:
+        """The excess delay of distance d: (L(d + offset) - |tx - rx|) / (c Ts)."""
         offset = float(self.p["range_offset_m"][slot])
         plane = plane_geometry(self.tx, self.rx, self.target_normal)
         path = float(path_of_plane_m(max(d + offset, self.d_min_m), plane))
-        excess = (path - self.baseline_m) / (SPEED_OF_LIGHT_AIR_MPS * self.ts)
-        return (los_pos + excess) * self.p["upsample_factor"]
+        return (path - self.baseline_m) / (SPEED_OF_LIGHT_AIR_MPS * self.ts)
+
+    def _distance_cell(self, slot: int, los_pos: float, d: float) -> float:
+        """Upsampled cell of distance d after the LOS at los_pos (:meth:`_excess_bins`)."""
+        return (los_pos + self._excess_bins(slot, d)) * self.p["upsample_factor"]
 
     def _gate_cells(self, slot: int, los_pos: float, gate: tuple[float, float]) -> tuple[int, int]:
         """Upsampled cells of predicted +- gate (:meth:`_distance_cell`)."""
@@ -1938,15 +1942,29 @@ class ReferenceRanger:
             return target_of_detection(self.det, near[0], math.nan)
         return NO_TARGET
 
-    def _phase_and_gate(self, slot, target: Target, los_pos: float, los_value) -> PhaseOutcome:
+    def _predicted_excess_change_bins(self, slot: int, t_s: float, track) -> float:
+        """excess(d) - excess(d - v dt): the running track's predicted change since the slot's
+        previous phase target (d the prediction at t_s, v the last velocity; 0: no track)."""
+        v, dt = self.last_estimate[1], t_s - self.prev_excess_t_s[slot]
+        if track is None or not (math.isfinite(v) and math.isfinite(dt)):
+            return 0.0
+        d = track[0]
+        return self._excess_bins(slot, d) - self._excess_bins(slot, d - v * dt)
+
+    def _phase_and_gate(
+        self, slot, target: Target, los_pos: float, los_value, t_s: float, track
+    ) -> PhaseOutcome:
         """B: phi = angle(u_t conj(u_los)), dphi = wrap(phi - phi_prev); C: the sigmoid
-        confidence, its threshold and the continuity of the excess delay."""
+        confidence, its threshold and the continuity of the excess delay beyond the track's
+        predicted motion."""
         p = self.p
         excess = target.pos - los_pos
-        jump = abs(excess - self.prev_excess_bins[slot])
+        moved = self._predicted_excess_change_bins(slot, t_s, track)
+        jump = abs(excess - self.prev_excess_bins[slot] - moved)
         continuous = math.isnan(jump) or jump <= p["phase_continuity_bins"]
         if math.isfinite(target.pos):
             self.prev_excess_bins[slot] = excess
+            self.prev_excess_t_s[slot] = t_s
             phi = float(np.angle(target.value * np.conj(los_value)))
             dphi = float(wrap(phi - self.prev_phase[slot]))
             self.prev_phase[slot] = phi

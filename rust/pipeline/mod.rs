@@ -129,6 +129,8 @@ pub struct Ranger {
     /// Per slot: `target_pos - los_pos` of the last capture with a phase target, bins (NaN:
     /// none).
     prev_excess_bins: Vec<f64>,
+    /// Per slot: the time of that capture, s (NaN: none).
+    prev_excess_t_s: Vec<f64>,
     candidates: Candidates,
     filter: Option<ParticleFilter>,
     /// Time of the last capture processed by the filter (NaN: none).
@@ -213,6 +215,7 @@ impl Ranger {
             channels: channels.to_vec(),
             prev_phase_rad: vec![f64::NAN; k],
             prev_excess_bins: vec![f64::NAN; k],
+            prev_excess_t_s: vec![f64::NAN; k],
             candidates: Candidates::new(),
             filter,
             last_t_s: f64::NAN,
@@ -323,7 +326,7 @@ impl Ranger {
         let predicted_m = self.predict(t_s)?;
         let target = self.associate(stage_a, predicted_m);
         // --- B and C: LOS-referenced phase of the phase target, its gate ---
-        let phase = self.phase_and_gate(slot, &target, los_pos, los_value);
+        let phase = self.phase_and_gate(slot, &target, (los_pos, los_value), (t_s, track));
         out.los_position_bins = los_pos;
         out.target_position_bins = target.pos;
         out.detected = detected;
@@ -684,21 +687,24 @@ impl Ranger {
     }
 
     /// Stage B (`phi = angle(u_t conj(u_los))`, `dphi = wrap(phi - phi_prev)` per channel) and
-    /// stage C (sigmoid confidence, threshold and continuity) for the phase target.
+    /// stage C (sigmoid confidence, threshold and continuity) for the phase target; `track` is
+    /// the running track's prediction at `t_s` ([`Self::track_gate`]).
     fn phase_and_gate(
         &mut self,
         slot: usize,
         target: &Target,
-        los_pos: f64,
-        los_value: Complex64,
+        (los_pos, los_value): (f64, Complex64),
+        (t_s, track): (f64, Option<(f64, f64)>),
     ) -> PhaseOutcome {
-        // continuity: |excess - excess_prev| <= continuity_bins (NaN jump, no previous phase
-        // target: continuous)
+        // continuity: |excess - excess_prev - moved| <= continuity_bins, `moved` the track's
+        // predicted change since (NaN jump, no previous phase target: continuous)
         let excess = target.pos - los_pos;
-        let jump = (excess - self.prev_excess_bins[slot]).abs();
+        let moved = self.predicted_excess_change_bins(slot, t_s, track);
+        let jump = (excess - self.prev_excess_bins[slot] - moved).abs();
         let continuous = jump.is_nan() || jump <= self.params.phase_continuity_bins;
         if target.pos.is_finite() {
             self.prev_excess_bins[slot] = excess;
+            self.prev_excess_t_s[slot] = t_s;
         }
         let (phase_rad, dphi_rad) = if target.pos.is_finite() {
             let phi = (target.value * los_value.conj()).arg();
@@ -725,6 +731,30 @@ impl Ranger {
             dphi_rad,
             confidence,
             dphi_used: if use_phase { dphi_rad } else { f64::NAN },
+        }
+    }
+
+    /// The change of the excess delay that the running track predicts since `slot`'s previous
+    /// phase target: `excess(d) - excess(d - v dt)`, `d` the prediction at `t_s` (`track`), `v`
+    /// the last velocity, `dt` the time since that target (0 without a track). The continuity
+    /// test then allows `continuity_bins` of scatter beyond the motion, whatever the capture
+    /// rate: a reflection moving at 2.5 m/s moves 0.27 bins between a channel's captures at
+    /// 62.5 per channel, 0.55 at 30, and without this its phase was refused in most captures.
+    fn predicted_excess_change_bins(
+        &self,
+        slot: usize,
+        t_s: f64,
+        track: Option<(f64, f64)>,
+    ) -> f64 {
+        let v = self.last_estimate.1;
+        let dt = t_s - self.prev_excess_t_s[slot];
+        match track {
+            Some((d, _)) if v.is_finite() && dt.is_finite() => {
+                let offset = self.params.range_offset_m[slot];
+                let excess = |x: f64| self.scale.excess_bins(x, offset, self.d_min_m);
+                excess(d) - excess(d - v * dt)
+            }
+            _ => 0.0,
         }
     }
 

@@ -446,3 +446,31 @@ fn a_second_echo_at_a_steady_offset_leaves_the_range_term() {
     assert_eq!(kept(&mut r, 200), (true, false));
     assert_eq!(r.health.state(), TrackState::Tracking);
 }
+
+#[test]
+fn a_fast_target_keeps_its_phase_at_60_captures_per_s() {
+    // receding at 1.5 m/s, two channels interleaved at 60 captures/s: the excess delay moves
+    // 0.33 bins between a channel's captures, beyond the 0.25 of the continuity test, which
+    // refused the phase in most captures until it counted the track's predicted motion
+    let mut r = defaults();
+    let dt = 1.0 / 60.0;
+    let (d0, v_true) = (2.0, 1.5);
+    let (mut used, mut counted) = (0, 0);
+    let mut last = None;
+    for step in 0..150 {
+        let t = step as f64 * dt;
+        let d = d0 + v_true * t;
+        let slot = step % 2;
+        let cir = synthetic_cir(d, slot, step as f64 * 0.77, 10.0, 50);
+        let o = r.process(&cir, 10.0, [5u8, 9][slot], t).unwrap();
+        if t >= 1.5 {
+            counted += 1;
+            used += usize::from(o.phase_used);
+        }
+        last = Some((d, o));
+    }
+    let (d, o) = last.unwrap();
+    assert!(used * 10 >= counted * 9, "phase used in {used} of {counted}");
+    assert!((o.distance_m - d).abs() < 0.05, "d {} vs {d}", o.distance_m);
+    assert!((o.velocity_mps - v_true).abs() < 0.1, "v {}", o.velocity_mps);
+}
