@@ -52,19 +52,25 @@ def test_hard_scenes_track_without_staying_lost(scene):
 
 
 @pytest.mark.parametrize(
-    ("scene", "seed", "mount_height_m"),
-    [("occlusion", 7, 0.25), ("occlusion", 100, 0.12)],
+    ("scene", "seed", "radar"),
+    [
+        ("occlusion", 7, {}),
+        ("occlusion", 100, {"mount_height_m": 0.12}),
+        ("occlusion", 100, {"capture_rate_hz": 250.0}),
+    ],
 )
-def test_the_occlusion_scene_on_another_seed_and_another_radar_mount(scene, seed, mount_height_m):
+def test_the_occlusion_scene_on_another_seed_and_another_radar(scene, seed, radar):
     # seed 7: a shelf echo within 2 dB of the plate is re-acquired while the plate is hidden
     # (provisional, and given back when the plate returns: was 7.4 % off); a 12 cm mount: the
     # track coasts onto clutter through the 1.5 s occlusion without a loss (a doubtful track
-    # looks for the stronger plate: was 35 % off)
+    # looks for the stronger plate: was 35 % off); 250 captures/s: the averages counted in
+    # captures forgot twice as fast, and the track followed clutter to the end (was 42 % off;
+    # time constants in seconds, rust/pipeline/clock.rs)
     from uwbphase.pipeline import track
     from uwbphase.simulator.hard import HARD_SCENES, simulate_hard
     from uwbphase.simulator.radar import RadarModel
 
-    spec = dataclasses.replace(HARD_SCENES[scene], radar=RadarModel(mount_height_m=mount_height_m))
+    spec = dataclasses.replace(HARD_SCENES[scene], radar=RadarModel(**radar))
     rec, sc = simulate_hard(spec, seed)
     trk = track(rec, None, seed=seed)
     truth = rec.ground_truth.distance_at(rec.t_s)
