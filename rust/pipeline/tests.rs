@@ -470,7 +470,14 @@ fn a_fast_target_keeps_its_phase_at_60_captures_per_s() {
         last = Some((d, o));
     }
     let (d, o) = last.unwrap();
-    assert!(used * 10 >= counted * 9, "phase used in {used} of {counted}");
+    assert!(
+        used * 10 >= counted * 9,
+        "phase used in {used} of {counted}"
+    );
     assert!((o.distance_m - d).abs() < 0.05, "d {} vs {d}", o.distance_m);
-    assert!((o.velocity_mps - v_true).abs() < 0.1, "v {}", o.velocity_mps);
+    assert!(
+        (o.velocity_mps - v_true).abs() < 0.1,
+        "v {}",
+        o.velocity_mps
+    );
 }
