@@ -254,13 +254,26 @@ def test_numpy_velocity_check_does_what_the_core_unit_tests_check():
     def fit(d_m, v_mps, snr_db, v_std_mps=0.05):
         return reference.Fit(d_m, v_mps, 0.01, v_std_mps, 0.9, snr_db)
 
-    takes = reference.VelocityCheck.takes_over
-    assert takes(fit(2.3, 0.4, 14.0), 2.0, -0.9, 13.0)
-    assert not takes(fit(2.3, -0.7, 14.0), 2.0, -0.9, 13.0)
-    assert not takes(fit(3.1, 0.4, 14.0), 2.0, -0.9, 13.0)
-    assert not takes(fit(2.3, 0.4, 9.9), 2.0, -0.9, 13.0)
-    assert not takes(fit(2.3, 0.4, 14.0, v_std_mps=0.5), 2.0, -0.9, 13.0)
-    assert not takes(fit(2.3, math.nan, 14.0), 2.0, -0.9, 13.0)
+    def takes(f, track_support=0.3):
+        return reference.VelocityCheck.takes_over(f, (2.0, -0.9), (track_support, 0.6), 13.0)
+
+    assert takes(fit(2.3, 0.4, 14.0))
+    assert not takes(fit(2.3, -0.7, 14.0))
+    assert not takes(fit(3.1, 0.4, 14.0))
+    assert not takes(fit(2.3, 0.4, 9.9))
+    assert not takes(fit(2.3, 0.4, 14.0, v_std_mps=0.5))
+    assert not takes(fit(2.3, math.nan, 14.0))
+    assert not takes(fit(2.3, 0.4, 14.0), track_support=0.6)
+    # rust/pipeline/acquisition.rs a_line_s_support_is_the_share_of_captures_it_explains
+    acq = reference.Acquisition(reference.AcquisitionParams(0.5, 3.0, 0.1, 0.5))
+    for i in range(63):
+        t = i * 0.008
+        target = [(3.0 + t, 0.9, 10.0), (4.6, 0.4, 6.0)]
+        acq.push(t, target[1:] if i % 4 == 0 else target)
+    assert acq.line_support(t, 3.0 + t, 1.0) == pytest.approx(0.75, abs=0.02)
+    assert 0.2 < acq.line_support(t, 3.0 + t, -0.3) < 0.4
+    assert acq.line_support(t, 1.0, 0.0) == 0.0
+    assert acq.line_support(t, math.nan, 1.0) == 0.0
 
 
 def test_numpy_gated_unmasking_does_what_the_core_unit_test_checks():

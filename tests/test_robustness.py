@@ -79,12 +79,12 @@ def test_the_occlusion_scene_on_another_seed_and_another_radar(scene, seed, rada
     assert row.reacquire_s <= 0.6, row
 
 
-@pytest.mark.parametrize("filter_seed", [3, 8])
+@pytest.mark.parametrize("filter_seed", [1, 5])
 def test_the_occlusion_scene_in_another_hall_at_filter_seeds_that_failed(monkeypatch, filter_seed):
     # hall 1 (other diffuse scatterers): the plate reverses while hidden for 1 s; at these
-    # filter seeds the cloud came back to it at a phase alias of its velocity (+1.3 m/s off)
-    # and swung across it for 2 s (7.4 and 2.4 % off); a troubled track now checks its
-    # velocity against the window's line (rust/pipeline/velocity_check.rs)
+    # filter seeds the cloud came back to it at a phase alias of its velocity (about 1.3 m/s
+    # off) and swung across it (2.7 and 3.5 % off); a troubled track now checks its velocity
+    # against the window's line (rust/pipeline/velocity_check.rs)
     from uwbphase.pipeline import track
     from uwbphase.simulator import hard
     from uwbphase.simulator.environment import hall
@@ -96,6 +96,23 @@ def test_the_occlusion_scene_in_another_hall_at_filter_seeds_that_failed(monkeyp
     row = row_for(
         "occlusion", [(rec.t_s, trk.distance_m, truth, float(rec.t_s[0]), sc.occlusions_s)]
     )
+    assert row.off_percent <= 0.5, row
+
+
+def test_a_shuttle_hidden_twice_while_fast_comes_back_at_its_velocity():
+    # a shuttle at 1.4 m/s hidden for 1.2 s and 0.6 s (benches/robustness_variants.py): the
+    # cloud came back to the plate at a phase alias of its velocity at every filter seed
+    # 0-9 (18-25 % off) before the velocity check
+    from uwbphase.pipeline import track
+    from uwbphase.simulator.hard import HardScene, simulate_hard
+    from uwbphase.simulator.trajectories import Move, Trajectory
+
+    legs = tuple(Move(4.8 if k % 2 == 0 else 2.0, 1.4) for k in range(5))
+    scene = HardScene("v", "", Trajectory(2.0, legs, 1.0), occlusions_s=((2.5, 3.7), (6.0, 6.6)))
+    rec, sc = simulate_hard(scene, 100)
+    trk = track(rec, None, seed=0)
+    truth = rec.ground_truth.distance_at(rec.t_s)
+    row = row_for("hidden", [(rec.t_s, trk.distance_m, truth, float(rec.t_s[0]), sc.occlusions_s)])
     assert row.off_percent <= 0.5, row
 
 

@@ -935,6 +935,16 @@ class Acquisition:
                 return other
         return first
 
+    def line_support(self, t_now: float, d_m: float, v_mps: float) -> float:
+        """The fraction of the window's captures with a candidate within 2 tol of the line
+        d = d_m + v_mps (t - t_now) (0 with an empty window)."""
+        if not self.points:
+            return 0.0
+        pts = np.array(self.points, dtype=np.float64).T  # rows t, z, w, snr, id
+        with np.errstate(invalid="ignore"):
+            near = np.abs(pts[1] - (d_m + v_mps * (pts[0] - t_now))) <= 2.0 * self.p.tol_m
+        return np.unique(pts[4][near]).size / max(len(self.captures), 1)
+
     def _fit_line(
         self, t_now: float, d_min_m: float, d_max_m: float, exclude_m: float = math.nan
     ) -> Fit | None:
@@ -1359,10 +1369,14 @@ class VelocityCheck:
         return True
 
     @classmethod
-    def takes_over(cls, fit: Fit, predicted_m: float, v_mps: float, long_db: float) -> bool:
+    def takes_over(cls, fit: Fit, track, support, long_db: float) -> bool:
+        """track: (predicted m, velocity m/s); support: (the share of the window the track's
+        own line explains, the least any line needs)."""
+        (predicted_m, v_mps), (track_support, min_support) = track, support
         mismatch = abs(fit.v_mps - v_mps)
         return (
-            abs(fit.d_m - predicted_m) <= cls.NEAR_M
+            track_support < min_support
+            and abs(fit.d_m - predicted_m) <= cls.NEAR_M
             and fit.snr_db >= long_db - Health.PROVISIONAL_MARGIN_DB
             and mismatch > cls.MISMATCH_MPS
             and mismatch > 3.0 * fit.v_std_mps
@@ -2144,7 +2158,10 @@ class ReferenceRanger:
         if fit is None:
             return None
         v_mps = self.last_estimate[1]
-        return fit if VelocityCheck.takes_over(fit, predicted, v_mps, long_db) else None
+        # how much of the window the track's own line explains, against what any line needs
+        track_support = self.acquisition.line_support(t_s, predicted, v_mps)
+        support = (track_support, self.p["acquisition_min_support"])
+        return fit if VelocityCheck.takes_over(fit, (predicted, v_mps), support, long_db) else None
 
     def _begin(self, slot: int, t_s: float, start: Fit | float, out: dict) -> None:
         """(Re)starts the filter at ``start``."""

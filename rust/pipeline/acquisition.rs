@@ -263,6 +263,24 @@ impl Acquisition {
         })
     }
 
+    /// The fraction of the window's captures with a candidate within `2 tol_m` of the line
+    /// `d = d_m + v_mps (t - t_now)` (0 with an empty window).
+    pub fn line_support(&self, t_now: f64, d_m: f64, v_mps: f64) -> f64 {
+        let gate_m = 2.0 * self.params.tol_m;
+        let (pts, mut n_in, mut k) = (&self.points, 0usize, 0usize);
+        while k < pts.len() {
+            // the points of one capture are contiguous
+            let id = pts[k].capture;
+            let mut inlier = false;
+            while k < pts.len() && pts[k].capture == id {
+                inlier |= (pts[k].z_m - (d_m + v_mps * (pts[k].t_s - t_now))).abs() <= gate_m;
+                k += 1;
+            }
+            n_in += usize::from(inlier);
+        }
+        n_in as f64 / self.captures.len().max(1) as f64
+    }
+
     /// Mean squared residual of the nearest inlier per capture about the line.
     fn residual_var(&self, t_now: f64, v: f64, a: f64, gate_m: f64) -> f64 {
         let (mut s, mut n) = (0.0, 0usize);
@@ -302,6 +320,26 @@ mod tests {
             tol_m: 0.1,
             min_support: 0.5,
         })
+    }
+
+    #[test]
+    fn a_line_s_support_is_the_share_of_captures_it_explains() {
+        // a target at 3 m receding at 1 m/s in 3 captures of 4 over 0.5 s, clutter at 4.6 m
+        let mut acq = acquisition();
+        let mut t = 0.0;
+        for i in 0..63 {
+            t = i as f64 * 0.008;
+            let target = [(3.0 + t, 0.9, 10.0), (4.6, 0.4, 6.0)];
+            acq.push(t, if i % 4 == 0 { &target[1..] } else { &target });
+        }
+        let d_now = 3.0 + t;
+        assert!((acq.line_support(t, d_now, 1.0) - 0.75).abs() < 0.02);
+        // 1.3 m/s off through the present: only the last 0.2 s are within 2 tol (0.2 m)
+        let off = acq.line_support(t, d_now, -0.3);
+        assert!(off > 0.2 && off < 0.4, "{off}");
+        assert_eq!(acq.line_support(t, 1.0, 0.0), 0.0);
+        assert_eq!(acq.line_support(t, f64::NAN, 1.0), 0.0);
+        assert_eq!(acquisition().line_support(0.0, 3.0, 0.0), 0.0);
     }
 
     #[test]

@@ -930,7 +930,10 @@ impl Ranger {
         }
         let fit = self.fit_window(t_s)?;
         let v_mps = self.last_estimate.1;
-        VelocityCheck::takes_over(&fit, predicted, v_mps, long_db).then_some(fit)
+        // how much of the window the track's own line explains, against what any line needs
+        let track_support = self.acquisition.line_support(t_s, predicted, v_mps);
+        let support = (track_support, self.params.acquisition_min_support);
+        VelocityCheck::takes_over(&fit, (predicted, v_mps), support, long_db).then_some(fit)
     }
 
     /// Starts (or restarts) the filter at `start`; returns whether it started.

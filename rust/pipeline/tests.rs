@@ -449,11 +449,12 @@ fn a_second_echo_at_a_steady_offset_leaves_the_range_term() {
 
 #[test]
 fn a_track_near_its_target_at_an_aliased_velocity_is_restarted_from_the_coarse_ranges() {
-    // a target receding at 0.5 m/s, tracked; at 1.52 s the cloud is put 0.4 m behind it at
-    // +1.8 m/s, about where an occlusion's coast and the range term's pull leave it (1.3 m/s
-    // off: both channels' phases nearly agree again there). The coasting, troubled track sees
-    // its target near it, fits the window and restarts at the target's velocity: off by
-    // over 0.2 m for 7 captures (without the check the range term and the phase take 40)
+    // a target receding at 0.5 m/s, tracked; at 1.52 s the cloud is put 0.4 m beyond it,
+    // coming back at -0.8 m/s, about where an occlusion's coast and the range term's pull leave
+    // it (1.3 m/s off: both channels' phases nearly agree again there). The coasting track,
+    // troubled and its own line explaining little of the window, sees its target near it, fits
+    // the window and restarts at the target's velocity: off by over 0.2 m for 7 captures
+    // (without the check the range term and the phase take 33)
     let mut r = defaults();
     let d_at = |step: usize| 2.0 + 0.5 * step as f64 * 0.008;
     let mut off = 0;
@@ -461,7 +462,7 @@ fn a_track_near_its_target_at_an_aliased_velocity_is_restarted_from_the_coarse_r
     for step in 0..400 {
         if step == 190 {
             let pf = r.filter.as_mut().unwrap();
-            pf.initialize_with_spread(d_at(step) + 0.4, 1.8, 0.01, 0.05)
+            pf.initialize_with_spread(d_at(step) + 0.4, -0.8, 0.01, 0.05)
                 .unwrap();
         }
         let (cir, ch, t) = capture_at(d_at(step), step);

@@ -9,13 +9,15 @@
 //! troubled track (its best channel hit under [`TROUBLED_SUPPORT`] of its recent captures)
 //! that coasts (no hit in this capture) while an echo as strong as its target (within
 //! [`STRENGTH_MARGIN_DB`] of the long-term strength) lies within [`NEAR_M`] but outside its
-//! gate fits the window, at most every [`CHECK_S`]. A line that near, within
-//! [`PROVISIONAL_MARGIN_DB`] of the long-term strength (the target as strong as it was, not
-//! the clutter that an occlusion leaves), whose velocity differs from the track's by over
-//! [`MISMATCH_MPS`] (and three of its standard errors) restarts the filter from the line. A reflector that travels with the target has
-//! the track's velocity and never takes it; a healthy track is never checked (a reflector
-//! appearing beside it can fool the line fit, which joins the target's earlier points to the
-//! reflector's new ones).
+//! gate fits the window, at most every [`CHECK_S`]. The line restarts the filter when it is
+//! that near, within [`PROVISIONAL_MARGIN_DB`] of the long-term strength (the target as
+//! strong as it was, not the clutter that an occlusion leaves), its velocity differs from the
+//! track's by over [`MISMATCH_MPS`] (and three of its standard errors), and the track's own
+//! line (its prediction and velocity) explains fewer of the window's captures than the
+//! acquisition takes a line with. A reflector that travels with the target has the track's
+//! velocity and never takes it. A healthy track is never checked, and a track whose own line
+//! the coarse ranges support keeps it: a reflector appearing beside the target can fool the
+//! line fit, which joins the target's earlier points to the reflector's new ones.
 
 use super::acquisition::Fit;
 use super::health::{PROVISIONAL_MARGIN_DB, STRENGTH_MARGIN_DB};
@@ -75,11 +77,19 @@ impl VelocityCheck {
     }
 
     /// Whether `fit` takes over a track predicted at `predicted_m` moving at `v_mps` whose
-    /// long-term strength is `long_db`.
-    pub fn takes_over(fit: &Fit, predicted_m: f64, v_mps: f64, long_db: f64) -> bool {
+    /// long-term strength is `long_db`; `track_support` is the fraction of the window's
+    /// captures that the track's own line `predicted_m + v_mps (t - t_now)` explains, and
+    /// `min_support` the least the acquisition takes a line with.
+    pub fn takes_over(
+        fit: &Fit,
+        (predicted_m, v_mps): (f64, f64),
+        (track_support, min_support): (f64, f64),
+        long_db: f64,
+    ) -> bool {
         let mismatch_mps = (fit.v_mps - v_mps).abs();
         // (a NaN standard error never passes)
-        (fit.d_m - predicted_m).abs() <= NEAR_M
+        track_support < min_support
+            && (fit.d_m - predicted_m).abs() <= NEAR_M
             && fit.snr_db >= long_db - PROVISIONAL_MARGIN_DB
             && mismatch_mps > MISMATCH_MPS
             && mismatch_mps > 3.0 * fit.v_std_mps
@@ -115,42 +125,31 @@ mod tests {
         assert!(c.looks(0.25, (0.7, true), 12.0, 12.0));
     }
 
+    /// `takes_over` for a track at 2.0 m, -0.9 m/s, its line explaining 0.3 of the captures
+    /// (a line needs 0.6), long-term strength 13 dB.
+    fn takes(fit: &Fit) -> bool {
+        VelocityCheck::takes_over(fit, (2.0, -0.9), (0.3, 0.6), 13.0)
+    }
+
     #[test]
     fn a_near_strong_line_at_another_velocity_takes_over() {
-        // a track at 2.0 m moving at -0.9 m/s; the line at 2.3 m at +0.4 m/s (an alias away)
-        assert!(VelocityCheck::takes_over(
-            &fit(2.3, 0.4, 14.0),
-            2.0,
-            -0.9,
-            13.0
-        ));
+        // the line at 2.3 m at +0.4 m/s (an alias away)
+        assert!(takes(&fit(2.3, 0.4, 14.0)));
         // the same velocity (a reflector travelling with the target): no
-        assert!(!VelocityCheck::takes_over(
-            &fit(2.3, -0.7, 14.0),
-            2.0,
-            -0.9,
-            13.0
-        ));
-        // too far, too weak, or too uncertain a velocity: no
-        assert!(!VelocityCheck::takes_over(
-            &fit(3.1, 0.4, 14.0),
-            2.0,
-            -0.9,
-            13.0
-        ));
-        assert!(!VelocityCheck::takes_over(
-            &fit(2.3, 0.4, 6.9),
-            2.0,
-            -0.9,
-            13.0
-        ));
+        assert!(!takes(&fit(2.3, -0.7, 14.0)));
+        // too far, too weak (over 3 dB under the track), or too uncertain a velocity: no
+        assert!(!takes(&fit(3.1, 0.4, 14.0)));
+        assert!(!takes(&fit(2.3, 0.4, 9.9)));
         let mut vague = fit(2.3, 0.4, 14.0);
         vague.v_std_mps = 0.5;
-        assert!(!VelocityCheck::takes_over(&vague, 2.0, -0.9, 13.0));
+        assert!(!takes(&vague));
+        assert!(!takes(&fit(2.3, f64::NAN, 14.0)));
+        // the track's own line explains the window as well as a kept track's must: no
+        let line = fit(2.3, 0.4, 14.0);
         assert!(!VelocityCheck::takes_over(
-            &fit(2.3, f64::NAN, 14.0),
-            2.0,
-            -0.9,
+            &line,
+            (2.0, -0.9),
+            (0.5, 0.45),
             13.0
         ));
     }
