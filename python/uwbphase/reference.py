@@ -1579,9 +1579,7 @@ class Candidates:
 
     def strongest_outside(self, to_m: float, gate_m: float) -> float:
         """SNR of the highest-SNR ranked detection farther than gate_m from to_m (NaN: none)."""
-        z, _, snr, _ = self.ranked()
-        outside = np.flatnonzero(np.abs(z - to_m) > gate_m)
-        return float(snr[outside[0]]) if outside.size else math.nan
+        return self.strongest_between(to_m, gate_m, math.inf)
 
     def strongest_between(self, to_m: float, gate_m: float, near_m: float) -> float:
         """SNR of the highest-SNR ranked detection farther than gate_m from to_m but within
@@ -2148,8 +2146,11 @@ class ReferenceRanger:
         if track is None:
             return None
         predicted, gate = track
+        # only a coasting track looks: the rest reads the candidates and the recent window
         coasting = self.health.state == COASTING
-        support = self.health.best_support() if coasting else math.nan
+        if not coasting:
+            return None
+        support = self.health.best_support()
         long_db = self.health.long_strength_db
         near_db = self.candidates.strongest_between(predicted, gate, VelocityCheck.NEAR_M)
         if not self.velocity_check.looks(t_s, (support, coasting), near_db, long_db):

@@ -334,7 +334,7 @@ mod tests {
         }
         let d_now = 3.0 + t;
         assert!((acq.line_support(t, d_now, 1.0) - 0.75).abs() < 0.02);
-        // 1.3 m/s off through the present: only the last 0.2 s are within 2 tol (0.2 m)
+        // 1.3 m/s off through the present: only the last ~0.15 s are within 2 tol (0.2 m)
         let off = acq.line_support(t, d_now, -0.3);
         assert!(off > 0.2 && off < 0.4, "{off}");
         assert_eq!(acq.line_support(t, 1.0, 0.0), 0.0);

@@ -227,12 +227,7 @@ impl Candidates {
     /// The SNR of the highest-SNR ranked detection farther than `gate_m` from `to_m` (NaN:
     /// none): a running track's rival.
     pub fn strongest_outside(&self, to_m: f64, gate_m: f64) -> f64 {
-        let (z, _, snr, _) = self.ranked();
-        // (ranked in decreasing SNR: the first one outside is the strongest)
-        z.iter()
-            .zip(snr)
-            .find(|(&d, _)| (d - to_m).abs() > gate_m)
-            .map_or(f64::NAN, |(_, &s)| s)
+        self.strongest_between(to_m, gate_m, f64::INFINITY)
     }
 
     /// The SNR of the strongest ranked candidate outside `to_m +- gate_m` but within

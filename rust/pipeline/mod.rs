@@ -911,13 +911,12 @@ impl Ranger {
     /// is near the track, as strong as its target and moving at another velocity.
     fn velocity_takeover(&mut self, t_s: f64, track: Option<(f64, f64)>) -> Option<Fit> {
         let (predicted, gate) = track?;
+        // only a coasting track looks: the rest reads the candidates and the recent window
         let coasting = self.health.state() == TrackState::Coasting;
-        // (the support only when coasting: it counts the recent window)
-        let support = if coasting {
-            self.health.best_support()
-        } else {
-            f64::NAN
-        };
+        if !coasting {
+            return None;
+        }
+        let support = self.health.best_support();
         let long_db = self.health.long_strength_db();
         let near_db = self
             .candidates

@@ -71,7 +71,8 @@ impl VelocityCheck {
         true
     }
 
-    /// Whether the track has looked since the ranger was made.
+    /// Whether the track has looked since the ranger was made (the tests' probe).
+    #[cfg(test)]
     pub fn looked(&self) -> bool {
         self.next_check_s > f64::NEG_INFINITY
     }
