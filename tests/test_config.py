@@ -96,6 +96,7 @@ def test_toml_round_trip(tmp_path):
         ({"filter": {"range_candidates": 0}}, "range_candidates"),
         ({"filter": {"range_dof": -1}}, "range_dof"),
         ({"filter": {"offset_std_m": -0.1}}, "offset_std_m"),
+        ({"filter": {"range_bias_std_m": -0.01}}, "range_bias_std_m"),
         ({"filter": {"range_outlier_prob": 0.1}}, "range_outlier_prob"),
         ({"phase": {"continuity_bins": -1}}, "continuity_bins"),
         ({"phase": {"association_gate_m": math.inf}}, "association_gate_m"),

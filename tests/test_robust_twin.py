@@ -133,6 +133,29 @@ def test_state_sequences_agree_through_an_occlusion(occlusion):
             assert k + 1 < len(rust) and rust[k + 1][1] == reference.TRACKING
 
 
+def test_the_reported_spread_adds_the_range_bias_and_leaves_the_track_in_both():
+    # std_m = sqrt(std_cloud^2 + range_bias_std_m^2); the cloud, its gates and the track are
+    # those without the term
+    rec = point_target_recording(lambda t: 2.0 + 0.4 * np.asarray(t), duration_s=1.0, seed=2)
+
+    def cfg(b):
+        return PipelineConfig(filter=FilterConfig(range_bias_std_m=b))
+
+    runs = {
+        "core": [track(rec, cfg(b), seed=1) for b in (0.0, 0.02)],
+        "numpy": [numpy_columns(rec, cfg(b)) for b in (0.0, 0.02)],
+    }
+    for name, (plain, biased) in runs.items():
+        get = (lambda r, k: getattr(r, k)) if name == "core" else (lambda r, k: r[k])
+        d0, d1 = get(plain, "distance_m"), get(biased, "distance_m")
+        np.testing.assert_array_equal(d0, d1, err_msg=name)
+        ok = np.isfinite(d0)
+        assert ok.sum() > 40, name
+        s0, s1 = get(plain, "std_m")[ok], get(biased, "std_m")[ok]
+        np.testing.assert_allclose(s1, np.hypot(s0, 0.02), rtol=1e-12, err_msg=name)
+    assert PipelineConfig.paper().filter.range_bias_std_m == 0.0
+
+
 # --- the CFAR side test ------------------------------------------------------------------------
 
 

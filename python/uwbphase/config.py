@@ -306,6 +306,10 @@ class FilterConfig:
     init_window_s: float = 0.5
     #: weight of the uniform outlier term of the range likelihood (0: none, the paper)
     range_outlier_weight: float = 0.05
+    #: the coarse ranges' systematic error that averaging cannot remove, m: the reported
+    #: std_m is sqrt(cloud^2 + this^2) (0: the cloud's spread alone, the paper; the default
+    #: makes 90 % of the benchmark's errors fall within +-1.645 std_m, docs/robustness.md)
+    range_bias_std_m: float = 0.005
 
     def __post_init__(self) -> None:
         _fraction(self, "filter.range_outlier_weight")
@@ -329,6 +333,7 @@ class FilterConfig:
             ("range_dof", 1e6),
             ("offset_std_m", 10.0),
             ("init_window_s", 3600.0),
+            ("range_bias_std_m", 10.0),
         ):
             value = getattr(self, name)
             _check(
@@ -586,6 +591,7 @@ class PipelineConfig:
                 offset_std_m=0.0,
                 init_window_s=0.0,
                 range_outlier_weight=0.0,
+                range_bias_std_m=0.0,
             ),
             phase=PhaseConfig(
                 association_gate_m=0.0,
@@ -634,6 +640,7 @@ class PipelineConfig:
             "phase_association_gate_m": float(self.phase.association_gate_m),
             "phase_continuity_bins": float(self.phase.continuity_bins),
             "range_outlier_weight": float(f.range_outlier_weight),
+            "range_bias_std_m": float(f.range_bias_std_m),
             "phase_soft_gating": self.phase.soft_gating,
             "phase_outlier_weight": float(self.phase.outlier_weight),
             "max_speed_mps": float(self.tracking.max_speed_mps),

@@ -2076,7 +2076,9 @@ class ReferenceRanger:
             out["phase_used"] = math.isfinite(phase.dphi_used)
         self.last_t_s = t_s
         self.last_estimate = self.pf.estimate()
-        out["distance_m"], out["velocity_mps"], out["std_m"] = self.last_estimate
+        out["distance_m"], out["velocity_mps"], std_cloud_m = self.last_estimate
+        # the coarse ranges' systematic error, unknown to the cloud: std = sqrt(cloud^2 + b^2)
+        out["std_m"] = math.hypot(std_cloud_m, self.p["range_bias_std_m"])
         out["resampled"] = self.pf.resample_if_needed()
         out["state"] = self.health.state
 

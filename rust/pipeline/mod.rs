@@ -807,7 +807,10 @@ impl Ranger {
         self.last_estimate = (est.mean_d_m, est.mean_v_mps, est.std_d_m);
         out.distance_m = est.mean_d_m;
         out.velocity_mps = est.mean_v_mps;
-        out.std_m = est.std_d_m;
+        // the reported spread adds the coarse ranges' systematic error, which the cloud (fed
+        // captures as if independent) cannot know: std = sqrt(std_cloud^2 + bias^2); the
+        // gates keep the cloud's own (last_estimate)
+        out.std_m = est.std_d_m.hypot(self.params.range_bias_std_m);
         out.resampled = pf.resample_if_needed();
         out.state = self.health.state() as u8;
         Ok(())

@@ -70,6 +70,11 @@ pub struct RangerParams {
     pub acquisition_min_support: f64,
     /// Weight `eps` of the uniform outlier term of the range likelihood (0: none).
     pub range_outlier_weight: f64,
+    /// The coarse ranges' systematic error that no number of captures averages away (the
+    /// multipath bias where the target stands, the channels' offsets left after calibration),
+    /// m: the reported `std_m` is `sqrt(std_cloud^2 + range_bias_std_m^2)` (0: the cloud's
+    /// spread alone, the paper).
+    pub range_bias_std_m: f64,
     /// Weight of the uniform outlier term of the phase likelihood (0: none).
     pub phase_outlier_weight: f64,
     /// Soft gating: the phase term's inlier probability is the phase target's confidence
@@ -102,6 +107,7 @@ impl RangerParams {
             track_recovery: true,
             acquisition_min_support: 0.6,
             range_outlier_weight: 0.05,
+            range_bias_std_m: 0.005,
             phase_outlier_weight: 0.05,
             phase_soft_gating: true,
             ..Self::paper_defaults(n_channels)
@@ -140,6 +146,7 @@ impl RangerParams {
             max_gap_s: 0.5,
             acquisition_min_support: 0.4,
             range_outlier_weight: 0.0,
+            range_bias_std_m: 0.0,
             phase_outlier_weight: 0.0,
             phase_soft_gating: false,
             target_normal: [1.0, 0.0, 0.0],
@@ -222,6 +229,7 @@ impl RangerParams {
         }
         check_positive("lost_after_s", self.lost_after_s)?;
         check_positive("max_gap_s", self.max_gap_s)?;
+        check_non_negative("range_bias_std_m", self.range_bias_std_m)?;
         for (name, x) in [
             ("acquisition_min_support", self.acquisition_min_support),
             ("range_outlier_weight", self.range_outlier_weight),

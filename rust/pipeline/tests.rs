@@ -175,6 +175,40 @@ fn extended_defaults_wait_for_the_init_window_and_track() {
     assert!(Ranger::new(&[5, 9], &FREQS, TX, RX, TS, Stages::ABCD, bad, 0).is_err());
 }
 
+#[test]
+fn the_reported_spread_adds_the_range_bias_and_leaves_the_cloud_alone() {
+    let with_bias = |b: f64| RangerParams {
+        range_bias_std_m: b,
+        ..RangerParams::defaults(2)
+    };
+    let mut plain = rover_ranger(Stages::ABCD, with_bias(0.0), 3);
+    let mut biased = rover_ranger(Stages::ABCD, with_bias(0.02), 3);
+    let mut compared = 0;
+    for step in 0..120 {
+        let (cir, ch, t) = capture_at(2.0 + 0.5 * step as f64 * 0.008, step);
+        let a = plain.process(&cir, 10.0, ch, t).unwrap();
+        let b = biased.process(&cir, 10.0, ch, t).unwrap();
+        // the same cloud (gates and health read its own spread): the same track
+        assert_eq!(
+            a.distance_m.to_bits(),
+            b.distance_m.to_bits(),
+            "step {step}"
+        );
+        if a.std_m.is_finite() {
+            // std = sqrt(std_cloud^2 + bias^2)
+            assert!((b.std_m - a.std_m.hypot(0.02)).abs() < 1e-15, "step {step}");
+            compared += 1;
+        } else {
+            assert!(b.std_m.is_nan(), "step {step}: no estimate, no spread");
+        }
+    }
+    assert!(compared > 40, "{compared} estimates");
+    for bad in [-0.01, f64::NAN, f64::INFINITY] {
+        let params = with_bias(bad);
+        assert!(Ranger::new(&[5, 9], &FREQS, TX, RX, TS, Stages::ABCD, params, 0).is_err());
+    }
+}
+
 /// A capture of the synthetic target at `d` on the slot of step `step` (two channels
 /// interleaved every 8 ms), or the LOS alone when `d` is NaN (the target hidden).
 fn capture_at(d: f64, step: usize) -> (Vec<Complex64>, u8, f64) {

@@ -100,6 +100,7 @@ ranger_params! {
     "offset_std_m" => filter.offset_std_m: float,
     "range_candidates" => range_candidates: count,
     "range_outlier_weight" => range_outlier_weight: float,
+    "range_bias_std_m" => range_bias_std_m: float,
     "init_window_s" => init_window_s: float,
     "phase_association_gate_m" => phase_association_gate_m: float,
     "phase_continuity_bins" => phase_continuity_bins: float,
