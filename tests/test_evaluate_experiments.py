@@ -275,3 +275,25 @@ def test_real_pipeline_serial_equals_parallel():
         for x, y in zip(a.jobs[k], b.jobs[k], strict=True):
             np.testing.assert_array_equal(x.distance_m, y.distance_m)
     assert a.summary()["main"] == b.summary()["main"]
+
+
+def test_coverage_of_std_m_is_ninety_percent_when_std_m_is_the_noise_and_reported():
+    def honest(rec, config=None, *, stages="ABCD", method="pipeline", channels=None, seed=0):
+        tr = fake_track(rec, config, stages=stages, method=method, channels=channels, seed=seed)
+        # the PF configurations report their noise's true sd; the others no std_m
+        scale = {"AD": 0.02, "ABD": 0.015, "ABCD": 0.01}.get(stages)
+        if method != "giurea" and scale is not None:
+            tr.std_m = np.full(tr.t_s.shape, scale / (2.0 if stages == "AD" else 1.0))
+        return tr
+
+    recs = [make_recording(20.0, 0.3, "a")]
+    res = run_experiments(
+        recs, MAIN_CONFIGURATIONS, runs=4, names=["a"], workers=1, track_fn=honest
+    )
+    cov = res.summary()["coverage_1645"]
+    assert cov["ABCD"] == pytest.approx(0.90, abs=0.02)  # |N(0, s)| <= 1.645 s: 90 %
+    assert cov["ABD"] == pytest.approx(0.90, abs=0.02)
+    # a std_m half the noise's: P(|z| <= 0.82) = 59 %
+    assert cov["AD"] == pytest.approx(0.59, abs=0.03)
+    giurea = next(c.key for c in res.configs if c.method == "giurea")
+    assert cov[giurea] is None and cov["A"] is None

@@ -236,6 +236,7 @@ class JobResult:
     seed: int
     error_m: np.ndarray  # signed errors of the valid rows
     speed_mps: np.ndarray  # truth speed of the valid rows
+    std_m: np.ndarray  # the track's std_m at the valid rows (NaN: none reported)
     t_s: np.ndarray  # every track row
     distance_m: np.ndarray  # every track row
     wall_s: float
@@ -263,12 +264,15 @@ def _run_job(job: tuple[int, int, int, Configuration]) -> JobResult:
     )
     gt = rec.ground_truth
     errs = track_errors(tr.t_s, tr.distance_m, gt.t_s, gt.distance_m, exclude_s=_W_EXCLUDE_S)
+    std_m = getattr(tr, "std_m", None)
+    std_m = np.full(tr.t_s.shape, np.nan) if std_m is None else np.asarray(std_m, np.float64)
     return JobResult(
         rec_i,
         cfg_i,
         seed,
         errs.valid_error_m,
         errs.valid_speed_mps,
+        std_m[errs.valid],
         np.asarray(tr.t_s, dtype=np.float64),
         np.asarray(tr.distance_m, dtype=np.float64),
         time.perf_counter() - t0,
@@ -344,6 +348,18 @@ class ExperimentResults:
     def stats(self, cfg: int, recordings: Sequence[int] | None = None) -> ErrorStats:
         return ErrorStats.from_errors(self.errors(cfg, recordings))
 
+    def coverage(self, cfg: int, recordings: Sequence[int] | None = None) -> float:
+        """Share of the valid rows with a std_m whose error lies within +-1.645 std_m (0.9
+        if std_m is an honest Gaussian spread); NaN when the configuration reports none."""
+        recs = range(len(self.recordings)) if recordings is None else recordings
+        jobs = [j for r in recs for j in self.jobs.get((r, cfg), [])]
+        if not jobs:
+            return math.nan
+        e = np.concatenate([j.error_m for j in jobs])
+        s = np.concatenate([j.std_m for j in jobs])
+        ok = np.isfinite(s) & np.isfinite(e)
+        return float(np.mean(np.abs(e[ok]) <= 1.645 * s[ok])) if ok.any() else math.nan
+
     def speed_stats(
         self, cfg: int, recordings: Sequence[int] | None = None
     ) -> dict[str, ErrorStats]:
@@ -379,6 +395,11 @@ class ExperimentResults:
             ],
             "main": {self.configs[i].key: self.stats(i).to_dict() for i in main + other},
             "channel_ablation": {self.configs[i].key: self.stats(i).to_dict() for i in chan},
+            # share of errors within +-1.645 std_m (None: no std_m reported)
+            "coverage_1645": {
+                c.key: (None if math.isnan(cov) else cov)
+                for c, cov in ((c, self.coverage(i)) for i, c in enumerate(self.configs))
+            },
             "speed": {
                 self.configs[i].key: {k: v.to_dict() for k, v in self.speed_stats(i).items()}
                 for i in range(len(self.configs))

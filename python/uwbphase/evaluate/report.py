@@ -358,11 +358,13 @@ def render_markdown(
             continue
         s = results.stats(i)
         p = PAPER_MAIN_TABLE.get(cfg.key, {})
+        cov = results.coverage(i)
         rows.append(
             [
                 cfg.label,
                 *_stat_cells(s),
                 str(s.n),
+                "-" if math.isnan(cov) else f"{100 * cov:.1f}",
                 *(_f(p.get(k)) for k in ("mae_cm", "medae_cm", "ae90_cm", "std_cm")),
             ]
         )
@@ -378,6 +380,7 @@ def render_markdown(
                     "AE90",
                     "Std",
                     "n",
+                    "within 1.645 std_m (%)",
                     "paper MAE",
                     "paper MedAE",
                     "paper AE90",
@@ -385,6 +388,9 @@ def render_markdown(
                 ],
                 rows,
             ),
+            "",
+            '"within 1.645 std_m": the share of the errors within +-1.645 of the track\'s own '
+            "std_m (90 % if std_m is honest; - where a configuration reports none).",
             "",
         ]
 
