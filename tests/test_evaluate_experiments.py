@@ -242,6 +242,7 @@ def test_figures_are_written(tmp_path):
         "track_high_speed.png",
         "drift.png",
     } <= names
+    assert "std_calibration.png" not in names  # the fake tracker reports no std_m
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000
 
@@ -277,7 +278,7 @@ def test_real_pipeline_serial_equals_parallel():
     assert a.summary()["main"] == b.summary()["main"]
 
 
-def test_coverage_of_std_m_is_ninety_percent_when_std_m_is_the_noise_and_reported():
+def test_coverage_of_std_m_is_ninety_percent_when_std_m_is_the_noise_and_reported(tmp_path):
     def honest(rec, config=None, *, stages="ABCD", method="pipeline", channels=None, seed=0):
         tr = fake_track(rec, config, stages=stages, method=method, channels=channels, seed=seed)
         # the PF configurations report their noise's true sd; the others no std_m
@@ -297,3 +298,11 @@ def test_coverage_of_std_m_is_ninety_percent_when_std_m_is_the_noise_and_reporte
     assert cov["AD"] == pytest.approx(0.59, abs=0.03)
     giurea = next(c.key for c in res.configs if c.method == "giurea")
     assert cov[giurea] is None and cov["A"] is None
+    # the calibration figure: drawn for the configurations with a std_m
+    from uwbphase.evaluate.plots import all_figures
+
+    paths = all_figures(tmp_path, res)
+    fig = tmp_path / "std_calibration.png"
+    assert fig in paths and fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    z = res.normalised_errors(res.config_index("ABCD"))
+    assert np.mean(z <= 0.6745) == pytest.approx(0.5, abs=0.03)  # the median of |N(0, 1)|

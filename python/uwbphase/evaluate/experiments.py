@@ -348,17 +348,22 @@ class ExperimentResults:
     def stats(self, cfg: int, recordings: Sequence[int] | None = None) -> ErrorStats:
         return ErrorStats.from_errors(self.errors(cfg, recordings))
 
-    def coverage(self, cfg: int, recordings: Sequence[int] | None = None) -> float:
-        """Share of the valid rows with a std_m whose error lies within +-1.645 std_m (0.9
-        if std_m is an honest Gaussian spread); NaN when the configuration reports none."""
+    def normalised_errors(self, cfg: int, recordings: Sequence[int] | None = None) -> np.ndarray:
+        """|error| / std_m of the valid rows that report a std_m (empty: none do)."""
         recs = range(len(self.recordings)) if recordings is None else recordings
         jobs = [j for r in recs for j in self.jobs.get((r, cfg), [])]
         if not jobs:
-            return math.nan
+            return np.zeros(0)
         e = np.concatenate([j.error_m for j in jobs])
         s = np.concatenate([j.std_m for j in jobs])
-        ok = np.isfinite(s) & np.isfinite(e)
-        return float(np.mean(np.abs(e[ok]) <= 1.645 * s[ok])) if ok.any() else math.nan
+        ok = np.isfinite(s) & np.isfinite(e) & (s > 0)
+        return np.abs(e[ok]) / s[ok]
+
+    def coverage(self, cfg: int, recordings: Sequence[int] | None = None) -> float:
+        """Share of the valid rows with a std_m whose error lies within +-1.645 std_m (0.9
+        if std_m is an honest Gaussian spread); NaN when the configuration reports none."""
+        z = self.normalised_errors(cfg, recordings)
+        return float(np.mean(z <= 1.645)) if z.size else math.nan
 
     def speed_stats(
         self, cfg: int, recordings: Sequence[int] | None = None

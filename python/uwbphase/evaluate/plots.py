@@ -251,6 +251,38 @@ def plot_error_cdfs(
     return _save(fig, path)
 
 
+def plot_uncertainty_calibration(
+    path: str | os.PathLike[str],
+    normalised_errors: Mapping[str, np.ndarray],
+    title: str = "Is std_m honest?",
+) -> Path:
+    """Observed share of |error| <= k(p) std_m against the nominal p of a Gaussian's central
+    interval, k(p) = Phi^-1((1 + p) / 2), per configuration; the diagonal is an honest
+    std_m, below it the spread is too narrow."""
+    from statistics import NormalDist
+
+    nominal = np.linspace(0.05, 0.99, 48)
+    k = np.array([NormalDist().inv_cdf((1.0 + p) / 2.0) for p in nominal])
+    fig, axes = _new((6, 5.5))
+    ax = axes[0, 0]
+    ax.plot([0, 1], [0, 1], color="0.5", lw=1, ls="--", label="honest")
+    for c, (label, z) in enumerate(normalised_errors.items()):
+        z = np.sort(np.asarray(z, dtype=np.float64))
+        if z.size == 0:
+            continue
+        observed = np.searchsorted(z, k, side="right") / z.size
+        ax.plot(nominal, observed, lw=1.6, color=_COLORS[c % len(_COLORS)], label=label)
+    ax.axvline(0.9, color="0.8", lw=0.8)
+    ax.set_xlabel("nominal coverage p (|error| <= k(p) std_m)")
+    ax.set_ylabel("observed share of estimates")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)
+
+
 def plot_boxplots(
     path: str | os.PathLike[str],
     abs_errors_m: Mapping[str, np.ndarray],
@@ -467,6 +499,16 @@ def all_figures(
         )
     # speed bins, filter configurations of the main table
     filt = [i for i in main if not results.configs[i].deterministic] or main
+    spread = {results.configs[i].label: results.normalised_errors(i) for i in filt}
+    spread = {k: z for k, z in spread.items() if z.size}
+    if spread:
+        paths.append(
+            plot_uncertainty_calibration(
+                out / "std_calibration.png",
+                spread,
+                "Is std_m honest? (all trajectories, runs pooled)",
+            )
+        )
     if filt:
         groups: dict[str, dict[str, np.ndarray]] = {b.label: {} for b in results.bins}
         for i in filt:
@@ -518,6 +560,7 @@ __all__ = [
     "expected_target_bin",
     "plot_boxplots",
     "plot_cir_heatmaps",
+    "plot_uncertainty_calibration",
     "plot_drift",
     "plot_error_cdfs",
     "plot_grouped_boxplots",
