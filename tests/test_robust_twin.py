@@ -67,6 +67,62 @@ def test_numpy_acquisition_recovers_what_the_core_unit_test_recovers():
     assert acq.span_s() == 0.0 and acq.fit(0.48, 0.2, 10.0) is None
 
 
+def braking_window(t_brake, v0):
+    """rust/pipeline/acquisition.rs `braking_window`: 0.5 s braking at 3 m/s^2 from ``v0``
+    after ``t_brake``; (acquisition, window end, (true distance, true velocity) there)."""
+    acq = reference.Acquisition(reference.AcquisitionParams(0.5, 3.0, 0.1, 0.5))
+
+    def d_at(t):
+        tb = max(t - t_brake, 0.0)
+        return 3.0 + v0 * t + 1.5 * tb * tb
+
+    for i in range(63):
+        t = i * 0.008
+        noise = 0.03 * ((i * 7919 % 13) / 6.0 - 1.0)
+        acq.push(t, [(d_at(t) + noise, 0.9, 12.0), (4.6, 0.4, 6.0)])
+    return acq, t, (d_at(t), v0 + 3.0 * (t - t_brake))
+
+
+def test_numpy_start_is_at_the_window_s_end_as_the_core_unit_test():
+    # rust/pipeline/acquisition.rs, a_start_is_at_the_window_s_end_..., same data
+    acq, t, (d_end, v_end) = braking_window(0.0, -1.6)
+    line, end = acq.fit(t, 0.2, 10.0), acq.fit_at_end(t, 0.2, 10.0)
+    assert abs(line.v_mps - v_end) > 0.6, line
+    assert abs(end.v_mps - v_end) < 0.15 and abs(end.d_m - d_end) < 0.03, end
+    assert line.v_std_mps < end.v_std_mps and abs(end.v_mps - v_end) < 3.0 * end.v_std_mps
+    assert (end.support, end.snr_db) == (line.support, line.snr_db)
+    acq, t, (_, v_end) = braking_window(0.2, -1.0)
+    line, end = acq.fit(t, 0.2, 10.0), acq.fit_at_end(t, 0.2, 10.0)
+    assert abs(end.v_mps - v_end) < 0.5 * abs(line.v_mps - v_end)
+    for v_true in (-1.0, 0.0, 1.5):
+        acq = reference.Acquisition(reference.AcquisitionParams(0.5, 3.0, 0.1, 0.5))
+        for i in range(63):
+            t = i * 0.008
+            acq.push(t, [(3.0 + v_true * t + 0.03 * ((i * 7919 % 13) / 6.0 - 1.0), 0.9, 12.0)])
+        assert acq.fit_at_end(t, 0.2, 10.0) == acq.fit(t, 0.2, 10.0), v_true
+
+
+def test_both_rangers_start_braking_at_60_captures_per_s_at_the_end_velocity():
+    # approaching at 1 m/s, braking at 3 m/s^2 from 0.15 s to a stop at 0.48 s, at 60
+    # captures/s: the window's line says about -0.6 m/s at the start (0.45 s), the target
+    # moves at -0.1 m/s; channel 9's alias interval is 0.56 m/s at 30 captures/s per channel
+    def d_at(t):
+        tb = np.clip(np.asarray(t) - 0.15, 0.0, 1.0 / 3.0)
+        return 3.0 - np.minimum(t, 0.15) - tb + 1.5 * tb * tb
+
+    rec = point_target_recording(d_at, duration_s=1.5, rate_hz=60.0, seed=4)
+    truth = d_at(rec.t_s)
+    v_true = -(1.0 - 3.0 * np.clip(rec.t_s - 0.15, 0.0, 1.0 / 3.0))
+    rust, ref = track(rec, seed=1), numpy_columns(rec)
+    i = first_estimate(rust.distance_m)
+    assert first_estimate(ref["distance_m"]) == i
+    assert abs(rust.velocity_mps[i] - ref["velocity_mps"][i]) < 0.05
+    for d, v in ((rust.distance_m, rust.velocity_mps), (ref["distance_m"], ref["velocity_mps"])):
+        # (the line's -0.6 m/s is 0.5 off; the parabola's end within 0.3 over noise seeds 4-7)
+        assert abs(v[i] - v_true[i]) < 0.3, (v[i], v_true[i])
+        assert abs(d[-1] - truth[-1]) < 0.05 and abs(v[-1]) < 0.1, (d[-1], v[-1])
+
+
 @pytest.mark.parametrize("v_mps", [-2.4, -0.8, 1.0])
 def test_both_rangers_start_on_the_same_fitted_line_at_speed(v_mps):
     # tracking starts while the target already moves: the fit, not a v = 0 prior, starts it

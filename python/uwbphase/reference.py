@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -856,6 +856,11 @@ def _as_usize(x: float) -> int:
 
 #: a fitted line slower than this is static, m/s (rust/pipeline/acquisition.rs)
 STATIC_MPS = 0.1
+#: a parabola's acceleration this many standard errors from zero starts the filter at the
+#: parabola's end rather than the line's (acquisition.rs: the end's smaller mean squared error)
+ACCEL_SIGMAS = math.sqrt(2.0)
+#: fewest inliers a parabola is fitted to
+MIN_PARABOLA_POINTS = 6
 #: the radar's own echoes lie within this many bins after the LOS (rust/pipeline/mod.rs)
 NEAR_ECHO_BINS = 3.0
 RANGE_GATE_SIGMAS = 5.0  # the range term's validation gate, sigmas
@@ -928,12 +933,71 @@ class Acquisition:
         """The best line at t_now over [d_min, d_max], or None without min_support; a static
         line nearer than d_near_m (the radar's own echoes) gives way to the best line
         elsewhere when that one has the support too (rust/pipeline/acquisition.rs)."""
+        best = self._best_line(t_now, d_min_m, d_max_m, d_near_m)
+        return None if best is None else best[0]
+
+    def fit_at_end(
+        self, t_now: float, d_min_m: float, d_max_m: float, d_near_m: float = -math.inf
+    ) -> Fit | None:
+        """fit() for a filter to start from: at the window's end, the parabola's distance and
+        velocity when the line's inliers accelerate (ACCEL_SIGMAS; acquisition.rs)."""
+        best = self._best_line(t_now, d_min_m, d_max_m, d_near_m)
+        if best is None:
+            return None
+        line, exclude_m = best
+        pts = np.array(self.points, dtype=np.float64).T  # rows t, z, w, snr, id
+        if math.isfinite(exclude_m):
+            pts = pts[:, ~(np.abs(pts[1] - exclude_m) <= 2.0 * self.p.tol_m)]
+        par = self._parabola(pts, t_now, line, 2.0 * self.p.tol_m)
+        if par is None or not abs(par[4]) >= ACCEL_SIGMAS * par[5]:
+            return line
+        vmax = self.p.max_speed_mps
+        return replace(
+            line, d_m=par[0], v_mps=min(max(par[1], -vmax), vmax), d_std_m=par[2], v_std_mps=par[3]
+        )
+
+    def _best_line(self, t_now: float, d_min_m: float, d_max_m: float, d_near_m: float):
+        """(fit(), the distance whose candidates it left out, NaN: none) or None."""
         first = self._fit_line(t_now, d_min_m, d_max_m)
         if first is not None and first.d_m < d_near_m and abs(first.v_mps) < STATIC_MPS:
             other = self._fit_line(t_now, d_min_m, d_max_m, exclude_m=first.d_m)
             if other is not None:
-                return other
-        return first
+                return other, first.d_m
+        return None if first is None else (first, math.nan)
+
+    def _parabola(self, pts, t_now: float, line: Fit, gate_m: float):
+        """Weighted least squares d = p0 + p1 u + p2 u^2, u = (t - t_now) / span, through the
+        line's inliers: (d, v, d_std, v_std, accel, accel_std) at t_now, or None (fewer than
+        MIN_PARABOLA_POINTS inliers, a singular system); acquisition.rs `parabola`."""
+        span = self.span_s()
+        if not span > 0.0:
+            return None
+        idx, _ = self._nearest_per_capture(pts, t_now, line.v_mps, line.d_m, gate_m)
+        if idx.size < MIN_PARABOLA_POINTS:
+            return None
+        u, z, w = (pts[0][idx] - t_now) / span, pts[1][idx], pts[2][idx]
+        m = np.array([(w * u**k).sum() for k in range(5)])
+        b = np.array([(w * z * u**k).sum() for k in range(3)])
+        # the symmetric inverse by cofactors (as the core)
+        c00, c01, c02 = m[2] * m[4] - m[3] ** 2, m[2] * m[3] - m[1] * m[4], m[1] * m[3] - m[2] ** 2
+        c11, c12, c22 = m[0] * m[4] - m[2] ** 2, m[1] * m[2] - m[0] * m[3], m[0] * m[2] - m[1] ** 2
+        det = m[0] * c00 + m[1] * c01 + m[2] * c02
+        if not det > 1e-9 * m[0] ** 3:
+            return None
+        p0 = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det
+        p1 = (c01 * b[0] + c11 * b[1] + c12 * b[2]) / det
+        p2 = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det
+        r = z - (p0 + u * (p1 + u * p2))
+        # covariance s^2 (sum w / n) M^-1, s^2 with n - 3 degrees of freedom
+        scale = float((r * r).sum()) / (idx.size - 3) * m[0] / idx.size / det
+        return (
+            float(p0),
+            float(p1 / span),
+            math.sqrt(scale * c00),
+            math.sqrt(scale * c11) / span,
+            float(2.0 * p2 / span**2),
+            2.0 * math.sqrt(scale * c22) / span**2,
+        )
 
     def line_support(self, t_now: float, d_m: float, v_mps: float) -> float:
         """The fraction of the window's captures with a candidate within 2 tol of the line
@@ -2191,7 +2255,9 @@ class ReferenceRanger:
             return coarse_m if math.isfinite(coarse_m) else None
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(self.p):
             return None
-        fit = self._fit_window(t_s)
+        # where the filter starts: the window's end (a line gives its mean velocity)
+        d_near_m = float(self.coarse_distance_m(NEAR_ECHO_BINS))
+        fit = self.acquisition.fit_at_end(t_s, self.d_min_m, self.d_max_m, d_near_m)
         return fit if fit is not None and self.health.accepts(t_s, fit.snr_db) else None
 
     def _fit_window(self, t_s: float) -> Fit | None:

@@ -10,6 +10,19 @@
 //! fit). Every candidate of a capture takes part, not only its strongest: a target that is not
 //! the strongest echo in every capture still gathers its captures. The grid step keeps the
 //! line's error from the quantised velocity under `tol_m / 2` across the window.
+//!
+//! A line gives the window's mean velocity. A target that accelerates in the window (a robot
+//! braking to a stop) moves at another velocity at its end, where the filter starts: by
+//! `a T / 2` (0.75 m/s braking at 3 m/s^2 over 0.5 s), more than one phase-alias interval
+//! `lambda / (2 dt)` of a channel at 30 captures/s (0.69 m/s on channel 5). So a parabola
+//! `d = a + v x + c x^2` (`x = t - t_now`) is fitted to the line's inliers too, and when its
+//! acceleration `2 c` lies [`ACCEL_SIGMAS`] standard errors from zero, a start
+//! ([`Acquisition::fit_at_end`]) is the parabola's distance and velocity at `t_now` (`a`, `v`)
+//! with their standard errors; otherwise the line's (whose errors are smaller when nothing
+//! accelerates). A takeover of a running track keeps the line ([`Acquisition::fit`]): two
+//! echoes 0.3 m apart (a reflector in front of the target) that share a line's inliers make
+//! a parabola of the switching between them (traced at 250 captures/s: -2.3 m/s^2 at 4
+//! standard errors, which made the velocity check take the track onto the reflector).
 
 use std::collections::VecDeque;
 
@@ -50,12 +63,34 @@ pub struct Fit {
     pub snr_db: f64,
 }
 
+/// A parabola fitted to the window, at `t_now`.
+#[derive(Debug, Clone, Copy)]
+struct Parabola {
+    d_m: f64,
+    v_mps: f64,
+    d_std_m: f64,
+    v_std_mps: f64,
+    accel_mps2: f64,
+    accel_std_mps2: f64,
+}
+
 /// A fitted line slower than this is static, m/s.
 pub const STATIC_MPS: f64 = 0.1;
 /// Most points the window keeps (16 candidates x 512 captures: > 4 s at 125 captures/s).
 const MAX_POINTS: usize = 8192;
 /// Histogram bins (covers 0.05 m bins up to ~100 m; farther distances are clipped).
 const MAX_BINS: usize = 2048;
+/// A parabola's acceleration this many standard errors from zero replaces the line's
+/// distance and velocity by the parabola's at the window's end. The end velocity's mean
+/// squared error is `var_p` for the parabola, `var_l + b^2` for the line (`b` its bias). Their
+/// difference `D = v_p - v_l` has `E[D^2] = b^2 + var_p - var_l` (nested least squares: `D`
+/// is uncorrelated with `v_l`), so the parabola's error is the smaller when `D^2 > 2 var(D)`,
+/// and `D` is proportional to the acceleration: `|accel| > sqrt(2)` of its standard errors
+/// (Akaike's criterion for one more term). At constant velocity 16 % of windows pass it and
+/// start unbiased, with the parabola's wider (and honest) spread.
+pub const ACCEL_SIGMAS: f64 = std::f64::consts::SQRT_2;
+/// Fewest inliers a parabola is fitted to.
+const MIN_PARABOLA_POINTS: usize = 6;
 
 /// The recent captures' range candidates and the fit over them; allocation-free after
 /// construction.
@@ -133,16 +168,44 @@ impl Acquisition {
     /// when that one has the support too: at the start nothing tells a static target there
     /// from the radar's own echo, and a target farther out is the likelier thing to track.
     pub fn fit(&mut self, t_now: f64, d_min_m: f64, d_max_m: f64, d_near_m: f64) -> Option<Fit> {
+        self.best_line(t_now, d_min_m, d_max_m, d_near_m)
+            .map(|(fit, _)| fit)
+    }
+
+    /// [`fit`](Self::fit) for a filter to start from: at the window's end, the parabola's
+    /// distance and velocity when the line's inliers accelerate ([`ACCEL_SIGMAS`]).
+    pub fn fit_at_end(
+        &mut self,
+        t_now: f64,
+        d_min_m: f64,
+        d_max_m: f64,
+        d_near_m: f64,
+    ) -> Option<Fit> {
+        let (line, exclude_m) = self.best_line(t_now, d_min_m, d_max_m, d_near_m)?;
+        self.exclude_m = exclude_m;
+        let fit = self.at_window_end(t_now, line, 2.0 * self.params.tol_m);
+        self.exclude_m = f64::NAN;
+        Some(fit)
+    }
+
+    /// [`fit`](Self::fit) and the distance whose candidates it left out (NaN: none).
+    fn best_line(
+        &mut self,
+        t_now: f64,
+        d_min_m: f64,
+        d_max_m: f64,
+        d_near_m: f64,
+    ) -> Option<(Fit, f64)> {
         let first = self.fit_line(t_now, d_min_m, d_max_m)?;
         if first.d_m < d_near_m && first.v_mps.abs() < STATIC_MPS {
             self.exclude_m = first.d_m;
             let other = self.fit_line(t_now, d_min_m, d_max_m);
             self.exclude_m = f64::NAN;
-            if other.is_some() {
-                return other;
+            if let Some(other) = other {
+                return Some((other, first.d_m));
             }
         }
-        Some(first)
+        Some((first, f64::NAN))
     }
 
     /// Whether a candidate is left out of this fit (near the excluded static line).
@@ -260,6 +323,107 @@ impl Acquisition {
             v_std_mps: (resid_var / (n * sxx_c)).sqrt(),
             support: n / self.captures.len() as f64,
             snr_db: ssnr / sw,
+        })
+    }
+
+    /// Calls `f(point)` for each capture's candidate nearest the line `d = a + v (t - t_now)`
+    /// within `gate_m` (the first on ties; excluded candidates left out).
+    fn for_each_nearest(&self, t_now: f64, v: f64, a: f64, gate_m: f64, mut f: impl FnMut(Point)) {
+        let (pts, mut k) = (&self.points, 0usize);
+        while k < pts.len() {
+            // the points of one capture are contiguous
+            let id = pts[k].capture;
+            let mut nearest: Option<(f64, Point)> = None;
+            while k < pts.len() && pts[k].capture == id {
+                let q = pts[k];
+                let r = (q.z_m - (a + v * (q.t_s - t_now))).abs();
+                if r <= gate_m && !self.excluded(q.z_m) && nearest.is_none_or(|(r0, _)| r < r0) {
+                    nearest = Some((r, q));
+                }
+                k += 1;
+            }
+            if let Some((_, q)) = nearest {
+                f(q);
+            }
+        }
+    }
+
+    /// The line's distance and velocity, or the parabola's at `t_now` when the window's
+    /// inliers of the line accelerate significantly ([`ACCEL_SIGMAS`]).
+    fn at_window_end(&self, t_now: f64, line: Fit, gate_m: f64) -> Fit {
+        match self.parabola(t_now, &line, gate_m) {
+            Some(p) if p.accel_mps2.abs() >= ACCEL_SIGMAS * p.accel_std_mps2 => Fit {
+                d_m: p.d_m,
+                v_mps: p
+                    .v_mps
+                    .clamp(-self.params.max_speed_mps, self.params.max_speed_mps),
+                d_std_m: p.d_std_m,
+                v_std_mps: p.v_std_mps,
+                ..line
+            },
+            _ => line,
+        }
+    }
+
+    /// Weighted least squares `d = p0 + p1 u + p2 u^2`, `u = (t - t_now) / span`, through the
+    /// line's inliers (each capture's candidate nearest it within `gate_m`): with moments
+    /// `m_k = sum w u^k` and `b_k = sum w z u^k`, `p = M^-1 b` (`M_jk = m_(j+k)`); the
+    /// covariance `s^2 (sum w / n) M^-1` (`s^2` the mean squared residual, `n - 3` degrees
+    /// of freedom: the line's `var(v) = s^2 / (n sxx_c)` for two terms). None when the
+    /// inliers are too few or `M` is singular.
+    fn parabola(&self, t_now: f64, line: &Fit, gate_m: f64) -> Option<Parabola> {
+        let span = self.span_s();
+        let (v, a) = (line.v_mps, line.d_m);
+        if span <= 0.0 {
+            return None;
+        }
+        let (mut m, mut b, mut n) = ([0.0f64; 5], [0.0f64; 3], 0usize);
+        self.for_each_nearest(t_now, v, a, gate_m, |q| {
+            let u = (q.t_s - t_now) / span;
+            let mut uk = q.weight;
+            for k in 0..5 {
+                m[k] += uk;
+                if k < 3 {
+                    b[k] += uk * q.z_m;
+                }
+                uk *= u;
+            }
+            n += 1;
+        });
+        if n < MIN_PARABOLA_POINTS {
+            return None;
+        }
+        // the symmetric inverse by cofactors
+        let c00 = m[2] * m[4] - m[3] * m[3];
+        let c01 = m[2] * m[3] - m[1] * m[4];
+        let c02 = m[1] * m[3] - m[2] * m[2];
+        let c11 = m[0] * m[4] - m[2] * m[2];
+        let c12 = m[1] * m[2] - m[0] * m[3];
+        let c22 = m[0] * m[2] - m[1] * m[1];
+        let det = m[0] * c00 + m[1] * c01 + m[2] * c02;
+        // (NaN: a non-finite time or distance)
+        if det.is_nan() || det <= 1e-9 * m[0] * m[0] * m[0] {
+            return None;
+        }
+        let p0 = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det;
+        let p1 = (c01 * b[0] + c11 * b[1] + c12 * b[2]) / det;
+        let p2 = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det;
+        let (mut ss, mut n_r) = (0.0, 0usize);
+        self.for_each_nearest(t_now, v, a, gate_m, |q| {
+            let u = (q.t_s - t_now) / span;
+            let r = q.z_m - (p0 + u * (p1 + u * p2));
+            ss += r * r;
+            n_r += 1;
+        });
+        let scale = ss / (n_r - 3) as f64 * m[0] / n as f64 / det;
+        Some(Parabola {
+            d_m: p0,
+            // d/dt = (p1 + 2 p2 u) / span at u = 0; d2/dt2 = 2 p2 / span^2
+            v_mps: p1 / span,
+            d_std_m: (scale * c00).sqrt(),
+            v_std_mps: (scale * c11).sqrt() / span,
+            accel_mps2: 2.0 * p2 / (span * span),
+            accel_std_mps2: 2.0 * (scale * c22).sqrt() / (span * span),
         })
     }
 
@@ -384,5 +548,55 @@ mod tests {
         acq.clear();
         assert_eq!(acq.span_s(), 0.0);
         assert!(acq.fit(0.48, 0.2, 10.0, 0.0).is_none());
+    }
+
+    /// 0.5 s of a target braking at 3 m/s^2 (from -1.6 m/s, or from -1 m/s after 0.2 s at
+    /// constant velocity), 3 cm of range noise, clutter at 4.6 m, 125 captures/s; returns the
+    /// acquisition, the window's end and the true distance and velocity there.
+    fn braking_window(t_brake: f64, v0: f64) -> (Acquisition, f64, (f64, f64)) {
+        let mut acq = acquisition();
+        let d_at = |t: f64| {
+            let tb = (t - t_brake).max(0.0);
+            3.0 + v0 * t + 1.5 * tb * tb
+        };
+        let mut t = 0.0;
+        for i in 0..63 {
+            t = i as f64 * 0.008;
+            let noise = 0.03 * ((i * 7919 % 13) as f64 / 6.0 - 1.0);
+            acq.push(t, &[(d_at(t) + noise, 0.9, 12.0), (4.6, 0.4, 6.0)]);
+        }
+        (acq, t, (d_at(t), v0 + 3.0 * (t - t_brake)))
+    }
+
+    #[test]
+    fn a_start_is_at_the_window_s_end_when_the_target_accelerates() {
+        let (mut acq, t, (d_end, v_end)) = braking_window(0.0, -1.6);
+        let line = acq.fit(t, 0.2, 10.0, 0.0).expect("a line");
+        let end = acq.fit_at_end(t, 0.2, 10.0, 0.0).expect("a start");
+        // the line's velocity is the window's mean, -0.86 m/s; the parabola's the end's
+        assert!((line.v_mps - v_end).abs() > 0.6, "{line:?} vs {v_end}");
+        assert!((end.v_mps - v_end).abs() < 0.15, "{end:?} vs {v_end}");
+        assert!((end.d_m - d_end).abs() < 0.03, "{end:?} vs {d_end}");
+        // an honest spread: wider than the line's, and covering the error
+        assert!(end.v_std_mps > line.v_std_mps);
+        assert!((end.v_mps - v_end).abs() < 3.0 * end.v_std_mps);
+        assert_eq!((end.support, end.snr_db), (line.support, line.snr_db));
+        // braking for the last 60 % of the window only: no parabola, but nearer than the line
+        let (mut acq, t, (_, v_end)) = braking_window(0.2, -1.0);
+        let line = acq.fit(t, 0.2, 10.0, 0.0).expect("a line");
+        let end = acq.fit_at_end(t, 0.2, 10.0, 0.0).expect("a start");
+        assert!((end.v_mps - v_end).abs() < 0.5 * (line.v_mps - v_end).abs());
+        // at constant velocity the start is the line (the acceleration is not significant)
+        for v_true in [-1.0, 0.0, 1.5] {
+            let mut acq = acquisition();
+            let mut t = 0.0;
+            for i in 0..63 {
+                t = i as f64 * 0.008;
+                let noise = 0.03 * ((i * 7919 % 13) as f64 / 6.0 - 1.0);
+                acq.push(t, &[(3.0 + v_true * t + noise, 0.9, 12.0)]);
+            }
+            let line = acq.fit(t, 0.2, 10.0, 0.0);
+            assert_eq!(acq.fit_at_end(t, 0.2, 10.0, 0.0), line, "v {v_true}");
+        }
     }
 }

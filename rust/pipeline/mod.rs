@@ -991,7 +991,11 @@ impl Ranger {
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(&self.params) {
             return None;
         }
-        let fit = self.fit_window(t_s)?;
+        // where the filter starts: the window's end (a line gives its mean velocity)
+        let d_near_m = self.scale.coarse_distance_m(NEAR_ECHO_BINS);
+        let fit = self
+            .acquisition
+            .fit_at_end(t_s, self.d_min_m, self.d_max_m, d_near_m)?;
         self.health
             .accepts(t_s, fit.snr_db)
             .then_some(Start::Fitted(fit))

@@ -518,3 +518,45 @@ fn a_fast_target_keeps_its_phase_at_60_captures_per_s() {
         o.velocity_mps
     );
 }
+
+#[test]
+fn a_start_while_braking_at_60_captures_per_s_takes_the_window_s_end_velocity() {
+    // approaching at 1 m/s, braking at 3 m/s^2 from 0.15 s to a stop at 0.48 s, two channels
+    // interleaved at 60 captures/s: the acquisition's window is full at 0.45 s, when the
+    // target moves at -0.1 m/s while the window's line says about -0.55 m/s, near the
+    // alias interval lambda / (2 dt) of channel 9 (0.56 m/s at 30 captures/s per channel)
+    let mut r = defaults();
+    let dt = 1.0 / 60.0;
+    let (t1, a, d0) = (0.15, 3.0, 3.0);
+    let d_at = |t: f64| {
+        let tb = (t - t1).clamp(0.0, 1.0 / a); // braking time so far
+        d0 - t.min(t1) - tb + 0.5 * a * tb * tb
+    };
+    let v_at = |t: f64| -(1.0 - a * (t - t1).clamp(0.0, 1.0 / a));
+    let (mut start, mut last) = (None, None);
+    for step in 0..120 {
+        let t = step as f64 * dt;
+        let slot = step % 2;
+        let cir = synthetic_cir(d_at(t), slot, step as f64 * 0.77, 10.0, 50);
+        let o = r.process(&cir, 10.0, [5u8, 9][slot], t).unwrap();
+        if start.is_none() && o.distance_m.is_finite() {
+            start = Some((t, o));
+        }
+        last = Some((t, o));
+    }
+    let (t0, o) = start.expect("a start");
+    assert!(
+        (o.velocity_mps - v_at(t0)).abs() < 0.25,
+        "start at {t0}: v {} vs {}",
+        o.velocity_mps,
+        v_at(t0)
+    );
+    let (t, o) = last.unwrap();
+    assert!(
+        (o.distance_m - d_at(t)).abs() < 0.05,
+        "d {} vs {}",
+        o.distance_m,
+        d_at(t)
+    );
+    assert!(o.velocity_mps.abs() < 0.1, "v {}", o.velocity_mps);
+}
