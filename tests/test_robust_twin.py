@@ -86,20 +86,22 @@ def braking_window(t_brake, v0):
 def test_numpy_start_is_at_the_window_s_end_as_the_core_unit_test():
     # rust/pipeline/acquisition.rs, a_start_is_at_the_window_s_end_..., same data
     acq, t, (d_end, v_end) = braking_window(0.0, -1.6)
-    line, end = acq.fit(t, 0.2, 10.0), acq.fit_at_end(t, 0.2, 10.0)
+    line, end = acq.fit_with_end(t, 0.2, 10.0)
+    assert acq.fit(t, 0.2, 10.0) == line
     assert abs(line.v_mps - v_end) > 0.6, line
     assert abs(end.v_mps - v_end) < 0.15 and abs(end.d_m - d_end) < 0.03, end
     assert line.v_std_mps < end.v_std_mps and abs(end.v_mps - v_end) < 3.0 * end.v_std_mps
     assert (end.support, end.snr_db) == (line.support, line.snr_db)
     acq, t, (_, v_end) = braking_window(0.2, -1.0)
-    line, end = acq.fit(t, 0.2, 10.0), acq.fit_at_end(t, 0.2, 10.0)
+    line, end = acq.fit_with_end(t, 0.2, 10.0)
     assert abs(end.v_mps - v_end) < 0.5 * abs(line.v_mps - v_end)
     for v_true in (-1.0, 0.0, 1.5):
         acq = reference.Acquisition(reference.AcquisitionParams(0.5, 3.0, 0.1, 0.5))
         for i in range(63):
             t = i * 0.008
             acq.push(t, [(3.0 + v_true * t + 0.03 * ((i * 7919 % 13) / 6.0 - 1.0), 0.9, 12.0)])
-        assert acq.fit_at_end(t, 0.2, 10.0) == acq.fit(t, 0.2, 10.0), v_true
+        line, end = acq.fit_with_end(t, 0.2, 10.0)
+        assert end == line, v_true
 
 
 def test_both_rangers_start_braking_at_60_captures_per_s_at_the_end_velocity():

@@ -936,11 +936,11 @@ class Acquisition:
         best = self._best_line(t_now, d_min_m, d_max_m, d_near_m)
         return None if best is None else best[0]
 
-    def fit_at_end(
+    def fit_with_end(
         self, t_now: float, d_min_m: float, d_max_m: float, d_near_m: float = -math.inf
-    ) -> Fit | None:
-        """fit() for a filter to start from: at the window's end, the parabola's distance and
-        velocity when the line's inliers accelerate (ACCEL_SIGMAS; acquisition.rs)."""
+    ) -> tuple[Fit, Fit] | None:
+        """(fit(), the fit at the window's end): the parabola's distance and velocity when the
+        line's inliers accelerate (ACCEL_SIGMAS), else the line again (acquisition.rs)."""
         best = self._best_line(t_now, d_min_m, d_max_m, d_near_m)
         if best is None:
             return None
@@ -950,11 +950,12 @@ class Acquisition:
             pts = pts[:, ~(np.abs(pts[1] - exclude_m) <= 2.0 * self.p.tol_m)]
         par = self._parabola(pts, t_now, line, 2.0 * self.p.tol_m)
         if par is None or not abs(par[4]) >= ACCEL_SIGMAS * par[5]:
-            return line
+            return line, line
         vmax = self.p.max_speed_mps
-        return replace(
+        end = replace(
             line, d_m=par[0], v_mps=min(max(par[1], -vmax), vmax), d_std_m=par[2], v_std_mps=par[3]
         )
+        return line, end
 
     def _best_line(self, t_now: float, d_min_m: float, d_max_m: float, d_near_m: float):
         """(fit(), the distance whose candidates it left out, NaN: none) or None."""
@@ -1680,6 +1681,17 @@ MIN_FIT_TOL_M = 0.05
 #: start spreads of the velocity from a fit, m/s
 MIN_START_SPEED_STD_MPS = 0.1
 MAX_START_SPEED_STD_MPS = 0.4
+
+
+def start_speed_std_mps(fit: Fit) -> float:
+    """The velocity spread a start from ``fit`` gets: twice its standard error within
+    MIN/MAX_START_SPEED_STD_MPS (NaN: the widest)."""
+    se = 2.0 * fit.v_std_mps
+    if not math.isfinite(se):
+        return MAX_START_SPEED_STD_MPS
+    return min(max(se, MIN_START_SPEED_STD_MPS), MAX_START_SPEED_STD_MPS)
+
+
 #: the uniform range outlier term spans at least this, m
 MIN_GATE_SPAN_M = 1.0
 #: soft gating keeps at least this inlier probability
@@ -2236,7 +2248,7 @@ class ReferenceRanger:
             fp = self.p
             # the fit's standard errors, widened: the filter refines what the fit gives
             sd = min(max(2.0 * start.d_std_m, 0.25 * fp["range_std_m"]), fp["init_std_m"])
-            sv = min(max(2.0 * start.v_std_mps, MIN_START_SPEED_STD_MPS), MAX_START_SPEED_STD_MPS)
+            sv = start_speed_std_mps(start)
             self.pf.initialize_with_spread(start.d_m, start.v_mps, sd, sv)
             snr, d = start.snr_db, start.d_m
         else:
@@ -2255,10 +2267,25 @@ class ReferenceRanger:
             return coarse_m if math.isfinite(coarse_m) else None
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(self.p):
             return None
-        # where the filter starts: the window's end (a line gives its mean velocity)
-        d_near_m = float(self.coarse_distance_m(NEAR_ECHO_BINS))
-        fit = self.acquisition.fit_at_end(t_s, self.d_min_m, self.d_max_m, d_near_m)
+        fit = self._start_fit(t_s)
         return fit if fit is not None and self.health.accepts(t_s, fit.snr_db) else None
+
+    def _start_fit(self, t_s: float) -> Fit | None:
+        """The line, or the fit at the window's end where the line's start (off by D, the two
+        fits' difference, spread by sv) reaches half the narrowest phase-alias interval
+        lambda / (2 dt) of a channel: |D| + sv >= min lambda / (4 dt) (mod.rs `start_fit`)."""
+        d_near_m = float(self.coarse_distance_m(NEAR_ECHO_BINS))
+        fits = self.acquisition.fit_with_end(t_s, self.d_min_m, self.d_max_m, d_near_m)
+        if fits is None:
+            return None
+        line, end = fits
+        halves = [
+            lam / (4.0 * c.interval_s)
+            for lam, c in zip(self.wavelengths_m, self.slot_clocks, strict=True)
+            if c.interval_s > 0.0  # (NaN: not known yet; the core's lambda / 0 is inf)
+        ]
+        off = abs(end.v_mps - line.v_mps) + start_speed_std_mps(line)
+        return end if off >= min(halves, default=math.inf) else line
 
     def _fit_window(self, t_s: float) -> Fit | None:
         """The acquisition's best line over the observable distances (a static one within

@@ -368,6 +368,11 @@ impl ParticleFilter {
         Ok(())
     }
 
+    /// The wavelength of each channel slot, m.
+    pub fn wavelengths_m(&self) -> &[f64] {
+        &self.wavelengths_m
+    }
+
     /// Forgets the state (a time jump or a lost track): [`is_initialized`](Self::is_initialized)
     /// is false until the next initialisation.
     pub fn reset(&mut self) {

@@ -16,10 +16,11 @@
 //! `a T / 2` (0.75 m/s braking at 3 m/s^2 over 0.5 s), more than one phase-alias interval
 //! `lambda / (2 dt)` of a channel at 30 captures/s (0.69 m/s on channel 5). So a parabola
 //! `d = a + v x + c x^2` (`x = t - t_now`) is fitted to the line's inliers too, and when its
-//! acceleration `2 c` lies [`ACCEL_SIGMAS`] standard errors from zero, a start
-//! ([`Acquisition::fit_at_end`]) is the parabola's distance and velocity at `t_now` (`a`, `v`)
-//! with their standard errors; otherwise the line's (whose errors are smaller when nothing
-//! accelerates). A takeover of a running track keeps the line ([`Acquisition::fit`]): two
+//! acceleration `2 c` lies [`ACCEL_SIGMAS`] standard errors from zero, the end fit
+//! ([`Acquisition::fit_with_end`]) is the parabola's distance and velocity at `t_now` (`a`,
+//! `v`) with their standard errors; otherwise the line's (whose errors are smaller when
+//! nothing accelerates). The ranger starts from it where the line's error threatens a phase
+//! alias (`Ranger::start_fit`). A takeover of a running track keeps the line ([`Acquisition::fit`]): two
 //! echoes 0.3 m apart (a reflector in front of the target) that share a line's inliers make
 //! a parabola of the switching between them (traced at 250 captures/s: -2.3 m/s^2 at 4
 //! standard errors, which made the velocity check take the track onto the reflector).
@@ -172,20 +173,21 @@ impl Acquisition {
             .map(|(fit, _)| fit)
     }
 
-    /// [`fit`](Self::fit) for a filter to start from: at the window's end, the parabola's
-    /// distance and velocity when the line's inliers accelerate ([`ACCEL_SIGMAS`]).
-    pub fn fit_at_end(
+    /// [`fit`](Self::fit) and, for a filter to start from, the fit at the window's end: the
+    /// parabola's distance and velocity when the line's inliers accelerate
+    /// ([`ACCEL_SIGMAS`]), else the line again. `(line, end)`.
+    pub fn fit_with_end(
         &mut self,
         t_now: f64,
         d_min_m: f64,
         d_max_m: f64,
         d_near_m: f64,
-    ) -> Option<Fit> {
+    ) -> Option<(Fit, Fit)> {
         let (line, exclude_m) = self.best_line(t_now, d_min_m, d_max_m, d_near_m)?;
         self.exclude_m = exclude_m;
-        let fit = self.at_window_end(t_now, line, 2.0 * self.params.tol_m);
+        let end = self.at_window_end(t_now, line, 2.0 * self.params.tol_m);
         self.exclude_m = f64::NAN;
-        Some(fit)
+        Some((line, end))
     }
 
     /// [`fit`](Self::fit) and the distance whose candidates it left out (NaN: none).
@@ -571,8 +573,8 @@ mod tests {
     #[test]
     fn a_start_is_at_the_window_s_end_when_the_target_accelerates() {
         let (mut acq, t, (d_end, v_end)) = braking_window(0.0, -1.6);
-        let line = acq.fit(t, 0.2, 10.0, 0.0).expect("a line");
-        let end = acq.fit_at_end(t, 0.2, 10.0, 0.0).expect("a start");
+        let (line, end) = acq.fit_with_end(t, 0.2, 10.0, 0.0).expect("a fit");
+        assert_eq!(acq.fit(t, 0.2, 10.0, 0.0), Some(line));
         // the line's velocity is the window's mean, -0.86 m/s; the parabola's the end's
         assert!((line.v_mps - v_end).abs() > 0.6, "{line:?} vs {v_end}");
         assert!((end.v_mps - v_end).abs() < 0.15, "{end:?} vs {v_end}");
@@ -583,8 +585,7 @@ mod tests {
         assert_eq!((end.support, end.snr_db), (line.support, line.snr_db));
         // braking for the last 60 % of the window only: no parabola, but nearer than the line
         let (mut acq, t, (_, v_end)) = braking_window(0.2, -1.0);
-        let line = acq.fit(t, 0.2, 10.0, 0.0).expect("a line");
-        let end = acq.fit_at_end(t, 0.2, 10.0, 0.0).expect("a start");
+        let (line, end) = acq.fit_with_end(t, 0.2, 10.0, 0.0).expect("a fit");
         assert!((end.v_mps - v_end).abs() < 0.5 * (line.v_mps - v_end).abs());
         // at constant velocity the start is the line (the acceleration is not significant)
         for v_true in [-1.0, 0.0, 1.5] {
@@ -595,8 +596,8 @@ mod tests {
                 let noise = 0.03 * ((i * 7919 % 13) as f64 / 6.0 - 1.0);
                 acq.push(t, &[(3.0 + v_true * t + noise, 0.9, 12.0)]);
             }
-            let line = acq.fit(t, 0.2, 10.0, 0.0);
-            assert_eq!(acq.fit_at_end(t, 0.2, 10.0, 0.0), line, "v {v_true}");
+            let (line, end) = acq.fit_with_end(t, 0.2, 10.0, 0.0).expect("a fit");
+            assert_eq!(end, line, "v {v_true}");
         }
     }
 }

@@ -99,7 +99,9 @@ const MAX_FIT_SPEED_MPS: f64 = 10.0;
 const MIN_FIT_TOL_M: f64 = 0.05;
 /// Start spreads of the velocity from a fit, m/s: wide enough for the fit's error, narrow
 /// enough to stay inside one phase-alias interval (lambda / (2 dt) = 1.17 m/s on channel 9
-/// at 62.5 captures/s per channel).
+/// at 62.5 captures/s per channel; at 30 per channel, 0.56 m/s, it is not: there a start
+/// while braking needs the window's end velocity, `Ranger::start_fit`; a cap at a third of
+/// the interval changed nothing, docs/robustness.md).
 const MIN_START_SPEED_STD_MPS: f64 = 0.1;
 const MAX_START_SPEED_STD_MPS: f64 = 0.4;
 /// The uniform range outlier term spans at least this, m.
@@ -109,6 +111,18 @@ const MIN_PHASE_INLIER: f64 = 0.05;
 /// Time constant of the tracked echo's level, s (50 captures at 125 captures/s; a hit weighs
 /// the capture interval, [`clock`]).
 const LEVEL_TAU_S: f64 = 0.4;
+
+/// The velocity spread a start from `fit` gets, m/s: its standard error, widened (the filter
+/// refines what the fit gives), within [`MIN_START_SPEED_STD_MPS`]..[`MAX_START_SPEED_STD_MPS`]
+/// (a NaN standard error gives the widest spread, not NaN).
+fn start_speed_std_mps(fit: &Fit) -> f64 {
+    let se_v = 2.0 * fit.v_std_mps;
+    if se_v.is_finite() {
+        se_v.clamp(MIN_START_SPEED_STD_MPS, MAX_START_SPEED_STD_MPS)
+    } else {
+        MAX_START_SPEED_STD_MPS
+    }
+}
 
 /// The acquisition window: `init_window_s`, or [`DEFAULT_ACQUISITION_WINDOW_S`] when 0.
 fn acquisition_window_s(p: &RangerParams) -> f64 {
@@ -957,13 +971,7 @@ impl Ranger {
                 let sd = (2.0 * fit.d_std_m)
                     .min(fp.init_std_m)
                     .max(0.25 * fp.range_std_m);
-                // (a NaN standard error gives the widest spread, not NaN)
-                let se_v = 2.0 * fit.v_std_mps;
-                let sv = if se_v.is_finite() {
-                    se_v.clamp(MIN_START_SPEED_STD_MPS, MAX_START_SPEED_STD_MPS)
-                } else {
-                    MAX_START_SPEED_STD_MPS
-                };
+                let sv = start_speed_std_mps(&fit);
                 pf.initialize_with_spread(fit.d_m, fit.v_mps, sd, sv)?;
             }
         }
@@ -991,14 +999,38 @@ impl Ranger {
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(&self.params) {
             return None;
         }
-        // where the filter starts: the window's end (a line gives its mean velocity)
-        let d_near_m = self.scale.coarse_distance_m(NEAR_ECHO_BINS);
-        let fit = self
-            .acquisition
-            .fit_at_end(t_s, self.d_min_m, self.d_max_m, d_near_m)?;
+        let fit = self.start_fit(t_s)?;
         self.health
             .accepts(t_s, fit.snr_db)
             .then_some(Start::Fitted(fit))
+    }
+
+    /// The fit a start takes: the acquisition's line, or its fit at the window's end
+    /// ([`Acquisition::fit_with_end`]) where the line's start would reach half a phase-alias
+    /// interval from it. A channel's phase fixes the velocity modulo `A_c = lambda_c / (2
+    /// dt_c)` (`dt_c` its capture interval, [`clock`]): a cloud whose velocity is off by more
+    /// than `A_c / 2` is pulled onto the alias, not the truth. The line is off by about `D`,
+    /// its difference from the end fit, and spread by `sv`, so the end fit starts where
+    /// `|D| + sv >= min_c A_c / 2`. At 125 captures/s (62.5 per channel, `A` 1.17 m/s on
+    /// channel 9) a line through a braking window stays inside; at 30 per channel (0.56 m/s)
+    /// it did not (docs/robustness.md).
+    fn start_fit(&mut self, t_s: f64) -> Option<Fit> {
+        let d_near_m = self.scale.coarse_distance_m(NEAR_ECHO_BINS);
+        let (line, end) =
+            self.acquisition
+                .fit_with_end(t_s, self.d_min_m, self.d_max_m, d_near_m)?;
+        let Some(pf) = self.filter.as_ref() else {
+            return Some(line); // (no filter to start)
+        };
+        let wavelengths_m = pf.wavelengths_m();
+        // (a slot without a known interval yet gives NaN, which min passes over)
+        let half_alias_mps = wavelengths_m
+            .iter()
+            .zip(&self.slot_clocks)
+            .map(|(lambda, c)| lambda / (4.0 * c.interval_s()))
+            .fold(f64::INFINITY, f64::min);
+        let off_mps = (end.v_mps - line.v_mps).abs() + start_speed_std_mps(&line);
+        Some(if off_mps >= half_alias_mps { end } else { line })
     }
 
     /// The acquisition's best line over the observable distances at `t_s`; a static one

@@ -519,44 +519,52 @@ fn a_fast_target_keeps_its_phase_at_60_captures_per_s() {
     );
 }
 
-#[test]
-fn a_start_while_braking_at_60_captures_per_s_takes_the_window_s_end_velocity() {
-    // approaching at 1 m/s, braking at 3 m/s^2 from 0.15 s to a stop at 0.48 s, two channels
-    // interleaved at 60 captures/s: the acquisition's window is full at 0.45 s, when the
-    // target moves at -0.1 m/s while the window's line says about -0.55 m/s, near the
-    // alias interval lambda / (2 dt) of channel 9 (0.56 m/s at 30 captures/s per channel)
+/// The first estimate `(t, velocity)` and the last `(t, distance, velocity)` of a target
+/// approaching at 1 m/s and braking at 3 m/s^2 from 0.15 s to a stop at 0.48 s, two channels
+/// interleaved at `rate_hz` captures/s; and the true `(distance, velocity)` at a time.
+#[allow(clippy::type_complexity)]
+fn braking_track(rate_hz: f64) -> ((f64, f64), (f64, f64, f64), impl Fn(f64) -> (f64, f64)) {
     let mut r = defaults();
-    let dt = 1.0 / 60.0;
     let (t1, a, d0) = (0.15, 3.0, 3.0);
-    let d_at = |t: f64| {
+    let truth = move |t: f64| {
         let tb = (t - t1).clamp(0.0, 1.0 / a); // braking time so far
-        d0 - t.min(t1) - tb + 0.5 * a * tb * tb
+        (d0 - t.min(t1) - tb + 0.5 * a * tb * tb, -(1.0 - a * tb))
     };
-    let v_at = |t: f64| -(1.0 - a * (t - t1).clamp(0.0, 1.0 / a));
-    let (mut start, mut last) = (None, None);
-    for step in 0..120 {
-        let t = step as f64 * dt;
+    let (mut start, mut last) = (None, (0.0, f64::NAN, f64::NAN));
+    for step in 0..(1.8 * rate_hz) as usize {
+        let t = step as f64 / rate_hz;
         let slot = step % 2;
-        let cir = synthetic_cir(d_at(t), slot, step as f64 * 0.77, 10.0, 50);
+        let cir = synthetic_cir(truth(t).0, slot, step as f64 * 0.77, 10.0, 50);
         let o = r.process(&cir, 10.0, [5u8, 9][slot], t).unwrap();
         if start.is_none() && o.distance_m.is_finite() {
-            start = Some((t, o));
+            start = Some((t, o.velocity_mps));
         }
-        last = Some((t, o));
+        last = (t, o.distance_m, o.velocity_mps);
     }
-    let (t0, o) = start.expect("a start");
+    (start.expect("a start"), last, truth)
+}
+
+#[test]
+fn a_start_while_braking_at_60_captures_per_s_takes_the_window_s_end_velocity() {
+    // the acquisition's window is full at 0.45 s, when the target moves at -0.1 m/s while
+    // the window's line says about -0.7 m/s, beyond half the alias interval lambda / (2 dt)
+    // of channel 9 (0.56 m/s at 30 captures/s per channel): the start takes the window's end
+    let ((t0, v0), (t, d, v), truth) = braking_track(60.0);
     assert!(
-        (o.velocity_mps - v_at(t0)).abs() < 0.25,
-        "start at {t0}: v {} vs {}",
-        o.velocity_mps,
-        v_at(t0)
+        (v0 - truth(t0).1).abs() < 0.25,
+        "start at {t0}: v {v0} vs {}",
+        truth(t0).1
     );
-    let (t, o) = last.unwrap();
+    assert!((d - truth(t).0).abs() < 0.05, "d {d} vs {}", truth(t).0);
+    assert!(v.abs() < 0.1, "v {v}");
+    // at 125 captures/s (62.5 per channel: 1.17 m/s) the line's error is within half an
+    // alias interval: the start is the line's, and the phase corrects it
+    let ((t0, v0), (t, d, v), truth) = braking_track(125.0);
     assert!(
-        (o.distance_m - d_at(t)).abs() < 0.05,
-        "d {} vs {}",
-        o.distance_m,
-        d_at(t)
+        (v0 - truth(t0).1).abs() > 0.4,
+        "start at {t0}: v {v0} vs {}",
+        truth(t0).1
     );
-    assert!(o.velocity_mps.abs() < 0.1, "v {}", o.velocity_mps);
+    assert!((d - truth(t).0).abs() < 0.05, "d {d} vs {}", truth(t).0);
+    assert!(v.abs() < 0.1, "v {v}");
 }
