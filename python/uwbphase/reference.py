@@ -856,8 +856,8 @@ def _as_usize(x: float) -> int:
 
 #: a fitted line slower than this is static, m/s (rust/pipeline/acquisition.rs)
 STATIC_MPS = 0.1
-#: a parabola's acceleration this many standard errors from zero starts the filter at the
-#: parabola's end rather than the line's (acquisition.rs: the end's smaller mean squared error)
+#: a parabola's acceleration this many standard errors from zero makes the end fit the
+#: parabola's (acquisition.rs: where its end velocity has the smaller mean squared error)
 ACCEL_SIGMAS = math.sqrt(2.0)
 #: fewest inliers a parabola is fitted to
 MIN_PARABOLA_POINTS = 6

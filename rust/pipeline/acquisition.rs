@@ -20,10 +20,11 @@
 //! ([`Acquisition::fit_with_end`]) is the parabola's distance and velocity at `t_now` (`a`,
 //! `v`) with their standard errors; otherwise the line's (whose errors are smaller when
 //! nothing accelerates). The ranger starts from it where the line's error threatens a phase
-//! alias (`Ranger::start_fit`). A takeover of a running track keeps the line ([`Acquisition::fit`]): two
-//! echoes 0.3 m apart (a reflector in front of the target) that share a line's inliers make
-//! a parabola of the switching between them (traced at 250 captures/s: -2.3 m/s^2 at 4
-//! standard errors, which made the velocity check take the track onto the reflector).
+//! alias (`Ranger::start_fit`). A takeover of a running track keeps the line
+//! ([`Acquisition::fit`]): two echoes 0.3 m apart (a reflector in front of the target) that
+//! share a line's inliers make a parabola of the switching between them (traced at 250
+//! captures/s: -2.3 m/s^2 at 4 standard errors, which made the velocity check take the track
+//! onto the reflector).
 
 use std::collections::VecDeque;
 
@@ -81,14 +82,15 @@ pub const STATIC_MPS: f64 = 0.1;
 const MAX_POINTS: usize = 8192;
 /// Histogram bins (covers 0.05 m bins up to ~100 m; farther distances are clipped).
 const MAX_BINS: usize = 2048;
-/// A parabola's acceleration this many standard errors from zero replaces the line's
-/// distance and velocity by the parabola's at the window's end. The end velocity's mean
-/// squared error is `var_p` for the parabola, `var_l + b^2` for the line (`b` its bias). Their
-/// difference `D = v_p - v_l` has `E[D^2] = b^2 + var_p - var_l` (nested least squares: `D`
-/// is uncorrelated with `v_l`), so the parabola's error is the smaller when `D^2 > 2 var(D)`,
-/// and `D` is proportional to the acceleration: `|accel| > sqrt(2)` of its standard errors
-/// (Akaike's criterion for one more term). At constant velocity 16 % of windows pass it and
-/// start unbiased, with the parabola's wider (and honest) spread.
+/// A parabola's acceleration this many standard errors from zero makes the end fit the
+/// parabola's distance and velocity at the window's end ([`Acquisition::fit_with_end`]). The
+/// end velocity's mean squared error is `var_p` for the parabola, `var_l + b^2` for the line
+/// (`b` its bias). Their difference `D = v_p - v_l` has `E[D^2] = b^2 + var_p - var_l`
+/// (nested least squares: `D` is uncorrelated with `v_l`), so the parabola's error is the
+/// smaller when `D^2 > 2 var(D)`, and `D` is proportional to the acceleration: `|accel| >
+/// sqrt(2)` of its standard errors (Akaike's criterion for one more term). At constant
+/// velocity 16 % of windows pass it: their end fit is the parabola's, unbiased, with its wider
+/// (and honest) standard errors.
 pub const ACCEL_SIGMAS: f64 = std::f64::consts::SQRT_2;
 /// Fewest inliers a parabola is fitted to.
 const MIN_PARABOLA_POINTS: usize = 6;
