@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -856,6 +856,11 @@ def _as_usize(x: float) -> int:
 
 #: a fitted line slower than this is static, m/s (rust/pipeline/acquisition.rs)
 STATIC_MPS = 0.1
+#: a parabola's acceleration this many standard errors from zero makes the end fit the
+#: parabola's (acquisition.rs: where its end velocity has the smaller mean squared error)
+ACCEL_SIGMAS = math.sqrt(2.0)
+#: fewest inliers a parabola is fitted to
+MIN_PARABOLA_POINTS = 6
 #: the radar's own echoes lie within this many bins after the LOS (rust/pipeline/mod.rs)
 NEAR_ECHO_BINS = 3.0
 RANGE_GATE_SIGMAS = 5.0  # the range term's validation gate, sigmas
@@ -928,12 +933,72 @@ class Acquisition:
         """The best line at t_now over [d_min, d_max], or None without min_support; a static
         line nearer than d_near_m (the radar's own echoes) gives way to the best line
         elsewhere when that one has the support too (rust/pipeline/acquisition.rs)."""
+        best = self._best_line(t_now, d_min_m, d_max_m, d_near_m)
+        return None if best is None else best[0]
+
+    def fit_with_end(
+        self, t_now: float, d_min_m: float, d_max_m: float, d_near_m: float = -math.inf
+    ) -> tuple[Fit, Fit] | None:
+        """(fit(), the fit at the window's end): the parabola's distance and velocity when the
+        line's inliers accelerate (ACCEL_SIGMAS), else the line again (acquisition.rs)."""
+        best = self._best_line(t_now, d_min_m, d_max_m, d_near_m)
+        if best is None:
+            return None
+        line, exclude_m = best
+        pts = np.array(self.points, dtype=np.float64).T  # rows t, z, w, snr, id
+        if math.isfinite(exclude_m):
+            pts = pts[:, ~(np.abs(pts[1] - exclude_m) <= 2.0 * self.p.tol_m)]
+        par = self._parabola(pts, t_now, line, 2.0 * self.p.tol_m)
+        if par is None or not abs(par[4]) >= ACCEL_SIGMAS * par[5]:
+            return line, line
+        vmax = self.p.max_speed_mps
+        end = replace(
+            line, d_m=par[0], v_mps=min(max(par[1], -vmax), vmax), d_std_m=par[2], v_std_mps=par[3]
+        )
+        return line, end
+
+    def _best_line(self, t_now: float, d_min_m: float, d_max_m: float, d_near_m: float):
+        """(fit(), the distance whose candidates it left out, NaN: none) or None."""
         first = self._fit_line(t_now, d_min_m, d_max_m)
         if first is not None and first.d_m < d_near_m and abs(first.v_mps) < STATIC_MPS:
             other = self._fit_line(t_now, d_min_m, d_max_m, exclude_m=first.d_m)
             if other is not None:
-                return other
-        return first
+                return other, first.d_m
+        return None if first is None else (first, math.nan)
+
+    def _parabola(self, pts, t_now: float, line: Fit, gate_m: float):
+        """Weighted least squares d = p0 + p1 u + p2 u^2, u = (t - t_now) / span, through the
+        line's inliers: (d, v, d_std, v_std, accel, accel_std) at t_now, or None (fewer than
+        MIN_PARABOLA_POINTS inliers, a singular system); acquisition.rs `parabola`."""
+        span = self.span_s()
+        if not span > 0.0:
+            return None
+        idx, _ = self._nearest_per_capture(pts, t_now, line.v_mps, line.d_m, gate_m)
+        if idx.size < MIN_PARABOLA_POINTS:
+            return None
+        u, z, w = (pts[0][idx] - t_now) / span, pts[1][idx], pts[2][idx]
+        m = np.array([(w * u**k).sum() for k in range(5)])
+        b = np.array([(w * z * u**k).sum() for k in range(3)])
+        # the symmetric inverse by cofactors (as the core)
+        c00, c01, c02 = m[2] * m[4] - m[3] ** 2, m[2] * m[3] - m[1] * m[4], m[1] * m[3] - m[2] ** 2
+        c11, c12, c22 = m[0] * m[4] - m[2] ** 2, m[1] * m[2] - m[0] * m[3], m[0] * m[2] - m[1] ** 2
+        det = m[0] * c00 + m[1] * c01 + m[2] * c02
+        if not det > 1e-9 * m[0] ** 3:
+            return None
+        p0 = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det
+        p1 = (c01 * b[0] + c11 * b[1] + c12 * b[2]) / det
+        p2 = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det
+        r = z - (p0 + u * (p1 + u * p2))
+        # covariance s^2 (sum w / n) M^-1, s^2 with n - 3 degrees of freedom
+        scale = float((r * r).sum()) / (idx.size - 3) * m[0] / idx.size / det
+        return (
+            float(p0),
+            float(p1 / span),
+            math.sqrt(scale * c00),
+            math.sqrt(scale * c11) / span,
+            float(2.0 * p2 / span**2),
+            2.0 * math.sqrt(scale * c22) / span**2,
+        )
 
     def line_support(self, t_now: float, d_m: float, v_mps: float) -> float:
         """The fraction of the window's captures with a candidate within 2 tol of the line
@@ -1616,6 +1681,17 @@ MIN_FIT_TOL_M = 0.05
 #: start spreads of the velocity from a fit, m/s
 MIN_START_SPEED_STD_MPS = 0.1
 MAX_START_SPEED_STD_MPS = 0.4
+
+
+def start_speed_std_mps(fit: Fit) -> float:
+    """The velocity spread a start from ``fit`` gets: twice its standard error within
+    MIN/MAX_START_SPEED_STD_MPS (NaN: the widest)."""
+    se = 2.0 * fit.v_std_mps
+    if not math.isfinite(se):
+        return MAX_START_SPEED_STD_MPS
+    return min(max(se, MIN_START_SPEED_STD_MPS), MAX_START_SPEED_STD_MPS)
+
+
 #: the uniform range outlier term spans at least this, m
 MIN_GATE_SPAN_M = 1.0
 #: soft gating keeps at least this inlier probability
@@ -2174,7 +2250,7 @@ class ReferenceRanger:
             fp = self.p
             # the fit's standard errors, widened: the filter refines what the fit gives
             sd = min(max(2.0 * start.d_std_m, 0.25 * fp["range_std_m"]), fp["init_std_m"])
-            sv = min(max(2.0 * start.v_std_mps, MIN_START_SPEED_STD_MPS), MAX_START_SPEED_STD_MPS)
+            sv = start_speed_std_mps(start)
             self.pf.initialize_with_spread(start.d_m, start.v_mps, sd, sv)
             snr, d = start.snr_db, start.d_m
         else:
@@ -2193,8 +2269,25 @@ class ReferenceRanger:
             return coarse_m if math.isfinite(coarse_m) else None
         if self.acquisition.span_s() < FULL_WINDOW * acquisition_window_s(self.p):
             return None
-        fit = self._fit_window(t_s)
+        fit = self._start_fit(t_s)
         return fit if fit is not None and self.health.accepts(t_s, fit.snr_db) else None
+
+    def _start_fit(self, t_s: float) -> Fit | None:
+        """The line, or the fit at the window's end where the line's start (off by D, the two
+        fits' difference, spread by sv) reaches half the narrowest phase-alias interval
+        lambda / (2 dt) of a channel: |D| + sv >= min lambda / (4 dt) (mod.rs `start_fit`)."""
+        d_near_m = float(self.coarse_distance_m(NEAR_ECHO_BINS))
+        fits = self.acquisition.fit_with_end(t_s, self.d_min_m, self.d_max_m, d_near_m)
+        if fits is None:
+            return None
+        line, end = fits
+        halves = [
+            lam / (4.0 * c.interval_s)
+            for lam, c in zip(self.wavelengths_m, self.slot_clocks, strict=True)
+            if c.interval_s > 0.0  # (NaN: not known yet; the core's lambda / 0 is inf)
+        ]
+        off = abs(end.v_mps - line.v_mps) + start_speed_std_mps(line)
+        return end if off >= min(halves, default=math.inf) else line
 
     def _fit_window(self, t_s: float) -> Fit | None:
         """The acquisition's best line over the observable distances (a static one within
