@@ -146,12 +146,17 @@ def test_both_rangers_start_on_the_same_fitted_line_at_speed(v_mps):
 
 
 def test_a_start_spread_floor_above_init_std_is_no_error():
-    # range_std_m / 4 > init_std_m is a valid configuration (the start spread is init_std_m)
+    # range_std_m / 4 > init_std_m is a valid configuration: the start spread is then the
+    # floor, range_std_m / 4 = 0.25 m, in both (max of min: the bounds cross)
     rec = point_target_recording(lambda t: 2.0 + 0.0 * np.asarray(t), duration_s=0.7, seed=1)
     cfg = PipelineConfig(filter=FilterConfig(range_std_m=1.0, init_std_m=0.2))
     rust = track(rec, cfg, seed=1)
     ref = numpy_columns(rec, cfg)
-    assert first_estimate(rust.distance_m) == first_estimate(ref["distance_m"])
+    i = first_estimate(rust.distance_m)
+    assert i == first_estimate(ref["distance_m"])
+    # the starting capture's spread: 1000 draws of N(0, 0.25^2), and the 5 mm bias term
+    for std_m in (rust.std_m[i], ref["std_m"][i]):
+        assert abs(std_m - math.hypot(0.25, 0.005)) < 0.02, std_m
 
 
 # --- track health through a loss ---------------------------------------------------------------

@@ -2249,7 +2249,8 @@ class ReferenceRanger:
         if isinstance(start, Fit):
             fp = self.p
             # the fit's standard errors, widened: the filter refines what the fit gives
-            sd = min(max(2.0 * start.d_std_m, 0.25 * fp["range_std_m"]), fp["init_std_m"])
+            # (max of min, as the core: the configured bounds may cross)
+            sd = max(min(2.0 * start.d_std_m, fp["init_std_m"]), 0.25 * fp["range_std_m"])
             sv = start_speed_std_mps(start)
             self.pf.initialize_with_spread(start.d_m, start.v_mps, sd, sv)
             snr, d = start.snr_db, start.d_m
