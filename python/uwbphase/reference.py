@@ -1696,8 +1696,8 @@ def start_speed_std_mps(fit: Fit) -> float:
 MIN_GATE_SPAN_M = 1.0
 #: soft gating keeps at least this inlier probability
 MIN_PHASE_INLIER = 0.05
-#: weight of the newest hit in the tracked echo's level
-LEVEL_TAU_S = 0.4  # s: 50 captures at 125 captures/s
+#: time constant of the tracked echo's level, s (50 captures at 125 captures/s)
+LEVEL_TAU_S = 0.4
 
 
 class PhaseOutcome(NamedTuple):
@@ -2201,9 +2201,9 @@ class ReferenceRanger:
         return True
 
     def _takeover(self, t_s: float, track) -> Fit | None:
-        """A provisional or doubtful track's look: the window's best line if it lies outside
-        the track's gate (``track``: _track_gate's) and is strong enough to take the track
-        over."""
+        """A provisional, doubtful or challenged track's look: the window's best line if it
+        lies outside the track's gate (``track``: _track_gate's) and is strong enough to take
+        the track over; without one, the velocity check."""
         if not self.p["track_recovery"]:
             return None
         if not self.health.looks(t_s):

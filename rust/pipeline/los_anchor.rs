@@ -33,7 +33,8 @@ impl LosAnchor {
         }
     }
 
-    /// The learnt offset of `slot`, bins (NaN: none).
+    /// The learnt offset of `slot`, bins (NaN: none; the tests' probe).
+    #[cfg(test)]
     pub fn offset_bins(&self, slot: usize) -> f64 {
         self.offset_bins.get(slot).copied().unwrap_or(f64::NAN)
     }

@@ -640,6 +640,7 @@ impl Ranger {
         let Some((predicted, gate)) = track else {
             return f64::NAN;
         };
+        let dt = self.clock.interval_s();
         let hit_snr_db = match self.candidates.nearest(predicted) {
             Some((i, hit_m)) if (hit_m - predicted).abs() <= gate => {
                 let det = &self.cfar.detections;
@@ -653,14 +654,12 @@ impl Ranger {
                 // the other echoes seen with the track's own: their offsets from it (echo to
                 // echo, so a cloud drifting off does not move them)
                 let others = self.candidates.ranked_other_than(i);
-                let dt = self.clock.interval_s();
                 self.companions.learn(others.map(|d| d - hit_m), dt);
                 det.snr_db[i]
             }
             _ => f64::NAN,
         };
         let rival_snr_db = self.candidates.strongest_outside(predicted, gate);
-        let dt = self.clock.interval_s();
         self.health.observe_rival(rival_snr_db, hit_snr_db, dt);
         hit_snr_db
     }

@@ -93,12 +93,14 @@ impl SelfEchoes {
         self.cells
     }
 
-    /// Captures learnt on `slot` (0 for an unknown slot).
+    /// Captures learnt on `slot` (0 for an unknown slot). (the tests' probe)
+    #[cfg(test)]
     pub fn learnt(&self, slot: usize) -> u32 {
         self.learnt.get(slot).copied().unwrap_or(0)
     }
 
-    /// The template of `slot` (`T(0 ..)`; empty for an unknown slot).
+    /// The template of `slot` (`T(0 ..)`; empty for an unknown slot). (the tests' probe)
+    #[cfg(test)]
     pub fn template(&self, slot: usize) -> &[Complex64] {
         let c = self.cells;
         self.template.get(slot * c..(slot + 1) * c).unwrap_or(&[])
