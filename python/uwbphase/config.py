@@ -308,7 +308,8 @@ class FilterConfig:
     range_outlier_weight: float = 0.05
     #: the coarse ranges' systematic error that averaging cannot remove, m: the reported
     #: std_m is sqrt(cloud^2 + this^2) (0: the cloud's spread alone, the paper; the default
-    #: makes 90 % of the benchmark's errors fall within +-1.645 std_m, docs/robustness.md)
+    #: puts 90 % of the errors on the benchmark's moving trajectories within +-1.645 std_m;
+    #: a still target's are wider, docs/robustness.md "Honest uncertainty")
     range_bias_std_m: float = 0.005
 
     def __post_init__(self) -> None:
